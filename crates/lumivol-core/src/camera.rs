@@ -1,0 +1,157 @@
+//! Cameras: perspective and orthographic, placed by VTK's orbit convention.
+//!
+//! `Camera::orbit` puts the eye at `c + d·(sin az·cos el, −cos az·cos el, sin el)` around the
+//! centre `c` with view-up +z (world LPS: +z is superior, so a head stands upright; at az = 0
+//! the eye is anterior, so the patient's left is on the image's right). Angles in degrees,
+//! distances in world units (millimetres for medical data).
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+/// Perspective or orthographic projection.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase", tag = "kind")]
+pub enum Projection {
+    /// Pinhole with a vertical field of view `fov_y_deg`.
+    Perspective,
+    /// Parallel rays; `height` is the world height of the view.
+    Orthographic {
+        /// World height of the view.
+        height: f64,
+    },
+}
+
+/// A camera: eye, target, view-up, vertical field of view, projection.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Camera {
+    /// Eye position (world).
+    pub eye: DVec3,
+    /// Point looked at (world).
+    pub center: DVec3,
+    /// View-up direction (world).
+    pub up: DVec3,
+    /// Vertical field of view in degrees (perspective).
+    pub fov_y_deg: f64,
+    /// The projection.
+    pub projection: Projection,
+}
+
+/// A ray: origin and unit direction, in world space.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ray {
+    /// Origin.
+    pub origin: DVec3,
+    /// Unit direction.
+    pub dir: DVec3,
+}
+
+/// Where the camera is, VTK style (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Orbit {
+    /// Azimuth in degrees.
+    pub azimuth: f64,
+    /// Elevation in degrees.
+    pub elevation: f64,
+    /// Eye distance from the centre in world units; `None` = the volume fits the view.
+    pub distance: Option<f64>,
+    /// Vertical field of view in degrees.
+    pub fov_y_deg: f64,
+    /// Orthographic instead of perspective.
+    pub orthographic: bool,
+}
+
+impl Default for Orbit {
+    fn default() -> Self {
+        Orbit { azimuth: 30.0, elevation: 20.0, distance: None, fov_y_deg: 30.0, orthographic: false }
+    }
+}
+
+impl Camera {
+    /// The camera of `orbit` around a bounding sphere (`center`, `radius`), for an image of
+    /// `aspect` = width / height. The default distance makes the sphere fit the narrower field
+    /// of view: `d = r / sin(fov/2)`.
+    pub fn orbit(orbit: &Orbit, center: DVec3, radius: f64, aspect: f64) -> Camera {
+        let (az, el) = (orbit.azimuth.to_radians(), orbit.elevation.to_radians());
+        let dir = DVec3::new(az.sin() * el.cos(), -az.cos() * el.cos(), el.sin());
+        let half_v = (orbit.fov_y_deg.to_radians() * 0.5).clamp(1e-4, 1.5);
+        let half_h = (half_v.tan() * aspect.max(1e-6)).atan();
+        let half = half_v.min(half_h);
+        let d = orbit.distance.unwrap_or(radius / half.sin());
+        // Looking straight down the view-up, pick another up so the basis stays defined.
+        let up = if dir.cross(DVec3::Z).length() < 1e-9 { DVec3::Y } else { DVec3::Z };
+        let projection = if orbit.orthographic {
+            Projection::Orthographic { height: 2.0 * radius / (aspect.min(1.0)) }
+        } else {
+            Projection::Perspective
+        };
+        Camera { eye: center + dir * d, center, up, fov_y_deg: orbit.fov_y_deg, projection }
+    }
+
+    /// The orthonormal basis (right, up, forward).
+    pub fn basis(&self) -> (DVec3, DVec3, DVec3) {
+        let f = (self.center - self.eye).normalize_or(DVec3::Y);
+        let r = f.cross(self.up).normalize_or(DVec3::X);
+        let u = r.cross(f);
+        (r, u, f)
+    }
+
+    /// The ray through the centre of pixel (`px`, `py`) of a `w`×`h` image, row 0 at the top.
+    pub fn ray(&self, px: f64, py: f64, w: usize, h: usize) -> Ray {
+        let (r, u, f) = self.basis();
+        let aspect = w as f64 / h as f64;
+        // Normalised device coordinates of the pixel centre, y up.
+        let sx = ((px + 0.5) / w as f64) * 2.0 - 1.0;
+        let sy = 1.0 - ((py + 0.5) / h as f64) * 2.0;
+        match self.projection {
+            Projection::Perspective => {
+                let t = (self.fov_y_deg.to_radians() * 0.5).tan();
+                let dir = (f + r * (sx * t * aspect) + u * (sy * t)).normalize();
+                Ray { origin: self.eye, dir }
+            }
+            Projection::Orthographic { height } => {
+                let half = height * 0.5;
+                Ray { origin: self.eye + r * (sx * half * aspect) + u * (sy * half), dir: f }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn vtk_orbit_convention() {
+        let o = Orbit { azimuth: 0.0, elevation: 0.0, distance: Some(10.0), ..Default::default() };
+        let c = Camera::orbit(&o, DVec3::ZERO, 1.0, 1.0);
+        assert!((c.eye - DVec3::new(0.0, -10.0, 0.0)).length() < 1e-12);
+        let o = Orbit { azimuth: 90.0, elevation: 0.0, distance: Some(10.0), ..Default::default() };
+        let c = Camera::orbit(&o, DVec3::ZERO, 1.0, 1.0);
+        assert!((c.eye - DVec3::new(10.0, 0.0, 0.0)).length() < 1e-9);
+        let o = Orbit { azimuth: 0.0, elevation: 90.0, distance: Some(10.0), ..Default::default() };
+        let c = Camera::orbit(&o, DVec3::ZERO, 1.0, 1.0);
+        assert!((c.eye - DVec3::new(0.0, 0.0, 10.0)).length() < 1e-9);
+        let (r, u, _) = c.basis();
+        assert!(r.is_finite() && u.is_finite());
+    }
+
+    #[test]
+    fn default_distance_fits_the_sphere() {
+        let o = Orbit { fov_y_deg: 60.0, ..Default::default() };
+        let c = Camera::orbit(&o, DVec3::ZERO, 1.0, 1.0);
+        assert!(((c.eye.length()) - 2.0).abs() < 1e-9);
+        // The ray through the top edge of the image grazes the sphere.
+        let top = c.ray(0.0, -0.5, 1, 1);
+        let closest = (top.origin + top.dir * (-top.origin).dot(top.dir)).length();
+        assert!((closest - 1.0).abs() < 1e-9, "{closest}");
+    }
+
+    #[test]
+    fn image_right_is_patient_left_from_the_front() {
+        let o = Orbit { azimuth: 0.0, elevation: 0.0, distance: Some(10.0), ..Default::default() };
+        let c = Camera::orbit(&o, DVec3::ZERO, 1.0, 1.0);
+        let (r, u, _) = c.basis();
+        assert!((r - DVec3::X).length() < 1e-12, "right {r}");
+        assert!((u - DVec3::Z).length() < 1e-12);
+    }
+}

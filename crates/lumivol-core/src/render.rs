@@ -1,0 +1,154 @@
+//! What a backend draws: mode, shading, light, material, step. Backend-independent; the CPU
+//! and GPU ray casters take the same [`RenderParams`].
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+/// How samples along a ray become a pixel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    /// Direct volume rendering: front-to-back compositing, `C += (1−A)·α·c, A += (1−A)·α`.
+    #[default]
+    Dvr,
+    /// First hit of `f = iso`, refined by bisection, shaded there with τ's colour at iso.
+    Iso,
+    /// Maximum intensity projection, coloured by τ at the maximum.
+    Mip,
+}
+
+/// The illumination model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Shading {
+    /// Emission–absorption only: τ's colour.
+    None,
+    /// Gradient Blinn-Phong with ambient, diffuse and specular terms ("diffuse surface shading").
+    #[default]
+    Phong,
+}
+
+/// Where the light comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase", tag = "kind")]
+pub enum Light {
+    /// A light at the eye, shining along the view direction.
+    #[default]
+    Headlight,
+    /// A directional light; `direction` points from the scene toward the light (world).
+    Directional {
+        /// Toward the light.
+        direction: DVec3,
+    },
+}
+
+/// Blinn-Phong coefficients.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Material {
+    /// k_a
+    pub ambient: f32,
+    /// k_d
+    pub diffuse: f32,
+    /// k_s
+    pub specular: f32,
+    /// Specular exponent.
+    pub shininess: f32,
+}
+
+impl Default for Material {
+    /// The coefficients the VTK comparison uses too: 0.2, 0.7, 0.2, 16.
+    fn default() -> Self {
+        Material { ambient: 0.2, diffuse: 0.7, specular: 0.2, shininess: 16.0 }
+    }
+}
+
+/// Everything about a frame except the volume, τ and the camera.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RenderParams {
+    /// Image width in pixels.
+    pub width: usize,
+    /// Image height in pixels.
+    pub height: usize,
+    /// The mode.
+    pub mode: Mode,
+    /// Step along the ray in voxels of the smallest spacing.
+    pub step: f64,
+    /// Iso-value (data units) for [`Mode::Iso`].
+    pub iso: f64,
+    /// The shading.
+    pub shading: Shading,
+    /// The light.
+    pub light: Light,
+    /// The material.
+    pub material: Material,
+    /// Background colour, RGBA in 0..1, composited behind the volume.
+    pub background: [f32; 4],
+    /// Early ray termination threshold on the accumulated opacity.
+    pub ert_threshold: f32,
+    /// Skip bricks that τ maps to zero opacity.
+    pub empty_space_skipping: bool,
+}
+
+impl Default for RenderParams {
+    fn default() -> Self {
+        RenderParams {
+            width: 512,
+            height: 512,
+            mode: Mode::Dvr,
+            step: 0.5,
+            iso: 0.0,
+            shading: Shading::Phong,
+            light: Light::Headlight,
+            material: Material::default(),
+            background: [0.0, 0.0, 0.0, 1.0],
+            ert_threshold: 0.99,
+            empty_space_skipping: true,
+        }
+    }
+}
+
+impl RenderParams {
+    /// Checks the parameters a user can get wrong.
+    pub fn validate(&self) -> crate::Result<()> {
+        let bad = |m: String| Err(crate::CoreError::InvalidParameter(m));
+        if self.width == 0 || self.height == 0 || self.width > 16384 || self.height > 16384 {
+            return bad(format!("image size {}x{} must be between 1 and 16384", self.width, self.height));
+        }
+        if !(self.step.is_finite() && self.step >= 0.01 && self.step <= 64.0) {
+            return bad(format!("step {} must be between 0.01 and 64 voxels", self.step));
+        }
+        if !self.iso.is_finite() {
+            return bad("iso-value must be finite".into());
+        }
+        if let Light::Directional { direction } = self.light {
+            if !direction.is_finite() || direction.length() < 1e-12 {
+                return bad("light direction must be a non-zero finite vector".into());
+            }
+        }
+        if !(0.0..=1.0).contains(&self.ert_threshold) {
+            return bad("early ray termination threshold must be in 0..1".into());
+        }
+        Ok(())
+    }
+}
+
+/// An RGBA image, rows top to bottom, linear 0..1 values, plus the first-hit depth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Image {
+    /// Width.
+    pub width: usize,
+    /// Height.
+    pub height: usize,
+    /// `[r, g, b, a]` per pixel, composited over the background.
+    pub pixels: Vec<[f32; 4]>,
+    /// Ray parameter (world distance from the ray origin) of the first contributing sample
+    /// (DVR: α > 0; iso: the refined hit; MIP: the maximum); infinity where there is none.
+    pub depth: Vec<f32>,
+}
+
+impl Image {
+    /// 8-bit RGBA, for PNG writing.
+    pub fn to_rgba8(&self) -> Vec<u8> {
+        self.pixels.iter().flat_map(|p| p.map(|c| (c.clamp(0.0, 1.0) * 255.0 + 0.5) as u8)).collect()
+    }
+}
