@@ -97,21 +97,59 @@ impl Camera {
 
     /// The ray through the centre of pixel (`px`, `py`) of a `w`×`h` image, row 0 at the top.
     pub fn ray(&self, px: f64, py: f64, w: usize, h: usize) -> Ray {
+        self.rays(w, h).ray(px, py)
+    }
+
+    /// A generator of the rays of a `w`×`h` image, with the basis computed once.
+    pub fn rays(&self, w: usize, h: usize) -> RayGen {
         let (r, u, f) = self.basis();
         let aspect = w as f64 / h as f64;
-        // Normalised device coordinates of the pixel centre, y up.
-        let sx = ((px + 0.5) / w as f64) * 2.0 - 1.0;
-        let sy = 1.0 - ((py + 0.5) / h as f64) * 2.0;
-        match self.projection {
+        let (half_w, half_h, ortho) = match self.projection {
             Projection::Perspective => {
                 let t = (self.fov_y_deg.to_radians() * 0.5).tan();
-                let dir = (f + r * (sx * t * aspect) + u * (sy * t)).normalize();
-                Ray { origin: self.eye, dir }
+                (t * aspect, t, false)
             }
-            Projection::Orthographic { height } => {
-                let half = height * 0.5;
-                Ray { origin: self.eye + r * (sx * half * aspect) + u * (sy * half), dir: f }
-            }
+            Projection::Orthographic { height } => (height * 0.5 * aspect, height * 0.5, true),
+        };
+        RayGen {
+            eye: self.eye,
+            right: r * half_w,
+            up: u * half_h,
+            forward: f,
+            w: w as f64,
+            h: h as f64,
+            ortho,
+        }
+    }
+}
+
+/// The rays of one image: `dir = f + sx·R + sy·U` (perspective) with (sx, sy) the pixel
+/// centre in normalised device coordinates, or parallel rays from `eye + sx·R + sy·U`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RayGen {
+    /// Eye.
+    pub eye: DVec3,
+    /// Right vector scaled to the half-width of the view (at unit distance for perspective).
+    pub right: DVec3,
+    /// Up vector scaled to the half-height.
+    pub up: DVec3,
+    /// Unit forward vector.
+    pub forward: DVec3,
+    w: f64,
+    h: f64,
+    ortho: bool,
+}
+
+impl RayGen {
+    /// The ray through the centre of pixel (`px`, `py`), row 0 at the top.
+    #[inline]
+    pub fn ray(&self, px: f64, py: f64) -> Ray {
+        let sx = ((px + 0.5) / self.w) * 2.0 - 1.0;
+        let sy = 1.0 - ((py + 0.5) / self.h) * 2.0;
+        if self.ortho {
+            Ray { origin: self.eye + self.right * sx + self.up * sy, dir: self.forward }
+        } else {
+            Ray { origin: self.eye, dir: (self.forward + self.right * sx + self.up * sy).normalize() }
         }
     }
 }

@@ -27,4 +27,5 @@ pub mod tf;
 pub mod volume;
 
 pub use error::{CoreError, Result};
+pub use tf::{correct_opacity, TfLut, TransferFunction};
 pub use volume::{Geometry, Histogram, Limits, Range, Rescale, ScalarType, Volume, Voxel, VoxelData};

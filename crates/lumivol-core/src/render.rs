@@ -152,3 +152,22 @@ impl Image {
         self.pixels.iter().flat_map(|p| p.map(|c| (c.clamp(0.0, 1.0) * 255.0 + 0.5) as u8)).collect()
     }
 }
+
+/// What a change of the scene touches; backends use it to recompute only what it invalidates
+/// (see [`crate::illum::Depends`]).
+pub use crate::illum::Depends as Change;
+
+/// One interface over every backend (CPU reference, wgpu): tests are written once against it.
+pub trait Renderer {
+    /// A name for messages, e.g. `"cpu (2 threads)"` or the GPU adapter's name.
+    fn name(&self) -> String;
+    /// Sets τ (re-bakes the lookup table, reclassifies empty space; the volume stays).
+    fn set_transfer_function(&mut self, tf: &crate::tf::TransferFunction) -> crate::Result<()>;
+    /// Renders a frame. A camera change alone reuses everything already computed.
+    fn render(
+        &mut self,
+        camera: &crate::camera::Camera,
+        params: &RenderParams,
+        progress: &dyn crate::progress::Progress,
+    ) -> crate::Result<Image>;
+}

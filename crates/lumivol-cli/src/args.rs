@@ -1,0 +1,154 @@
+//! The flags as the user writes them (no I/O here); `resolve` in the commands turns them into
+//! the library's configuration.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+/// lumivol: volume rendering with advanced illumination, on the CPU (and GPU).
+#[derive(Debug, Parser)]
+#[command(name = "lumivol", version, about)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Render a volume (or a built-in one) to a PNG image.
+    Render(Box<RenderArgs>),
+    /// Print a volume's dimensions, type, spacing, orientation, value range and histogram.
+    Info(InfoArgs),
+    /// List the built-in transfer-function presets and volumes.
+    Presets,
+}
+
+/// Where the volume comes from.
+#[derive(Debug, Args, Clone)]
+pub struct InputArgs {
+    /// Volume file or DICOM directory (.nii, .nii.gz, .nrrd, .nhdr, .mhd, .mha, .vtk, .vti,
+    /// .slc, DICOM). Without it, a built-in volume is rendered.
+    pub input: Option<PathBuf>,
+    /// Built-in volume when no INPUT is given: shepp-logan, marschner-lobb, ao-scene.
+    #[arg(long, default_value = "shepp-logan")]
+    pub builtin: String,
+    /// Edge length of the built-in volume in voxels.
+    #[arg(long, default_value_t = 128)]
+    pub builtin_size: usize,
+    /// Read INPUT as raw voxels with these dimensions, e.g. 256,256,128.
+    #[arg(long, value_name = "X,Y,Z")]
+    pub raw_dims: Option<String>,
+    /// Voxel type of a raw file: u8, i8, u16, i16, u32, i32, f32, f64.
+    #[arg(long, default_value = "u8")]
+    pub raw_type: String,
+    /// Voxel spacing of a raw file.
+    #[arg(long, value_name = "X,Y,Z", default_value = "1,1,1")]
+    pub raw_spacing: String,
+    /// A raw file is big-endian.
+    #[arg(long)]
+    pub raw_big_endian: bool,
+    /// Bytes to skip at the start of a raw file.
+    #[arg(long, default_value_t = 0)]
+    pub raw_header_bytes: u64,
+    /// Refuse volumes with more voxels than this (protects against hostile headers).
+    #[arg(long, default_value_t = 1usize << 31)]
+    pub max_voxels: usize,
+}
+
+/// Rendering mode.
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum ModeArg {
+    /// Direct volume rendering.
+    Dvr,
+    /// Isosurface at --iso.
+    Iso,
+    /// Maximum intensity projection.
+    Mip,
+}
+
+/// Shading.
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum ShadingArg {
+    /// τ's colour only.
+    None,
+    /// Gradient Blinn-Phong.
+    Phong,
+}
+
+/// `lumivol render`.
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    /// The volume.
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Output PNG.
+    #[arg(short, long, default_value = "lumivol.png")]
+    pub out: PathBuf,
+    /// Transfer function: our JSON or a ParaView preset JSON.
+    #[arg(long, conflicts_with = "preset")]
+    pub tf: Option<PathBuf>,
+    /// Built-in transfer function (see `lumivol presets`); default: `auto`, or the built-in
+    /// volume's own.
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// Image size.
+    #[arg(long, default_value = "512x512", value_name = "WxH")]
+    pub size: String,
+    /// Camera azimuth in degrees (VTK convention: eye at c + d·(sin az·cos el, −cos az·cos el, sin el)).
+    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
+    pub azimuth: f64,
+    /// Camera elevation in degrees.
+    #[arg(long, default_value_t = 20.0, allow_negative_numbers = true)]
+    pub elevation: f64,
+    /// Eye distance from the volume's centre in world units (default: the volume fits the view).
+    #[arg(long)]
+    pub distance: Option<f64>,
+    /// Vertical field of view in degrees.
+    #[arg(long, default_value_t = 30.0)]
+    pub fov: f64,
+    /// Orthographic projection.
+    #[arg(long)]
+    pub ortho: bool,
+    /// Step along the ray in voxels (of the smallest spacing).
+    #[arg(long, default_value_t = 0.5)]
+    pub step: f64,
+    /// Rendering mode.
+    #[arg(long, value_enum, default_value = "dvr")]
+    pub mode: ModeArg,
+    /// Iso-value in data units (e.g. HU) for --mode iso; default: where τ's opacity starts.
+    #[arg(long, allow_negative_numbers = true)]
+    pub iso: Option<f64>,
+    /// Shading.
+    #[arg(long, value_enum, default_value = "phong")]
+    pub shading: ShadingArg,
+    /// Light: `headlight` or a direction toward the light, X,Y,Z in world (LPS) axes.
+    #[arg(long, default_value = "headlight")]
+    pub light: String,
+    /// Background colour R,G,B in 0..1.
+    #[arg(long, default_value = "0,0,0")]
+    pub background: String,
+    /// Turn empty-space skipping off (for comparisons; the picture is the same).
+    #[arg(long)]
+    pub no_skip: bool,
+    /// Print a JSON line with the time of each stage.
+    #[arg(long)]
+    pub timings: bool,
+    /// Render this many frames (camera unchanged) and report each frame's time.
+    #[arg(long, default_value_t = 1)]
+    pub repeat: usize,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+/// `lumivol info`.
+#[derive(Debug, Args)]
+pub struct InfoArgs {
+    /// The volume.
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Histogram bins to summarise.
+    #[arg(long, default_value_t = 32)]
+    pub bins: usize,
+}

@@ -1,0 +1,152 @@
+//! `lumivol render`: resolve the flags, load, prepare, render, write the PNG.
+
+use crate::args::{ModeArg, RenderArgs, ShadingArg};
+use crate::input::{self, triplet};
+use anyhow::{bail, Context, Result};
+use glam::DVec3;
+use lumivol_core::camera::{Camera, Orbit};
+use lumivol_core::progress::NoProgress;
+use lumivol_core::render::{Image, Light, Mode, RenderParams, Renderer, Shading};
+use lumivol_cpu::CpuRenderer;
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Parses `WxH`.
+fn size(s: &str) -> Result<(usize, usize)> {
+    let (w, h) =
+        s.split_once(['x', 'X']).with_context(|| format!("--size {s:?}: expected WxH, e.g. 512x512"))?;
+    Ok((w.trim().parse().context("--size width")?, h.trim().parse().context("--size height")?))
+}
+
+/// Writes an 8-bit RGBA PNG.
+pub fn write_png(path: &Path, img: &Image) -> Result<()> {
+    let file = std::fs::File::create(path).with_context(|| format!("{}", path.display()))?;
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), img.width as u32, img.height as u32);
+    enc.set_color(png::ColorType::Rgba);
+    enc.set_depth(png::BitDepth::Eight);
+    let mut w = enc.write_header().with_context(|| format!("{}", path.display()))?;
+    w.write_image_data(&img.to_rgba8()).with_context(|| format!("{}", path.display()))?;
+    Ok(())
+}
+
+/// Peak resident memory of this process in MiB (Linux), or 0 where unknown.
+pub fn peak_rss_mib() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|kb| kb.parse::<f64>().ok())
+        })
+        .map(|kb| kb / 1024.0)
+        .unwrap_or(0.0)
+}
+
+/// Runs the command.
+pub fn run(a: &RenderArgs) -> Result<()> {
+    if let Some(n) = a.threads {
+        rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("--threads")?;
+    }
+    let (width, height) = size(&a.size)?;
+    let light = match a.light.as_str() {
+        "headlight" => Light::Headlight,
+        s => Light::Directional { direction: DVec3::from_array(triplet::<f64>(s, "--light")?) },
+    };
+    let bg = triplet::<f32>(&a.background, "--background")?;
+    if a.repeat == 0 {
+        bail!("--repeat must be at least 1");
+    }
+    let t_load = Instant::now();
+    let vol = input::load(&a.input)?;
+    let load_ms = t_load.elapsed().as_secs_f64() * 1e3;
+
+    let tf = input::transfer_function(a.tf.as_deref(), a.preset.as_deref(), &a.input, &vol)?;
+    let resolved = tf.resolved(vol.value_range());
+    let iso = a.iso.unwrap_or_else(|| resolved.opacity.iter().find(|p| p[1] > 0.0).map_or(0.0, |p| p[0]));
+    let params = RenderParams {
+        width,
+        height,
+        mode: match a.mode {
+            ModeArg::Dvr => Mode::Dvr,
+            ModeArg::Iso => Mode::Iso,
+            ModeArg::Mip => Mode::Mip,
+        },
+        step: a.step,
+        iso,
+        shading: match a.shading {
+            ShadingArg::None => Shading::None,
+            ShadingArg::Phong => Shading::Phong,
+        },
+        light,
+        background: [bg[0], bg[1], bg[2], 1.0],
+        empty_space_skipping: !a.no_skip,
+        ..RenderParams::default()
+    };
+    params.validate()?;
+    let orbit = Orbit {
+        azimuth: a.azimuth,
+        elevation: a.elevation,
+        distance: a.distance,
+        fov_y_deg: a.fov,
+        orthographic: a.ortho,
+    };
+    if !(a.fov > 0.0 && a.fov < 180.0) {
+        bail!("--fov {} must be between 0 and 180 degrees", a.fov);
+    }
+    let (lo, hi) = vol.world_bounds();
+    let camera =
+        Camera::orbit(&orbit, vol.world_center(), (hi - lo).length() * 0.5, width as f64 / height as f64);
+
+    let t_pre = Instant::now();
+    let vol = Arc::new(vol);
+    let mut renderer = CpuRenderer::new(vol.clone())?;
+    renderer.set_transfer_function(&tf)?;
+    let preprocess_ms = t_pre.elapsed().as_secs_f64() * 1e3;
+
+    let bar = crate::progress::Bar::new();
+    let mut frames_ms = Vec::with_capacity(a.repeat);
+    let mut image = None;
+    for i in 0..a.repeat {
+        let t = Instant::now();
+        let img = if i == 0 {
+            renderer.render(&camera, &params, &bar)?
+        } else {
+            renderer.render(&camera, &params, &NoProgress)?
+        };
+        frames_ms.push(t.elapsed().as_secs_f64() * 1e3);
+        image = Some(img);
+    }
+    let image = image.context("no frame rendered")?;
+    write_png(&a.out, &image)?;
+    if a.timings {
+        let stats = renderer.last_stats();
+        let mut sorted = frames_ms.clone();
+        sorted.sort_by(f64::total_cmp);
+        let best = sorted[0];
+        let line = serde_json::json!({
+            "input": vol.name,
+            "dims": vol.dims(),
+            "type": vol.scalar_type().name(),
+            "renderer": renderer.name(),
+            "size": [width, height],
+            "step": a.step,
+            "mode": format!("{:?}", params.mode).to_lowercase(),
+            "shading": format!("{:?}", params.shading).to_lowercase(),
+            "load_ms": load_ms,
+            "preprocess_ms": preprocess_ms,
+            "render_ms": frames_ms,
+            "render_min_ms": best,
+            "render_median_ms": sorted[sorted.len() / 2],
+            "samples": stats.samples,
+            "samples_per_s": stats.samples as f64 / (best / 1e3),
+            "occupied_bricks": renderer.occupied_fraction(),
+            "peak_rss_mib": peak_rss_mib(),
+        });
+        println!("{line}");
+    } else {
+        eprintln!("wrote {} ({}x{}, {})", a.out.display(), width, height, renderer.name());
+    }
+    Ok(())
+}

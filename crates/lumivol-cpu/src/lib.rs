@@ -1,0 +1,240 @@
+//! # lumivol-cpu
+//!
+//! The CPU reference renderer: the readable specification that every GPU path is checked
+//! against, and the path users without a GPU run. It ray-casts the volume in its own voxel
+//! type ([`sample`]), composites front to back with early ray termination and empty-space
+//! skipping over the core's brick grid ([`raycast`]), and shades with Blinn-Phong
+//! ([`shading`]). Work is split into 16×16 pixel tiles run in parallel by rayon; each pixel
+//! depends on nothing but its ray, so the output is the same for any thread count.
+//!
+//! Frame flow: [`CpuRenderer::new`] builds the brick grid once per volume;
+//! [`Renderer::set_transfer_function`] bakes τ into a lookup table and classifies the grid;
+//! [`Renderer::render`] only casts rays, so a camera move recomputes nothing else.
+//!
+//! This crate must never depend on a GPU API, a file format or a terminal.
+#![warn(missing_docs)]
+
+mod raycast;
+pub mod sample;
+pub mod shading;
+
+use glam::{DMat3, Vec3};
+use lumivol_core::camera::Camera;
+use lumivol_core::grid::BrickGrid;
+use lumivol_core::progress::Progress;
+use lumivol_core::render::{Image, Light, Mode, RenderParams, Renderer};
+use lumivol_core::tf::{TfLut, TransferFunction};
+use lumivol_core::{with_voxels, CoreError, Range, Result, Volume, Voxel};
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+
+use raycast::{FrameCtx, IndexRay};
+use sample::Sampler;
+
+/// Pixels per tile edge.
+const TILE: usize = 16;
+
+/// Counters of the last frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RenderStats {
+    /// Rays cast (pixels).
+    pub rays: u64,
+    /// Volume samples reconstructed (trilinear), excluding gradient fetches.
+    pub samples: u64,
+}
+
+/// The CPU ray caster over one volume.
+pub struct CpuRenderer {
+    volume: Arc<Volume>,
+    grid: BrickGrid,
+    raw_range: Range,
+    lut: Option<TfLut>,
+    occupancy: Vec<bool>,
+    last: RenderStats,
+}
+
+impl CpuRenderer {
+    /// Prepares a renderer: checks the volume can be ray-cast (at least 2 voxels along every
+    /// axis) and builds its brick grid.
+    pub fn new(volume: Arc<Volume>) -> Result<CpuRenderer> {
+        let d = volume.dims();
+        if d.iter().any(|&n| n < 2) {
+            return Err(CoreError::InvalidVolume(format!(
+                "{}x{}x{} cannot be ray-cast: every dimension needs at least 2 voxels",
+                d[0], d[1], d[2]
+            )));
+        }
+        let grid = BrickGrid::new(&volume);
+        let raw_range = volume.raw_range();
+        Ok(CpuRenderer {
+            volume,
+            grid,
+            raw_range,
+            lut: None,
+            occupancy: vec![],
+            last: RenderStats::default(),
+        })
+    }
+
+    /// The volume.
+    pub fn volume(&self) -> &Arc<Volume> {
+        &self.volume
+    }
+
+    /// Counters of the last frame.
+    pub fn last_stats(&self) -> RenderStats {
+        self.last
+    }
+
+    /// Fraction of bricks τ leaves non-empty (for `--timings` and docs).
+    pub fn occupied_fraction(&self) -> f64 {
+        if self.occupancy.is_empty() {
+            return 1.0;
+        }
+        self.occupancy.iter().filter(|&&b| b).count() as f64 / self.occupancy.len() as f64
+    }
+}
+
+impl Renderer for CpuRenderer {
+    fn name(&self) -> String {
+        format!("cpu ({} threads)", rayon::current_num_threads())
+    }
+
+    fn set_transfer_function(&mut self, tf: &TransferFunction) -> Result<()> {
+        let lut = TfLut::new(tf, self.raw_range, self.volume.rescale, self.volume.value_range())?;
+        self.occupancy = self.grid.classify(&lut);
+        self.lut = Some(lut);
+        Ok(())
+    }
+
+    fn render(&mut self, camera: &Camera, params: &RenderParams, progress: &dyn Progress) -> Result<Image> {
+        params.validate()?;
+        let lut = self
+            .lut
+            .as_ref()
+            .ok_or_else(|| CoreError::InvalidParameter("no transfer function set before rendering".into()))?;
+        let (image, stats) = with_voxels!(self.volume.data(), v => {
+            render_typed(v.as_slice(), &self.volume, &self.grid, lut, &self.occupancy, camera, params, progress)
+        })?;
+        self.last = stats;
+        Ok(image)
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn render_typed<T: Voxel>(
+    data: &[T],
+    vol: &Volume,
+    grid: &BrickGrid,
+    lut: &TfLut,
+    dvr_occupancy: &[bool],
+    camera: &Camera,
+    p: &RenderParams,
+    progress: &dyn Progress,
+) -> Result<(Image, RenderStats)> {
+    let sampler = Sampler::new(data, vol.dims())
+        .ok_or_else(|| CoreError::InvalidVolume("volume too small to sample".into()))?;
+    let geo = &vol.geometry;
+    let lin = geo.index_to_world_linear();
+    let w2i: DMat3 = lin.inverse();
+    let min_spacing = geo.spacing.min_element();
+    let dt = (p.step * min_spacing) as f32;
+    let (_, _, forward) = camera.basis();
+    let to_light = match p.light {
+        Light::Headlight => -forward,
+        Light::Directional { direction } => direction.normalize(),
+    }
+    .as_vec3();
+    // Step 1: per-mode tables and brick occupancy.
+    let rs = vol.rescale;
+    let raw_iso = ((p.iso - rs.intercept) / rs.slope) as f32;
+    let iso_occupancy;
+    let occupancy = match p.mode {
+        Mode::Dvr => dvr_occupancy,
+        Mode::Iso => {
+            iso_occupancy = grid.classify_iso(raw_iso);
+            &iso_occupancy
+        }
+        Mode::Mip => &[][..],
+    };
+    let lut_step = lut.for_step(p.step as f32);
+    let ic = lut.rgba[lut.index(raw_iso)];
+    let d = vol.dims();
+    let ctx = FrameCtx {
+        mode: p.mode,
+        shading: p.shading,
+        material: p.material,
+        lut_step: &lut_step,
+        lut,
+        grid,
+        occupancy,
+        skip: p.empty_space_skipping,
+        dt,
+        step_vox: p.step as f32,
+        box_max: Vec3::new((d[0] - 1) as f32, (d[1] - 1) as f32, (d[2] - 1) as f32),
+        grad_to_world: w2i.transpose().as_mat3(),
+        to_light,
+        ert: p.ert_threshold,
+        raw_iso,
+        iso_sign: rs.slope.signum() as f32,
+        iso_color: [ic[0], ic[1], ic[2], 1.0],
+    };
+    // Step 2: cast the rays of every tile in parallel.
+    let (w, h) = (p.width, p.height);
+    let tiles_x = w.div_ceil(TILE);
+    let tiles = tiles_x * h.div_ceil(TILE);
+    progress.start("render", tiles as u64);
+    let samples = AtomicU64::new(0);
+    let bg = p.background;
+    let rays = camera.rays(w, h);
+    let results: Vec<Vec<([f32; 4], f32)>> = (0..tiles)
+        .into_par_iter()
+        .map(|tile| {
+            if progress.cancelled() {
+                return Err(CoreError::Cancelled);
+            }
+            let (tx, ty) = ((tile % tiles_x) * TILE, (tile / tiles_x) * TILE);
+            let mut out = Vec::with_capacity(TILE * TILE);
+            let mut n = 0u64;
+            for y in ty..(ty + TILE).min(h) {
+                for x in tx..(tx + TILE).min(w) {
+                    let r = rays.ray(x as f64, y as f64);
+                    let o = (w2i * (r.origin - geo.origin)).as_vec3();
+                    let dir = (w2i * r.dir).as_vec3();
+                    let ray = IndexRay { o, d: dir, inv_d: dir.recip(), to_eye: -r.dir.as_vec3() };
+                    let res = raycast::cast(&sampler, &ctx, &ray);
+                    n += res.samples as u64;
+                    // Step 3: composite over the background.
+                    let c = res.rgba;
+                    let a = 1.0 - c[3];
+                    let px = [
+                        c[0] + a * bg[0] * bg[3],
+                        c[1] + a * bg[1] * bg[3],
+                        c[2] + a * bg[2] * bg[3],
+                        c[3] + a * bg[3],
+                    ];
+                    out.push((px, res.depth));
+                }
+            }
+            samples.fetch_add(n, Ordering::Relaxed);
+            progress.advance(1);
+            Ok(out)
+        })
+        .collect::<Result<_>>()?;
+    progress.finish();
+    // Step 4: assemble the tiles.
+    let mut pixels = vec![[0f32; 4]; w * h];
+    let mut depth = vec![f32::INFINITY; w * h];
+    for (tile, out) in results.into_iter().enumerate() {
+        let (tx, ty) = ((tile % tiles_x) * TILE, (tile / tiles_x) * TILE);
+        let tw = (tx + TILE).min(w) - tx;
+        for (j, (px, dp)) in out.into_iter().enumerate() {
+            let (x, y) = (tx + j % tw, ty + j / tw);
+            pixels[x + y * w] = px;
+            depth[x + y * w] = dp;
+        }
+    }
+    let stats = RenderStats { rays: (w * h) as u64, samples: samples.into_inner() };
+    Ok((Image { width: w, height: h, pixels, depth }, stats))
+}

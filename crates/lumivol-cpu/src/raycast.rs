@@ -1,0 +1,300 @@
+//! The ray caster's per-ray loops, one per [`Mode`], in voxel-index space.
+//!
+//! A world ray `o + t·d` (d unit, t in world units) is mapped to index space once per ray; the
+//! march steps `t` by `Δt = step · min(spacing)`, so every step is the same world length and
+//! one opacity-corrected τ table serves all samples (a last partial step is corrected exactly).
+
+use crate::sample::Sampler;
+use crate::shading::blinn_phong;
+use glam::{Mat3, Vec3};
+use lumivol_core::correct_opacity;
+use lumivol_core::grid::{BrickGrid, BRICK};
+use lumivol_core::render::{Material, Mode, Shading};
+use lumivol_core::tf::TfLut;
+use lumivol_core::Voxel;
+
+/// Everything a ray needs that does not change within a frame.
+pub(crate) struct FrameCtx<'a> {
+    pub mode: Mode,
+    pub shading: Shading,
+    pub material: Material,
+    /// τ corrected for the step, premultiplied: `[α_Δ·rgb, α_Δ]`.
+    pub lut_step: &'a [[f32; 4]],
+    /// τ as set (uncorrected α), for partial steps, MIP and iso colours.
+    pub lut: &'a TfLut,
+    pub grid: &'a BrickGrid,
+    /// Brick occupancy for the mode (DVR: τ-classified; iso: range holds the iso-value).
+    pub occupancy: &'a [bool],
+    pub skip: bool,
+    /// World step.
+    pub dt: f32,
+    /// Step in reference lengths (voxels of the smallest spacing).
+    pub step_vox: f32,
+    /// Index-space upper corner (n − 1 per axis).
+    pub box_max: Vec3,
+    /// Maps an index-space gradient to a world-space one: `(D·diag(s))^{-T}`.
+    pub grad_to_world: Mat3,
+    /// Unit vector toward the light, world.
+    pub to_light: Vec3,
+    pub ert: f32,
+    /// Raw iso-value and the sign that makes "inside" positive.
+    pub raw_iso: f32,
+    pub iso_sign: f32,
+    /// Premultiplied colour of the isosurface, `[r, g, b, 1]`.
+    pub iso_color: [f32; 4],
+}
+
+/// What one ray returns.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RayResult {
+    /// Premultiplied colour and opacity.
+    pub rgba: [f32; 4],
+    /// First contributing ray parameter, or infinity.
+    pub depth: f32,
+    /// Samples reconstructed.
+    pub samples: u32,
+}
+
+/// The ray in index space: `p(t) = o + t·d` for world parameter t.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct IndexRay {
+    pub o: Vec3,
+    pub d: Vec3,
+    pub inv_d: Vec3,
+    /// Unit vector toward the eye, world (for shading).
+    pub to_eye: Vec3,
+}
+
+impl IndexRay {
+    /// Entry and exit parameters of the box `[0, max]`, or `None` if the ray misses it.
+    pub fn clip(&self, max: Vec3) -> Option<(f32, f32)> {
+        let t0 = (Vec3::ZERO - self.o) * self.inv_d;
+        let t1 = (max - self.o) * self.inv_d;
+        let near = t0.min(t1).max_element().max(0.0);
+        let far = t0.max(t1).min_element();
+        (far > near && near.is_finite() && far.is_finite()).then_some((near, far))
+    }
+}
+
+/// `⌈x⌉` for x ≥ 0 without a libm call.
+#[inline(always)]
+fn ceil_pos(x: f32) -> u32 {
+    let i = x as u32;
+    i + ((i as f32) < x) as u32
+}
+
+/// Walks the bricks the ray crosses between `t0` and `t1` with a 3D DDA (Amanatides & Woo
+/// 1987; pbrt-v4's majorant-grid walk), calling `visit(brick, t_enter, t_exit)` in front-to-back
+/// order until it returns `false`.
+#[inline(always)]
+fn walk_bricks(
+    grid: &BrickGrid,
+    ray: &IndexRay,
+    t0: f32,
+    t1: f32,
+    mut visit: impl FnMut(usize, f32, f32) -> bool,
+) {
+    let b = BRICK as f32;
+    let p = ray.o + ray.d * t0;
+    let mut cell = grid.brick_of(p.to_array()).map(|c| c as i32);
+    let dims = grid.dims.map(|d| d as i32);
+    let mut step = [0i32; 3];
+    let mut t_max = [f32::INFINITY; 3];
+    let mut t_delta = [f32::INFINITY; 3];
+    for a in 0..3 {
+        if ray.d[a] > 0.0 {
+            step[a] = 1;
+            t_max[a] = ((cell[a] + 1) as f32 * b - ray.o[a]) * ray.inv_d[a];
+            t_delta[a] = b * ray.inv_d[a];
+        } else if ray.d[a] < 0.0 {
+            step[a] = -1;
+            t_max[a] = (cell[a] as f32 * b - ray.o[a]) * ray.inv_d[a];
+            t_delta[a] = -b * ray.inv_d[a];
+        }
+    }
+    let mut t_enter = t0;
+    loop {
+        let axis = if t_max[0] < t_max[1] {
+            if t_max[0] < t_max[2] {
+                0
+            } else {
+                2
+            }
+        } else if t_max[1] < t_max[2] {
+            1
+        } else {
+            2
+        };
+        let t_exit = t_max[axis].min(t1);
+        let idx = (cell[0] + dims[0] * (cell[1] + dims[1] * cell[2])) as usize;
+        if t_exit > t_enter && !visit(idx, t_enter, t_exit) {
+            return;
+        }
+        if t_exit >= t1 {
+            return;
+        }
+        cell[axis] += step[axis];
+        if cell[axis] < 0 || cell[axis] >= dims[axis] {
+            return;
+        }
+        t_enter = t_exit;
+        t_max[axis] += t_delta[axis];
+    }
+}
+
+/// Casts one ray of `mode` through the volume sampled by `s`.
+#[inline(always)]
+pub(crate) fn cast<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay) -> RayResult {
+    let none = RayResult { rgba: [0.0; 4], depth: f32::INFINITY, samples: 0 };
+    let Some((t0, t1)) = ray.clip(f.box_max) else { return none };
+    match f.mode {
+        Mode::Dvr => march_dvr(s, f, ray, t0, t1),
+        Mode::Iso => march_iso(s, f, ray, t0, t1),
+        Mode::Mip => march_mip(s, f, ray, t0, t1),
+    }
+}
+
+/// The gradient at `p`, in world space.
+#[inline]
+fn world_gradient<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, p: Vec3) -> Vec3 {
+    f.grad_to_world * Vec3::from(s.gradient(p.to_array()))
+}
+
+/// Direct volume rendering: front-to-back compositing `C += (1−A)·α·c, A += (1−A)·α`
+/// (TECHNIQUES.md §0), with empty-space skipping and early ray termination.
+fn march_dvr<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t0: f32, t1: f32) -> RayResult {
+    let mut acc = [0f32; 4];
+    let mut depth = f32::INFINITY;
+    let mut samples = 0u32;
+    // Samples sit at t0 + k·Δt whatever is skipped, so skipping never moves them.
+    let n_full = ((t1 - t0) / f.dt) as u32;
+    walk_bricks(f.grid, ray, t0, t1, |brick, t_in, t_out| {
+        // Step 1: skip bricks that τ maps to zero opacity.
+        if f.skip && !f.occupancy[brick] {
+            return true;
+        }
+        let k_end = ceil_pos((t_out - t0) / f.dt).min(n_full + 1);
+        for k in ceil_pos((t_in - t0) / f.dt)..k_end {
+            let t = t0 + k as f32 * f.dt;
+            // Step 2: the length this sample stands for (the last one may be partial).
+            let seg = if k < n_full { f.dt } else { t1 - t };
+            if seg <= f.dt * 1e-4 {
+                break;
+            }
+            // Step 3: reconstruct and classify.
+            let p = ray.o + ray.d * t;
+            let v = s.trilinear(p.to_array());
+            samples += 1;
+            let i = f.lut.index(v);
+            let mut c = f.lut_step[i];
+            if c[3] <= 0.0 {
+                continue;
+            }
+            if seg < f.dt {
+                let e = f.lut.rgba[i];
+                let a = correct_opacity(e[3], f.step_vox * seg / f.dt);
+                c = [e[0] * a, e[1] * a, e[2] * a, a];
+            }
+            if depth.is_infinite() {
+                depth = t;
+            }
+            // Step 4: shade from the gradient.
+            if f.shading == Shading::Phong {
+                let g = world_gradient(s, f, p);
+                c = blinn_phong(c, g, f.to_light, ray.to_eye, &f.material);
+            }
+            // Step 5: composite front to back; stop once nearly opaque.
+            let w = 1.0 - acc[3];
+            for j in 0..4 {
+                acc[j] += w * c[j];
+            }
+            if acc[3] >= f.ert {
+                return false;
+            }
+        }
+        true
+    });
+    RayResult { rgba: acc, depth, samples }
+}
+
+/// Isosurface: the first sample at or beyond the iso-value, refined by bisection between it and
+/// the sample before, shaded with the gradient there.
+fn march_iso<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t0: f32, t1: f32) -> RayResult {
+    let inside = |v: f32| (v - f.raw_iso) * f.iso_sign;
+    let mut samples = 0u32;
+    let n = ceil_pos((t1 - t0) / f.dt);
+    let mut prev: Option<f32> = None;
+    let mut hit: Option<f32> = None;
+    walk_bricks(f.grid, ray, t0, t1, |brick, t_in, t_out| {
+        // Step 1: skip bricks whose value range does not hold the iso-value.
+        if f.skip && !f.occupancy[brick] {
+            return true;
+        }
+        let k_end = ceil_pos((t_out - t0) / f.dt).min(n + 1);
+        for k in ceil_pos((t_in - t0) / f.dt)..k_end {
+            let t = (t0 + k as f32 * f.dt).min(t1);
+            samples += 1;
+            if inside(s.trilinear((ray.o + ray.d * t).to_array())) >= 0.0 {
+                // Step 2: bisection between the last sample outside and this one.
+                let mut th = t;
+                if let Some(mut tl) = prev {
+                    for _ in 0..12 {
+                        let tm = 0.5 * (tl + th);
+                        samples += 1;
+                        if inside(s.trilinear((ray.o + ray.d * tm).to_array())) >= 0.0 {
+                            th = tm;
+                        } else {
+                            tl = tm;
+                        }
+                    }
+                }
+                hit = Some(th);
+                return false;
+            }
+            prev = Some(t);
+        }
+        true
+    });
+    let Some(th) = hit else {
+        return RayResult { rgba: [0.0; 4], depth: f32::INFINITY, samples };
+    };
+    // Step 3: shade at the refined hit.
+    let rgba = match f.shading {
+        Shading::None => f.iso_color,
+        Shading::Phong => {
+            let g = world_gradient(s, f, ray.o + ray.d * th);
+            blinn_phong(f.iso_color, g, f.to_light, ray.to_eye, &f.material)
+        }
+    };
+    RayResult { rgba, depth: th, samples }
+}
+
+/// Maximum intensity projection, coloured by τ at the maximum (α uncorrected: there is no
+/// compositing). Bricks whose maximum cannot beat the running maximum are skipped.
+fn march_mip<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t0: f32, t1: f32) -> RayResult {
+    let mut best = f32::NEG_INFINITY;
+    let mut depth = f32::INFINITY;
+    let mut samples = 0u32;
+    let n = ceil_pos((t1 - t0) / f.dt);
+    walk_bricks(f.grid, ray, t0, t1, |brick, t_in, t_out| {
+        if f.skip && f.grid.ranges[brick][1] <= best {
+            return true;
+        }
+        let k_end = ceil_pos((t_out - t0) / f.dt).min(n + 1);
+        for k in ceil_pos((t_in - t0) / f.dt)..k_end {
+            let t = (t0 + k as f32 * f.dt).min(t1);
+            let v = s.trilinear((ray.o + ray.d * t).to_array());
+            samples += 1;
+            if v > best {
+                best = v;
+                depth = t;
+            }
+        }
+        true
+    });
+    if best == f32::NEG_INFINITY {
+        return RayResult { rgba: [0.0; 4], depth, samples };
+    }
+    let e = f.lut.rgba[f.lut.index(best)];
+    RayResult { rgba: [e[0] * e[3], e[1] * e[3], e[2] * e[3], e[3]], depth, samples }
+}

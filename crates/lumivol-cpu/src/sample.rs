@@ -1,0 +1,119 @@
+//! Reconstruction: trilinear interpolation of the voxels and central-difference gradients,
+//! in voxel-index space, on the volume's own voxel type.
+
+use lumivol_core::Voxel;
+
+/// A view of a volume's voxels for sampling. Positions are voxel indices (voxel centres at
+/// integers), inside `[0, n−1]` on each axis; callers clamp.
+#[derive(Debug, Clone, Copy)]
+pub struct Sampler<'a, T> {
+    data: &'a [T],
+    dims: [usize; 3],
+    /// Largest valid cell origin per axis (n − 2), as f32.
+    max_cell: [f32; 3],
+    stride_y: usize,
+    stride_z: usize,
+}
+
+impl<'a, T: Voxel> Sampler<'a, T> {
+    /// Wraps `data` of `dims` (every dimension ≥ 2, `data.len()` = product; the renderer
+    /// checks both before it builds a sampler).
+    pub fn new(data: &'a [T], dims: [usize; 3]) -> Option<Self> {
+        if dims.iter().any(|&d| d < 2) || data.len() != dims[0] * dims[1] * dims[2] {
+            return None;
+        }
+        Some(Sampler {
+            data,
+            dims,
+            max_cell: dims.map(|d| (d - 2) as f32),
+            stride_y: dims[0],
+            stride_z: dims[0] * dims[1],
+        })
+    }
+
+    /// The dimensions.
+    pub fn dims(&self) -> [usize; 3] {
+        self.dims
+    }
+
+    #[inline(always)]
+    fn at(&self, i: usize) -> f32 {
+        // SAFETY: every caller derives `i` from cell origins clamped to [0, n−2] plus offsets of
+        // at most one stride per axis, so `i` < nx·ny·nz = data.len() (checked in `new`).
+        debug_assert!(i < self.data.len());
+        unsafe { self.data.get_unchecked(i) }.to_f32()
+    }
+
+    /// The raw value at voxel position `p` by trilinear interpolation; `p` is clamped into
+    /// the volume.
+    #[inline(always)]
+    pub fn trilinear(&self, p: [f32; 3]) -> f32 {
+        let mut c = [0usize; 3];
+        let mut f = [0f32; 3];
+        for a in 0..3 {
+            // Clamp into [0, n−1]; truncation is the floor there (and needs no libm call).
+            let x = p[a].max(0.0).min(self.max_cell[a] + 1.0);
+            let i = (x as u32).min(self.max_cell[a] as u32);
+            c[a] = i as usize;
+            f[a] = x - i as f32;
+        }
+        let base = c[0] + self.stride_y * c[1] + self.stride_z * c[2];
+        let (sy, sz) = (self.stride_y, self.stride_z);
+        let v000 = self.at(base);
+        let v100 = self.at(base + 1);
+        let v010 = self.at(base + sy);
+        let v110 = self.at(base + sy + 1);
+        let v001 = self.at(base + sz);
+        let v101 = self.at(base + sz + 1);
+        let v011 = self.at(base + sz + sy);
+        let v111 = self.at(base + sz + sy + 1);
+        let x00 = v000 + f[0] * (v100 - v000);
+        let x10 = v010 + f[0] * (v110 - v010);
+        let x01 = v001 + f[0] * (v101 - v001);
+        let x11 = v011 + f[0] * (v111 - v011);
+        let y0 = x00 + f[1] * (x10 - x00);
+        let y1 = x01 + f[1] * (x11 - x01);
+        y0 + f[2] * (y1 - y0)
+    }
+
+    /// The gradient of the raw field at `p` in index space, by central differences of the
+    /// trilinear reconstruction one voxel either side (one-sided at the volume's faces).
+    #[inline]
+    pub fn gradient(&self, p: [f32; 3]) -> [f32; 3] {
+        let mut g = [0f32; 3];
+        for a in 0..3 {
+            let hi_lim = self.max_cell[a] + 1.0;
+            let lo = (p[a] - 1.0).max(0.0);
+            let hi = (p[a] + 1.0).min(hi_lim);
+            let mut q0 = p;
+            let mut q1 = p;
+            q0[a] = lo;
+            q1[a] = hi;
+            let h = hi - lo;
+            g[a] = if h > 0.0 { (self.trilinear(q1) - self.trilinear(q0)) / h } else { 0.0 };
+        }
+        g
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn trilinear_reproduces_a_linear_field_exactly() {
+        let d = [5, 4, 3];
+        let f = |x: f32, y: f32, z: f32| 2.0 * x - 3.0 * y + 5.0 * z + 1.0;
+        let data: Vec<f32> =
+            (0..60).map(|i| f((i % 5) as f32, ((i / 5) % 4) as f32, (i / 20) as f32)).collect();
+        let s = Sampler::new(&data, d).unwrap();
+        for p in [[0.0, 0.0, 0.0], [1.3, 2.7, 0.2], [4.0, 3.0, 2.0], [3.99, 0.01, 1.5]] {
+            assert!((s.trilinear(p) - f(p[0], p[1], p[2])).abs() < 1e-4, "{p:?}");
+            let g = s.gradient(p);
+            assert!((g[0] - 2.0).abs() < 1e-4 && (g[1] + 3.0).abs() < 1e-4 && (g[2] - 5.0).abs() < 1e-4);
+        }
+        // Clamped outside.
+        assert!((s.trilinear([-3.0, 0.0, 0.0]) - f(0.0, 0.0, 0.0)).abs() < 1e-5);
+        assert!(Sampler::new(&data, [60, 1, 1]).is_none());
+    }
+}

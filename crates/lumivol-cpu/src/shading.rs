@@ -1,0 +1,60 @@
+//! Local shading: Blinn-Phong from the gradient (TECHNIQUES.md §0, "diffuse surface shading").
+
+use glam::Vec3;
+use lumivol_core::render::Material;
+
+/// Shades a premultiplied sample `c = [α·r, α·g, α·b, α]` with Blinn-Phong:
+/// `rgb = c_rgb·(k_a + k_d·max(n·l, 0)) + α·k_s·max(n·h, 0)^p`, white specular.
+///
+/// `normal` is the world gradient (any length; flipped to face the viewer, so both sides of a
+/// surface are lit); `to_light` and `to_eye` are unit vectors. Where the gradient vanishes
+/// (`normal` = 0, a homogeneous region) the sample is lit as if it faced the light, without
+/// highlight.
+#[inline]
+pub fn blinn_phong(c: [f32; 4], normal: Vec3, to_light: Vec3, to_eye: Vec3, m: &Material) -> [f32; 4] {
+    let len2 = normal.length_squared();
+    let (diffuse, spec) = if len2 > 0.0 {
+        let mut n = normal * len2.sqrt().recip();
+        // Step 1: face the viewer.
+        if n.dot(to_eye) < 0.0 {
+            n = -n;
+        }
+        // Step 2: Lambert term.
+        let d = n.dot(to_light).max(0.0);
+        // Step 3: Blinn's half vector for the highlight.
+        let s = if d > 0.0 && m.specular > 0.0 {
+            let h = (to_light + to_eye).normalize_or_zero();
+            m.specular * n.dot(h).max(0.0).powf(m.shininess)
+        } else {
+            0.0
+        };
+        (d, s)
+    } else {
+        (1.0, 0.0)
+    };
+    let k = m.ambient + m.diffuse * diffuse;
+    [c[0] * k + c[3] * spec, c[1] * k + c[3] * spec, c[2] * k + c[3] * spec, c[3]]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lambert_and_highlight() {
+        let m = Material { ambient: 0.1, diffuse: 0.9, specular: 0.5, shininess: 8.0 };
+        let c = [0.5, 0.5, 0.5, 0.5];
+        // Facing the light and the eye: full diffuse and full highlight.
+        let s = blinn_phong(c, Vec3::Z, Vec3::Z, Vec3::Z, &m);
+        assert!((s[0] - (0.5 * 1.0 + 0.5 * 0.5)).abs() < 1e-6);
+        // Grazing light: ambient only.
+        let s = blinn_phong(c, Vec3::Z, Vec3::X, Vec3::Z, &m);
+        assert!((s[0] - 0.05).abs() < 1e-6);
+        // A normal facing away is flipped toward the eye.
+        let s = blinn_phong(c, -Vec3::Z, Vec3::Z, Vec3::Z, &m);
+        assert!((s[0] - 0.75).abs() < 1e-6);
+        // No gradient: lit head-on, no highlight.
+        let s = blinn_phong(c, Vec3::ZERO, Vec3::Z, Vec3::Z, &m);
+        assert!((s[0] - 0.5).abs() < 1e-6 && s[3] == 0.5);
+    }
+}
