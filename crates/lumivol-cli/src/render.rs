@@ -103,6 +103,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     let vol = Arc::new(vol);
     let mut renderer = CpuRenderer::new(vol.clone())?;
     renderer.set_transfer_function(&tf)?;
+    renderer.prepare(&params);
     let preprocess_ms = t_pre.elapsed().as_secs_f64() * 1e3;
 
     let bar = crate::progress::Bar::new();

@@ -28,7 +28,7 @@ impl BrickGrid {
         let d = vol.dims();
         let cells = d.map(|n| (n - 1).max(1));
         let dims = cells.map(|c| c.div_ceil(BRICK));
-        let mut ranges = vec![[f32::INFINITY, f32::NEG_INFINITY]; dims[0] * dims[1] * dims[2]];
+        let mut ranges = vec![[0f32; 2]; dims[0] * dims[1] * dims[2]];
         with_voxels!(vol.data(), v => build(v, d, dims, &mut ranges));
         BrickGrid { dims, ranges }
     }
@@ -58,36 +58,30 @@ impl BrickGrid {
 }
 
 fn build<T: Voxel>(v: &[T], d: [usize; 3], bd: [usize; 3], ranges: &mut [[f32; 2]]) {
-    // Each voxel belongs to every brick whose cells touch it: along an axis, voxel i touches
-    // bricks (i-1)/B and i/B (when they differ and exist).
-    for z in 0..d[2] {
-        let bz = touching(z, bd[2]);
-        for y in 0..d[1] {
-            let by = touching(y, bd[1]);
-            let row = &v[d[0] * (y + d[1] * z)..][..d[0]];
-            for (x, val) in row.iter().enumerate() {
-                let val = val.to_f32();
-                let bx = touching(x, bd[0]);
-                for &kz in bz.iter().flatten() {
-                    for &ky in by.iter().flatten() {
-                        for &kx in bx.iter().flatten() {
-                            let r = &mut ranges[kx + bd[0] * (ky + bd[1] * kz)];
-                            r[0] = r[0].min(val);
-                            r[1] = r[1].max(val);
+    // Brick (bx, by, bz) covers cells [B·b, B·b + B) and so voxels B·b ..= B·b + B (clamped):
+    // one voxel of overlap with the next brick, so a trilinear sample in its cells stays in range.
+    for bz in 0..bd[2] {
+        let z1 = (bz * BRICK + BRICK).min(d[2] - 1);
+        for by in 0..bd[1] {
+            let y1 = (by * BRICK + BRICK).min(d[1] - 1);
+            for bx in 0..bd[0] {
+                let x0 = bx * BRICK;
+                let x1 = (x0 + BRICK).min(d[0] - 1);
+                let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+                for z in bz * BRICK..=z1 {
+                    for y in by * BRICK..=y1 {
+                        let row = &v[d[0] * (y + d[1] * z)..][x0..=x1];
+                        for &x in row {
+                            let x = x.to_f32();
+                            lo = lo.min(x);
+                            hi = hi.max(x);
                         }
                     }
                 }
+                ranges[bx + bd[0] * (by + bd[1] * bz)] = [lo, hi];
             }
         }
     }
-}
-
-/// The (at most two) bricks along one axis whose cells touch voxel `i`.
-#[inline]
-fn touching(i: usize, n: usize) -> [Option<usize>; 2] {
-    let a = (i / BRICK).min(n - 1);
-    let b = if i % BRICK == 0 && i > 0 { Some((i / BRICK - 1).min(n - 1)) } else { None };
-    [Some(a), b.filter(|&b| b != a)]
 }
 
 #[cfg(test)]

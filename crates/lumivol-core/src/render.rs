@@ -42,6 +42,20 @@ pub enum Light {
     },
 }
 
+/// How shading gets the gradient ∇f.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Gradient {
+    /// Central differences of the trilinear reconstruction at every shaded sample (six extra
+    /// samples; exact to the reconstruction, no memory).
+    Central,
+    /// A normal volume precomputed once per data set (unit world-space normals quantised to
+    /// 8 bits per component, 4 bytes per voxel), trilinearly interpolated: one fetch per
+    /// shaded sample instead of six.
+    #[default]
+    Precomputed,
+}
+
 /// Blinn-Phong coefficients.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Material {
@@ -79,6 +93,8 @@ pub struct RenderParams {
     pub shading: Shading,
     /// The light.
     pub light: Light,
+    /// Where shading gets its gradients.
+    pub gradient: Gradient,
     /// The material.
     pub material: Material,
     /// Background colour, RGBA in 0..1, composited behind the volume.
@@ -99,6 +115,7 @@ impl Default for RenderParams {
             iso: 0.0,
             shading: Shading::Phong,
             light: Light::Headlight,
+            gradient: Gradient::Precomputed,
             material: Material::default(),
             background: [0.0, 0.0, 0.0, 1.0],
             ert_threshold: 0.99,

@@ -463,16 +463,15 @@ impl Volume {
 
     /// Range of the raw stored values.
     pub fn raw_range(&self) -> Range {
-        with_voxels!(&self.data, v => {
-            let mut lo = f64::INFINITY;
-            let mut hi = f64::NEG_INFINITY;
-            for &x in v.iter() {
-                let x = x.to_f64();
-                lo = lo.min(x);
-                hi = hi.max(x);
-            }
-            Range { min: lo, max: hi }
-        })
+        fn min_max<T: Voxel + PartialOrd>(v: &[T]) -> Range {
+            let Some(&first) = v.first() else { return Range { min: 0.0, max: 0.0 } };
+            // Compare in the native type (vectorises for integers); NaN is excluded by `new`.
+            let (lo, hi) = v.iter().fold((first, first), |(lo, hi), &x| {
+                (if x < lo { x } else { lo }, if x > hi { x } else { hi })
+            });
+            Range { min: lo.to_f64(), max: hi.to_f64() }
+        }
+        with_voxels!(&self.data, v => min_max(v))
     }
 
     /// Range of the data values (after rescale).

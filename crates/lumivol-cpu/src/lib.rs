@@ -14,6 +14,7 @@
 //! This crate must never depend on a GPU API, a file format or a terminal.
 #![warn(missing_docs)]
 
+pub mod normals;
 mod raycast;
 pub mod sample;
 pub mod shading;
@@ -22,13 +23,14 @@ use glam::{DMat3, Vec3};
 use lumivol_core::camera::Camera;
 use lumivol_core::grid::BrickGrid;
 use lumivol_core::progress::Progress;
-use lumivol_core::render::{Image, Light, Mode, RenderParams, Renderer};
+use lumivol_core::render::{Gradient, Image, Light, Mode, RenderParams, Renderer, Shading};
 use lumivol_core::tf::{TfLut, TransferFunction};
 use lumivol_core::{with_voxels, CoreError, Range, Result, Volume, Voxel};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
+use normals::NormalVolume;
 use raycast::{FrameCtx, IndexRay};
 use sample::Sampler;
 
@@ -51,6 +53,7 @@ pub struct CpuRenderer {
     raw_range: Range,
     lut: Option<TfLut>,
     occupancy: Vec<bool>,
+    normals: Option<NormalVolume>,
     last: RenderStats,
 }
 
@@ -73,6 +76,7 @@ impl CpuRenderer {
             raw_range,
             lut: None,
             occupancy: vec![],
+            normals: None,
             last: RenderStats::default(),
         })
     }
@@ -85,6 +89,25 @@ impl CpuRenderer {
     /// Counters of the last frame.
     pub fn last_stats(&self) -> RenderStats {
         self.last
+    }
+
+    /// Builds what `params` needs that depends on the data alone (the normal volume for
+    /// precomputed-gradient shading), so that the first frame's time is the ray casting alone.
+    /// Render calls it too; calling it again is free.
+    pub fn prepare(&mut self, params: &RenderParams) {
+        let shaded = params.shading == Shading::Phong && params.mode != Mode::Mip;
+        if shaded && params.gradient == Gradient::Precomputed && self.normals.is_none() {
+            let vol = &self.volume;
+            let g2w = vol.geometry.index_to_world_linear().inverse().transpose().as_mat3();
+            self.normals = with_voxels!(vol.data(), v => {
+                Sampler::new(v, vol.dims()).map(|s| NormalVolume::build(&s, v, g2w))
+            });
+        }
+    }
+
+    /// Bytes of derived data held (brick grid, normals).
+    pub fn derived_bytes(&self) -> usize {
+        self.grid.ranges.len() * 8 + self.normals.as_ref().map_or(0, |n| n.byte_size())
     }
 
     /// Fraction of bricks τ leaves non-empty (for `--timings` and docs).
@@ -110,12 +133,17 @@ impl Renderer for CpuRenderer {
 
     fn render(&mut self, camera: &Camera, params: &RenderParams, progress: &dyn Progress) -> Result<Image> {
         params.validate()?;
+        self.prepare(params);
+        let normals = match params.gradient {
+            Gradient::Precomputed => self.normals.as_ref(),
+            Gradient::Central => None,
+        };
         let lut = self
             .lut
             .as_ref()
             .ok_or_else(|| CoreError::InvalidParameter("no transfer function set before rendering".into()))?;
         let (image, stats) = with_voxels!(self.volume.data(), v => {
-            render_typed(v.as_slice(), &self.volume, &self.grid, lut, &self.occupancy, camera, params, progress)
+            render_typed(v.as_slice(), &self.volume, &self.grid, lut, &self.occupancy, normals, camera, params, progress)
         })?;
         self.last = stats;
         Ok(image)
@@ -129,6 +157,7 @@ fn render_typed<T: Voxel>(
     grid: &BrickGrid,
     lut: &TfLut,
     dvr_occupancy: &[bool],
+    normals: Option<&NormalVolume>,
     camera: &Camera,
     p: &RenderParams,
     progress: &dyn Progress,
@@ -174,6 +203,7 @@ fn render_typed<T: Voxel>(
         step_vox: p.step as f32,
         box_max: Vec3::new((d[0] - 1) as f32, (d[1] - 1) as f32, (d[2] - 1) as f32),
         grad_to_world: w2i.transpose().as_mat3(),
+        normals,
         to_light,
         ert: p.ert_threshold,
         raw_iso,

@@ -4,6 +4,7 @@
 //! march steps `t` by `Δt = step · min(spacing)`, so every step is the same world length and
 //! one opacity-corrected τ table serves all samples (a last partial step is corrected exactly).
 
+use crate::normals::NormalVolume;
 use crate::sample::Sampler;
 use crate::shading::blinn_phong;
 use glam::{Mat3, Vec3};
@@ -34,6 +35,8 @@ pub(crate) struct FrameCtx<'a> {
     pub box_max: Vec3,
     /// Maps an index-space gradient to a world-space one: `(D·diag(s))^{-T}`.
     pub grad_to_world: Mat3,
+    /// Precomputed normals, when shading uses them.
+    pub normals: Option<&'a NormalVolume>,
     /// Unit vector toward the light, world.
     pub to_light: Vec3,
     pub ert: f32,
@@ -154,10 +157,14 @@ pub(crate) fn cast<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay) -> Ra
     }
 }
 
-/// The gradient at `p`, in world space.
-#[inline]
+/// The gradient at `p`, in world space: from the precomputed normals when there are any,
+/// else by central differences.
+#[inline(always)]
 fn world_gradient<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, p: Vec3) -> Vec3 {
-    f.grad_to_world * Vec3::from(s.gradient(p.to_array()))
+    match f.normals {
+        Some(n) => n.sample(s, p.to_array()),
+        None => f.grad_to_world * Vec3::from(s.gradient(p.to_array())),
+    }
 }
 
 /// Direct volume rendering: front-to-back compositing `C += (1−A)·α·c, A += (1−A)·α`

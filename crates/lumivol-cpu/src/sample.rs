@@ -44,10 +44,10 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         unsafe { self.data.get_unchecked(i) }.to_f32()
     }
 
-    /// The raw value at voxel position `p` by trilinear interpolation; `p` is clamped into
-    /// the volume.
+    /// The cell holding `p` (clamped into the volume): the linear index of its lower corner
+    /// voxel and the fractional position inside it.
     #[inline(always)]
-    pub fn trilinear(&self, p: [f32; 3]) -> f32 {
+    pub fn cell(&self, p: [f32; 3]) -> (usize, [f32; 3]) {
         let mut c = [0usize; 3];
         let mut f = [0f32; 3];
         for a in 0..3 {
@@ -57,7 +57,21 @@ impl<'a, T: Voxel> Sampler<'a, T> {
             c[a] = i as usize;
             f[a] = x - i as f32;
         }
-        let base = c[0] + self.stride_y * c[1] + self.stride_z * c[2];
+        (c[0] + self.stride_y * c[1] + self.stride_z * c[2], f)
+    }
+
+    /// The linear offsets of the 8 corners of a cell from its lower corner, x fastest.
+    #[inline(always)]
+    pub fn corner_offsets(&self) -> [usize; 8] {
+        let (sy, sz) = (self.stride_y, self.stride_z);
+        [0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1]
+    }
+
+    /// The raw value at voxel position `p` by trilinear interpolation; `p` is clamped into
+    /// the volume.
+    #[inline(always)]
+    pub fn trilinear(&self, p: [f32; 3]) -> f32 {
+        let (base, f) = self.cell(p);
         let (sy, sz) = (self.stride_y, self.stride_z);
         let v000 = self.at(base);
         let v100 = self.at(base + 1);

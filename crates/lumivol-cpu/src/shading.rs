@@ -24,7 +24,7 @@ pub fn blinn_phong(c: [f32; 4], normal: Vec3, to_light: Vec3, to_eye: Vec3, m: &
         // Step 3: Blinn's half vector for the highlight.
         let s = if d > 0.0 && m.specular > 0.0 {
             let h = (to_light + to_eye).normalize_or_zero();
-            m.specular * n.dot(h).max(0.0).powf(m.shininess)
+            m.specular * pow_shininess(n.dot(h).max(0.0), m.shininess)
         } else {
             0.0
         };
@@ -34,6 +34,25 @@ pub fn blinn_phong(c: [f32; 4], normal: Vec3, to_light: Vec3, to_eye: Vec3, m: &
     };
     let k = m.ambient + m.diffuse * diffuse;
     [c[0] * k + c[3] * spec, c[1] * k + c[3] * spec, c[2] * k + c[3] * spec, c[3]]
+}
+
+/// `x^p` by repeated squaring when `p` is a whole number up to 256 (the usual case), else
+/// `powf`.
+#[inline(always)]
+fn pow_shininess(x: f32, p: f32) -> f32 {
+    if (0.0..=256.0).contains(&p) && p.fract() == 0.0 {
+        let (mut base, mut e, mut acc) = (x, p as u32, 1.0f32);
+        while e > 0 {
+            if e & 1 == 1 {
+                acc *= base;
+            }
+            base *= base;
+            e >>= 1;
+        }
+        acc
+    } else {
+        x.powf(p)
+    }
 }
 
 #[cfg(test)]
@@ -56,5 +75,7 @@ mod tests {
         // No gradient: lit head-on, no highlight.
         let s = blinn_phong(c, Vec3::ZERO, Vec3::Z, Vec3::Z, &m);
         assert!((s[0] - 0.5).abs() < 1e-6 && s[3] == 0.5);
+        assert!((pow_shininess(0.9, 16.0) - 0.9f32.powf(16.0)).abs() < 1e-6);
+        assert!((pow_shininess(0.9, 2.5) - 0.9f32.powf(2.5)).abs() < 1e-6);
     }
 }
