@@ -4,22 +4,50 @@
 //! the brick never read outside the range). Classifying the grid against a transfer function
 //! marks the bricks whose range maps to α = 0 everywhere: rays skip them.
 //!
+//! Two levels: rays walk the coarse bricks ([`BRICK`]³ cells) with a DDA, and inside an occupied
+//! one test each sample's fine brick ([`FINE`]³ cells) before reconstructing it.
+//!
 //! Invalidated by: data (rebuild), τ (reclassify only, O(bricks)).
 
 use crate::tf::TfLut;
 use crate::volume::{Volume, Voxel};
 use crate::with_voxels;
 
-/// Cells per brick edge.
+/// Cells per brick edge (the bricks rays walk).
 pub const BRICK: usize = 8;
+/// Cells per fine brick edge (tested per sample inside occupied bricks).
+pub const FINE: usize = BRICK / 2;
 
-/// Per-brick raw value ranges.
+/// Per-brick raw value ranges at two levels.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BrickGrid {
     /// Bricks along x, y, z.
     pub dims: [usize; 3],
     /// `[min, max]` raw value per brick, x fastest.
     pub ranges: Vec<[f32; 2]>,
+    /// Fine bricks along x, y, z.
+    pub fine_dims: [usize; 3],
+    /// `[min, max]` raw value per fine brick, x fastest.
+    pub fine_ranges: Vec<[f32; 2]>,
+}
+
+/// Which bricks may hold visible samples, at both levels.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Occupancy {
+    /// Per brick.
+    pub coarse: Vec<bool>,
+    /// Per fine brick.
+    pub fine: Vec<bool>,
+}
+
+impl Occupancy {
+    /// Fraction of coarse bricks occupied.
+    pub fn fraction(&self) -> f64 {
+        if self.coarse.is_empty() {
+            return 1.0;
+        }
+        self.coarse.iter().filter(|&&b| b).count() as f64 / self.coarse.len() as f64
+    }
 }
 
 impl BrickGrid {
@@ -27,10 +55,23 @@ impl BrickGrid {
     pub fn new(vol: &Volume) -> BrickGrid {
         let d = vol.dims();
         let cells = d.map(|n| (n - 1).max(1));
+        let fine_dims = cells.map(|c| c.div_ceil(FINE));
+        let mut fine_ranges = vec![[0f32; 2]; fine_dims[0] * fine_dims[1] * fine_dims[2]];
+        with_voxels!(vol.data(), v => build_fine(v, d, fine_dims, &mut fine_ranges));
+        // A brick is the union of the 2³ fine bricks it covers.
         let dims = cells.map(|c| c.div_ceil(BRICK));
-        let mut ranges = vec![[0f32; 2]; dims[0] * dims[1] * dims[2]];
-        with_voxels!(vol.data(), v => build(v, d, dims, &mut ranges));
-        BrickGrid { dims, ranges }
+        let mut ranges = vec![[f32::INFINITY, f32::NEG_INFINITY]; dims[0] * dims[1] * dims[2]];
+        for z in 0..fine_dims[2] {
+            for y in 0..fine_dims[1] {
+                for x in 0..fine_dims[0] {
+                    let f = fine_ranges[x + fine_dims[0] * (y + fine_dims[1] * z)];
+                    let r = &mut ranges[x / 2 + dims[0] * (y / 2 + dims[1] * (z / 2))];
+                    r[0] = r[0].min(f[0]);
+                    r[1] = r[1].max(f[1]);
+                }
+            }
+        }
+        BrickGrid { dims, ranges, fine_dims, fine_ranges }
     }
 
     /// Brick index of a voxel-space position (clamped into the grid).
@@ -46,32 +87,50 @@ impl BrickGrid {
         b[0] + self.dims[0] * (b[1] + self.dims[1] * b[2])
     }
 
-    /// Occupancy for DVR: `true` where some value in the brick has α > 0 under `lut`.
-    pub fn classify(&self, lut: &TfLut) -> Vec<bool> {
-        self.ranges.iter().map(|r| r[0] <= r[1] && lut.any_opaque(r[0], r[1])).collect()
+    /// Linear index of the fine brick holding the cell with lower corner `c`.
+    #[inline(always)]
+    pub fn fine_of_cell(&self, c: [u32; 3]) -> usize {
+        let f = FINE as u32;
+        ((c[0] / f) + self.fine_dims[0] as u32 * ((c[1] / f) + self.fine_dims[1] as u32 * (c[2] / f)))
+            as usize
     }
 
-    /// Occupancy for isosurfaces: `true` where the brick's range contains the raw iso-value.
-    pub fn classify_iso(&self, raw_iso: f32) -> Vec<bool> {
-        self.ranges.iter().map(|r| r[0] <= raw_iso && raw_iso <= r[1]).collect()
+    /// Occupancy for DVR: where some value in the brick has α > 0 under `lut`.
+    pub fn classify(&self, lut: &TfLut) -> Occupancy {
+        let test = |r: &[f32; 2]| r[0] <= r[1] && lut.any_opaque(r[0], r[1]);
+        Occupancy {
+            coarse: self.ranges.iter().map(test).collect(),
+            fine: self.fine_ranges.iter().map(test).collect(),
+        }
+    }
+
+    /// Occupancy for isosurfaces: where the brick holds a value at or beyond the raw
+    /// iso-value on the inside (`sign` = the rescale slope's sign: inside is
+    /// `sign·(raw − iso) ≥ 0`). Bricks wholly outside are skipped; bricks wholly inside are
+    /// kept, so a ray entering the surface there still finds it.
+    pub fn classify_iso(&self, raw_iso: f32, sign: f32) -> Occupancy {
+        let test = |r: &[f32; 2]| if sign >= 0.0 { r[1] >= raw_iso } else { r[0] <= raw_iso };
+        Occupancy {
+            coarse: self.ranges.iter().map(test).collect(),
+            fine: self.fine_ranges.iter().map(test).collect(),
+        }
     }
 }
 
-fn build<T: Voxel>(v: &[T], d: [usize; 3], bd: [usize; 3], ranges: &mut [[f32; 2]]) {
-    // Brick (bx, by, bz) covers cells [B·b, B·b + B) and so voxels B·b ..= B·b + B (clamped):
-    // one voxel of overlap with the next brick, so a trilinear sample in its cells stays in range.
+/// Fine brick (bx, by, bz) covers cells [F·b, F·b + F) and so voxels F·b ..= F·b + F (clamped):
+/// one voxel of overlap with the next, so a trilinear sample in its cells stays in its range.
+fn build_fine<T: Voxel>(v: &[T], d: [usize; 3], bd: [usize; 3], ranges: &mut [[f32; 2]]) {
     for bz in 0..bd[2] {
-        let z1 = (bz * BRICK + BRICK).min(d[2] - 1);
+        let z1 = (bz * FINE + FINE).min(d[2] - 1);
         for by in 0..bd[1] {
-            let y1 = (by * BRICK + BRICK).min(d[1] - 1);
+            let y1 = (by * FINE + FINE).min(d[1] - 1);
             for bx in 0..bd[0] {
-                let x0 = bx * BRICK;
-                let x1 = (x0 + BRICK).min(d[0] - 1);
+                let x0 = bx * FINE;
+                let x1 = (x0 + FINE).min(d[0] - 1);
                 let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-                for z in bz * BRICK..=z1 {
-                    for y in by * BRICK..=y1 {
-                        let row = &v[d[0] * (y + d[1] * z)..][x0..=x1];
-                        for &x in row {
+                for z in bz * FINE..=z1 {
+                    for y in by * FINE..=y1 {
+                        for &x in &v[d[0] * (y + d[1] * z)..][x0..=x1] {
                             let x = x.to_f32();
                             lo = lo.min(x);
                             hi = hi.max(x);
@@ -101,6 +160,13 @@ mod tests {
         assert_eq!(g.ranges[g.linear([0, 0, 0])], [0.0, 200.0]);
         assert_eq!(g.ranges[g.linear([1, 0, 0])], [0.0, 200.0]);
         assert_eq!(g.ranges[g.linear([2, 0, 0])], [0.0, 0.0]);
-        assert_eq!(g.classify_iso(100.0).iter().filter(|&&b| b).count(), 2);
+        assert_eq!(g.classify_iso(100.0, 1.0).coarse.iter().filter(|&&b| b).count(), 2);
+        // With a negative slope, inside is below the iso-value: every brick holds a 0.
+        assert!(g.classify_iso(100.0, -1.0).coarse.iter().all(|&b| b));
+        // Fine level: the voxel at x = 8 touches fine bricks 1 and 2 along x (cells 4..8, 8..12).
+        let occ = g.classify_iso(100.0, 1.0);
+        assert_eq!(occ.fine.iter().filter(|&&b| b).count(), 2);
+        assert!(occ.fine[g.fine_of_cell([7, 3, 3])] && occ.fine[g.fine_of_cell([8, 3, 3])]);
+        assert!(!occ.fine[g.fine_of_cell([3, 3, 3])]);
     }
 }

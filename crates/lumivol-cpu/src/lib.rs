@@ -21,7 +21,7 @@ pub mod shading;
 
 use glam::{DMat3, Vec3};
 use lumivol_core::camera::Camera;
-use lumivol_core::grid::BrickGrid;
+use lumivol_core::grid::{BrickGrid, Occupancy};
 use lumivol_core::progress::Progress;
 use lumivol_core::render::{Gradient, Image, Light, Mode, RenderParams, Renderer, Shading};
 use lumivol_core::tf::{TfLut, TransferFunction};
@@ -52,7 +52,7 @@ pub struct CpuRenderer {
     grid: BrickGrid,
     raw_range: Range,
     lut: Option<TfLut>,
-    occupancy: Vec<bool>,
+    occupancy: Occupancy,
     normals: Option<NormalVolume>,
     last: RenderStats,
 }
@@ -75,7 +75,7 @@ impl CpuRenderer {
             grid,
             raw_range,
             lut: None,
-            occupancy: vec![],
+            occupancy: Occupancy::default(),
             normals: None,
             last: RenderStats::default(),
         })
@@ -107,15 +107,13 @@ impl CpuRenderer {
 
     /// Bytes of derived data held (brick grid, normals).
     pub fn derived_bytes(&self) -> usize {
-        self.grid.ranges.len() * 8 + self.normals.as_ref().map_or(0, |n| n.byte_size())
+        (self.grid.ranges.len() + self.grid.fine_ranges.len()) * 8
+            + self.normals.as_ref().map_or(0, |n| n.byte_size())
     }
 
     /// Fraction of bricks τ leaves non-empty (for `--timings` and docs).
     pub fn occupied_fraction(&self) -> f64 {
-        if self.occupancy.is_empty() {
-            return 1.0;
-        }
-        self.occupancy.iter().filter(|&&b| b).count() as f64 / self.occupancy.len() as f64
+        self.occupancy.fraction()
     }
 }
 
@@ -156,7 +154,7 @@ fn render_typed<T: Voxel>(
     vol: &Volume,
     grid: &BrickGrid,
     lut: &TfLut,
-    dvr_occupancy: &[bool],
+    dvr_occupancy: &Occupancy,
     normals: Option<&NormalVolume>,
     camera: &Camera,
     p: &RenderParams,
@@ -182,10 +180,10 @@ fn render_typed<T: Voxel>(
     let occupancy = match p.mode {
         Mode::Dvr => dvr_occupancy,
         Mode::Iso => {
-            iso_occupancy = grid.classify_iso(raw_iso);
+            iso_occupancy = grid.classify_iso(raw_iso, rs.slope.signum() as f32);
             &iso_occupancy
         }
-        Mode::Mip => &[][..],
+        Mode::Mip => dvr_occupancy,
     };
     let lut_step = lut.for_step(p.step as f32);
     let ic = lut.rgba[lut.index(raw_iso)];

@@ -9,7 +9,7 @@ use crate::sample::Sampler;
 use crate::shading::blinn_phong;
 use glam::{Mat3, Vec3};
 use lumivol_core::correct_opacity;
-use lumivol_core::grid::{BrickGrid, BRICK};
+use lumivol_core::grid::{BrickGrid, Occupancy, BRICK};
 use lumivol_core::render::{Material, Mode, Shading};
 use lumivol_core::tf::TfLut;
 use lumivol_core::Voxel;
@@ -25,7 +25,7 @@ pub(crate) struct FrameCtx<'a> {
     pub lut: &'a TfLut,
     pub grid: &'a BrickGrid,
     /// Brick occupancy for the mode (DVR: τ-classified; iso: range holds the iso-value).
-    pub occupancy: &'a [bool],
+    pub occupancy: &'a Occupancy,
     pub skip: bool,
     /// World step.
     pub dt: f32,
@@ -40,7 +40,8 @@ pub(crate) struct FrameCtx<'a> {
     /// Unit vector toward the light, world.
     pub to_light: Vec3,
     pub ert: f32,
-    /// Raw iso-value and the sign that makes "inside" positive.
+    /// Raw iso-value and the sign of the rescale slope (inside: sign·(raw − iso) ≥ 0; MIP
+    /// maximises sign·raw).
     pub raw_iso: f32,
     pub iso_sign: f32,
     /// Premultiplied colour of the isosurface, `[r, g, b, 1]`.
@@ -70,12 +71,23 @@ pub(crate) struct IndexRay {
 
 impl IndexRay {
     /// Entry and exit parameters of the box `[0, max]`, or `None` if the ray misses it.
+    /// An axis the ray runs parallel to constrains nothing while the origin lies within the
+    /// slab (a ray along a face sees the volume), and rules the ray out otherwise.
     pub fn clip(&self, max: Vec3) -> Option<(f32, f32)> {
-        let t0 = (Vec3::ZERO - self.o) * self.inv_d;
-        let t1 = (max - self.o) * self.inv_d;
-        let near = t0.min(t1).max_element().max(0.0);
-        let far = t0.max(t1).min_element();
-        (far > near && near.is_finite() && far.is_finite()).then_some((near, far))
+        let (mut near, mut far) = (0f32, f32::INFINITY);
+        for a in 0..3 {
+            if self.d[a] == 0.0 {
+                if self.o[a] < 0.0 || self.o[a] > max[a] {
+                    return None;
+                }
+                continue;
+            }
+            let t0 = (0.0 - self.o[a]) * self.inv_d[a];
+            let t1 = (max[a] - self.o[a]) * self.inv_d[a];
+            near = near.max(t0.min(t1));
+            far = far.min(t0.max(t1));
+        }
+        (far > near && far.is_finite()).then_some((near, far))
     }
 }
 
@@ -177,20 +189,29 @@ fn march_dvr<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t0: f32, t1
     let n_full = ((t1 - t0) / f.dt) as u32;
     walk_bricks(f.grid, ray, t0, t1, |brick, t_in, t_out| {
         // Step 1: skip bricks that τ maps to zero opacity.
-        if f.skip && !f.occupancy[brick] {
+        if f.skip && !f.occupancy.coarse[brick] {
             return true;
         }
         let k_end = ceil_pos((t_out - t0) / f.dt).min(n_full + 1);
-        for k in ceil_pos((t_in - t0) / f.dt)..k_end {
+        let k_start = ceil_pos((t_in - t0) / f.dt);
+        // Positions advance incrementally inside a brick, from an exact start at its entry.
+        let step = ray.d * f.dt;
+        let mut p = ray.o + ray.d * (t0 + k_start as f32 * f.dt);
+        for k in k_start..k_end {
+            let here = p;
+            p += step;
             let t = t0 + k as f32 * f.dt;
             // Step 2: the length this sample stands for (the last one may be partial).
             let seg = if k < n_full { f.dt } else { t1 - t };
             if seg <= f.dt * 1e-4 {
                 break;
             }
-            // Step 3: reconstruct and classify.
-            let p = ray.o + ray.d * t;
-            let v = s.trilinear(p.to_array());
+            // Step 3: skip samples in fine bricks τ leaves empty, else reconstruct and classify.
+            let (cell, frac) = s.cell_coords(here.to_array());
+            if f.skip && !f.occupancy.fine[f.grid.fine_of_cell(cell)] {
+                continue;
+            }
+            let v = s.interpolate(s.linear(cell), frac);
             samples += 1;
             let i = f.lut.index(v);
             let mut c = f.lut_step[i];
@@ -207,7 +228,7 @@ fn march_dvr<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t0: f32, t1
             }
             // Step 4: shade from the gradient.
             if f.shading == Shading::Phong {
-                let g = world_gradient(s, f, p);
+                let g = world_gradient(s, f, here);
                 c = blinn_phong(c, g, f.to_light, ray.to_eye, &f.material);
             }
             // Step 5: composite front to back; stop once nearly opaque.
@@ -233,12 +254,18 @@ fn march_iso<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t0: f32, t1
     let mut prev: Option<f32> = None;
     let mut hit: Option<f32> = None;
     walk_bricks(f.grid, ray, t0, t1, |brick, t_in, t_out| {
-        // Step 1: skip bricks whose value range does not hold the iso-value.
-        if f.skip && !f.occupancy[brick] {
+        // Step 1: skip bricks wholly outside the surface (no value at or beyond the iso-value).
+        if f.skip && !f.occupancy.coarse[brick] {
             return true;
         }
         let k_end = ceil_pos((t_out - t0) / f.dt).min(n + 1);
-        for k in ceil_pos((t_in - t0) / f.dt)..k_end {
+        let k_start = ceil_pos((t_in - t0) / f.dt);
+        // The sample before this brick's first was outside: sampled there, or in a skipped
+        // brick, which lies wholly outside. It brackets the surface for bisection.
+        if k_start > 0 {
+            prev = Some(t0 + (k_start - 1) as f32 * f.dt);
+        }
+        for k in k_start..k_end {
             let t = (t0 + k as f32 * f.dt).min(t1);
             samples += 1;
             if inside(s.trilinear((ray.o + ray.d * t).to_array())) >= 0.0 {
@@ -279,18 +306,23 @@ fn march_iso<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t0: f32, t1
 /// Maximum intensity projection, coloured by τ at the maximum (α uncorrected: there is no
 /// compositing). Bricks whose maximum cannot beat the running maximum are skipped.
 fn march_mip<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t0: f32, t1: f32) -> RayResult {
+    // Maximum of the data value: with a negative rescale slope that is the minimum raw value,
+    // so compare sign·raw.
+    let sign = f.iso_sign;
     let mut best = f32::NEG_INFINITY;
     let mut depth = f32::INFINITY;
     let mut samples = 0u32;
     let n = ceil_pos((t1 - t0) / f.dt);
     walk_bricks(f.grid, ray, t0, t1, |brick, t_in, t_out| {
-        if f.skip && f.grid.ranges[brick][1] <= best {
+        let r = f.grid.ranges[brick];
+        let brick_best = if sign > 0.0 { r[1] } else { -r[0] };
+        if f.skip && brick_best <= best {
             return true;
         }
         let k_end = ceil_pos((t_out - t0) / f.dt).min(n + 1);
         for k in ceil_pos((t_in - t0) / f.dt)..k_end {
             let t = (t0 + k as f32 * f.dt).min(t1);
-            let v = s.trilinear((ray.o + ray.d * t).to_array());
+            let v = sign * s.trilinear((ray.o + ray.d * t).to_array());
             samples += 1;
             if v > best {
                 best = v;
@@ -302,6 +334,6 @@ fn march_mip<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t0: f32, t1
     if best == f32::NEG_INFINITY {
         return RayResult { rgba: [0.0; 4], depth, samples };
     }
-    let e = f.lut.rgba[f.lut.index(best)];
+    let e = f.lut.rgba[f.lut.index(sign * best)];
     RayResult { rgba: [e[0] * e[3], e[1] * e[3], e[2] * e[3], e[3]], depth, samples }
 }

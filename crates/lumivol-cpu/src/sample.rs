@@ -44,20 +44,33 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         unsafe { self.data.get_unchecked(i) }.to_f32()
     }
 
-    /// The cell holding `p` (clamped into the volume): the linear index of its lower corner
-    /// voxel and the fractional position inside it.
+    /// The cell holding `p` (clamped into the volume): its lower corner voxel and the
+    /// fractional position inside it.
     #[inline(always)]
-    pub fn cell(&self, p: [f32; 3]) -> (usize, [f32; 3]) {
-        let mut c = [0usize; 3];
+    pub fn cell_coords(&self, p: [f32; 3]) -> ([u32; 3], [f32; 3]) {
+        let mut c = [0u32; 3];
         let mut f = [0f32; 3];
         for a in 0..3 {
             // Clamp into [0, n−1]; truncation is the floor there (and needs no libm call).
             let x = p[a].max(0.0).min(self.max_cell[a] + 1.0);
             let i = (x as u32).min(self.max_cell[a] as u32);
-            c[a] = i as usize;
+            c[a] = i;
             f[a] = x - i as f32;
         }
-        (c[0] + self.stride_y * c[1] + self.stride_z * c[2], f)
+        (c, f)
+    }
+
+    /// The linear index of voxel `c`.
+    #[inline(always)]
+    pub fn linear(&self, c: [u32; 3]) -> usize {
+        c[0] as usize + self.stride_y * c[1] as usize + self.stride_z * c[2] as usize
+    }
+
+    /// The cell holding `p` (clamped): the linear index of its lower corner and the fraction.
+    #[inline(always)]
+    pub fn cell(&self, p: [f32; 3]) -> (usize, [f32; 3]) {
+        let (c, f) = self.cell_coords(p);
+        (self.linear(c), f)
     }
 
     /// The linear offsets of the 8 corners of a cell from its lower corner, x fastest.
@@ -72,6 +85,13 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     #[inline(always)]
     pub fn trilinear(&self, p: [f32; 3]) -> f32 {
         let (base, f) = self.cell(p);
+        self.interpolate(base, f)
+    }
+
+    /// Trilinear interpolation inside the cell whose lower corner has linear index `base`
+    /// (from [`Sampler::cell`]) at fraction `f`.
+    #[inline(always)]
+    pub fn interpolate(&self, base: usize, f: [f32; 3]) -> f32 {
         let (sy, sz) = (self.stride_y, self.stride_z);
         let v000 = self.at(base);
         let v100 = self.at(base + 1);

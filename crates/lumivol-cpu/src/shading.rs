@@ -10,7 +10,7 @@ use lumivol_core::render::Material;
 /// surface are lit); `to_light` and `to_eye` are unit vectors. Where the gradient vanishes
 /// (`normal` = 0, a homogeneous region) the sample is lit as if it faced the light, without
 /// highlight.
-#[inline]
+#[inline(always)]
 pub fn blinn_phong(c: [f32; 4], normal: Vec3, to_light: Vec3, to_eye: Vec3, m: &Material) -> [f32; 4] {
     let len2 = normal.length_squared();
     let (diffuse, spec) = if len2 > 0.0 {

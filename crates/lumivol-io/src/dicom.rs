@@ -52,7 +52,7 @@ const MAX_DEPTH: usize = 32;
 pub fn read(path: &Path, limits: &Limits) -> Result<Volume> {
     let mut slices = Vec::new();
     if path.is_dir() {
-        let io = |source| IoError::Io { path: path.to_path_buf(), source };
+        let io = |err| IoError::Io { path: path.to_path_buf(), err };
         let mut files = Vec::new();
         for entry in std::fs::read_dir(path).map_err(io)? {
             let p = entry.map_err(io)?.path();
@@ -77,8 +77,8 @@ pub fn read(path: &Path, limits: &Limits) -> Result<Volume> {
 /// True if the file starts with the preamble and `DICM`, or with an element of group 0002/0008.
 fn looks_like_dicom(p: &Path) -> Result<bool> {
     let mut head = Vec::with_capacity(132);
-    let f = std::fs::File::open(p).map_err(|source| IoError::Io { path: p.to_path_buf(), source })?;
-    f.take(132).read_to_end(&mut head).map_err(|source| IoError::Io { path: p.to_path_buf(), source })?;
+    let f = std::fs::File::open(p).map_err(|err| IoError::Io { path: p.to_path_buf(), err })?;
+    f.take(132).read_to_end(&mut head).map_err(|err| IoError::Io { path: p.to_path_buf(), err })?;
     Ok(head.get(128..132) == Some(b"DICM") || (head.len() >= 8 && matches!(head[..2], [2, 0] | [8, 0])))
 }
 

@@ -44,12 +44,13 @@ pub use raw::RawSpec;
 #[derive(Debug, Error)]
 pub enum IoError {
     /// The operating system could not read or write the file.
-    #[error("{path}: {source}")]
+    #[error("{}: {err}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
-        /// The OS error.
-        source: std::io::Error,
+        /// The OS error (not a `source`: the message already holds it, so an error chain
+        /// printed with its causes does not repeat it).
+        err: std::io::Error,
     },
     /// The header or data is malformed.
     #[error("{format}: {msg}")]
@@ -83,6 +84,24 @@ pub enum IoError {
     /// The volume the file describes is invalid (bad dims, NaNs, over the limits).
     #[error(transparent)]
     Core(#[from] CoreError),
+    /// Another error, with the file it happened in.
+    #[error("{}: {inner}", path.display())]
+    InFile {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        inner: Box<IoError>,
+    },
+}
+
+impl IoError {
+    /// The same error naming `path`, unless it names a file already.
+    pub fn in_file(self, path: &Path) -> IoError {
+        match self {
+            e @ (IoError::Io { .. } | IoError::UnknownFormat(_) | IoError::InFile { .. }) => e,
+            e => IoError::InFile { path: path.to_path_buf(), inner: Box::new(e) },
+        }
+    }
 }
 
 /// Shorthand for results of this crate.
@@ -145,13 +164,19 @@ pub fn detect_format(path: &Path) -> Option<Format> {
 /// Reads a volume from `path`, choosing the reader by [`detect_format`] (or raw, when
 /// `opts.raw` is set). The volume's name is set to the file name.
 pub fn load(path: &Path, opts: &ReadOptions) -> Result<Volume> {
+    let vol = load_unnamed(path, opts).map_err(|e| e.in_file(path))?;
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    Ok(vol.with_name(name))
+}
+
+fn load_unnamed(path: &Path, opts: &ReadOptions) -> Result<Volume> {
     let vol = if let Some(spec) = &opts.raw {
         raw::read(path, spec, &opts.limits)?
     } else {
         if !path.exists() {
             return Err(IoError::Io {
                 path: path.to_path_buf(),
-                source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such file or directory"),
+                err: std::io::Error::new(std::io::ErrorKind::NotFound, "no such file or directory"),
             });
         }
         match detect_format(path).ok_or_else(|| IoError::UnknownFormat(path.to_path_buf()))? {
@@ -164,6 +189,5 @@ pub fn load(path: &Path, opts: &ReadOptions) -> Result<Volume> {
             Format::Dicom => dicom::read(path, &opts.limits)?,
         }
     };
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    Ok(vol.with_name(name))
+    Ok(vol)
 }

@@ -304,11 +304,11 @@ pub fn write(path: &Path, vol: &Volume) -> Result<()> {
         let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
         e.write_all(&h)
             .and_then(|_| e.finish())
-            .map_err(|source| IoError::Io { path: path.to_path_buf(), source })?
+            .map_err(|err| IoError::Io { path: path.to_path_buf(), err })?
     } else {
         h
     };
-    std::fs::write(path, bytes).map_err(|source| IoError::Io { path: path.to_path_buf(), source })
+    std::fs::write(path, bytes).map_err(|err| IoError::Io { path: path.to_path_buf(), err })
 }
 
 #[cfg(test)]

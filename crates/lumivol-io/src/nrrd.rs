@@ -446,7 +446,7 @@ pub fn write(path: &Path, vol: &Volume, gzip: bool) -> Result<()> {
         head.push_str(&format!("lumivol_rescale:={} {}\n", vol.rescale.slope, vol.rescale.intercept));
     }
     head.push('\n');
-    let io = |source| IoError::Io { path: path.to_path_buf(), source };
+    let io = |err| IoError::Io { path: path.to_path_buf(), err };
     let mut out = head.into_bytes();
     let data = vol.data().to_le_bytes();
     if gzip {

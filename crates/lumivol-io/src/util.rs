@@ -9,7 +9,7 @@ use std::path::Path;
 
 /// Reads a whole file, with the path in the error.
 pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>> {
-    std::fs::read(path).map_err(|source| IoError::Io { path: path.to_path_buf(), source })
+    std::fs::read(path).map_err(|err| IoError::Io { path: path.to_path_buf(), err })
 }
 
 /// True if `bytes` start with the gzip magic number.

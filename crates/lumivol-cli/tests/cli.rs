@@ -1,0 +1,437 @@
+//! End-to-end tests of the `lumivol` binary: it renders and describes built-in and file volumes,
+//! prints machine-readable timings, and answers bad input with exit code ≠ 0 and exactly one
+//! `error: …` line on stderr, never a panic.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn lumivol(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_lumivol")).args(args).output().expect("could not run lumivol")
+}
+
+fn lumivol_path(args: &[&str], path: &Path, more: &[&str]) -> Output {
+    let mut all: Vec<&str> = args.to_vec();
+    all.push(path.to_str().unwrap());
+    all.extend_from_slice(more);
+    lumivol(&all)
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+fn assert_success(out: &Output, what: &str) {
+    assert!(
+        out.status.success(),
+        "{what}: exit {:?}\nstdout: {}\nstderr: {}",
+        out.status.code(),
+        text(&out.stdout),
+        text(&out.stderr)
+    );
+}
+
+/// Exit code ≠ 0 (a normal exit, not a signal), exactly one non-empty line on stderr, starting
+/// with `error:`, and no panic message.
+fn assert_clean_error(out: &Output, what: &str) {
+    let stderr = text(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{what}: the binary panicked:\n{stderr}");
+    assert!(!out.status.success(), "{what}: succeeded (exit 0) instead of failing\nstderr: {stderr}");
+    assert!(out.status.code().is_some(), "{what}: killed by a signal\nstderr: {stderr}");
+    let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "{what}: expected one line on stderr, got:\n{stderr}");
+    assert!(lines[0].starts_with("error:"), "{what}: stderr does not start with \"error:\": {stderr}");
+}
+
+fn write(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, bytes).unwrap();
+    p
+}
+
+/// An attached NRRD: the header fields, a blank line, the data.
+fn nrrd(fields: &str, data: &[u8]) -> Vec<u8> {
+    let mut v = format!("NRRD0004\n{fields}\n").into_bytes();
+    v.extend_from_slice(data);
+    v
+}
+
+const TINY_U8_FIELDS: &str = "type: uchar\ndimension: 3\nsizes: 4 4 4\nencoding: raw\n";
+
+fn tiny_u8_nrrd() -> Vec<u8> {
+    nrrd(TINY_U8_FIELDS, &(0u8..64).collect::<Vec<_>>())
+}
+
+// ---------------------------------------------------------------------------------------------
+// Rendering
+// ---------------------------------------------------------------------------------------------
+
+const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', b'\r', b'\n', 0x1a, b'\n'];
+
+/// Decodes an 8-bit RGBA PNG: (width, height, pixels).
+fn decode_png(path: &Path) -> (u32, u32, Vec<u8>) {
+    let dec = png::Decoder::new(std::fs::File::open(path).unwrap());
+    let mut reader = dec.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    buf.truncate(info.buffer_size());
+    (info.width, info.height, buf)
+}
+
+/// The default built-in (Shepp–Logan 128³) renders to a real 64×64 PNG that is not one flat
+/// colour.
+#[test]
+fn render_builtin_writes_a_png() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_png = dir.path().join("x.png");
+    let out = lumivol_path(&["render", "--out"], &out_png, &["--size", "64x64"]);
+    assert_success(&out, "render built-in");
+    let bytes = std::fs::read(&out_png).expect("no PNG written");
+    assert_eq!(bytes[..8], PNG_SIGNATURE, "not a PNG");
+    assert!(bytes.len() > 200, "PNG of {} bytes only", bytes.len());
+    let (w, h, px) = decode_png(&out_png);
+    assert_eq!((w, h), (64, 64));
+    assert_eq!(px.len(), 64 * 64 * 4);
+    let first = &px[..4];
+    let differing = px.chunks(4).filter(|p| *p != first).count();
+    assert!(differing > 64 * 64 / 20, "the image is nearly uniform ({differing} pixels differ)");
+    // The corner is background (black, opaque), the centre is the head.
+    assert_eq!(&px[..4], &[0, 0, 0, 255]);
+    let c = &px[(32 * 64 + 32) * 4..][..4];
+    assert!(c[..3].iter().any(|&v| v > 0), "centre pixel is black: {c:?}");
+}
+
+/// `--timings` prints exactly one line of JSON on stdout, with load_ms, preprocess_ms and
+/// render_ms (one entry per `--repeat` frame), all non-negative numbers.
+#[test]
+fn render_timings_is_one_json_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_png = dir.path().join("t.png");
+    let out = lumivol_path(
+        &["render", "--out"],
+        &out_png,
+        &["--size", "32x32", "--builtin-size", "32", "--timings", "--repeat", "3"],
+    );
+    assert_success(&out, "render --timings");
+    let stdout = text(&out.stdout);
+    let lines: Vec<&str> = stdout.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "expected one line on stdout:\n{stdout}");
+    let v: serde_json::Value = serde_json::from_str(lines[0]).expect("timings line is not JSON");
+    for key in ["load_ms", "preprocess_ms"] {
+        let x = v[key].as_f64().unwrap_or_else(|| panic!("{key} missing or not a number: {v}"));
+        assert!(x >= 0.0 && x.is_finite(), "{key} = {x}");
+    }
+    let frames = v["render_ms"].as_array().unwrap_or_else(|| panic!("render_ms missing or not a list: {v}"));
+    assert_eq!(frames.len(), 3, "render_ms has one entry per --repeat frame");
+    assert!(frames.iter().all(|f| f.as_f64().is_some_and(|x| x >= 0.0)), "{v}");
+    assert!(out_png.exists());
+}
+
+/// Every mode and shading renders the built-ins (ao-scene with its own preset, marschner-lobb).
+#[test]
+fn render_modes_and_builtins() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_png = dir.path().join("m.png");
+    for (builtin, mode, shading, extra) in [
+        ("ao-scene", "dvr", "phong", vec![]),
+        ("ao-scene", "iso", "phong", vec!["--iso", "45"]),
+        ("marschner-lobb", "mip", "none", vec![]),
+        ("shepp-logan", "dvr", "none", vec!["--ortho", "--no-skip", "--step", "1"]),
+        ("shepp-logan", "iso", "phong", vec!["--light", "1,0,0", "--background", "0.2,0.3,0.4"]),
+    ] {
+        let mut args = vec!["render", "--builtin", builtin, "--builtin-size", "24", "--size", "24x16"];
+        args.extend(["--mode", mode, "--shading", shading, "--out", out_png.to_str().unwrap()]);
+        args.extend(extra);
+        let out = lumivol(&args);
+        assert_success(&out, &args.join(" "));
+        let (w, h, _) = decode_png(&out_png);
+        assert_eq!((w, h), (24, 16));
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Info
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn info_on_builtins_prints_dims() {
+    let out = lumivol(&["info", "--builtin-size", "16"]);
+    assert_success(&out, "info built-in");
+    let s = text(&out.stdout);
+    assert!(s.contains("dims         16 x 16 x 16"), "{s}");
+    assert!(s.contains("shepp-logan"), "{s}");
+    let out = lumivol(&["info", "--builtin", "ao-scene", "--builtin-size", "20"]);
+    assert_success(&out, "info ao-scene");
+    assert!(text(&out.stdout).contains("20 x 20 x 20"));
+}
+
+/// A hand-written 4×4×4 uchar NRRD holding 0..63.
+#[test]
+fn info_on_a_tiny_nrrd() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(dir.path(), "tiny.nrrd", &tiny_u8_nrrd());
+    let out = lumivol_path(&["info"], &p, &[]);
+    assert_success(&out, "info tiny.nrrd");
+    let s = text(&out.stdout);
+    assert!(s.contains("4 x 4 x 4"), "{s}");
+    assert!(s.contains("(64 voxels)"), "{s}");
+    assert!(s.contains("type         u8"), "{s}");
+    assert!(s.contains("raw range    0 .. 63"), "{s}");
+    assert!(s.contains("tiny.nrrd"), "{s}");
+}
+
+/// The tiny NRRD renders too (4 voxels a side is enough to ray-cast).
+#[test]
+fn render_a_tiny_nrrd() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(dir.path(), "tiny.nrrd", &tiny_u8_nrrd());
+    let out_png = dir.path().join("tiny.png");
+    let out = lumivol_path(&["render"], &p, &["--size", "16x16", "--out", out_png.to_str().unwrap()]);
+    assert_success(&out, "render tiny.nrrd");
+    assert_eq!(decode_png(&out_png).0, 16);
+}
+
+#[test]
+fn presets_lists_presets_and_builtins() {
+    let out = lumivol(&["presets"]);
+    assert_success(&out, "presets");
+    let s = text(&out.stdout);
+    for name in ["auto", "ct-bone", "grey-ramp", "shepp-logan", "ao-scene", "marschner-lobb"] {
+        assert!(s.contains(name), "{name} missing:\n{s}");
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Bad input: exit ≠ 0, one "error:" line, no panic
+// ---------------------------------------------------------------------------------------------
+
+/// Runs `info FILE` and `render FILE` on a file holding `bytes` and expects a clean error from
+/// both.
+fn expect_clean_error_on_file(name: &str, bytes: &[u8], what: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(dir.path(), name, bytes);
+    let out_png = dir.path().join("never.png");
+    assert_clean_error(&lumivol_path(&["info"], &p, &[]), &format!("info: {what}"));
+    let out = lumivol_path(&["render"], &p, &["--size", "8x8", "--out", out_png.to_str().unwrap()]);
+    assert_clean_error(&out, &format!("render: {what}"));
+    assert!(!out_png.exists(), "{what}: a PNG was written");
+}
+
+#[test]
+fn truncated_nrrd_is_an_error() {
+    expect_clean_error_on_file("trunc.nrrd", &nrrd(TINY_U8_FIELDS, &[7u8; 10]), "truncated NRRD");
+}
+
+#[test]
+fn huge_nrrd_header_is_an_error() {
+    let fields = "type: uchar\ndimension: 3\nsizes: 100000 100000 100000\nencoding: raw\n";
+    expect_clean_error_on_file("huge.nrrd", &nrrd(fields, &[0u8; 64]), "NRRD claiming 10^15 voxels");
+}
+
+#[test]
+fn unknown_nrrd_type_is_an_error() {
+    let fields = "type: quaternion\ndimension: 3\nsizes: 4 4 4\nencoding: raw\n";
+    expect_clean_error_on_file("type.nrrd", &nrrd(fields, &[0u8; 256]), "unknown NRRD type");
+}
+
+#[test]
+fn nrrd_with_nan_is_an_error() {
+    let mut data: Vec<f32> = (0..64).map(|i| i as f32).collect();
+    data[17] = f32::NAN;
+    let bytes: Vec<u8> = data.iter().flat_map(|x| x.to_le_bytes()).collect();
+    let fields = "type: float\ndimension: 3\nsizes: 4 4 4\nendian: little\nencoding: raw\n";
+    expect_clean_error_on_file("nan.nrrd", &nrrd(fields, &bytes), "float NRRD with a NaN");
+}
+
+#[test]
+fn garbage_nrrd_is_an_error() {
+    expect_clean_error_on_file("junk.nrrd", b"this is not a NRRD file\n\x00\x01\x02", "not a NRRD");
+    expect_clean_error_on_file("empty.nrrd", b"", "empty file");
+}
+
+#[test]
+fn unknown_extension_is_an_error() {
+    expect_clean_error_on_file("volume.xyz", &tiny_u8_nrrd(), "unknown extension");
+}
+
+#[test]
+fn nonexistent_file_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("does-not-exist.nrrd");
+    assert_clean_error(&lumivol_path(&["info"], &p, &[]), "info on a missing file");
+    let o = dir.path().join("never.png");
+    let out = lumivol_path(&["render"], &p, &["--size", "8x8", "--out", o.to_str().unwrap()]);
+    assert_clean_error(&out, "render a missing file");
+}
+
+#[test]
+fn tf_without_opacity_points_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let tf = write(dir.path(), "tf.json", br#"{"name": "empty", "color": [[0, 1, 1, 1]], "opacity": []}"#);
+    let out_png = dir.path().join("never.png");
+    let out = lumivol(&[
+        "render",
+        "--builtin-size",
+        "16",
+        "--size",
+        "8x8",
+        "--tf",
+        tf.to_str().unwrap(),
+        "--out",
+        out_png.to_str().unwrap(),
+    ]);
+    assert_clean_error(&out, "--tf with no opacity points");
+    assert!(text(&out.stderr).contains("opacity"), "the message should say what is wrong");
+    // Not JSON at all, and a missing --tf file.
+    let bad = write(dir.path(), "bad.json", b"{ not json");
+    let o = out_png.to_str().unwrap();
+    let out = lumivol(&[
+        "render",
+        "--builtin-size",
+        "16",
+        "--size",
+        "8x8",
+        "--out",
+        o,
+        "--tf",
+        bad.to_str().unwrap(),
+    ]);
+    assert_clean_error(&out, "--tf with broken JSON");
+    let missing = dir.path().join("missing.json");
+    let out = lumivol(&[
+        "render",
+        "--builtin-size",
+        "16",
+        "--size",
+        "8x8",
+        "--out",
+        o,
+        "--tf",
+        missing.to_str().unwrap(),
+    ]);
+    assert_clean_error(&out, "--tf naming a missing file");
+}
+
+#[test]
+fn size_0x0_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_png = dir.path().join("never.png");
+    let out =
+        lumivol(&["render", "--builtin-size", "16", "--size", "0x0", "--out", out_png.to_str().unwrap()]);
+    assert_clean_error(&out, "--size 0x0");
+    assert!(!out_png.exists());
+}
+
+#[test]
+fn unknown_preset_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = dir.path().join("never.png");
+    let out = lumivol(&[
+        "render",
+        "--builtin-size",
+        "16",
+        "--size",
+        "8x8",
+        "--out",
+        o.to_str().unwrap(),
+        "--preset",
+        "nope",
+    ]);
+    assert_clean_error(&out, "--preset nope");
+    assert!(text(&out.stderr).contains("nope"));
+}
+
+/// Other values a user can get wrong, each a clean one-line error.
+#[test]
+fn bad_flag_values_are_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_png = dir.path().join("never.png");
+    let o = out_png.to_str().unwrap();
+    let cases: [&[&str]; 12] = [
+        &["--size", "abc"],
+        &["--size", "64x"],
+        &["--size", "100000x100000"],
+        &["--step", "0"],
+        &["--step", "NaN"],
+        &["--iso", "NaN", "--mode", "iso"],
+        &["--fov", "0"],
+        &["--background", "1,2"],
+        &["--light", "0,0,0"],
+        &["--repeat", "0"],
+        &["--builtin", "nope"],
+        &["--builtin-size", "2"],
+    ];
+    for extra in cases {
+        let mut args = vec!["render", "--out", o];
+        for (flag, default) in [("--builtin-size", "16"), ("--size", "8x8")] {
+            if !extra.contains(&flag) {
+                args.extend([flag, default]);
+            }
+        }
+        args.extend_from_slice(extra);
+        assert_clean_error(&lumivol(&args), &extra.join(" "));
+    }
+    // Raw input with a malformed --raw-dims, and an output that cannot be written.
+    let raw = write(dir.path(), "v.raw", &[0u8; 64]);
+    let out = lumivol_path(&["info"], &raw, &["--raw-dims", "4,4"]);
+    assert_clean_error(&out, "--raw-dims 4,4");
+    let out =
+        lumivol(&["render", "--builtin-size", "16", "--size", "8x8", "--out", "/nonexistent-dir/x.png"]);
+    assert_clean_error(&out, "unwritable --out");
+}
+
+/// lumivol-io's contract (`IoError`): "Messages are one line, name the file and say what is
+/// wrong". The CLI's line is the error chain joined by ": ", so the same text must not appear
+/// twice in a row either.
+#[test]
+fn file_errors_name_the_file_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let nan: Vec<u8> =
+        (0..64).flat_map(|i| if i == 17 { f32::NAN } else { i as f32 }.to_le_bytes()).collect();
+    let files: [(&str, Vec<u8>); 5] = [
+        ("trunc.nrrd", nrrd(TINY_U8_FIELDS, &[7u8; 10])),
+        (
+            "huge.nrrd",
+            nrrd("type: uchar\ndimension: 3\nsizes: 100000 100000 100000\nencoding: raw\n", &[0; 64]),
+        ),
+        ("type.nrrd", nrrd("type: quaternion\ndimension: 3\nsizes: 4 4 4\nencoding: raw\n", &[0; 64])),
+        ("nan.nrrd", nrrd("type: float\ndimension: 3\nsizes: 4 4 4\nendian: little\nencoding: raw\n", &nan)),
+        ("volume.xyz", tiny_u8_nrrd()),
+    ];
+    let mut bad = vec![];
+    for (name, bytes) in &files {
+        let p = write(dir.path(), name, bytes);
+        let line = text(&lumivol_path(&["info"], &p, &[]).stderr).trim().to_string();
+        if !line.contains(name) {
+            bad.push(format!("{name}: the message does not name the file: {line}"));
+        }
+    }
+    let missing = dir.path().join("missing.nrrd");
+    let line = text(&lumivol_path(&["info"], &missing, &[]).stderr).trim().to_string();
+    let parts: Vec<&str> = line.split(": ").collect();
+    if parts.windows(2).any(|w| w[0] == w[1]) {
+        bad.push(format!("missing file: the message repeats itself: {line}"));
+    }
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Real data
+// ---------------------------------------------------------------------------------------------
+
+/// The head CT from the shared data (175×248×58 u8, anisotropic, pitched acquisition).
+#[test]
+fn render_real_ct_pitch() {
+    let Some(p) = lumivol_io::testdata::shared_file("ct/CT_pitch.nii.gz", "render_real_ct_pitch") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out_png = dir.path().join("pitch.png");
+    let out = lumivol_path(&["render"], &p, &["--size", "64x64", "--out", out_png.to_str().unwrap()]);
+    assert_success(&out, "render CT_pitch.nii.gz");
+    let (w, h, px) = decode_png(&out_png);
+    assert_eq!((w, h), (64, 64));
+    assert!(px.chunks(4).any(|p| p[..3].iter().any(|&v| v > 20)), "the CT render is black");
+    let out = lumivol_path(&["info"], &p, &[]);
+    assert_success(&out, "info CT_pitch.nii.gz");
+    assert!(text(&out.stdout).contains("175 x 248 x 58"), "{}", text(&out.stdout));
+}
