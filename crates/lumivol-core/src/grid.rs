@@ -16,7 +16,9 @@ use crate::with_voxels;
 /// Cells per brick edge (the bricks rays walk).
 pub const BRICK: usize = 8;
 /// Cells per fine brick edge (tested per sample inside occupied bricks).
-pub const FINE: usize = BRICK / 2;
+pub const FINE: usize = 2;
+/// Fine bricks per brick edge.
+const PER: usize = BRICK / FINE;
 
 /// Per-brick raw value ranges at two levels.
 #[derive(Debug, Clone, PartialEq)]
@@ -41,6 +43,34 @@ pub struct Occupancy {
 }
 
 impl Occupancy {
+    /// The voxel-index box `(lo, hi)` around the occupied bricks of `grid`, clamped to the
+    /// volume (`max` = n − 1 per axis); `None` when no brick is occupied.
+    pub fn bounding_box(&self, grid: &BrickGrid, max: [f32; 3]) -> Option<([f32; 3], [f32; 3])> {
+        let mut lo = [usize::MAX; 3];
+        let mut hi = [0usize; 3];
+        let d = grid.dims;
+        for z in 0..d[2] {
+            for y in 0..d[1] {
+                for x in 0..d[0] {
+                    if self.coarse[x + d[0] * (y + d[1] * z)] {
+                        for (a, c) in [x, y, z].into_iter().enumerate() {
+                            lo[a] = lo[a].min(c);
+                            hi[a] = hi[a].max(c + 1);
+                        }
+                    }
+                }
+            }
+        }
+        if lo[0] == usize::MAX {
+            return None;
+        }
+        let b = BRICK as f32;
+        Some((
+            [0, 1, 2].map(|a| (lo[a] as f32 * b).min(max[a])),
+            [0, 1, 2].map(|a| (hi[a] as f32 * b).min(max[a])),
+        ))
+    }
+
     /// Fraction of coarse bricks occupied.
     pub fn fraction(&self) -> f64 {
         if self.coarse.is_empty() {
@@ -58,14 +88,14 @@ impl BrickGrid {
         let fine_dims = cells.map(|c| c.div_ceil(FINE));
         let mut fine_ranges = vec![[0f32; 2]; fine_dims[0] * fine_dims[1] * fine_dims[2]];
         with_voxels!(vol.data(), v => build_fine(v, d, fine_dims, &mut fine_ranges));
-        // A brick is the union of the 2³ fine bricks it covers.
+        // A brick is the union of the fine bricks it covers.
         let dims = cells.map(|c| c.div_ceil(BRICK));
         let mut ranges = vec![[f32::INFINITY, f32::NEG_INFINITY]; dims[0] * dims[1] * dims[2]];
         for z in 0..fine_dims[2] {
             for y in 0..fine_dims[1] {
                 for x in 0..fine_dims[0] {
                     let f = fine_ranges[x + fine_dims[0] * (y + fine_dims[1] * z)];
-                    let r = &mut ranges[x / 2 + dims[0] * (y / 2 + dims[1] * (z / 2))];
+                    let r = &mut ranges[x / PER + dims[0] * (y / PER + dims[1] * (z / PER))];
                     r[0] = r[0].min(f[0]);
                     r[1] = r[1].max(f[1]);
                 }

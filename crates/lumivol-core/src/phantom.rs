@@ -88,16 +88,20 @@ const SHEPP_LOGAN: [[f64; 8]; 10] = [
 /// The 3D Shepp–Logan head at n³, stored as u8 (intensity·250) with rescale 1/250, so data
 /// values are the phantom's intensities in 0..1; 180 mm across.
 pub fn shepp_logan(n: usize) -> Result<Volume> {
+    let h = 2.0 / (n - 1) as f64; // one voxel in phantom units
     let data = sample_cube(n, |p| {
         let mut v = 0.0;
         for e in &SHEPP_LOGAN {
             let (s, c) = e[7].to_radians().sin_cos();
             let q = p - DVec3::new(e[4], -e[5], e[6]);
             // Rotate into the ellipsoid's frame; the table's y runs posterior→anterior.
-            let (x, y) = (c * q.x + s * q.y, -s * q.x + c * q.y);
-            if (x / e[1]).powi(2) + (y / e[2]).powi(2) + (q.z / e[3]).powi(2) <= 1.0 {
-                v += e[0];
-            }
+            let l = DVec3::new(c * q.x + s * q.y, -s * q.x + c * q.y, q.z) / DVec3::new(e[1], e[2], e[3]);
+            // Approximate signed distance to the surface, (|l| − 1)/|∇|l||, for one voxel of
+            // antialiasing (a point-sampled phantom shows staircase rings in every render).
+            let r = l.length();
+            let grad = (l / DVec3::new(e[1], e[2], e[3])).length() / r.max(1e-12);
+            let d = (r - 1.0) / grad.max(1e-12);
+            v += e[0] * (0.5 - d / h).clamp(0.0, 1.0);
         }
         (v.clamp(0.0, 1.0) * 250.0).round() as u8
     });
@@ -137,7 +141,7 @@ pub mod ao_values {
 }
 
 /// An open box (floor and three walls) with a sphere, a cube, a torus and an emissive sphere
-/// inside, as u8 labels ([`ao_values`]) with one voxel of antialiasing toward empty space;
+/// inside, as u8 labels ([`ao_values`]) with two voxels of antialiasing toward empty space;
 /// 100 world units across.
 pub fn ao_scene(n: usize) -> Result<Volume> {
     use ao_values::*;
@@ -165,8 +169,9 @@ pub fn ao_scene(n: usize) -> Result<Volume> {
                 best = (d, v);
             }
         }
-        // Coverage of the voxel by the nearest object: 1 inside, ramps to 0 over one voxel.
-        let cover = (0.5 - best.0 / h).clamp(0.0, 1.0);
+        // Coverage by the nearest object: 1 inside, ramps to 0 over two voxels, so that
+        // gradients and opacity vary smoothly across the surface.
+        let cover = (0.5 - best.0 / (2.0 * h)).clamp(0.0, 1.0);
         if cover >= 1.0 {
             best.1
         } else if cover <= 0.0 {
@@ -188,9 +193,12 @@ mod tests {
         let c = 32;
         assert_eq!(v.value(0, 0, 0), 0.0, "corner is air");
         assert!((v.value(c, c, c) - 0.2).abs() < 0.01, "centre is brain: {}", v.value(c, c, c));
-        // The skull along +x: the outer ellipsoid minus the inner one, intensity 1.
+        // The skull along +x: the outer ellipsoid minus the inner one, intensity 1, about
+        // 0.9 voxel thick at 64³, so antialiasing leaves its peak a little under 1.
         let skull = (c..64).map(|x| v.value(x, c, c)).fold(0.0, f64::max);
-        assert!((skull - 1.0).abs() < 1e-9);
+        assert!(skull > 0.75 && skull <= 1.0, "skull peak {skull}");
+        // Antialiased: values between air and skull exist at the outer edge.
+        assert!((c..64).any(|x| (0.05..0.7).contains(&v.value(x, c, c))));
     }
 
     #[test]

@@ -12,7 +12,7 @@ pub const PRESETS: [(&str, &str); 7] = [
     ("ct-skin-bone", "CT in HU: translucent skin over opaque bone"),
     ("ct-vessels", "CT angiography in HU: contrast-filled vessels red, bone faint"),
     ("mri-head", "T1 MRI, normalised: skin faint, brain tissue warm"),
-    ("ao-scene", "the built-in ao-scene: grey walls, coloured objects, an emissive sphere"),
+    ("ao-scene", "the built-in ao-scene: one matte material, an emissive sphere"),
     ("grey-ramp", "normalised linear ramp in grey: a neutral look at anything"),
 ];
 
@@ -91,15 +91,15 @@ pub fn preset(name: &str, hist: &Histogram) -> Option<TransferFunction> {
         "ao-scene" => tf(
             name,
             Value,
+            // One matte material everywhere: the boundary ramps of the objects pass through the
+            // walls' value, so colour per object would fringe; emission marks the emitter.
             &[
                 [0.0, 0.0, 0.0, 0.0],
-                [60.0, 0.8, 0.8, 0.8],
-                [110.0, 0.85, 0.3, 0.25],
-                [160.0, 0.3, 0.5, 0.85],
-                [200.0, 0.35, 0.8, 0.35],
-                [250.0, 1.0, 0.9, 0.5],
+                [30.0, 0.85, 0.82, 0.76],
+                [225.0, 0.9, 0.86, 0.8],
+                [250.0, 1.0, 0.85, 0.45],
             ],
-            &[[0.0, 0.0], [30.0, 0.0], [45.0, 1.0], [255.0, 1.0]],
+            &[[0.0, 0.0], [20.0, 0.0], [50.0, 0.6], [255.0, 0.6]],
             &[[0.0, 0.0], [225.0, 0.0], [250.0, 4.0]],
         ),
         "grey-ramp" => tf(

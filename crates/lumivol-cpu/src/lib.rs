@@ -188,6 +188,10 @@ fn render_typed<T: Voxel>(
     let lut_step = lut.for_step(p.step as f32);
     let ic = lut.rgba[lut.index(raw_iso)];
     let d = vol.dims();
+    let box_max = Vec3::new((d[0] - 1) as f32, (d[1] - 1) as f32, (d[2] - 1) as f32);
+    let occupied_box = occupancy
+        .bounding_box(grid, box_max.to_array())
+        .map(|(lo, hi)| (Vec3::from_array(lo), Vec3::from_array(hi)));
     let ctx = FrameCtx {
         mode: p.mode,
         shading: p.shading,
@@ -196,10 +200,11 @@ fn render_typed<T: Voxel>(
         lut,
         grid,
         occupancy,
+        occupied_box,
         skip: p.empty_space_skipping,
         dt,
         step_vox: p.step as f32,
-        box_max: Vec3::new((d[0] - 1) as f32, (d[1] - 1) as f32, (d[2] - 1) as f32),
+        box_max,
         grad_to_world: w2i.transpose().as_mat3(),
         normals,
         to_light,

@@ -7,7 +7,7 @@
 use crate::normals::NormalVolume;
 use crate::sample::Sampler;
 use crate::shading::blinn_phong;
-use glam::{Mat3, Vec3};
+use glam::{Mat3, Vec3, Vec4};
 use lumivol_core::correct_opacity;
 use lumivol_core::grid::{BrickGrid, Occupancy, BRICK};
 use lumivol_core::render::{Material, Mode, Shading};
@@ -26,6 +26,8 @@ pub(crate) struct FrameCtx<'a> {
     pub grid: &'a BrickGrid,
     /// Brick occupancy for the mode (DVR: τ-classified; iso: range holds the iso-value).
     pub occupancy: &'a Occupancy,
+    /// Index-space box around the occupied bricks (DVR), `None` when none is occupied.
+    pub occupied_box: Option<(Vec3, Vec3)>,
     pub skip: bool,
     /// World step.
     pub dt: f32,
@@ -98,62 +100,109 @@ fn ceil_pos(x: f32) -> u32 {
     i + ((i as f32) < x) as u32
 }
 
-/// Walks the bricks the ray crosses between `t0` and `t1` with a 3D DDA (Amanatides & Woo
-/// 1987; pbrt-v4's majorant-grid walk), calling `visit(brick, t_enter, t_exit)` in front-to-back
-/// order until it returns `false`.
-#[inline(always)]
-fn walk_bricks(
-    grid: &BrickGrid,
-    ray: &IndexRay,
-    t0: f32,
+/// The bricks a ray crosses between `t0` and `t1`, front to back, by a 3D DDA (Amanatides &
+/// Woo 1987; pbrt-v4's majorant-grid walk): yields `(brick, t_enter, t_exit)`.
+pub(crate) struct BrickWalk {
+    cell: [i32; 3],
+    dims: [i32; 3],
+    stride: [i32; 3],
+    step: [i32; 3],
+    t_max: [f32; 3],
+    t_delta: [f32; 3],
+    t_enter: f32,
     t1: f32,
-    mut visit: impl FnMut(usize, f32, f32) -> bool,
-) {
-    let b = BRICK as f32;
-    let p = ray.o + ray.d * t0;
-    let mut cell = grid.brick_of(p.to_array()).map(|c| c as i32);
-    let dims = grid.dims.map(|d| d as i32);
-    let mut step = [0i32; 3];
-    let mut t_max = [f32::INFINITY; 3];
-    let mut t_delta = [f32::INFINITY; 3];
-    for a in 0..3 {
-        if ray.d[a] > 0.0 {
-            step[a] = 1;
-            t_max[a] = ((cell[a] + 1) as f32 * b - ray.o[a]) * ray.inv_d[a];
-            t_delta[a] = b * ray.inv_d[a];
-        } else if ray.d[a] < 0.0 {
-            step[a] = -1;
-            t_max[a] = (cell[a] as f32 * b - ray.o[a]) * ray.inv_d[a];
-            t_delta[a] = -b * ray.inv_d[a];
+    done: bool,
+}
+
+impl BrickWalk {
+    /// Starts the walk at `t0`.
+    #[inline(always)]
+    pub fn new(grid: &BrickGrid, ray: &IndexRay, t0: f32, t1: f32) -> BrickWalk {
+        let b = BRICK as f32;
+        let p = ray.o + ray.d * t0;
+        let cell = grid.brick_of(p.to_array()).map(|c| c as i32);
+        let dims = grid.dims.map(|d| d as i32);
+        let mut step = [0i32; 3];
+        let mut t_max = [f32::INFINITY; 3];
+        let mut t_delta = [f32::INFINITY; 3];
+        for a in 0..3 {
+            if ray.d[a] > 0.0 {
+                step[a] = 1;
+                t_max[a] = ((cell[a] + 1) as f32 * b - ray.o[a]) * ray.inv_d[a];
+                t_delta[a] = b * ray.inv_d[a];
+            } else if ray.d[a] < 0.0 {
+                step[a] = -1;
+                t_max[a] = (cell[a] as f32 * b - ray.o[a]) * ray.inv_d[a];
+                t_delta[a] = -b * ray.inv_d[a];
+            }
         }
+        let stride = [1, dims[0], dims[0] * dims[1]];
+        BrickWalk { cell, dims, stride, step, t_max, t_delta, t_enter: t0, t1, done: false }
     }
-    let mut t_enter = t0;
-    loop {
-        let axis = if t_max[0] < t_max[1] {
-            if t_max[0] < t_max[2] {
-                0
+}
+
+impl Iterator for BrickWalk {
+    type Item = (usize, f32, f32);
+
+    #[inline(always)]
+    fn next(&mut self) -> Option<(usize, f32, f32)> {
+        loop {
+            if self.done {
+                return None;
+            }
+            // The axis whose brick face comes first, branching on scalars so the state stays
+            // in registers (indexing the arrays by a variable axis would spill them).
+            let [tx, ty, tz] = self.t_max;
+            let axis = if tx < ty {
+                if tx < tz {
+                    0
+                } else {
+                    2
+                }
+            } else if ty < tz {
+                1
             } else {
                 2
+            };
+            let t_in = self.t_enter;
+            let t_face = match axis {
+                0 => tx,
+                1 => ty,
+                _ => tz,
+            };
+            let t_out = t_face.min(self.t1);
+            let [cx, cy, cz] = self.cell;
+            let idx = (cx * self.stride[0] + cy * self.stride[1] + cz * self.stride[2]) as usize;
+            // Advance to the next brick (or end the walk) before yielding this one.
+            if t_out >= self.t1 {
+                self.done = true;
+            } else {
+                let (c, n) = match axis {
+                    0 => (cx + self.step[0], self.dims[0]),
+                    1 => (cy + self.step[1], self.dims[1]),
+                    _ => (cz + self.step[2], self.dims[2]),
+                };
+                self.done = c < 0 || c >= n;
+                match axis {
+                    0 => {
+                        self.cell[0] = c;
+                        self.t_max[0] = tx + self.t_delta[0];
+                    }
+                    1 => {
+                        self.cell[1] = c;
+                        self.t_max[1] = ty + self.t_delta[1];
+                    }
+                    _ => {
+                        self.cell[2] = c;
+                        self.t_max[2] = tz + self.t_delta[2];
+                    }
+                }
+                self.t_enter = t_out;
             }
-        } else if t_max[1] < t_max[2] {
-            1
-        } else {
-            2
-        };
-        let t_exit = t_max[axis].min(t1);
-        let idx = (cell[0] + dims[0] * (cell[1] + dims[1] * cell[2])) as usize;
-        if t_exit > t_enter && !visit(idx, t_enter, t_exit) {
-            return;
+            if t_out > t_in {
+                return Some((idx, t_in, t_out));
+            }
         }
-        if t_exit >= t1 {
-            return;
-        }
-        cell[axis] += step[axis];
-        if cell[axis] < 0 || cell[axis] >= dims[axis] {
-            return;
-        }
-        t_enter = t_exit;
-        t_max[axis] += t_delta[axis];
     }
 }
 
@@ -163,7 +212,17 @@ pub(crate) fn cast<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay) -> Ra
     let none = RayResult { rgba: [0.0; 4], depth: f32::INFINITY, samples: 0 };
     let Some((t0, t1)) = ray.clip(f.box_max) else { return none };
     match f.mode {
-        Mode::Dvr => march_dvr(s, f, ray, t0, t1),
+        Mode::Dvr => {
+            // Walk only the box around the occupied bricks; samples keep their places on the
+            // grid t0 + k·Δt of the whole volume.
+            if f.skip {
+                let Some((lo, hi)) = f.occupied_box else { return none };
+                let shifted = IndexRay { o: ray.o - lo, ..*ray };
+                let Some((a, b)) = shifted.clip(hi - lo) else { return none };
+                return march_dvr(s, f, ray, t0, t1, a.max(t0), b.min(t1));
+            }
+            march_dvr(s, f, ray, t0, t1, t0, t1)
+        }
         Mode::Iso => march_iso(s, f, ray, t0, t1),
         Mode::Mip => march_mip(s, f, ray, t0, t1),
     }
@@ -181,32 +240,39 @@ fn world_gradient<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, p: Vec3) -> Vec3 {
 
 /// Direct volume rendering: front-to-back compositing `C += (1−A)·α·c, A += (1−A)·α`
 /// (TECHNIQUES.md §0), with empty-space skipping and early ray termination.
-fn march_dvr<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t0: f32, t1: f32) -> RayResult {
-    let mut acc = [0f32; 4];
+/// The ray crosses the volume over `[t0, t1]`; only `[w0, w1]` ⊂ it can hold visible samples.
+fn march_dvr<T: Voxel>(
+    s: &Sampler<T>,
+    f: &FrameCtx,
+    ray: &IndexRay,
+    t0: f32,
+    t1: f32,
+    w0: f32,
+    w1: f32,
+) -> RayResult {
+    let mut acc = Vec4::ZERO;
     let mut depth = f32::INFINITY;
     let mut samples = 0u32;
-    // Samples sit at t0 + k·Δt whatever is skipped, so skipping never moves them.
+    // Samples sit at t0 + k·Δt whatever is skipped, so skipping never moves them; the n_full
+    // full steps are followed by one partial step of length t1 − (t0 + n_full·Δt).
     let n_full = ((t1 - t0) / f.dt) as u32;
-    walk_bricks(f.grid, ray, t0, t1, |brick, t_in, t_out| {
+    let step = ray.d * f.dt;
+    if w1 <= w0 {
+        return RayResult { rgba: [0.0; 4], depth, samples };
+    }
+    'bricks: for (brick, t_in, t_out) in BrickWalk::new(f.grid, ray, w0, w1) {
         // Step 1: skip bricks that τ maps to zero opacity.
         if f.skip && !f.occupancy.coarse[brick] {
-            return true;
+            continue;
         }
-        let k_end = ceil_pos((t_out - t0) / f.dt).min(n_full + 1);
         let k_start = ceil_pos((t_in - t0) / f.dt);
+        let k_end = ceil_pos((t_out - t0) / f.dt).min(n_full + 1);
         // Positions advance incrementally inside a brick, from an exact start at its entry.
-        let step = ray.d * f.dt;
         let mut p = ray.o + ray.d * (t0 + k_start as f32 * f.dt);
         for k in k_start..k_end {
             let here = p;
             p += step;
-            let t = t0 + k as f32 * f.dt;
-            // Step 2: the length this sample stands for (the last one may be partial).
-            let seg = if k < n_full { f.dt } else { t1 - t };
-            if seg <= f.dt * 1e-4 {
-                break;
-            }
-            // Step 3: skip samples in fine bricks τ leaves empty, else reconstruct and classify.
+            // Step 2: skip samples in fine bricks τ leaves empty, else reconstruct and classify.
             let (cell, frac) = s.cell_coords(here.to_array());
             if f.skip && !f.occupancy.fine[f.grid.fine_of_cell(cell)] {
                 continue;
@@ -214,35 +280,36 @@ fn march_dvr<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t0: f32, t1
             let v = s.interpolate(s.linear(cell), frac);
             samples += 1;
             let i = f.lut.index(v);
-            let mut c = f.lut_step[i];
-            if c[3] <= 0.0 {
+            let mut c = Vec4::from_array(f.lut_step[i]);
+            if c.w <= 0.0 {
                 continue;
             }
-            if seg < f.dt {
+            // Step 3: the last sample stands for a partial step; correct its opacity exactly.
+            if k == n_full {
+                let seg = t1 - (t0 + k as f32 * f.dt);
+                if seg <= f.dt * 1e-4 {
+                    break 'bricks;
+                }
                 let e = f.lut.rgba[i];
                 let a = correct_opacity(e[3], f.step_vox * seg / f.dt);
-                c = [e[0] * a, e[1] * a, e[2] * a, a];
+                c = Vec4::new(e[0] * a, e[1] * a, e[2] * a, a);
             }
             if depth.is_infinite() {
-                depth = t;
+                depth = t0 + k as f32 * f.dt;
             }
             // Step 4: shade from the gradient.
             if f.shading == Shading::Phong {
                 let g = world_gradient(s, f, here);
-                c = blinn_phong(c, g, f.to_light, ray.to_eye, &f.material);
+                c = Vec4::from_array(blinn_phong(c.to_array(), g, f.to_light, ray.to_eye, &f.material));
             }
             // Step 5: composite front to back; stop once nearly opaque.
-            let w = 1.0 - acc[3];
-            for j in 0..4 {
-                acc[j] += w * c[j];
-            }
-            if acc[3] >= f.ert {
-                return false;
+            acc += c * (1.0 - acc.w);
+            if acc.w >= f.ert {
+                break 'bricks;
             }
         }
-        true
-    });
-    RayResult { rgba: acc, depth, samples }
+    }
+    RayResult { rgba: acc.to_array(), depth, samples }
 }
 
 /// Isosurface: the first sample at or beyond the iso-value, refined by bisection between it and
@@ -253,10 +320,10 @@ fn march_iso<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t0: f32, t1
     let n = ceil_pos((t1 - t0) / f.dt);
     let mut prev: Option<f32> = None;
     let mut hit: Option<f32> = None;
-    walk_bricks(f.grid, ray, t0, t1, |brick, t_in, t_out| {
+    'bricks: for (brick, t_in, t_out) in BrickWalk::new(f.grid, ray, t0, t1) {
         // Step 1: skip bricks wholly outside the surface (no value at or beyond the iso-value).
         if f.skip && !f.occupancy.coarse[brick] {
-            return true;
+            continue;
         }
         let k_end = ceil_pos((t_out - t0) / f.dt).min(n + 1);
         let k_start = ceil_pos((t_in - t0) / f.dt);
@@ -283,12 +350,11 @@ fn march_iso<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t0: f32, t1
                     }
                 }
                 hit = Some(th);
-                return false;
+                break 'bricks;
             }
             prev = Some(t);
         }
-        true
-    });
+    }
     let Some(th) = hit else {
         return RayResult { rgba: [0.0; 4], depth: f32::INFINITY, samples };
     };
@@ -313,11 +379,11 @@ fn march_mip<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t0: f32, t1
     let mut depth = f32::INFINITY;
     let mut samples = 0u32;
     let n = ceil_pos((t1 - t0) / f.dt);
-    walk_bricks(f.grid, ray, t0, t1, |brick, t_in, t_out| {
+    for (brick, t_in, t_out) in BrickWalk::new(f.grid, ray, t0, t1) {
         let r = f.grid.ranges[brick];
         let brick_best = if sign > 0.0 { r[1] } else { -r[0] };
         if f.skip && brick_best <= best {
-            return true;
+            continue;
         }
         let k_end = ceil_pos((t_out - t0) / f.dt).min(n + 1);
         for k in ceil_pos((t_in - t0) / f.dt)..k_end {
@@ -329,8 +395,7 @@ fn march_mip<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t0: f32, t1
                 depth = t;
             }
         }
-        true
-    });
+    }
     if best == f32::NEG_INFINITY {
         return RayResult { rgba: [0.0; 4], depth, samples };
     }
