@@ -26,6 +26,26 @@ pub enum Shading {
     /// Gradient Blinn-Phong with ambient, diffuse and specular terms ("diffuse surface shading").
     #[default]
     Phong,
+    /// Ambient light from the illumination volume alone: `c·I(x)` (Hernell 2007's LAO).
+    Lao,
+    /// The illumination volume times diffuse shading: `c·I(x)·(k_a + k_d·max(n·l, 0))`, the
+    /// seed's "virtual autopsy" look.
+    LaoDiffuse,
+    /// The illumination volume as the ambient term of Blinn-Phong:
+    /// `c·(k_a·I(x) + k_d·max(n·l, 0)) + k_s·(n·h)^p`.
+    LaoPhong,
+}
+
+impl Shading {
+    /// True if the model needs the gradient.
+    pub fn needs_gradient(self) -> bool {
+        matches!(self, Shading::Phong | Shading::LaoDiffuse | Shading::LaoPhong)
+    }
+
+    /// True if the model samples an illumination volume.
+    pub fn needs_illumination(self) -> bool {
+        matches!(self, Shading::Lao | Shading::LaoDiffuse | Shading::LaoPhong)
+    }
 }
 
 /// Where the light comes from.
@@ -180,6 +200,17 @@ pub trait Renderer {
     fn name(&self) -> String;
     /// Sets τ (re-bakes the lookup table, reclassifies empty space; the volume stays).
     fn set_transfer_function(&mut self, tf: &crate::tf::TransferFunction) -> crate::Result<()>;
+    /// Sets (or clears) the illumination volume the LAO shading models sample. It covers the
+    /// data's world box at its own resolution; a camera change keeps it.
+    fn set_illumination(
+        &mut self,
+        _illum: Option<std::sync::Arc<crate::illum::IllumVolume>>,
+    ) -> crate::Result<()> {
+        Err(crate::CoreError::InvalidParameter(format!(
+            "{} does not sample illumination volumes",
+            self.name()
+        )))
+    }
     /// Renders a frame. A camera change alone reuses everything already computed.
     fn render(
         &mut self,

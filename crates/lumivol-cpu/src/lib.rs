@@ -22,8 +22,9 @@ pub mod shading;
 use glam::{DMat3, Vec3};
 use lumivol_core::camera::Camera;
 use lumivol_core::grid::{BrickGrid, Occupancy};
+use lumivol_core::illum::IllumVolume;
 use lumivol_core::progress::Progress;
-use lumivol_core::render::{Gradient, Image, Light, Mode, RenderParams, Renderer, Shading};
+use lumivol_core::render::{Gradient, Image, Light, Mode, RenderParams, Renderer};
 use lumivol_core::tf::{TfLut, TransferFunction};
 use lumivol_core::{with_voxels, CoreError, Range, Result, Volume, Voxel};
 use rayon::prelude::*;
@@ -54,6 +55,7 @@ pub struct CpuRenderer {
     lut: Option<TfLut>,
     occupancy: Occupancy,
     normals: Option<NormalVolume>,
+    illum: Option<Arc<IllumVolume>>,
     last: RenderStats,
 }
 
@@ -77,6 +79,7 @@ impl CpuRenderer {
             lut: None,
             occupancy: Occupancy::default(),
             normals: None,
+            illum: None,
             last: RenderStats::default(),
         })
     }
@@ -95,7 +98,7 @@ impl CpuRenderer {
     /// precomputed-gradient shading), so that the first frame's time is the ray casting alone.
     /// Render calls it too; calling it again is free.
     pub fn prepare(&mut self, params: &RenderParams) {
-        let shaded = params.shading == Shading::Phong && params.mode != Mode::Mip;
+        let shaded = params.shading.needs_gradient() && params.mode != Mode::Mip;
         if shaded && params.gradient == Gradient::Precomputed && self.normals.is_none() {
             let vol = &self.volume;
             let g2w = vol.geometry.index_to_world_linear().inverse().transpose().as_mat3();
@@ -129,6 +132,22 @@ impl Renderer for CpuRenderer {
         Ok(())
     }
 
+    fn set_illumination(&mut self, illum: Option<Arc<IllumVolume>>) -> Result<()> {
+        if let Some(i) = &illum {
+            if i.channels != 1
+                || i.dims.iter().any(|&n| n < 2)
+                || i.data.len() != i.dims.iter().product::<usize>()
+            {
+                return Err(CoreError::InvalidParameter(format!(
+                    "illumination volume {:?} with {} channels cannot be sampled",
+                    i.dims, i.channels
+                )));
+            }
+        }
+        self.illum = illum;
+        Ok(())
+    }
+
     fn render(&mut self, camera: &Camera, params: &RenderParams, progress: &dyn Progress) -> Result<Image> {
         params.validate()?;
         self.prepare(params);
@@ -140,8 +159,15 @@ impl Renderer for CpuRenderer {
             .lut
             .as_ref()
             .ok_or_else(|| CoreError::InvalidParameter("no transfer function set before rendering".into()))?;
+        if params.shading.needs_illumination() && self.illum.is_none() && params.mode != Mode::Mip {
+            return Err(CoreError::InvalidParameter(format!(
+                "shading {:?} needs an illumination volume (compute one with an illumination pass)",
+                params.shading
+            )));
+        }
+        let illum = self.illum.as_deref();
         let (image, stats) = with_voxels!(self.volume.data(), v => {
-            render_typed(v.as_slice(), &self.volume, &self.grid, lut, &self.occupancy, normals, camera, params, progress)
+            render_typed(v.as_slice(), &self.volume, &self.grid, lut, &self.occupancy, normals, illum, camera, params, progress)
         })?;
         self.last = stats;
         Ok(image)
@@ -156,6 +182,7 @@ fn render_typed<T: Voxel>(
     lut: &TfLut,
     dvr_occupancy: &Occupancy,
     normals: Option<&NormalVolume>,
+    illum: Option<&IllumVolume>,
     camera: &Camera,
     p: &RenderParams,
     progress: &dyn Progress,
@@ -207,6 +234,15 @@ fn render_typed<T: Voxel>(
         box_max,
         grad_to_world: w2i.transpose().as_mat3(),
         normals,
+        illum: illum.filter(|_| p.shading.needs_illumination()).and_then(|i| {
+            let s = Sampler::new(&i.data, i.dims)?;
+            let scale = Vec3::new(
+                (i.dims[0] - 1) as f32 / (d[0] - 1) as f32,
+                (i.dims[1] - 1) as f32 / (d[1] - 1) as f32,
+                (i.dims[2] - 1) as f32 / (d[2] - 1) as f32,
+            );
+            Some((s, scale))
+        }),
         to_light,
         ert: p.ert_threshold,
         raw_iso,

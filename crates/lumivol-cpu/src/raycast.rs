@@ -6,7 +6,7 @@
 
 use crate::normals::NormalVolume;
 use crate::sample::Sampler;
-use crate::shading::blinn_phong;
+use crate::shading::shade;
 use glam::{Mat3, Vec3, Vec4};
 use lumivol_core::correct_opacity;
 use lumivol_core::grid::{BrickGrid, Occupancy, BRICK};
@@ -37,6 +37,9 @@ pub(crate) struct FrameCtx<'a> {
     pub box_max: Vec3,
     /// Maps an index-space gradient to a world-space one: `(D·diag(s))^{-T}`.
     pub grad_to_world: Mat3,
+    /// The illumination volume and the scale from data index to its index, when the shading
+    /// model samples one.
+    pub illum: Option<(Sampler<'a, f32>, Vec3)>,
     /// Precomputed normals, when shading uses them.
     pub normals: Option<&'a NormalVolume>,
     /// Unit vector toward the light, world.
@@ -238,6 +241,17 @@ fn world_gradient<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, p: Vec3) -> Vec3 {
     }
 }
 
+/// Shades a premultiplied sample at index-space position `p` with the frame's model.
+#[inline(always)]
+fn shade_at<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, p: Vec3, c: [f32; 4], ray: &IndexRay) -> [f32; 4] {
+    let g = if f.shading.needs_gradient() { world_gradient(s, f, p) } else { Vec3::ZERO };
+    let ao = match &f.illum {
+        Some((i, scale)) => i.trilinear((p * *scale).to_array()),
+        None => 1.0,
+    };
+    shade(c, f.shading, ao, g, f.to_light, ray.to_eye, &f.material)
+}
+
 /// Direct volume rendering: front-to-back compositing `C += (1−A)·α·c, A += (1−A)·α`
 /// (TECHNIQUES.md §0), with empty-space skipping and early ray termination.
 /// The ray crosses the volume over `[t0, t1]`; only `[w0, w1]` ⊂ it can hold visible samples.
@@ -297,10 +311,9 @@ fn march_dvr<T: Voxel>(
             if depth.is_infinite() {
                 depth = t0 + k as f32 * f.dt;
             }
-            // Step 4: shade from the gradient.
-            if f.shading == Shading::Phong {
-                let g = world_gradient(s, f, here);
-                c = Vec4::from_array(blinn_phong(c.to_array(), g, f.to_light, ray.to_eye, &f.material));
+            // Step 4: shade from the gradient and the illumination volume.
+            if f.shading != Shading::None {
+                c = Vec4::from_array(shade_at(s, f, here, c.to_array(), ray));
             }
             // Step 5: composite front to back; stop once nearly opaque.
             acc += c * (1.0 - acc.w);
@@ -359,13 +372,7 @@ fn march_iso<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t0: f32, t1
         return RayResult { rgba: [0.0; 4], depth: f32::INFINITY, samples };
     };
     // Step 3: shade at the refined hit.
-    let rgba = match f.shading {
-        Shading::None => f.iso_color,
-        Shading::Phong => {
-            let g = world_gradient(s, f, ray.o + ray.d * th);
-            blinn_phong(f.iso_color, g, f.to_light, ray.to_eye, &f.material)
-        }
-    };
+    let rgba = shade_at(s, f, ray.o + ray.d * th, f.iso_color, ray);
     RayResult { rgba, depth: th, samples }
 }
 

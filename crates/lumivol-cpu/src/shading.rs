@@ -1,7 +1,7 @@
 //! Local shading: Blinn-Phong from the gradient (TECHNIQUES.md §0, "diffuse surface shading").
 
 use glam::Vec3;
-use lumivol_core::render::Material;
+use lumivol_core::render::{Material, Shading};
 
 /// Shades a premultiplied sample `c = [α·r, α·g, α·b, α]` with Blinn-Phong:
 /// `rgb = c_rgb·(k_a + k_d·max(n·l, 0)) + α·k_s·max(n·h, 0)^p`, white specular.
@@ -12,6 +12,43 @@ use lumivol_core::render::Material;
 /// highlight.
 #[inline(always)]
 pub fn blinn_phong(c: [f32; 4], normal: Vec3, to_light: Vec3, to_eye: Vec3, m: &Material) -> [f32; 4] {
+    lit(c, normal, to_light, to_eye, m, m.ambient, 1.0, true)
+}
+
+/// Shades `c` with the model `shading`, `ao` the illumination-volume value at the sample
+/// (ignored by the models that do not use it).
+#[inline(always)]
+pub fn shade(
+    c: [f32; 4],
+    shading: Shading,
+    ao: f32,
+    normal: Vec3,
+    to_light: Vec3,
+    to_eye: Vec3,
+    m: &Material,
+) -> [f32; 4] {
+    match shading {
+        Shading::None => c,
+        Shading::Phong => blinn_phong(c, normal, to_light, to_eye, m),
+        Shading::Lao => [c[0] * ao, c[1] * ao, c[2] * ao, c[3]],
+        Shading::LaoDiffuse => lit(c, normal, to_light, to_eye, m, m.ambient * ao, ao, false),
+        Shading::LaoPhong => lit(c, normal, to_light, to_eye, m, m.ambient * ao, 1.0, true),
+    }
+}
+
+/// `rgb = c_rgb·(ambient + k_d·diffuse_scale·max(n·l, 0)) [+ α·k_s·max(n·h, 0)^p]`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn lit(
+    c: [f32; 4],
+    normal: Vec3,
+    to_light: Vec3,
+    to_eye: Vec3,
+    m: &Material,
+    ambient: f32,
+    diffuse_scale: f32,
+    specular: bool,
+) -> [f32; 4] {
     let len2 = normal.length_squared();
     let (diffuse, spec) = if len2 > 0.0 {
         let mut n = normal * len2.sqrt().recip();
@@ -22,7 +59,7 @@ pub fn blinn_phong(c: [f32; 4], normal: Vec3, to_light: Vec3, to_eye: Vec3, m: &
         // Step 2: Lambert term.
         let d = n.dot(to_light).max(0.0);
         // Step 3: Blinn's half vector for the highlight.
-        let s = if d > 0.0 && m.specular > 0.0 {
+        let s = if specular && d > 0.0 && m.specular > 0.0 {
             let h = (to_light + to_eye).normalize_or_zero();
             m.specular * pow_shininess(n.dot(h).max(0.0), m.shininess)
         } else {
@@ -32,7 +69,7 @@ pub fn blinn_phong(c: [f32; 4], normal: Vec3, to_light: Vec3, to_eye: Vec3, m: &
     } else {
         (1.0, 0.0)
     };
-    let k = m.ambient + m.diffuse * diffuse;
+    let k = ambient + m.diffuse * diffuse_scale * diffuse;
     [c[0] * k + c[3] * spec, c[1] * k + c[3] * spec, c[2] * k + c[3] * spec, c[3]]
 }
 
@@ -75,6 +112,13 @@ mod tests {
         // No gradient: lit head-on, no highlight.
         let s = blinn_phong(c, Vec3::ZERO, Vec3::Z, Vec3::Z, &m);
         assert!((s[0] - 0.5).abs() < 1e-6 && s[3] == 0.5);
+        // LAO models: ambient occlusion scales what it should.
+        let s = shade(c, Shading::Lao, 0.5, Vec3::Z, Vec3::Z, Vec3::Z, &m);
+        assert!((s[0] - 0.25).abs() < 1e-6 && s[3] == 0.5);
+        let s = shade(c, Shading::LaoDiffuse, 0.5, Vec3::Z, Vec3::Z, Vec3::Z, &m);
+        assert!((s[0] - 0.5 * 0.5 * (0.1 + 0.9)).abs() < 1e-6, "no highlight, all scaled by I");
+        let s = shade(c, Shading::LaoPhong, 0.0, Vec3::Z, Vec3::Z, Vec3::Z, &m);
+        assert!((s[0] - (0.5 * 0.9 + 0.5 * 0.5)).abs() < 1e-6, "I = 0 removes the ambient only");
         assert!((pow_shininess(0.9, 16.0) - 0.9f32.powf(16.0)).abs() < 1e-6);
         assert!((pow_shininess(0.9, 2.5) - 0.9f32.powf(2.5)).abs() < 1e-6);
     }
