@@ -38,11 +38,33 @@ pub struct BrickGrid {
 pub struct Occupancy {
     /// Per brick.
     pub coarse: Vec<bool>,
-    /// Per fine brick.
-    pub fine: Vec<bool>,
+    /// Per fine brick, one bit each (bit `i % 64` of word `i / 64`), so that the fine level
+    /// of a 512³ volume stays in a few MiB of cache.
+    pub fine_bits: Vec<u64>,
+}
+
+fn pack_bits(it: impl Iterator<Item = bool>) -> Vec<u64> {
+    let mut out = Vec::new();
+    for (i, b) in it.enumerate() {
+        if i % 64 == 0 {
+            out.push(0);
+        }
+        if b {
+            if let Some(w) = out.last_mut() {
+                *w |= 1 << (i % 64);
+            }
+        }
+    }
+    out
 }
 
 impl Occupancy {
+    /// True if fine brick `i` may hold visible samples.
+    #[inline(always)]
+    pub fn fine_occupied(&self, i: usize) -> bool {
+        (self.fine_bits[i >> 6] >> (i & 63)) & 1 != 0
+    }
+
     /// The voxel-index box `(lo, hi)` around the occupied bricks of `grid`, clamped to the
     /// volume (`max` = n − 1 per axis); `None` when no brick is occupied.
     pub fn bounding_box(&self, grid: &BrickGrid, max: [f32; 3]) -> Option<([f32; 3], [f32; 3])> {
@@ -130,7 +152,7 @@ impl BrickGrid {
         let test = |r: &[f32; 2]| r[0] <= r[1] && lut.any_opaque(r[0], r[1]);
         Occupancy {
             coarse: self.ranges.iter().map(test).collect(),
-            fine: self.fine_ranges.iter().map(test).collect(),
+            fine_bits: pack_bits(self.fine_ranges.iter().map(test)),
         }
     }
 
@@ -142,7 +164,7 @@ impl BrickGrid {
         let test = |r: &[f32; 2]| if sign >= 0.0 { r[1] >= raw_iso } else { r[0] <= raw_iso };
         Occupancy {
             coarse: self.ranges.iter().map(test).collect(),
-            fine: self.fine_ranges.iter().map(test).collect(),
+            fine_bits: pack_bits(self.fine_ranges.iter().map(test)),
         }
     }
 }
@@ -195,8 +217,8 @@ mod tests {
         assert!(g.classify_iso(100.0, -1.0).coarse.iter().all(|&b| b));
         // Fine level: the voxel at x = 8 touches fine bricks 1 and 2 along x (cells 4..8, 8..12).
         let occ = g.classify_iso(100.0, 1.0);
-        assert_eq!(occ.fine.iter().filter(|&&b| b).count(), 2);
-        assert!(occ.fine[g.fine_of_cell([7, 3, 3])] && occ.fine[g.fine_of_cell([8, 3, 3])]);
-        assert!(!occ.fine[g.fine_of_cell([3, 3, 3])]);
+        assert_eq!(occ.fine_bits.iter().map(|w| w.count_ones()).sum::<u32>(), 2);
+        assert!(occ.fine_occupied(g.fine_of_cell([7, 3, 3])) && occ.fine_occupied(g.fine_of_cell([8, 3, 3])));
+        assert!(!occ.fine_occupied(g.fine_of_cell([3, 3, 3])));
     }
 }

@@ -31,7 +31,7 @@ use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
-use normals::NormalVolume;
+use normals::{NormalVolume, ShadeTable};
 use raycast::{FrameCtx, IndexRay};
 use sample::Sampler;
 
@@ -219,6 +219,14 @@ fn render_typed<T: Voxel>(
     let occupied_box = occupancy
         .bounding_box(grid, box_max.to_array())
         .map(|(lo, hi)| (Vec3::from_array(lo), Vec3::from_array(hi)));
+    let table;
+    let normals = match normals {
+        Some(n) if p.shading.needs_gradient() => {
+            table = ShadeTable::new(to_light, -forward.as_vec3(), &p.material);
+            Some((n, &table))
+        }
+        _ => None,
+    };
     let ctx = FrameCtx {
         mode: p.mode,
         shading: p.shading,

@@ -1,53 +1,84 @@
 //! The precomputed normal volume ([`Gradient::Precomputed`]): per voxel the unit world-space
-//! gradient direction by central differences, quantised to 8 bits per component, so that a
-//! shaded sample costs one trilinear fetch of 4-byte normals instead of six value samples
-//! (Engel et al., "Real-Time Volume Graphics" §5.3; VTK's fixed-point ray caster also
-//! precomputes quantised normals).
+//! gradient direction by central differences, quantised to a 16-bit octahedral code (Meyer et
+//! al., "On floating-point normal vectors", EGSR 2010; at worst 0.93° off), and a per-frame
+//! [`ShadeTable`] giving the lighting terms of every code, so that a shaded sample costs eight
+//! 2-byte fetches and eight table look-ups, interpolated trilinearly — VTK's fixed-point ray
+//! caster does the same with its encoded normals (Engel et al., "Real-Time Volume Graphics"
+//! §5.3).
+//!
+//! The table uses one view direction for the whole frame (the camera's), so highlights under a
+//! perspective camera differ slightly from [`Gradient::Central`], which uses each ray's own.
 //!
 //! Depends on: the data (and its geometry) only; built once, reused for every τ and camera.
 //!
 //! [`Gradient::Precomputed`]: lumivol_core::render::Gradient::Precomputed
+//! [`Gradient::Central`]: lumivol_core::render::Gradient::Central
 
 use crate::sample::Sampler;
-use glam::{Mat3, Vec3};
+use crate::shading::terms;
+use glam::{Mat3, Vec2, Vec3};
+use lumivol_core::render::Material;
 use lumivol_core::Voxel;
 use rayon::prelude::*;
 
-/// Components are stored as `round(127·n)`.
-const Q: f32 = 127.0;
+/// Levels per octahedral coordinate; code = 1 + u + LEVELS·v, 0 = no normal.
+const LEVELS: u32 = 255;
+/// Number of codes.
+const CODES: usize = 1 + (LEVELS * LEVELS) as usize;
 
-/// Unit normals quantised to `[i8; 4]` (x, y, z, unused), x fastest.
+/// The octahedral code of a unit vector.
+pub fn encode(n: Vec3) -> u16 {
+    let p = Vec2::new(n.x, n.y) / (n.x.abs() + n.y.abs() + n.z.abs());
+    let p = if n.z < 0.0 { (Vec2::ONE - Vec2::new(p.y.abs(), p.x.abs())) * p.signum() } else { p };
+    let q = |x: f32| ((x * 0.5 + 0.5) * (LEVELS - 1) as f32).round().clamp(0.0, (LEVELS - 1) as f32) as u32;
+    (1 + q(p.x) + LEVELS * q(p.y)) as u16
+}
+
+/// The unit vector of an octahedral code (`None` for code 0).
+pub fn decode(code: u16) -> Option<Vec3> {
+    if code == 0 {
+        return None;
+    }
+    let c = code as u32 - 1;
+    let f = |i: u32| i as f32 / (LEVELS - 1) as f32 * 2.0 - 1.0;
+    let (x, y) = (f(c % LEVELS), f(c / LEVELS));
+    let z = 1.0 - x.abs() - y.abs();
+    let (x, y) = if z < 0.0 { ((1.0 - y.abs()) * x.signum(), (1.0 - x.abs()) * y.signum()) } else { (x, y) };
+    Some(Vec3::new(x, y, z).normalize())
+}
+
+/// Octahedral normal codes, x fastest.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NormalVolume {
-    data: Vec<[i8; 4]>,
+    data: Vec<u16>,
 }
 
 impl NormalVolume {
     /// Builds the normals of the volume behind `s`; `grad_to_world` maps an index-space
     /// gradient to world space (the inverse transpose of index→world). Voxels whose gradient
-    /// vanishes get the zero vector.
+    /// vanishes get code 0.
     pub fn build<T: Voxel>(s: &Sampler<T>, data: &[T], grad_to_world: Mat3) -> NormalVolume {
         let [nx, ny, nz] = s.dims();
-        let at = |x: usize, y: usize, z: usize| data[x + nx * (y + ny * z)].to_f32();
-        // Central differences at a voxel, one-sided at the faces.
-        let diff = |i: usize, n: usize, f: &dyn Fn(usize) -> f32| -> f32 {
-            let (lo, hi) = (i.saturating_sub(1), (i + 1).min(n - 1));
-            (f(hi) - f(lo)) / (hi - lo) as f32
-        };
-        let mut out = vec![[0i8; 4]; nx * ny * nz];
-        out.par_chunks_mut(nx * ny).enumerate().for_each(|(z, slice)| {
+        let (sy, sz) = (nx, nx * ny);
+        let mut out = vec![0u16; nx * ny * nz];
+        out.par_chunks_mut(sz).enumerate().for_each(|(z, slice)| {
+            let (z0, z1) = (z.saturating_sub(1), (z + 1).min(nz - 1));
             for y in 0..ny {
+                let (y0, y1) = (y.saturating_sub(1), (y + 1).min(ny - 1));
                 for x in 0..nx {
+                    let (x0, x1) = (x.saturating_sub(1), (x + 1).min(nx - 1));
+                    let at = |x: usize, y: usize, z: usize| data[x + sy * y + sz * z].to_f32();
+                    // Step 1: central differences at the voxel, one-sided at the faces.
                     let g = Vec3::new(
-                        diff(x, nx, &|i| at(i, y, z)),
-                        diff(y, ny, &|j| at(x, j, z)),
-                        diff(z, nz, &|k| at(x, y, k)),
+                        (at(x1, y, z) - at(x0, y, z)) / (x1 - x0) as f32,
+                        (at(x, y1, z) - at(x, y0, z)) / (y1 - y0) as f32,
+                        (at(x, y, z1) - at(x, y, z0)) / (z1 - z0) as f32,
                     );
+                    // Step 2: to world space, unit length, encoded.
                     let w = grad_to_world * g;
                     let len = w.length();
                     if len > 0.0 && len.is_finite() {
-                        let n = w / len * Q;
-                        slice[x + nx * y] = [n.x.round() as i8, n.y.round() as i8, n.z.round() as i8, 0];
+                        slice[x + nx * y] = encode(w / len);
                     }
                 }
             }
@@ -57,32 +88,48 @@ impl NormalVolume {
 
     /// Bytes used.
     pub fn byte_size(&self) -> usize {
-        self.data.len() * 4
+        self.data.len() * 2
     }
 
-    /// The trilinearly interpolated normal at `p` (not unit length; zero where the
-    /// interpolated normals cancel or vanish).
+    /// The lighting terms `(d, s)` at `p`: the [`ShadeTable`] entries of the 8 corners of
+    /// the cell, interpolated trilinearly.
     #[inline(always)]
-    pub fn sample<T: Voxel>(&self, s: &Sampler<T>, p: [f32; 3]) -> Vec3 {
+    pub fn sample_terms<T: Voxel>(&self, s: &Sampler<T>, table: &ShadeTable, p: [f32; 3]) -> (f32, f32) {
         let (base, f) = s.cell(p);
         let off = s.corner_offsets();
-        let mut c = [Vec3::ZERO; 8];
+        let mut c = [Vec2::ZERO; 8];
         for (k, o) in off.iter().enumerate() {
-            // `cell` clamps the lower corner to n − 2, so every corner is inside the volume.
-            let q = self.data[base + o];
-            c[k] = Vec3::new(q[0] as f32, q[1] as f32, q[2] as f32);
+            // `cell` clamps the lower corner to n − 2, so every corner is inside the volume;
+            // codes are < CODES by construction.
+            c[k] = Vec2::from_array(table.terms[self.data[base + o] as usize]);
         }
         let x00 = c[0].lerp(c[1], f[0]);
         let x10 = c[2].lerp(c[3], f[0]);
         let x01 = c[4].lerp(c[5], f[0]);
         let x11 = c[6].lerp(c[7], f[0]);
-        let n = x00.lerp(x10, f[1]).lerp(x01.lerp(x11, f[1]), f[2]);
-        // Interpolated normals much shorter than unit length mean no reliable direction.
-        if n.length_squared() < (0.1 * Q) * (0.1 * Q) {
-            Vec3::ZERO
-        } else {
-            n
-        }
+        let t = x00.lerp(x10, f[1]).lerp(x01.lerp(x11, f[1]), f[2]);
+        (t.x, t.y)
+    }
+}
+
+/// The lighting terms `(d, s)` of [`terms`] for every normal code, for one frame's light,
+/// view direction and material.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShadeTable {
+    terms: Vec<[f32; 2]>,
+}
+
+impl ShadeTable {
+    /// The table for a light toward `to_light` seen from `to_eye` (unit vectors).
+    pub fn new(to_light: Vec3, to_eye: Vec3, m: &Material) -> ShadeTable {
+        let terms = (0..CODES)
+            .map(|c| {
+                let n = decode(c as u16).unwrap_or(Vec3::ZERO);
+                let (d, s) = terms(n, to_light, to_eye, m);
+                [d, s]
+            })
+            .collect();
+        ShadeTable { terms }
     }
 }
 
@@ -91,7 +138,25 @@ mod tests {
     use super::*;
 
     #[test]
-    fn radial_field_normals_point_outward_within_a_degree() {
+    fn octahedral_codes_round_trip_within_a_degree() {
+        let mut worst = 0f32;
+        for i in 0..2000 {
+            // A spiral over the sphere, both hemispheres.
+            let z = 1.0 - 2.0 * (i as f32 + 0.5) / 2000.0;
+            let a = i as f32 * 2.399_963;
+            let r = (1.0 - z * z).sqrt();
+            let n = Vec3::new(r * a.cos(), r * a.sin(), z);
+            let back = decode(encode(n)).unwrap();
+            worst = worst.max(n.dot(back).clamp(-1.0, 1.0).acos().to_degrees());
+        }
+        // 255 levels per octahedral coordinate: the worst case is about 0.93°.
+        assert!(worst < 1.0, "worst error {worst}°");
+        assert_eq!(decode(0), None);
+        assert!(encode(Vec3::Z) != 0 && encode(-Vec3::Z) != 0);
+    }
+
+    #[test]
+    fn radial_field_normals_light_like_the_analytic_normal() {
         let n = 40;
         let c = 19.5f32;
         let data: Vec<f32> = (0..n * n * n)
@@ -102,11 +167,15 @@ mod tests {
             .collect();
         let s = Sampler::new(&data, [n, n, n]).unwrap();
         let nv = NormalVolume::build(&s, &data, Mat3::IDENTITY);
+        let m = Material { ambient: 0.0, diffuse: 1.0, specular: 0.0, shininess: 1.0 };
+        let table = ShadeTable::new(Vec3::X, Vec3::X, &m);
         for p in [[28.3f32, 19.0, 21.7], [10.2, 12.0, 25.5], [19.5, 30.1, 19.5]] {
-            let g = nv.sample(&s, p).normalize();
             let r = (Vec3::from(p) - Vec3::splat(c)).normalize();
-            assert!(g.dot(r) > 1f32.to_radians().cos(), "{p:?}: {g} vs {r}");
+            // Two-sided: the normal faces the eye (+x), so d = |r·x|. Interpolating shading
+            // rather than normals rounds the kink of |·| at 0: 0.043 there, 0.005 elsewhere.
+            let (d, _) = nv.sample_terms(&s, &table, p);
+            assert!((d - r.x.abs()).abs() < 0.05, "{p:?}: {d} vs {}", r.x.abs());
         }
-        assert_eq!(nv.byte_size(), n * n * n * 4);
+        assert_eq!(nv.byte_size(), n * n * n * 2);
     }
 }

@@ -4,9 +4,9 @@
 //! march steps `t` by `Δt = step · min(spacing)`, so every step is the same world length and
 //! one opacity-corrected τ table serves all samples (a last partial step is corrected exactly).
 
-use crate::normals::NormalVolume;
+use crate::normals::{NormalVolume, ShadeTable};
 use crate::sample::Sampler;
-use crate::shading::shade;
+use crate::shading::{combine, terms};
 use glam::{Mat3, Vec3, Vec4};
 use lumivol_core::correct_opacity;
 use lumivol_core::grid::{BrickGrid, Occupancy, BRICK};
@@ -40,8 +40,9 @@ pub(crate) struct FrameCtx<'a> {
     /// The illumination volume and the scale from data index to its index, when the shading
     /// model samples one.
     pub illum: Option<(Sampler<'a, f32>, Vec3)>,
-    /// Precomputed normals, when shading uses them.
-    pub normals: Option<&'a NormalVolume>,
+    /// Precomputed normals and this frame's table of their lighting terms, when shading uses
+    /// them.
+    pub normals: Option<(&'a NormalVolume, &'a ShadeTable)>,
     /// Unit vector toward the light, world.
     pub to_light: Vec3,
     pub ert: f32,
@@ -231,25 +232,27 @@ pub(crate) fn cast<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay) -> Ra
     }
 }
 
-/// The gradient at `p`, in world space: from the precomputed normals when there are any,
-/// else by central differences.
+/// The gradient at `p` in world space, by central differences.
 #[inline(always)]
 fn world_gradient<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, p: Vec3) -> Vec3 {
-    match f.normals {
-        Some(n) => n.sample(s, p.to_array()),
-        None => f.grad_to_world * Vec3::from(s.gradient(p.to_array())),
-    }
+    f.grad_to_world * Vec3::from(s.gradient(p.to_array()))
 }
 
 /// Shades a premultiplied sample at index-space position `p` with the frame's model.
 #[inline(always)]
 fn shade_at<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, p: Vec3, c: [f32; 4], ray: &IndexRay) -> [f32; 4] {
-    let g = if f.shading.needs_gradient() { world_gradient(s, f, p) } else { Vec3::ZERO };
+    let (d, sp) = if !f.shading.needs_gradient() {
+        (0.0, 0.0)
+    } else if let Some((normals, table)) = f.normals {
+        normals.sample_terms(s, table, p.to_array())
+    } else {
+        terms(world_gradient(s, f, p), f.to_light, ray.to_eye, &f.material)
+    };
     let ao = match &f.illum {
         Some((i, scale)) => i.trilinear((p * *scale).to_array()),
         None => 1.0,
     };
-    shade(c, f.shading, ao, g, f.to_light, ray.to_eye, &f.material)
+    combine(c, f.shading, ao, d, sp, &f.material)
 }
 
 /// Direct volume rendering: front-to-back compositing `C += (1−A)·α·c, A += (1−A)·α`
@@ -287,8 +290,8 @@ fn march_dvr<T: Voxel>(
             let here = p;
             p += step;
             // Step 2: skip samples in fine bricks τ leaves empty, else reconstruct and classify.
-            let (cell, frac) = s.cell_coords(here.to_array());
-            if f.skip && !f.occupancy.fine[f.grid.fine_of_cell(cell)] {
+            let (cell, frac) = s.cell_coords_inside(here.to_array());
+            if f.skip && !f.occupancy.fine_occupied(f.grid.fine_of_cell(cell)) {
                 continue;
             }
             let v = s.interpolate(s.linear(cell), frac);

@@ -60,6 +60,22 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         (c, f)
     }
 
+    /// Like [`Sampler::cell_coords`] for positions known to lie in the volume up to rounding
+    /// (the ray caster's samples, clipped to the box): only the integer cell is clamped, so a
+    /// position a rounding error outside extrapolates by that error, never reads outside.
+    #[inline(always)]
+    pub fn cell_coords_inside(&self, p: [f32; 3]) -> ([u32; 3], [f32; 3]) {
+        let mut c = [0u32; 3];
+        let mut f = [0f32; 3];
+        for a in 0..3 {
+            // `as` saturates: a slightly negative position gives cell 0.
+            let i = (p[a] as u32).min(self.max_cell[a] as u32);
+            c[a] = i;
+            f[a] = p[a] - i as f32;
+        }
+        (c, f)
+    }
+
     /// The linear index of voxel `c`.
     #[inline(always)]
     pub fn linear(&self, c: [u32; 3]) -> usize {

@@ -12,7 +12,7 @@ use lumivol_core::render::{Material, Shading};
 /// highlight.
 #[inline(always)]
 pub fn blinn_phong(c: [f32; 4], normal: Vec3, to_light: Vec3, to_eye: Vec3, m: &Material) -> [f32; 4] {
-    lit(c, normal, to_light, to_eye, m, m.ambient, 1.0, true)
+    shade(c, Shading::Phong, 1.0, normal, to_light, to_eye, m)
 }
 
 /// Shades `c` with the model `shading`, `ao` the illumination-volume value at the sample
@@ -27,50 +27,51 @@ pub fn shade(
     to_eye: Vec3,
     m: &Material,
 ) -> [f32; 4] {
-    match shading {
-        Shading::None => c,
-        Shading::Phong => blinn_phong(c, normal, to_light, to_eye, m),
-        Shading::Lao => [c[0] * ao, c[1] * ao, c[2] * ao, c[3]],
-        Shading::LaoDiffuse => lit(c, normal, to_light, to_eye, m, m.ambient * ao, ao, false),
-        Shading::LaoPhong => lit(c, normal, to_light, to_eye, m, m.ambient * ao, 1.0, true),
-    }
+    let (d, s) = terms(normal, to_light, to_eye, m);
+    combine(c, shading, ao, d, s, m)
 }
 
-/// `rgb = c_rgb·(ambient + k_d·diffuse_scale·max(n·l, 0)) [+ α·k_s·max(n·h, 0)^p]`.
-#[allow(clippy::too_many_arguments)]
+/// The two lighting terms of a normal: the Lambert term `d = max(n·l, 0)` and the highlight
+/// `s = k_s·max(n·h, 0)^p` (0 where `d` = 0), with `h` Blinn's half vector. A vanishing
+/// normal gives `(1, 0)`: lit head-on, no highlight.
 #[inline(always)]
-fn lit(
-    c: [f32; 4],
-    normal: Vec3,
-    to_light: Vec3,
-    to_eye: Vec3,
-    m: &Material,
-    ambient: f32,
-    diffuse_scale: f32,
-    specular: bool,
-) -> [f32; 4] {
+pub fn terms(normal: Vec3, to_light: Vec3, to_eye: Vec3, m: &Material) -> (f32, f32) {
     let len2 = normal.length_squared();
-    let (diffuse, spec) = if len2 > 0.0 {
-        let mut n = normal * len2.sqrt().recip();
-        // Step 1: face the viewer.
-        if n.dot(to_eye) < 0.0 {
-            n = -n;
-        }
-        // Step 2: Lambert term.
-        let d = n.dot(to_light).max(0.0);
-        // Step 3: Blinn's half vector for the highlight.
-        let s = if specular && d > 0.0 && m.specular > 0.0 {
-            let h = (to_light + to_eye).normalize_or_zero();
-            m.specular * pow_shininess(n.dot(h).max(0.0), m.shininess)
-        } else {
-            0.0
-        };
-        (d, s)
+    if len2 <= 0.0 {
+        return (1.0, 0.0);
+    }
+    let mut n = normal * len2.sqrt().recip();
+    // Step 1: face the viewer.
+    if n.dot(to_eye) < 0.0 {
+        n = -n;
+    }
+    // Step 2: Lambert term.
+    let d = n.dot(to_light).max(0.0);
+    // Step 3: Blinn's half vector for the highlight.
+    let s = if d > 0.0 && m.specular > 0.0 {
+        let h = (to_light + to_eye).normalize_or_zero();
+        m.specular * pow_shininess(n.dot(h).max(0.0), m.shininess)
     } else {
-        (1.0, 0.0)
+        0.0
     };
-    let k = ambient + m.diffuse * diffuse_scale * diffuse;
-    [c[0] * k + c[3] * spec, c[1] * k + c[3] * spec, c[2] * k + c[3] * spec, c[3]]
+    (d, s)
+}
+
+/// Applies the model to the lighting terms `(d, s)` of [`terms`]:
+/// - Phong: `c_rgb·(k_a + k_d·d) + α·s`
+/// - Lao: `c_rgb·I`
+/// - LaoDiffuse: `c_rgb·I·(k_a + k_d·d)`
+/// - LaoPhong: `c_rgb·(k_a·I + k_d·d) + α·s`
+#[inline(always)]
+pub fn combine(c: [f32; 4], shading: Shading, ao: f32, d: f32, s: f32, m: &Material) -> [f32; 4] {
+    let (k, s) = match shading {
+        Shading::None => return c,
+        Shading::Phong => (m.ambient + m.diffuse * d, s),
+        Shading::Lao => (ao, 0.0),
+        Shading::LaoDiffuse => (ao * (m.ambient + m.diffuse * d), 0.0),
+        Shading::LaoPhong => (m.ambient * ao + m.diffuse * d, s),
+    };
+    [c[0] * k + c[3] * s, c[1] * k + c[3] * s, c[2] * k + c[3] * s, c[3]]
 }
 
 /// `x^p` by repeated squaring when `p` is a whole number up to 256 (the usual case), else
