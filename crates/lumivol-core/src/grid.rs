@@ -31,6 +31,8 @@ pub struct BrickGrid {
     pub fine_dims: [usize; 3],
     /// `[min, max]` raw value per fine brick, x fastest.
     pub fine_ranges: Vec<[f32; 2]>,
+    /// Linear-index strides of the fine grid along y and z.
+    fine_stride: [u32; 2],
 }
 
 /// Which bricks may hold visible samples, at both levels.
@@ -62,7 +64,7 @@ impl Occupancy {
     /// True if fine brick `i` may hold visible samples.
     #[inline(always)]
     pub fn fine_occupied(&self, i: usize) -> bool {
-        (self.fine_bits[i >> 6] >> (i & 63)) & 1 != 0
+        self.fine_bits.get(i >> 6).is_some_and(|w| (w >> (i & 63)) & 1 != 0)
     }
 
     /// The voxel-index box `(lo, hi)` around the occupied bricks of `grid`, clamped to the
@@ -123,7 +125,8 @@ impl BrickGrid {
                 }
             }
         }
-        BrickGrid { dims, ranges, fine_dims, fine_ranges }
+        let fine_stride = [fine_dims[0] as u32, (fine_dims[0] * fine_dims[1]) as u32];
+        BrickGrid { dims, ranges, fine_dims, fine_ranges, fine_stride }
     }
 
     /// Brick index of a voxel-space position (clamped into the grid).

@@ -297,7 +297,9 @@ fn march_dvr<T: Voxel>(
             let v = s.interpolate(s.linear(cell), frac);
             samples += 1;
             let i = f.lut.index(v);
-            let mut c = Vec4::from_array(f.lut_step[i]);
+            debug_assert!(i < f.lut_step.len());
+            // SAFETY: `index` clamps into the table, and `lut_step` has the table's length.
+            let mut c = Vec4::from_array(unsafe { *f.lut_step.get_unchecked(i) });
             if c.w <= 0.0 {
                 continue;
             }

@@ -65,11 +65,27 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     /// position a rounding error outside extrapolates by that error, never reads outside.
     #[inline(always)]
     pub fn cell_coords_inside(&self, p: [f32; 3]) -> ([u32; 3], [f32; 3]) {
+        // Truncating all three lanes at once (one SSE2 instruction instead of three saturating
+        // scalar conversions); the positions are ≥ −rounding, so truncation is the floor
+        // except at −0.x, where it gives the cell 0 we want anyway.
+        #[cfg(target_arch = "x86_64")]
+        let t = {
+            use std::arch::x86_64::{_mm_cvttps_epi32, _mm_setr_ps, _mm_storeu_si128};
+            let mut out = [0i32; 4];
+            // SAFETY: SSE2 is part of the x86_64 baseline; the store writes 16 bytes into a
+            // 16-byte array.
+            unsafe {
+                let v = _mm_cvttps_epi32(_mm_setr_ps(p[0], p[1], p[2], 0.0));
+                _mm_storeu_si128(out.as_mut_ptr().cast(), v);
+            }
+            out
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let t = [p[0] as i32, p[1] as i32, p[2] as i32, 0];
         let mut c = [0u32; 3];
         let mut f = [0f32; 3];
         for a in 0..3 {
-            // `as` saturates: a slightly negative position gives cell 0.
-            let i = (p[a] as u32).min(self.max_cell[a] as u32);
+            let i = (t[a].max(0) as u32).min(self.max_cell[a] as u32);
             c[a] = i;
             f[a] = p[a] - i as f32;
         }
