@@ -19,6 +19,7 @@ pub mod camera;
 pub mod error;
 pub mod grid;
 pub mod illum;
+pub mod metrics;
 pub mod phantom;
 pub mod presets;
 pub mod progress;
