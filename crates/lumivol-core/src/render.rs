@@ -34,17 +34,22 @@ pub enum Shading {
     /// The illumination volume as the ambient term of Blinn-Phong:
     /// `c·(k_a·I(x) + k_d·max(n·l, 0)) + k_s·(n·h)^p`.
     LaoPhong,
+    /// Vicinity shading (Stewart 2003) for isosurfaces: `c·V(x)`, V the vicinity volume's
+    /// unoccluded fraction (sampled like the LAO volume).
+    Vicinity,
+    /// Vicinity times diffuse: `c·V(x)·(k_a + k_d·max(n·l, 0))`.
+    VicinityDiffuse,
 }
 
 impl Shading {
     /// True if the model needs the gradient.
     pub fn needs_gradient(self) -> bool {
-        matches!(self, Shading::Phong | Shading::LaoDiffuse | Shading::LaoPhong)
+        matches!(self, Shading::Phong | Shading::LaoDiffuse | Shading::LaoPhong | Shading::VicinityDiffuse)
     }
 
     /// True if the model samples an illumination volume.
     pub fn needs_illumination(self) -> bool {
-        matches!(self, Shading::Lao | Shading::LaoDiffuse | Shading::LaoPhong)
+        !matches!(self, Shading::None | Shading::Phong)
     }
 }
 

@@ -61,14 +61,15 @@ pub fn terms(normal: Vec3, to_light: Vec3, to_eye: Vec3, m: &Material) -> (f32, 
 /// - Phong: `c_rgb·(k_a + k_d·d) + α·s`
 /// - Lao: `c_rgb·I`
 /// - LaoDiffuse: `c_rgb·I·(k_a + k_d·d)`
+/// - Vicinity, VicinityDiffuse: as Lao and LaoDiffuse, with the vicinity volume as I
 /// - LaoPhong: `c_rgb·(k_a·I + k_d·d) + α·s`
 #[inline(always)]
 pub fn combine(c: [f32; 4], shading: Shading, ao: f32, d: f32, s: f32, m: &Material) -> [f32; 4] {
     let (k, s) = match shading {
         Shading::None => return c,
         Shading::Phong => (m.ambient + m.diffuse * d, s),
-        Shading::Lao => (ao, 0.0),
-        Shading::LaoDiffuse => (ao * (m.ambient + m.diffuse * d), 0.0),
+        Shading::Lao | Shading::Vicinity => (ao, 0.0),
+        Shading::LaoDiffuse | Shading::VicinityDiffuse => (ao * (m.ambient + m.diffuse * d), 0.0),
         Shading::LaoPhong => (m.ambient * ao + m.diffuse * d, s),
     };
     [c[0] * k + c[3] * s, c[1] * k + c[3] * s, c[2] * k + c[3] * s, c[3]]
