@@ -16,6 +16,7 @@
 
 pub mod normals;
 mod raycast;
+pub mod reference;
 pub mod sample;
 pub mod shading;
 

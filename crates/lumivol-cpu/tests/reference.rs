@@ -1,0 +1,151 @@
+//! The Monte Carlo reference against closed forms: its error falls like 1/√spp.
+
+use glam::{DMat3, DVec3};
+use lumivol_core::camera::{Camera, Projection};
+use lumivol_core::progress::NoProgress;
+use lumivol_core::render::RenderParams;
+use lumivol_core::tf::{TfLut, TfSpace, TransferFunction};
+use lumivol_core::{Geometry, Volume, VoxelData};
+use lumivol_cpu::reference::{render, ReferenceParams};
+
+const ALPHA: f64 = 0.1;
+const COLOR: f32 = 0.8;
+
+/// A 24³ volume of one value, τ constant: a homogeneous medium filling the box.
+fn medium() -> (Volume, TfLut) {
+    let n = 24;
+    let v = Volume::new([n; 3], VoxelData::U8(vec![100; n * n * n]), Geometry::default()).unwrap();
+    let tf = TransferFunction {
+        name: "medium".into(),
+        space: TfSpace::Value,
+        color: vec![
+            [0.0, COLOR as f64, COLOR as f64, COLOR as f64],
+            [255.0, COLOR as f64, COLOR as f64, COLOR as f64],
+        ],
+        opacity: vec![[0.0, ALPHA], [255.0, ALPHA]],
+        emission: vec![],
+    };
+    let r = v.value_range();
+    let r = lumivol_core::Range { min: r.min - 1.0, max: r.max + 1.0 };
+    let lut = TfLut::new(&tf, r, v.rescale, r).unwrap();
+    (v, lut)
+}
+
+/// Orthographic, looking along +x through the box's middle.
+fn side_camera() -> Camera {
+    Camera {
+        eye: DVec3::new(-10.0, 11.5, 11.5),
+        center: DVec3::new(11.5, 11.5, 11.5),
+        up: DVec3::Z,
+        fov_y_deg: 30.0,
+        projection: Projection::Orthographic { height: 16.0 },
+    }
+}
+
+fn params() -> RenderParams {
+    RenderParams {
+        width: 12,
+        height: 12,
+        step: 1.0,
+        ert_threshold: 1.0,
+        background: [0.0; 4],
+        ..Default::default()
+    }
+}
+
+/// Every view sample in an infinite homogeneous medium receives the same ambient light,
+/// (1 − e^{−σL})/(σL) with L = R − a, so every pixel is c·I·A with A the view ray's opacity.
+fn ambient_closed_form(radius: f64, offset: f64) -> f64 {
+    let sigma = -(1.0 - ALPHA).ln();
+    let l = radius - offset;
+    let i = (1.0 - (-sigma * l).exp()) / (sigma * l);
+    let a = 1.0 - (1.0 - ALPHA).powf(23.0); // the box is 23 reference lengths across
+    COLOR as f64 * i * a
+}
+
+#[test]
+fn ambient_error_falls_like_one_over_sqrt_spp() {
+    let (v, lut) = medium();
+    let want = ambient_closed_form(8.0, 1.0);
+    let mut errors = vec![];
+    for spp in [4u32, 16, 64, 256] {
+        let rp = ReferenceParams { spp, radius: 8.0, offset: 1.0, emission: false, ..Default::default() };
+        let img = render(&v, &lut, &side_camera(), &params(), &rp, &NoProgress).unwrap();
+        let se: f64 = img.pixels.iter().map(|p| (p[0] as f64 - want).powi(2)).sum();
+        errors.push((se / img.pixels.len() as f64).sqrt());
+    }
+    // Measured RMSE 1.42e-2, 7.13e-3, 3.69e-3, 1.71e-3 (ratios 1.99, 1.93, 2.16): each 4× in
+    // samples halves the error, as 1/√spp says.
+    // Each 4× in spp must halve it within ±35 % (statistical fluctuation at 144 pixels), and
+    // the mean over pixels must converge to the closed form (no bias beyond 2e-4).
+    for w in errors.windows(2) {
+        let ratio = w[0] / w[1];
+        assert!((1.3..=2.7).contains(&ratio), "error ratio {ratio:.2} for 4× spp: {errors:?}");
+    }
+    let rp = ReferenceParams { spp: 256, radius: 8.0, offset: 1.0, emission: false, ..Default::default() };
+    let img = render(&v, &lut, &side_camera(), &params(), &rp, &NoProgress).unwrap();
+    let mean: f64 = img.pixels.iter().map(|p| p[0] as f64).sum::<f64>() / img.pixels.len() as f64;
+    assert!((mean - want).abs() < 2e-4, "mean {mean} vs closed form {want}");
+}
+
+#[test]
+fn slab_under_a_directional_light_has_the_exact_shadow() {
+    // Light from +z only, no ambient: a sample at height z is lit by e^{−σ(z_max − z)}; along a
+    // horizontal orthographic ray that is constant, so each image row is c·A·e^{−σd}.
+    let (v, lut) = medium();
+    let rp = ReferenceParams {
+        spp: 1,
+        radius: 0.0,
+        offset: 0.0,
+        bias: 0.0,
+        lights: [Some((DVec3::Z, 1.0)), None],
+        quad_step: 0.25,
+        ..Default::default()
+    };
+    let img = render(&v, &lut, &side_camera(), &params(), &rp, &NoProgress).unwrap();
+    let sigma = -(1.0 - ALPHA).ln();
+    let a = 1.0 - (1.0 - ALPHA).powf(23.0);
+    let mut checked = 0;
+    for y in 0..12 {
+        let ray = side_camera().rays(12, 12).ray(0.0, y as f64);
+        let depth_below_top = 23.0 - ray.origin.z;
+        if !(0.0..23.0).contains(&depth_below_top) {
+            continue;
+        }
+        let want = COLOR as f64 * a * (-sigma * depth_below_top).exp();
+        let got = img.pixels[y * 12][0] as f64;
+        // The quadrature of a constant σ is exact; f32 pixels: 1e-5.
+        assert!((got - want).abs() < 1e-5, "row {y}: {got} vs {want}");
+        checked += 1;
+    }
+    assert!(checked >= 10);
+}
+
+#[test]
+fn an_empty_volume_is_the_background_and_seeds_make_it_deterministic() {
+    let n = 8;
+    let v = Volume::new([n; 3], VoxelData::U8(vec![0; n * n * n]), Geometry::default()).unwrap();
+    let (_, lut) = medium();
+    let tf = TransferFunction {
+        opacity: vec![[0.0, 0.0], [255.0, 0.0]],
+        ..TransferFunction::from_json_str(r#"{"opacity":[[0,0]]}"#).unwrap()
+    };
+    let empty_lut =
+        TfLut::new(&tf, lumivol_core::Range { min: 0.0, max: 1.0 }, v.rescale, v.value_range()).unwrap();
+    let p = RenderParams { background: [0.2, 0.3, 0.4, 1.0], ..params() };
+    let img = render(&v, &empty_lut, &side_camera(), &p, &ReferenceParams::default(), &NoProgress).unwrap();
+    assert!(img.pixels.iter().all(|px| *px == [0.2, 0.3, 0.4, 1.0]));
+    // Same seed, same picture; another seed, another (noisy) picture of the medium.
+    let (m, _) = medium();
+    let rp = ReferenceParams { spp: 2, emission: false, ..Default::default() };
+    let a = render(&m, &lut, &side_camera(), &params(), &rp, &NoProgress).unwrap();
+    let b = render(&m, &lut, &side_camera(), &params(), &rp, &NoProgress).unwrap();
+    let c =
+        render(&m, &lut, &side_camera(), &params(), &ReferenceParams { seed: 7, ..rp }, &NoProgress).unwrap();
+    assert_eq!(a, b);
+    assert_ne!(a, c);
+    let _ = DMat3::IDENTITY;
+    assert!(
+        render(&m, &lut, &side_camera(), &params(), &ReferenceParams { spp: 0, ..rp }, &NoProgress).is_err()
+    );
+}
