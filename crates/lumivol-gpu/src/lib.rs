@@ -1,0 +1,473 @@
+//! # lumivol-gpu
+//!
+//! The GPU ray caster: a wgpu compute shader ported line by line from the CPU reference
+//! (`lumivol-cpu`: `raycast.rs`, `sample.rs`, `shading.rs` → `raycast.wgsl`, `sample.wgsl`,
+//! `shading.wgsl`, with the same function names and `// Step N:` comments), which is its
+//! specification and the picture it is tested against. Same camera rays, same world→index
+//! transform, samples at `t0 + k·Δt` with the last partial step corrected exactly, the same
+//! opacity-corrected τ table, the same two-level brick skipping (coarse DDA, fine bits,
+//! occupied-box clipping), the same Blinn-Phong.
+//!
+//! ## Data flow
+//!
+//! ```text
+//! GpuRenderer::new(volume)      adapter + device (headless, no surface), brick grid
+//!                               (lumivol-core), volume → 3D texture in its own precision
+//!                               (upload.rs), brick value ranges, uniform/τ/occupancy
+//!                               buffers, compute pipeline (raycast.rs)
+//! set_transfer_function(τ)      TfLut + classify → τ table and occupancy bits re-uploaded
+//! render(camera, params)        uniforms written, one compute dispatch per band of rows
+//!                               (8×8 pixels per workgroup, one invocation per pixel),
+//!                               colour + depth storage buffers read back → Image
+//! ```
+//!
+//! ## What invalidates what
+//!
+//! | change | recomputed or re-uploaded |
+//! |---|---|
+//! | volume | everything: make a new renderer |
+//! | τ | the τ table, the occupancy bits and their bounding box |
+//! | step | the step-corrected half of the τ table |
+//! | iso-value (iso mode), DVR ↔ iso | the occupancy bits |
+//! | image size, band limit | the output buffers |
+//! | camera, light, material, mode, background, ERT | nothing but the uniform buffer |
+//!
+//! ## Differences from the CPU reference
+//!
+//! - [`Gradient::Precomputed`](lumivol_core::render::Gradient::Precomputed) shades with central
+//!   differences of the trilinear reconstruction as `Central` does: the GPU computes gradients
+//!   on the fly and keeps no normal volume.
+//! - The illumination shadings (`Lao`, `LaoDiffuse`, `LaoPhong`) are refused with an error:
+//!   there is no illumination volume on the GPU yet.
+//! - Ray directions are formed per pixel in f32 on the GPU (the CPU uses f64 and rounds), so
+//!   sample positions differ by float rounding. Where that flips a discrete decision a pixel
+//!   differs more: above all where a ray enters the box on a plateau of the data, whose
+//!   gradient is exactly zero or a rounding residue, which `blinn_phong` lights differently
+//!   (the CPU flips such pixels under a 10⁻⁵ mm nudge of its own camera). The tests state the
+//!   bounds measured.
+//! - Voxel types are kept in their own precision (see [`upload`]); u32/i32 beyond 2²⁴ and f64
+//!   are rounded to f32, exactly as the CPU sampler rounds them.
+//!
+//! Errors: validation and out-of-memory errors are caught with error scopes and returned as
+//! [`GpuError`]; none is a panic. This crate must never depend on the CLI, the viewer, a file
+//! format or a terminal: it takes a [`Volume`] and gives an [`Image`].
+#![warn(missing_docs)]
+
+mod device;
+pub mod error;
+pub mod raycast;
+pub mod uniforms;
+pub mod upload;
+
+pub use error::GpuError;
+pub use upload::{check_volume_fits, TexturePlan, VolumeLimits};
+
+use device::Gpu;
+use lumivol_core::camera::{Camera, Projection};
+use lumivol_core::grid::{BrickGrid, Occupancy};
+use lumivol_core::progress::Progress;
+use lumivol_core::render::{Image, Light, Mode, RenderParams, Renderer, Shading};
+use lumivol_core::tf::{TfLut, TransferFunction, TF_LUT_SIZE};
+use lumivol_core::{CoreError, Range, Result, Volume};
+use raycast::{Output, Raycaster};
+use std::sync::Arc;
+use uniforms::{v4, FrameUniforms};
+
+/// Which occupancy the occupancy buffer holds now.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum OccupancyKey {
+    /// τ-classified (DVR).
+    Dvr,
+    /// `classify_iso` at this raw iso-value (bits of the f32).
+    Iso(u32),
+}
+
+/// The wgpu ray caster over one volume.
+pub struct GpuRenderer {
+    gpu: Gpu,
+    volume: Arc<Volume>,
+    grid: BrickGrid,
+    raw_range: Range,
+    plan: TexturePlan,
+    rc: Raycaster,
+    uniforms: wgpu::Buffer,
+    lut_buffer: wgpu::Buffer,
+    occupancy_buffer: wgpu::Buffer,
+    /// Kept alive with the bind group that reads them.
+    _volume_texture: wgpu::Texture,
+    _brick_ranges: wgpu::Buffer,
+    scene: wgpu::BindGroup,
+    fine_word_offset: u32,
+    lut: Option<TfLut>,
+    dvr_occupancy: Occupancy,
+    /// `Occupancy::bounding_box` of `dvr_occupancy`.
+    occupied_box: Option<([f32; 3], [f32; 3])>,
+    uploaded_occupancy: Option<OccupancyKey>,
+    /// The step (f32 bits) the step-corrected τ table was made for.
+    uploaded_step: Option<u32>,
+    output: Option<Output>,
+    band_rows_limit: Option<usize>,
+    last_gpu_ms: Option<f64>,
+}
+
+// A renderer can move to a worker thread (a viewer renders off its UI thread).
+const _: fn() = || {
+    fn send<T: Send>() {}
+    send::<GpuRenderer>();
+};
+
+/// Occupancy bits, 32 per word: the coarse bricks from word 0, the fine ones (the core's
+/// 64-bit words split low half first) from `fine_word_offset`.
+fn pack_bits(occ: &Occupancy, fine_word_offset: usize, words: usize) -> Vec<u32> {
+    let mut w = vec![0u32; words];
+    for (i, _) in occ.coarse.iter().enumerate().filter(|(_, &b)| b) {
+        w[i >> 5] |= 1 << (i & 31);
+    }
+    let fine = occ.fine_bits.iter().flat_map(|&b| [b as u32, (b >> 32) as u32]);
+    for (dst, src) in w[fine_word_offset..].iter_mut().zip(fine) {
+        *dst = src;
+    }
+    w
+}
+
+impl GpuRenderer {
+    /// Opens a headless GPU device and uploads the volume: fails with
+    /// [`GpuError::NoAdapter`] without a GPU (or software Vulkan), and with
+    /// [`GpuError::VolumeTooLarge`] when the volume breaks the device's limits.
+    pub fn new(volume: Arc<Volume>) -> Result<GpuRenderer, GpuError> {
+        let d = volume.dims();
+        if d.iter().any(|&n| n < 2) {
+            return Err(CoreError::InvalidVolume(format!(
+                "{}x{}x{} cannot be ray-cast: every dimension needs at least 2 voxels",
+                d[0], d[1], d[2]
+            ))
+            .into());
+        }
+        let gpu = Gpu::open("GpuRenderer::device")?;
+        let raw_range = volume.raw_range();
+        let plan = TexturePlan::choose(volume.scalar_type(), raw_range.min, gpu.features);
+        check_volume_fits(d, plan.texel_bytes(), &VolumeLimits::from_device(&gpu.limits))?;
+        let grid = BrickGrid::new(&volume);
+        let rc = Raycaster::new(&gpu)?;
+        let texture = upload::upload_volume(&gpu, &volume, &plan)?;
+        let coarse_words = grid.ranges.len().div_ceil(32);
+        let words = coarse_words + grid.fine_ranges.len().div_ceil(32);
+        let (uniforms, lut_buffer, occupancy_buffer, brick_ranges, scene) =
+            gpu.scoped("GpuRenderer::scene", || {
+                let dev = &gpu.device;
+                let buffer = |label, size: usize, usage| {
+                    dev.create_buffer(&wgpu::BufferDescriptor {
+                        label: Some(label),
+                        size: size as u64,
+                        usage: usage | wgpu::BufferUsages::COPY_DST,
+                        mapped_at_creation: false,
+                    })
+                };
+                let storage = wgpu::BufferUsages::STORAGE;
+                let uniforms = buffer(
+                    "GpuRenderer::uniforms",
+                    std::mem::size_of::<FrameUniforms>(),
+                    wgpu::BufferUsages::UNIFORM,
+                );
+                let lut = buffer("GpuRenderer::lut", 2 * TF_LUT_SIZE * 16, storage);
+                let occ = buffer("GpuRenderer::occupancy", words * 4, storage);
+                let ranges = buffer("GpuRenderer::brick_ranges", grid.ranges.len() * 8, storage);
+                gpu.queue.write_buffer(&ranges, 0, bytemuck::cast_slice(&grid.ranges));
+                let view = texture.create_view(&wgpu::TextureViewDescriptor {
+                    label: Some("GpuRenderer::volume_view"),
+                    ..Default::default()
+                });
+                let scene = dev.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("GpuRenderer::scene_bind_group"),
+                    layout: &rc.scene_layout,
+                    entries: &[
+                        wgpu::BindGroupEntry { binding: 0, resource: uniforms.as_entire_binding() },
+                        wgpu::BindGroupEntry {
+                            binding: 1,
+                            resource: wgpu::BindingResource::TextureView(&view),
+                        },
+                        wgpu::BindGroupEntry { binding: 2, resource: lut.as_entire_binding() },
+                        wgpu::BindGroupEntry { binding: 3, resource: ranges.as_entire_binding() },
+                        wgpu::BindGroupEntry { binding: 4, resource: occ.as_entire_binding() },
+                    ],
+                });
+                (uniforms, lut, occ, ranges, scene)
+            })?;
+        Ok(GpuRenderer {
+            gpu,
+            volume,
+            grid,
+            raw_range,
+            plan,
+            rc,
+            uniforms,
+            lut_buffer,
+            occupancy_buffer,
+            _volume_texture: texture,
+            _brick_ranges: brick_ranges,
+            scene,
+            fine_word_offset: coarse_words as u32,
+            lut: None,
+            dvr_occupancy: Occupancy::default(),
+            occupied_box: None,
+            uploaded_occupancy: None,
+            uploaded_step: None,
+            output: None,
+            band_rows_limit: None,
+            last_gpu_ms: None,
+        })
+    }
+
+    /// The adapter: name, backend and device type, e.g. `"llvmpipe (LLVM 15.0.6, 256 bits)
+    /// (Vulkan, Cpu)"`.
+    pub fn adapter_info(&self) -> String {
+        device::describe(&self.gpu.info)
+    }
+
+    /// The volume.
+    pub fn volume(&self) -> &Arc<Volume> {
+        &self.volume
+    }
+
+    /// How the voxels are stored on the GPU.
+    pub fn texture_plan(&self) -> TexturePlan {
+        self.plan
+    }
+
+    /// The device's limits that a volume must fit.
+    pub fn volume_limits(&self) -> VolumeLimits {
+        VolumeLimits::from_device(&self.gpu.limits)
+    }
+
+    /// Caps the rows cast by one dispatch (`None`: as many as the device's buffers hold).
+    /// Shorter dispatches keep a GPU that also drives a display responsive and under its
+    /// watchdog, and let cancellation act between bands; the image is the same.
+    pub fn set_band_rows_limit(&mut self, rows: Option<usize>) {
+        self.band_rows_limit = rows.map(|r| r.max(1));
+    }
+
+    /// The GPU time of the last frame's ray casting in milliseconds (timestamp queries around
+    /// the compute passes, readback excluded), where the device has timestamp queries.
+    pub fn last_gpu_ms(&self) -> Option<f64> {
+        self.last_gpu_ms
+    }
+
+    /// Fraction of bricks τ leaves non-empty.
+    pub fn occupied_fraction(&self) -> f64 {
+        self.dvr_occupancy.fraction()
+    }
+
+    fn upload_occupancy(&mut self, key: OccupancyKey, raw_iso: f32) -> Result<(), GpuError> {
+        if self.uploaded_occupancy == Some(key) {
+            return Ok(());
+        }
+        let iso;
+        let occ = match key {
+            OccupancyKey::Dvr => &self.dvr_occupancy,
+            OccupancyKey::Iso(_) => {
+                iso = self.grid.classify_iso(raw_iso, rs_sign(self.volume.rescale.slope));
+                &iso
+            }
+        };
+        let words = (self.occupancy_buffer.size() / 4) as usize;
+        let bits = pack_bits(occ, self.fine_word_offset as usize, words);
+        self.gpu.scoped("GpuRenderer::occupancy upload", || {
+            self.gpu.queue.write_buffer(&self.occupancy_buffer, 0, bytemuck::cast_slice(&bits));
+        })?;
+        self.uploaded_occupancy = Some(key);
+        Ok(())
+    }
+
+    /// Renders a frame (the [`Renderer::render`] of this backend, with the GPU's own error).
+    pub fn render_gpu(
+        &mut self,
+        camera: &Camera,
+        p: &RenderParams,
+        progress: &dyn Progress,
+    ) -> Result<Image, GpuError> {
+        p.validate()?;
+        let shading = shading_code(p.shading)?;
+        self.gpu.check()?;
+        let lut = self
+            .lut
+            .as_ref()
+            .ok_or_else(|| CoreError::InvalidParameter("no transfer function set before rendering".into()))?;
+        // Step 1: per-mode tables and brick occupancy (as the CPU's render_typed).
+        let rs = self.volume.rescale;
+        let raw_iso = ((p.iso - rs.intercept) / rs.slope) as f32;
+        let ic = lut.rgba[lut.index(raw_iso)];
+        let (lut_raw_min, lut_scale) = (lut.raw_min, lut.scale);
+        let step_bits = (p.step as f32).to_bits();
+        if self.uploaded_step != Some(step_bits) {
+            let table = lut.for_step(p.step as f32);
+            self.gpu.scoped("GpuRenderer::lut upload", || {
+                let at = (TF_LUT_SIZE * 16) as u64;
+                self.gpu.queue.write_buffer(&self.lut_buffer, at, bytemuck::cast_slice(&table));
+            })?;
+            self.uploaded_step = Some(step_bits);
+        }
+        match p.mode {
+            Mode::Dvr => self.upload_occupancy(OccupancyKey::Dvr, raw_iso)?,
+            Mode::Iso => self.upload_occupancy(OccupancyKey::Iso(raw_iso.to_bits()), raw_iso)?,
+            Mode::Mip => {}
+        }
+        let u = self.frame_uniforms(camera, p, raw_iso, [ic[0], ic[1], ic[2], 1.0], lut_raw_min, lut_scale);
+        // Step 2: cast the rays, band by band of rows that fit the device's buffers.
+        let (w, h) = (p.width, p.height);
+        let rows =
+            raycast::band_rows(&self.gpu.limits, w, h)?.min(self.band_rows_limit.unwrap_or(usize::MAX));
+        let mode = match p.mode {
+            Mode::Dvr => raycast::MODE_DVR,
+            Mode::Iso => raycast::MODE_ISO,
+            Mode::Mip => raycast::MODE_MIP,
+        };
+        let out = match &mut self.output {
+            Some(o) if o.width == w && o.rows == rows => o,
+            slot => {
+                *slot = None; // free the old buffers first
+                slot.insert(Output::new(&self.gpu, &self.rc, w, rows)?)
+            }
+        };
+        let pipeline = self.rc.pipeline(&self.gpu, mode, shading)?;
+        let mut pixels = vec![[0f32; 4]; w * h];
+        let mut depth = vec![f32::INFINITY; w * h];
+        progress.start("render", h.div_ceil(rows) as u64);
+        let mut gpu_ms = Some(0.0);
+        for row0 in (0..h).step_by(rows) {
+            if progress.cancelled() {
+                return Err(CoreError::Cancelled.into());
+            }
+            let n = rows.min(h - row0);
+            let band = FrameUniforms { row0: row0 as u32, rows: n as u32, ..u };
+            self.gpu.scoped("GpuRenderer::uniforms upload", || {
+                self.gpu.queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&band));
+            })?;
+            let range = row0 * w..(row0 + n) * w;
+            let t =
+                out.run(&self.gpu, pipeline, &self.scene, n, &mut pixels[range.clone()], &mut depth[range])?;
+            gpu_ms = gpu_ms.zip(t).map(|(a, b)| a + b);
+            progress.advance(1);
+        }
+        progress.finish();
+        self.last_gpu_ms = gpu_ms;
+        Ok(Image { width: w, height: h, pixels, depth })
+    }
+
+    /// Index-space upper corner of the volume's box, `n − 1` per axis.
+    fn box_max(&self) -> [f32; 3] {
+        self.volume.dims().map(|n| (n - 1) as f32)
+    }
+
+    /// The uniforms of a frame (rows 0..height).
+    fn frame_uniforms(
+        &self,
+        camera: &Camera,
+        p: &RenderParams,
+        raw_iso: f32,
+        iso_color: [f32; 4],
+        lut_raw_min: f32,
+        lut_scale: f32,
+    ) -> FrameUniforms {
+        let geo = &self.volume.geometry;
+        let w2i = geo.index_to_world_linear().inverse();
+        let g2w = w2i.transpose();
+        let rays = camera.rays(p.width, p.height);
+        let to_light = match p.light {
+            Light::Headlight => -rays.forward,
+            Light::Directional { direction } => direction.normalize(),
+        };
+        let m = p.material;
+        let (lo, hi, has_box) = match self.occupied_box {
+            Some((lo, hi)) => (lo, hi, 1.0),
+            None => ([0.0; 3], [0.0; 3], 0.0),
+        };
+        FrameUniforms {
+            eye_index: v4(w2i * (rays.eye - geo.origin)),
+            forward_world: v4(rays.forward),
+            right_world: v4(rays.right),
+            up_world: v4(rays.up),
+            forward_index: v4(w2i * rays.forward),
+            right_index: v4(w2i * rays.right),
+            up_index: v4(w2i * rays.up),
+            grad_to_world_x: v4(g2w.x_axis),
+            grad_to_world_y: v4(g2w.y_axis),
+            grad_to_world_z: v4(g2w.z_axis),
+            to_light: v4(to_light),
+            box_max: {
+                let b = self.box_max();
+                [b[0], b[1], b[2], 0.0]
+            },
+            background: p.background,
+            material: [m.ambient, m.diffuse, m.specular, m.shininess],
+            iso_color,
+            occupied_lo: [lo[0], lo[1], lo[2], has_box],
+            occupied_hi: [hi[0], hi[1], hi[2], 0.0],
+            width: p.width as u32,
+            height: p.height as u32,
+            row0: 0,
+            rows: p.height as u32,
+            skip: p.empty_space_skipping as u32,
+            ortho: matches!(camera.projection, Projection::Orthographic { .. }) as u32,
+            grid_x: self.grid.dims[0] as u32,
+            grid_y: self.grid.dims[1] as u32,
+            grid_z: self.grid.dims[2] as u32,
+            fine_word_offset: self.fine_word_offset,
+            fine_x: self.grid.fine_dims[0] as u32,
+            fine_y: self.grid.fine_dims[1] as u32,
+            fine_z: self.grid.fine_dims[2] as u32,
+            raw_round: self.plan.raw_round as u32,
+            dt: (p.step * geo.spacing.min_element()) as f32,
+            step_vox: p.step as f32,
+            ert: p.ert_threshold,
+            raw_iso,
+            iso_sign: rs_sign(self.volume.rescale.slope),
+            raw_scale: self.plan.raw_scale,
+            lut_raw_min,
+            lut_scale,
+            _pad: [0; 2],
+        }
+    }
+}
+
+/// The shader's code for a shading model; the ones that need an illumination volume are refused.
+fn shading_code(s: Shading) -> Result<u32, GpuError> {
+    match s {
+        Shading::None => Ok(raycast::SHADING_NONE),
+        Shading::Phong => Ok(raycast::SHADING_PHONG),
+        other => Err(CoreError::InvalidParameter(format!(
+            "shading {other:?} needs an illumination volume: the GPU backend has none yet and shades with \
+             none or phong only"
+        ))
+        .into()),
+    }
+}
+
+fn rs_sign(slope: f64) -> f32 {
+    slope.signum() as f32
+}
+
+impl Renderer for GpuRenderer {
+    fn name(&self) -> String {
+        format!("gpu: {}", self.adapter_info())
+    }
+
+    fn set_transfer_function(&mut self, tf: &TransferFunction) -> Result<()> {
+        let lut = TfLut::new(tf, self.raw_range, self.volume.rescale, self.volume.value_range())?;
+        self.dvr_occupancy = self.grid.classify(&lut);
+        self.occupied_box = self.dvr_occupancy.bounding_box(&self.grid, self.box_max());
+        self.gpu
+            .scoped("GpuRenderer::lut upload", || {
+                self.gpu.queue.write_buffer(&self.lut_buffer, 0, bytemuck::cast_slice(&lut.rgba));
+            })
+            .map_err(CoreError::from)?;
+        self.lut = Some(lut);
+        self.uploaded_step = None;
+        self.uploaded_occupancy = None;
+        self.upload_occupancy(OccupancyKey::Dvr, 0.0)?;
+        Ok(())
+    }
+
+    fn render(&mut self, camera: &Camera, params: &RenderParams, progress: &dyn Progress) -> Result<Image> {
+        Ok(self.render_gpu(camera, params, progress)?)
+    }
+}

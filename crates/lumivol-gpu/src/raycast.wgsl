@@ -1,0 +1,440 @@
+// The GPU ray caster: a port of lumivol-cpu's raycast.rs, with the same function names and the
+// same `// Step N:` comments, so that the CPU code reads as the specification of this one. One
+// invocation per pixel; everything happens in voxel-index space, positions and the step
+// exactly as on the CPU. Its module is joined from frame.wgsl (inputs), sample.wgsl (port of
+// sample.rs), shading.wgsl (port of shading.rs) and this file.
+//
+// The constants WORKGROUP_SIZE, BRICK, FINE, LUT_SIZE, BISECTION_STEPS, MODE_* and SHADING_*
+// come from a prelude that raycast.rs generates from the Rust constants: they are not
+// written here.
+
+// The mode and the shading model are fixed per pipeline (override constants, set by raycast.rs),
+// so that each pipeline holds only its own loop: the dead shading code alone made lavapipe run
+// unshaded DVR 3× slower.
+override MODE: u32 = MODE_DVR;
+override SHADING: u32 = SHADING_NONE;
+
+// The ray in index space: p(t) = o + t·d for world parameter t.
+struct IndexRay {
+    o: vec3<f32>,
+    d: vec3<f32>,
+    inv_d: vec3<f32>,
+    // Unit vector toward the eye, world (for shading).
+    to_eye: vec3<f32>,
+}
+
+struct RayResult {
+    rgba: vec4<f32>,
+    depth: f32,
+    has_depth: bool,
+}
+
+fn no_hit() -> RayResult {
+    return RayResult(vec4<f32>(0.0), 0.0, false);
+}
+
+// True unless x is ±∞ or NaN (WGSL has no isinf; the exponent bits tell).
+fn is_finite(x: f32) -> bool {
+    return (bitcast<u32>(x) & 0x7f800000u) != 0x7f800000u;
+}
+
+// ⌈x⌉ for x ≥ 0 (0 for x < 0), as the CPU's ceil_pos.
+fn ceil_pos(x: f32) -> u32 {
+    let i = u32(max(x, 0.0));
+    return i + select(0u, 1u, f32(i) < x);
+}
+
+// ----------------------------------------------------------------------------------------------
+// Transfer function and occupancy
+// ----------------------------------------------------------------------------------------------
+
+// TfLut::index: the entry of a raw value, clamped.
+fn lut_index(raw: f32) -> u32 {
+    let x = (raw - frame.lut_raw_min) * frame.lut_scale + 0.5;
+    return u32(clamp(x, 0.0, f32(LUT_SIZE - 1u)));
+}
+
+// correct_opacity: α_Δ = 1 − (1 − α)^Δ.
+fn correct_opacity(alpha: f32, step: f32) -> f32 {
+    if alpha >= 1.0 {
+        return 1.0;
+    }
+    return 1.0 - pow(1.0 - alpha, step);
+}
+
+fn occupied_bit(i: u32) -> bool {
+    return ((occupancy[i >> 5u] >> (i & 31u)) & 1u) != 0u;
+}
+
+fn coarse_occupied(brick: u32) -> bool {
+    return occupied_bit(brick);
+}
+
+// BrickGrid::fine_of_cell, then its bit.
+fn fine_occupied(c: vec3<u32>) -> bool {
+    let f = c / FINE;
+    let i = f.x + frame.fine_x * (f.y + frame.fine_y * f.z);
+    return ((occupancy[frame.fine_word_offset + (i >> 5u)] >> (i & 31u)) & 1u) != 0u;
+}
+
+// ----------------------------------------------------------------------------------------------
+// The ray (raycast.rs)
+// ----------------------------------------------------------------------------------------------
+
+// IndexRay::clip: entry and exit parameters of the box [0, max] for the ray from o; z of the
+// result is 1 on a hit, 0 on a miss. An axis the ray runs parallel to constrains nothing while
+// the origin lies within the slab, and rules the ray out otherwise.
+fn clip(o: vec3<f32>, ray: IndexRay, max_corner: vec3<f32>) -> vec3<f32> {
+    var near = 0.0;
+    var far = 3.0e38;
+    var first = true;
+    for (var a = 0u; a < 3u; a++) {
+        if ray.d[a] == 0.0 {
+            if o[a] < 0.0 || o[a] > max_corner[a] {
+                return vec3<f32>(0.0);
+            }
+            continue;
+        }
+        let t0 = (0.0 - o[a]) * ray.inv_d[a];
+        let t1 = (max_corner[a] - o[a]) * ray.inv_d[a];
+        near = max(near, min(t0, t1));
+        // far starts at +∞ on the CPU: the first constraining axis sets it.
+        let hi = max(t0, t1);
+        far = select(min(far, hi), hi, first);
+        first = false;
+    }
+    let hit = !first && far > near && is_finite(far);
+    return vec3<f32>(near, far, select(0.0, 1.0, hit));
+}
+
+// BrickWalk: the bricks a ray crosses, front to back, by a 3D DDA (Amanatides & Woo 1987);
+// brick_walk_next is its Iterator::next.
+struct BrickWalk {
+    cell: vec3<i32>,
+    step: vec3<i32>,
+    t_max: vec3<f32>,
+    t_delta: vec3<f32>,
+    t_enter: f32,
+    done: bool,
+    // Iterations left: a guard against a loop that never ends, more than any ray needs.
+    budget: u32,
+}
+
+// One brick the ray crosses, with its entry and exit; valid = false once the walk is over.
+struct Segment {
+    brick: u32,
+    t_in: f32,
+    t_out: f32,
+    valid: bool,
+}
+
+fn brick_walk_new(ray: IndexRay, t0: f32) -> BrickWalk {
+    let b = f32(BRICK);
+    let dims = vec3<u32>(frame.grid_x, frame.grid_y, frame.grid_z);
+    let p = ray.o + ray.d * t0;
+    // BrickGrid::brick_of: clamped into the grid.
+    let cell = vec3<i32>(min(vec3<u32>(max(p, vec3<f32>(0.0))) / BRICK, dims - vec3<u32>(1u)));
+    var s = BrickWalk(cell, vec3<i32>(0), vec3<f32>(3.0e38), vec3<f32>(3.0e38), t0, false, dims.x + dims.y + dims.z + 3u);
+    for (var a = 0u; a < 3u; a++) {
+        if ray.d[a] > 0.0 {
+            s.step[a] = 1;
+            s.t_max[a] = (f32(cell[a] + 1) * b - ray.o[a]) * ray.inv_d[a];
+            s.t_delta[a] = b * ray.inv_d[a];
+        } else if ray.d[a] < 0.0 {
+            s.step[a] = -1;
+            s.t_max[a] = (f32(cell[a]) * b - ray.o[a]) * ray.inv_d[a];
+            s.t_delta[a] = -b * ray.inv_d[a];
+        }
+    }
+    return s;
+}
+
+// The next brick with a non-empty stretch of the ray before t1, front to back.
+fn brick_walk_next(s: ptr<function, BrickWalk>, t1: f32) -> Segment {
+    let dims = vec3<i32>(vec3<u32>(frame.grid_x, frame.grid_y, frame.grid_z));
+    loop {
+        if (*s).done || (*s).budget == 0u {
+            return Segment(0u, 0.0, 0.0, false);
+        }
+        (*s).budget -= 1u;
+        let tm = (*s).t_max;
+        var axis = 2u;
+        if tm.x < tm.y {
+            if tm.x < tm.z {
+                axis = 0u;
+            }
+        } else if tm.y < tm.z {
+            axis = 1u;
+        }
+        let t_exit = min(tm[axis], t1);
+        let c = (*s).cell;
+        let seg = Segment(u32(c.x + dims.x * (c.y + dims.y * c.z)), (*s).t_enter, t_exit, t_exit > (*s).t_enter);
+        if t_exit >= t1 {
+            (*s).done = true;
+        } else {
+            (*s).cell[axis] += (*s).step[axis];
+            let n = (*s).cell[axis];
+            if n < 0 || n >= dims[axis] {
+                (*s).done = true;
+            } else {
+                (*s).t_enter = t_exit;
+                (*s).t_max[axis] += (*s).t_delta[axis];
+            }
+        }
+        if seg.valid {
+            return seg;
+        }
+    }
+    return Segment(0u, 0.0, 0.0, false);
+}
+
+// Shades a premultiplied sample at index-space position p with the pipeline's model (none or
+// Phong: the GPU has no illumination volume, and computes gradients by central differences).
+fn shade_at(p: vec3<f32>, c: vec4<f32>, ray: IndexRay) -> vec4<f32> {
+    if SHADING == SHADING_NONE {
+        return c;
+    }
+    let t = terms(world_gradient(p), frame.to_light.xyz, ray.to_eye);
+    return combine(c, t.x, t.y);
+}
+
+// Direct volume rendering: front-to-back compositing C += (1−A)·α·c, A += (1−A)·α, with
+// empty-space skipping and early ray termination. The ray crosses the volume over [t0, t1];
+// only [w0, w1] ⊂ it can hold visible samples.
+fn march_dvr(ray: IndexRay, t0: f32, t1: f32, w0: f32, w1: f32) -> RayResult {
+    var r = no_hit();
+    let dt = frame.dt;
+    // Samples sit at t0 + k·Δt whatever is skipped, so skipping never moves them; the n_full
+    // full steps are followed by one partial step of length t1 − (t0 + n_full·Δt).
+    let n_full = u32((t1 - t0) / dt);
+    let step = ray.d * dt;
+    if w1 <= w0 {
+        return r;
+    }
+    var walk = brick_walk_new(ray, w0);
+    var stop = false;
+    loop {
+        let s = brick_walk_next(&walk, w1);
+        if !s.valid || stop {
+            break;
+        }
+        // Step 1: skip bricks that τ maps to zero opacity.
+        if frame.skip != 0u && !coarse_occupied(s.brick) {
+            continue;
+        }
+        let k_start = ceil_pos((s.t_in - t0) / dt);
+        let k_end = min(ceil_pos((s.t_out - t0) / dt), n_full + 1u);
+        // Positions advance incrementally inside a brick, from an exact start at its entry.
+        var p = ray.o + ray.d * (t0 + f32(k_start) * dt);
+        for (var k = k_start; k < k_end; k++) {
+            let here = p;
+            p += step;
+            // Step 2: skip samples in fine bricks τ leaves empty, else reconstruct and classify.
+            let cell = cell_coords_inside(here);
+            if frame.skip != 0u && !fine_occupied(cell.c) {
+                continue;
+            }
+            let v = interpolate(cell);
+            let i = lut_index(v);
+            var c = lut[LUT_SIZE + i];
+            if c.w <= 0.0 {
+                continue;
+            }
+            // Step 3: the last sample stands for a partial step; correct its opacity exactly.
+            if k == n_full {
+                let seg = t1 - (t0 + f32(k) * dt);
+                if seg <= dt * 1e-4 {
+                    stop = true;
+                    break;
+                }
+                let e = lut[i];
+                let a = correct_opacity(e.w, frame.step_vox * seg / dt);
+                c = vec4<f32>(e.xyz * a, a);
+            }
+            if !r.has_depth {
+                r.depth = t0 + f32(k) * dt;
+                r.has_depth = true;
+            }
+            // Step 4: shade from the gradient (and, on the CPU, the illumination volume).
+            if SHADING != SHADING_NONE {
+                c = shade_at(here, c, ray);
+            }
+            // Step 5: composite front to back; stop once nearly opaque.
+            r.rgba += c * (1.0 - r.rgba.w);
+            if r.rgba.w >= frame.ert {
+                stop = true;
+                break;
+            }
+        }
+    }
+    return r;
+}
+
+fn inside(v: f32) -> f32 {
+    return (v - frame.raw_iso) * frame.iso_sign;
+}
+
+// Isosurface: the first sample at or beyond the iso-value, refined by bisection between it and
+// the sample before, shaded with the gradient there.
+fn march_iso(ray: IndexRay, t0: f32, t1: f32) -> RayResult {
+    let dt = frame.dt;
+    let n = ceil_pos((t1 - t0) / dt);
+    var have_prev = false;
+    var prev = 0.0;
+    var hit = false;
+    var th = 0.0;
+    var walk = brick_walk_new(ray, t0);
+    loop {
+        let s = brick_walk_next(&walk, t1);
+        if !s.valid || hit {
+            break;
+        }
+        // Step 1: skip bricks wholly outside the surface (no value at or beyond the iso-value).
+        if frame.skip != 0u && !coarse_occupied(s.brick) {
+            continue;
+        }
+        let k_end = min(ceil_pos((s.t_out - t0) / dt), n + 1u);
+        let k_start = ceil_pos((s.t_in - t0) / dt);
+        // The sample before this brick's first was outside: sampled there, or in a skipped
+        // brick, which lies wholly outside. It brackets the surface for bisection.
+        if k_start > 0u {
+            prev = t0 + f32(k_start - 1u) * dt;
+            have_prev = true;
+        }
+        for (var k = k_start; k < k_end; k++) {
+            let t = min(t0 + f32(k) * dt, t1);
+            if inside(trilinear(ray.o + ray.d * t)) >= 0.0 {
+                // Step 2: bisection between the last sample outside and this one.
+                th = t;
+                if have_prev {
+                    var tl = prev;
+                    for (var j = 0u; j < BISECTION_STEPS; j++) {
+                        let tm = 0.5 * (tl + th);
+                        if inside(trilinear(ray.o + ray.d * tm)) >= 0.0 {
+                            th = tm;
+                        } else {
+                            tl = tm;
+                        }
+                    }
+                }
+                hit = true;
+                break;
+            }
+            prev = t;
+            have_prev = true;
+        }
+    }
+    if !hit {
+        return no_hit();
+    }
+    // Step 3: shade at the refined hit.
+    return RayResult(shade_at(ray.o + ray.d * th, frame.iso_color, ray), th, true);
+}
+
+// Maximum intensity projection, coloured by τ at the maximum (α uncorrected: there is no
+// compositing). Bricks whose maximum cannot beat the running maximum are skipped.
+fn march_mip(ray: IndexRay, t0: f32, t1: f32) -> RayResult {
+    // Maximum of the data value: with a negative rescale slope that is the minimum raw value,
+    // so compare sign·raw.
+    let sign = frame.iso_sign;
+    let dt = frame.dt;
+    var found = false; // best = −∞ until the first sample
+    var best = 0.0;
+    var depth = 0.0;
+    let n = ceil_pos((t1 - t0) / dt);
+    var walk = brick_walk_new(ray, t0);
+    loop {
+        let s = brick_walk_next(&walk, t1);
+        if !s.valid {
+            break;
+        }
+        let rg = brick_ranges[s.brick];
+        let brick_best = select(-rg.x, rg.y, sign > 0.0);
+        if frame.skip != 0u && found && brick_best <= best {
+            continue;
+        }
+        let k_end = min(ceil_pos((s.t_out - t0) / dt), n + 1u);
+        for (var k = ceil_pos((s.t_in - t0) / dt); k < k_end; k++) {
+            let t = min(t0 + f32(k) * dt, t1);
+            let v = sign * trilinear(ray.o + ray.d * t);
+            if !found || v > best {
+                best = v;
+                depth = t;
+                found = true;
+            }
+        }
+    }
+    if !found {
+        return no_hit();
+    }
+    let e = lut[lut_index(sign * best)];
+    return RayResult(vec4<f32>(e.xyz * e.w, e.w), depth, true);
+}
+
+// cast (a reserved word in WGSL): the ray of one mode through the volume.
+fn cast_ray(ray: IndexRay) -> RayResult {
+    let c = clip(ray.o, ray, frame.box_max.xyz);
+    if c.z == 0.0 {
+        return no_hit();
+    }
+    let t0 = c.x;
+    let t1 = c.y;
+    switch MODE {
+        case MODE_ISO: {
+            return march_iso(ray, t0, t1);
+        }
+        case MODE_MIP: {
+            return march_mip(ray, t0, t1);
+        }
+        default: {
+            // Walk only the box around the occupied bricks; samples keep their places on the
+            // grid t0 + k·Δt of the whole volume.
+            if frame.skip != 0u {
+                if frame.occupied_lo.w == 0.0 {
+                    return no_hit();
+                }
+                let lo = frame.occupied_lo.xyz;
+                let b = clip(ray.o - lo, ray, frame.occupied_hi.xyz - lo);
+                if b.z == 0.0 {
+                    return no_hit();
+                }
+                return march_dvr(ray, t0, t1, max(b.x, t0), min(b.y, t1));
+            }
+            return march_dvr(ray, t0, t1, t0, t1);
+        }
+    }
+}
+
+@compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE, 1)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if gid.x >= frame.width || gid.y >= frame.rows {
+        return;
+    }
+    let px = gid.x;
+    let py = gid.y + frame.row0;
+    // Step 1: the ray through the pixel centre (RayGen::ray), row 0 at the top, in index space.
+    let sx = ((f32(px) + 0.5) / f32(frame.width)) * 2.0 - 1.0;
+    let sy = 1.0 - ((f32(py) + 0.5) / f32(frame.height)) * 2.0;
+    var ray: IndexRay;
+    if frame.ortho != 0u {
+        ray.o = frame.eye_index.xyz + sx * frame.right_index.xyz + sy * frame.up_index.xyz;
+        ray.d = frame.forward_index.xyz;
+        ray.to_eye = -frame.forward_world.xyz;
+    } else {
+        let w = frame.forward_world.xyz + sx * frame.right_world.xyz + sy * frame.up_world.xyz;
+        let len = length(w);
+        ray.o = frame.eye_index.xyz;
+        ray.d = (frame.forward_index.xyz + sx * frame.right_index.xyz + sy * frame.up_index.xyz) / len;
+        ray.to_eye = -(w / len);
+    }
+    ray.inv_d = vec3<f32>(1.0) / ray.d;
+    // Step 2: cast it.
+    let res = cast_ray(ray);
+    // Step 3: composite over the background.
+    let c = res.rgba;
+    let bg = frame.background;
+    let a = 1.0 - c.w;
+    let i = gid.x + gid.y * frame.width;
+    out_color[i] = vec4<f32>(c.xyz + a * bg.xyz * bg.w, c.w + a * bg.w);
+    out_depth[i] = select(-1.0, res.depth, res.has_depth);
+}

@@ -1,0 +1,105 @@
+//! The structs shared with WGSL, laid out as the shader reads them.
+//!
+//! Every struct here is `#[repr(C)]` and [`bytemuck::Pod`], has a compile-time size check, and
+//! names the shader struct that mirrors it. Vectors are `[f32; 4]` (a WGSL `vec4<f32>`, 16-byte
+//! aligned) and scalars come in groups of four, so the Rust and WGSL layouts agree without
+//! hidden padding.
+
+use bytemuck::{Pod, Zeroable};
+
+/// One frame's parameters: camera, lighting, step, and the constants of the volume and its
+/// grid (the mode and shading model are the pipeline's override constants). Mirrors
+/// `struct Frame` in `frame.wgsl`. Rewritten on every render (and per band
+/// of rows); nothing else changes when only the camera moves.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct FrameUniforms {
+    /// Perspective: the eye in index space (every ray's origin); orthographic: the view centre.
+    pub eye_index: [f32; 4],
+    /// RayGen's unit forward vector, world.
+    pub forward_world: [f32; 4],
+    /// RayGen's right vector scaled to the half-width, world.
+    pub right_world: [f32; 4],
+    /// RayGen's up vector scaled to the half-height, world.
+    pub up_world: [f32; 4],
+    /// `forward_world` mapped to index space (world→index linear part).
+    pub forward_index: [f32; 4],
+    /// `right_world` mapped to index space.
+    pub right_index: [f32; 4],
+    /// `up_world` mapped to index space.
+    pub up_index: [f32; 4],
+    /// Columns of `(D·diag(s))^{-T}`: maps an index-space gradient to world space.
+    pub grad_to_world_x: [f32; 4],
+    /// Second column.
+    pub grad_to_world_y: [f32; 4],
+    /// Third column.
+    pub grad_to_world_z: [f32; 4],
+    /// Unit vector toward the light, world.
+    pub to_light: [f32; 4],
+    /// Index-space upper corner of the box, `n − 1` per axis.
+    pub box_max: [f32; 4],
+    /// Background RGBA.
+    pub background: [f32; 4],
+    /// ambient, diffuse, specular, shininess.
+    pub material: [f32; 4],
+    /// Premultiplied colour of the isosurface, `[r, g, b, 1]`.
+    pub iso_color: [f32; 4],
+    /// Lower corner of the index-space box around the DVR-occupied bricks
+    /// (`Occupancy::bounding_box`); w = 1 when there is one, 0 when no brick is occupied.
+    pub occupied_lo: [f32; 4],
+    /// Upper corner of that box.
+    pub occupied_hi: [f32; 4],
+    /// Image width.
+    pub width: u32,
+    /// Image height.
+    pub height: u32,
+    /// First image row of this band.
+    pub row0: u32,
+    /// Rows in this band.
+    pub rows: u32,
+    /// Empty-space skipping on (1) or off (0).
+    pub skip: u32,
+    /// Orthographic projection (1) or perspective (0).
+    pub ortho: u32,
+    /// Coarse bricks along x.
+    pub grid_x: u32,
+    /// Coarse bricks along y.
+    pub grid_y: u32,
+    /// Coarse bricks along z.
+    pub grid_z: u32,
+    /// Word where the fine occupancy bits start in the occupancy buffer.
+    pub fine_word_offset: u32,
+    /// Fine bricks along x.
+    pub fine_x: u32,
+    /// Fine bricks along y.
+    pub fine_y: u32,
+    /// Fine bricks along z.
+    pub fine_z: u32,
+    /// 1 when texels are normalised integers to round back after scaling.
+    pub raw_round: u32,
+    /// World step Δt.
+    pub dt: f32,
+    /// Step in reference lengths.
+    pub step_vox: f32,
+    /// Early ray termination threshold.
+    pub ert: f32,
+    /// Raw iso-value.
+    pub raw_iso: f32,
+    /// The sign that makes "inside" positive.
+    pub iso_sign: f32,
+    /// Texel value × `raw_scale` = raw value (255 for R8Unorm, 1 for R32Float, …).
+    pub raw_scale: f32,
+    /// `TfLut::raw_min`.
+    pub lut_raw_min: f32,
+    /// `TfLut::scale`.
+    pub lut_scale: f32,
+    /// Padding to the WGSL struct's 16-byte size.
+    pub _pad: [u32; 2],
+}
+
+const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 368);
+
+/// Extends a 3-vector to a WGSL `vec4<f32>` with w = 0.
+pub(crate) fn v4(v: glam::DVec3) -> [f32; 4] {
+    [v.x as f32, v.y as f32, v.z as f32, 0.0]
+}

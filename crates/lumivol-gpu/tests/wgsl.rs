@@ -1,0 +1,129 @@
+//! Every WGSL file of the crate, with its generated prelude, parses and validates with naga
+//! (the front end wgpu compiles it with): shader errors are caught here without a GPU.
+
+use lumivol_gpu::raycast::{prelude, raycast_source, wgsl_sources, RAYCAST_FILES, WORKGROUP_SIZE};
+use lumivol_gpu::uniforms::FrameUniforms;
+use std::mem::{offset_of, size_of};
+
+/// Parses and validates `source`, returning naga's report on failure.
+fn validate(name: &str, source: &str) -> Result<naga::Module, String> {
+    let module =
+        naga::front::wgsl::parse_str(source).map_err(|e| e.emit_to_string_with_path(source, name))?;
+    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::default())
+        .validate(&module)
+        .map_err(|e| e.emit_to_string_with_path(source, name))?;
+    Ok(module)
+}
+
+#[test]
+fn every_wgsl_file_validates_with_its_prelude() {
+    let modules = wgsl_sources();
+    let mut failures = Vec::new();
+    for (name, _, source) in &modules {
+        if let Err(report) = validate(name, source) {
+            failures.push(report);
+        }
+    }
+    assert!(failures.is_empty(), "WGSL errors:\n{}", failures.join("\n"));
+    // Every .wgsl file in src/ is part of a validated module: none escapes the check.
+    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut seen = 0;
+    for entry in std::fs::read_dir(&src).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "wgsl") {
+            let file = path.file_name().unwrap().to_string_lossy().into_owned();
+            assert!(
+                modules.iter().any(|(_, files, _)| files.contains(&file.as_str())),
+                "{file} is in no module"
+            );
+            seen += 1;
+        }
+    }
+    assert_eq!(seen, RAYCAST_FILES.len());
+}
+
+#[test]
+fn the_shader_uses_the_prelude_constants_and_does_not_redefine_them() {
+    // Without the prelude the module must not compile: the constants live in Rust only.
+    let bare: String = RAYCAST_FILES.iter().map(|(_, text)| *text).collect();
+    assert!(naga::front::wgsl::parse_str(&bare).is_err(), "the shader compiles without the prelude");
+    for line in prelude().lines().filter(|l| l.starts_with("const ")) {
+        let name = line["const ".len()..].split(':').next().unwrap_or_default();
+        assert!(!bare.contains(&format!("const {name}")), "{name} is defined in WGSL too");
+    }
+    // The compute entry point's workgroup size is the Rust constant.
+    let module = validate("raycast", &raycast_source()).unwrap();
+    let main = module.entry_points.iter().find(|e| e.name == "main").expect("entry point main");
+    assert_eq!(main.workgroup_size, [WORKGROUP_SIZE, WORKGROUP_SIZE, 1]);
+}
+
+#[test]
+fn a_broken_shader_is_reported() {
+    // The check itself can fail: a type error in an otherwise valid source is caught.
+    let broken = raycast_source().replace("let v000 = voxel(b);", "let v000: u32 = voxel(b);");
+    assert_ne!(broken, raycast_source());
+    assert!(validate("broken", &broken).is_err());
+}
+
+/// `(name, offset)` of the named fields of `FrameUniforms`.
+macro_rules! offsets {
+    ($($f:ident),* $(,)?) => { vec![$((stringify!($f), offset_of!(FrameUniforms, $f))),*] };
+}
+
+#[test]
+fn frame_uniforms_match_the_wgsl_struct_member_by_member() {
+    let module = validate("raycast", &raycast_source()).unwrap();
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).unwrap();
+    let (handle, ty) =
+        module.types.iter().find(|(_, t)| t.name.as_deref() == Some("Frame")).expect("struct Frame");
+    let naga::TypeInner::Struct { members, span } = &ty.inner else { panic!("Frame is not a struct") };
+    assert_eq!(*span as usize, size_of::<FrameUniforms>(), "struct size");
+    assert_eq!(layouter[handle].size as usize, size_of::<FrameUniforms>());
+    let rust = offsets!(
+        eye_index,
+        forward_world,
+        right_world,
+        up_world,
+        forward_index,
+        right_index,
+        up_index,
+        grad_to_world_x,
+        grad_to_world_y,
+        grad_to_world_z,
+        to_light,
+        box_max,
+        background,
+        material,
+        iso_color,
+        occupied_lo,
+        occupied_hi,
+        width,
+        height,
+        row0,
+        rows,
+        skip,
+        ortho,
+        grid_x,
+        grid_y,
+        grid_z,
+        fine_word_offset,
+        fine_x,
+        fine_y,
+        fine_z,
+        raw_round,
+        dt,
+        step_vox,
+        ert,
+        raw_iso,
+        iso_sign,
+        raw_scale,
+        lut_raw_min,
+        lut_scale,
+    );
+    let wgsl: Vec<(&str, usize)> = members
+        .iter()
+        .filter_map(|m| m.name.as_deref().filter(|n| !n.starts_with('_')).map(|n| (n, m.offset as usize)))
+        .collect();
+    assert_eq!(wgsl, rust, "WGSL members (left) and Rust fields (right) differ in name, order or offset");
+}
