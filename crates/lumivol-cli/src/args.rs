@@ -20,6 +20,8 @@ pub enum Command {
     Render(Box<RenderArgs>),
     /// Print a volume's dimensions, type, spacing, orientation, value range and histogram.
     Info(InfoArgs),
+    /// Compute an illumination volume and write it as NRRD, to inspect in other tools.
+    Illum(IllumArgs),
     /// List the built-in transfer-function presets and volumes.
     Presets,
 }
@@ -56,6 +58,55 @@ pub struct InputArgs {
     pub max_voxels: usize,
 }
 
+/// The transfer function, from a file or a built-in preset.
+#[derive(Debug, Args, Clone)]
+pub struct TfArgs {
+    /// Transfer function: our JSON or a ParaView preset JSON.
+    #[arg(long, conflicts_with = "preset")]
+    pub tf: Option<PathBuf>,
+    /// Built-in transfer function (see `lumivol presets`); default: `auto`, or the built-in
+    /// volume's own.
+    #[arg(long)]
+    pub preset: Option<String>,
+}
+
+/// Resolution of an illumination volume relative to the data.
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum ResolutionArg {
+    /// One voxel per data voxel.
+    Full,
+    /// Half the voxels along each axis.
+    Half,
+    /// A quarter along each axis.
+    Quarter,
+}
+
+/// Local ambient occlusion (Hernell et al. 2007) parameters; the defaults are the library's.
+#[derive(Debug, Args, Clone)]
+pub struct LaoArgs {
+    /// LAO: number of directions K, spread evenly over the sphere.
+    #[arg(long, default_value_t = 16, value_name = "K")]
+    pub lao_directions: usize,
+    /// LAO: radius R of the neighbourhood, in voxels (of the smallest spacing).
+    #[arg(long, default_value_t = 16.0, value_name = "R")]
+    pub lao_radius: f64,
+    /// LAO: samples M per direction.
+    #[arg(long, default_value_t = 16, value_name = "M")]
+    pub lao_samples: usize,
+    /// LAO: start offset a in voxels, which keeps a point from occluding itself.
+    #[arg(long, default_value_t = 1.0, value_name = "A")]
+    pub lao_offset: f64,
+    /// LAO: bias added to the ambient light everywhere.
+    #[arg(long, default_value_t = 0.0, value_name = "B")]
+    pub lao_bias: f64,
+    /// LAO: resolution of the LAO volume.
+    #[arg(long, value_enum, default_value = "half")]
+    pub lao_resolution: ResolutionArg,
+    /// LAO: ignore the transfer function's emission (no light from luminous tissue).
+    #[arg(long)]
+    pub no_emission: bool,
+}
+
 /// Rendering mode.
 #[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
 pub enum ModeArg {
@@ -74,6 +125,12 @@ pub enum ShadingArg {
     None,
     /// Gradient Blinn-Phong.
     Phong,
+    /// Local ambient occlusion alone (computed first with the --lao-* flags).
+    Lao,
+    /// Local ambient occlusion times diffuse shading.
+    LaoDiffuse,
+    /// Local ambient occlusion as the ambient term of Blinn-Phong.
+    LaoPhong,
 }
 
 /// `lumivol render`.
@@ -85,13 +142,9 @@ pub struct RenderArgs {
     /// Output PNG.
     #[arg(short, long, default_value = "lumivol.png")]
     pub out: PathBuf,
-    /// Transfer function: our JSON or a ParaView preset JSON.
-    #[arg(long, conflicts_with = "preset")]
-    pub tf: Option<PathBuf>,
-    /// Built-in transfer function (see `lumivol presets`); default: `auto`, or the built-in
-    /// volume's own.
-    #[arg(long)]
-    pub preset: Option<String>,
+    /// The transfer function.
+    #[command(flatten)]
+    pub tf: TfArgs,
     /// Image size.
     #[arg(long, default_value = "512x512", value_name = "WxH")]
     pub size: String,
@@ -122,6 +175,9 @@ pub struct RenderArgs {
     /// Shading.
     #[arg(long, value_enum, default_value = "phong")]
     pub shading: ShadingArg,
+    /// Local ambient occlusion, for the lao shadings.
+    #[command(flatten)]
+    pub lao: LaoArgs,
     /// Light: `headlight` or a direction toward the light, X,Y,Z in world (LPS) axes.
     #[arg(long, default_value = "headlight")]
     pub light: String,
@@ -137,6 +193,47 @@ pub struct RenderArgs {
     /// Render this many frames (camera unchanged) and report each frame's time.
     #[arg(long, default_value_t = 1)]
     pub repeat: usize,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+/// `lumivol illum`.
+#[derive(Debug, Args)]
+pub struct IllumArgs {
+    /// The illumination pass.
+    #[command(subcommand)]
+    pub pass: IllumPass,
+}
+
+/// Illumination passes.
+#[derive(Debug, Subcommand)]
+pub enum IllumPass {
+    /// Local ambient occlusion (Hernell et al. 2007): the ambient light I(x) per voxel.
+    Lao(Box<IllumLaoArgs>),
+}
+
+/// `lumivol illum lao`.
+#[derive(Debug, Args)]
+pub struct IllumLaoArgs {
+    /// The volume.
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Output NRRD (f32, the data's world geometry).
+    #[arg(short, long, default_value = "lao.nrrd")]
+    pub out: PathBuf,
+    /// Compress the NRRD with gzip.
+    #[arg(long)]
+    pub gzip: bool,
+    /// The transfer function.
+    #[command(flatten)]
+    pub tf: TfArgs,
+    /// The LAO parameters.
+    #[command(flatten)]
+    pub lao: LaoArgs,
+    /// Print a JSON line with the time and the volume's size and range.
+    #[arg(long)]
+    pub timings: bool,
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,

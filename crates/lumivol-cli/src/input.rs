@@ -1,12 +1,11 @@
 //! Resolving the input flags: loading a file or generating a built-in volume, choosing τ.
 
-use crate::args::InputArgs;
+use crate::args::{InputArgs, TfArgs};
 use anyhow::{bail, Context, Result};
 use lumivol_core::phantom::Builtin;
 use lumivol_core::presets::{self, PRESETS};
 use lumivol_core::{Limits, ScalarType, TransferFunction, Volume};
 use lumivol_io::{RawSpec, ReadOptions};
-use std::path::Path;
 
 /// Parses `a,b,c` into three numbers.
 pub fn triplet<T: std::str::FromStr>(s: &str, what: &str) -> Result<[T; 3]> {
@@ -52,13 +51,9 @@ pub fn load(a: &InputArgs) -> Result<Volume> {
 
 /// The transfer function: `--tf FILE`, else `--preset NAME`, else the built-in volume's own
 /// preset, else `auto`.
-pub fn transfer_function(
-    tf: Option<&Path>,
-    preset: Option<&str>,
-    a: &InputArgs,
-    vol: &Volume,
-) -> Result<TransferFunction> {
-    if let Some(p) = tf {
+pub fn transfer_function(t: &TfArgs, a: &InputArgs, vol: &Volume) -> Result<TransferFunction> {
+    let preset = t.preset.as_deref();
+    if let Some(p) = t.tf.as_deref() {
         let text = std::fs::read_to_string(p).with_context(|| format!("{}", p.display()))?;
         return TransferFunction::from_any_json(&text).with_context(|| format!("{}", p.display()));
     }

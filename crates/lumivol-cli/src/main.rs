@@ -1,6 +1,7 @@
 //! The `lumivol` command line. Thin: parsing and resolution here, the work in the library crates.
 
 mod args;
+mod illum;
 mod info;
 mod input;
 mod progress;
@@ -13,6 +14,9 @@ fn main() {
     let result = match cli.command {
         args::Command::Render(a) => render::run(&a),
         args::Command::Info(a) => info::run(&a),
+        args::Command::Illum(a) => match a.pass {
+            args::IllumPass::Lao(l) => illum::run_lao(&l),
+        },
         args::Command::Presets => {
             info::presets();
             Ok(())

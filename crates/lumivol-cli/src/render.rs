@@ -62,7 +62,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     let vol = input::load(&a.input)?;
     let load_ms = t_load.elapsed().as_secs_f64() * 1e3;
 
-    let tf = input::transfer_function(a.tf.as_deref(), a.preset.as_deref(), &a.input, &vol)?;
+    let tf = input::transfer_function(&a.tf, &a.input, &vol)?;
     let resolved = tf.resolved(vol.value_range());
     let iso = a.iso.unwrap_or_else(|| resolved.opacity.iter().find(|p| p[1] > 0.0).map_or(0.0, |p| p[0]));
     let params = RenderParams {
@@ -78,6 +78,9 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         shading: match a.shading {
             ShadingArg::None => Shading::None,
             ShadingArg::Phong => Shading::Phong,
+            ShadingArg::Lao => Shading::Lao,
+            ShadingArg::LaoDiffuse => Shading::LaoDiffuse,
+            ShadingArg::LaoPhong => Shading::LaoPhong,
         },
         light,
         background: [bg[0], bg[1], bg[2], 1.0],
@@ -106,7 +109,18 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     renderer.prepare(&params);
     let preprocess_ms = t_pre.elapsed().as_secs_f64() * 1e3;
 
+    // The illumination pass the shading model needs, once: camera-only frames reuse it.
     let bar = crate::progress::Bar::new();
+    let lao = matches!(params.shading, Shading::Lao | Shading::LaoDiffuse | Shading::LaoPhong);
+    let lao_params = crate::illum::lao_params(&a.lao);
+    let mut illum_ms = 0.0;
+    if lao && params.mode != Mode::Mip {
+        let t = Instant::now();
+        let illum = crate::illum::compute_lao(&vol, &tf, &lao_params, &crate::progress::Bar::new())?;
+        renderer.set_illumination(Some(Arc::new(illum)))?;
+        illum_ms = t.elapsed().as_secs_f64() * 1e3;
+    }
+
     let mut frames_ms = Vec::with_capacity(a.repeat);
     let mut image = None;
     for i in 0..a.repeat {
@@ -137,6 +151,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             "shading": format!("{:?}", params.shading).to_lowercase(),
             "load_ms": load_ms,
             "preprocess_ms": preprocess_ms,
+            "illum_ms": illum_ms,
             "render_ms": frames_ms,
             "render_min_ms": best,
             "render_median_ms": sorted[sorted.len() / 2],

@@ -14,6 +14,7 @@
 //! This crate must never depend on a GPU API, a file format or a terminal.
 #![warn(missing_docs)]
 
+pub mod illum;
 pub mod normals;
 mod raycast;
 pub mod reference;

@@ -1,0 +1,130 @@
+//! End-to-end tests of local ambient occlusion on the command line: `render --shading lao*`
+//! computes the LAO volume first (and reports its time as `illum_ms`), `illum lao` writes it as
+//! NRRD, and bad LAO flags are one-line errors.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn lumivol(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_lumivol")).args(args).output().expect("could not run lumivol")
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+fn assert_success(out: &Output, what: &str) {
+    assert!(
+        out.status.success(),
+        "{what}: exit {:?}\nstdout: {}\nstderr: {}",
+        out.status.code(),
+        text(&out.stdout),
+        text(&out.stderr)
+    );
+}
+
+/// The RGBA pixels of a PNG.
+fn pixels(path: &Path) -> Vec<u8> {
+    let dec = png::Decoder::new(std::fs::File::open(path).unwrap());
+    let mut reader = dec.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    buf.truncate(info.buffer_size());
+    buf
+}
+
+fn timings(out: &Output) -> serde_json::Value {
+    let stdout = text(&out.stdout);
+    let line = stdout.lines().find(|l| !l.trim().is_empty()).expect("no timings line");
+    serde_json::from_str(line).expect("timings line is not JSON")
+}
+
+/// The three LAO shadings render the ao-scene, each differently from Phong (mean |Δ| > 2 of
+/// 255 per channel), and `--timings` reports the LAO pass as `illum_ms` (> 0; 0 for Phong).
+#[test]
+fn render_with_lao_shadings() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = ["render", "--builtin", "ao-scene", "--builtin-size", "32", "--size", "48x48", "--timings"];
+    let run = |shading: &str, file: &str, extra: &[&str]| {
+        let png = dir.path().join(file);
+        let mut args: Vec<&str> = base.to_vec();
+        args.extend(["--shading", shading, "--out", png.to_str().unwrap()]);
+        args.extend_from_slice(extra);
+        let out = lumivol(&args);
+        assert_success(&out, &args.join(" "));
+        (timings(&out), pixels(&png))
+    };
+    let (t_phong, phong) = run("phong", "phong.png", &[]);
+    assert_eq!(t_phong["illum_ms"].as_f64(), Some(0.0), "{t_phong}");
+    for shading in ["lao", "lao-diffuse", "lao-phong"] {
+        let (t, img) =
+            run(shading, &format!("{shading}.png"), &["--lao-directions", "8", "--lao-radius", "8"]);
+        let ms = t["illum_ms"].as_f64().unwrap_or(-1.0);
+        assert!(ms > 0.0, "{shading}: illum_ms {ms}");
+        let diff = img.iter().zip(&phong).map(|(a, b)| (*a as f64 - *b as f64).abs()).sum::<f64>()
+            / img.len() as f64;
+        println!("{shading}: mean |Δ| against Phong {diff:.2} of 255, LAO in {ms:.1} ms");
+        assert!(diff > 2.0, "{shading} looks like Phong: {diff}");
+    }
+    // Every resolution and no emission are accepted.
+    for r in ["full", "half", "quarter"] {
+        run("lao", "r.png", &["--lao-resolution", r, "--no-emission", "--lao-directions", "2"]);
+    }
+}
+
+/// `illum lao` writes a NRRD that reads back with the LAO grid's size and geometry, and values
+/// in [1/M + bias, 1 + bias + max c_E].
+#[test]
+fn illum_lao_writes_nrrd() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_path = dir.path().join("lao.nrrd");
+    let o = out_path.to_str().unwrap();
+    let args = ["illum", "lao", "--builtin", "ao-scene", "--builtin-size", "24", "--out", o];
+    let more =
+        ["--lao-directions", "6", "--lao-resolution", "full", "--lao-bias", "0.1", "--lao-samples", "8"];
+    let out = lumivol(&[&args[..], &more[..]].concat());
+    assert_success(&out, "illum lao");
+    assert!(text(&out.stderr).contains("wrote"), "{}", text(&out.stderr));
+    let vol = lumivol_io::load(&out_path, &Default::default()).unwrap();
+    assert_eq!(vol.dims(), [24, 24, 24]);
+    let r = vol.value_range();
+    println!("LAO in {:.4}..{:.4}", r.min, r.max);
+    assert!(r.min >= 0.1 + 1.0 / 8.0 - 1e-5 && r.max <= 0.1 + 1.0 + 4.0 + 1e-5 && r.max > r.min, "{r:?}");
+    // The world box is the data's: same origin, spacing 100/23.
+    assert!((vol.geometry.spacing.x - 100.0 / 23.0).abs() < 1e-9, "{:?}", vol.geometry);
+    // Half resolution (the default), gzip, and a JSON line with --timings.
+    let out = lumivol(&[&args[..], &["--gzip", "--timings"][..]].concat());
+    assert_success(&out, "illum lao --gzip --timings");
+    let t = timings(&out);
+    assert_eq!(t["lao_dims"], serde_json::json!([13, 13, 13]), "{t}");
+    assert_eq!(lumivol_io::load(&out_path, &Default::default()).unwrap().dims(), [13, 13, 13]);
+}
+
+/// Bad LAO values: exit ≠ 0, one `error:` line naming the problem, no panic, no file.
+#[test]
+fn bad_lao_flags_are_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_path = dir.path().join("never.nrrd");
+    let o = out_path.to_str().unwrap();
+    for (flags, word) in [
+        (&["--lao-directions", "0"][..], "directions"),
+        (&["--lao-radius", "0.5"][..], "radius"),
+        (&["--lao-samples", "0"][..], "samples"),
+        (&["--lao-bias=-1"][..], "bias"),
+        (&["--lao-radius", "2", "--lao-samples", "1024"][..], "spacing"),
+    ] {
+        for cmd in [&["illum", "lao", "--out", o][..], &["render", "--shading", "lao", "--out", o][..]] {
+            let mut args: Vec<&str> = cmd.to_vec();
+            args.extend(["--builtin-size", "16"]);
+            args.extend_from_slice(flags);
+            let out = lumivol(&args);
+            let stderr = text(&out.stderr);
+            assert!(!out.status.success(), "{args:?} succeeded");
+            assert!(!stderr.contains("panicked"), "{stderr}");
+            let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+            assert_eq!(lines.len(), 1, "{args:?}: {stderr}");
+            assert!(lines[0].starts_with("error:") && lines[0].contains(word), "{args:?}: {stderr}");
+            assert!(!out_path.exists());
+        }
+    }
+}
