@@ -24,6 +24,8 @@ pub enum Command {
     Illum(IllumArgs),
     /// List the built-in transfer-function presets and volumes.
     Presets,
+    /// Compare an image with a reference: RMSE, PSNR, SSIM, largest difference (one JSON line).
+    Compare(CompareArgs),
 }
 
 /// Where the volume comes from.
@@ -131,6 +133,20 @@ pub enum ShadingArg {
     LaoDiffuse,
     /// Local ambient occlusion as the ambient term of Blinn-Phong.
     LaoPhong,
+    /// The Monte Carlo ground truth: ambient light over all directions within --lao-radius
+    /// (and exact shadows of a --light X,Y,Z), --spp samples per view sample. Slow; CPU only.
+    Reference,
+}
+
+/// Which renderer runs the frame.
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum BackendArg {
+    /// A hardware GPU when wgpu finds one, else the CPU path (says which it chose).
+    Auto,
+    /// The CPU reference path.
+    Cpu,
+    /// The wgpu path on whatever adapter wgpu finds (a software one too).
+    Gpu,
 }
 
 /// `lumivol render`.
@@ -178,6 +194,15 @@ pub struct RenderArgs {
     /// Local ambient occlusion, for the lao shadings.
     #[command(flatten)]
     pub lao: LaoArgs,
+    /// Monte Carlo samples per view sample for --shading reference.
+    #[arg(long, default_value_t = 16)]
+    pub spp: u32,
+    /// Seed of --shading reference's random numbers.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// The renderer: auto, cpu or gpu.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub backend: BackendArg,
     /// Light: `headlight` or a direction toward the light, X,Y,Z in world (LPS) axes.
     #[arg(long, default_value = "headlight")]
     pub light: String,
@@ -237,6 +262,21 @@ pub struct IllumLaoArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+}
+
+/// `lumivol compare`.
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// The image (PNG).
+    pub image: PathBuf,
+    /// The reference (PNG of the same size).
+    pub reference: PathBuf,
+    /// Write |image − reference| here (PNG), scaled by --gain.
+    #[arg(long)]
+    pub diff: Option<PathBuf>,
+    /// Scale of the difference image.
+    #[arg(long, default_value_t = 4.0)]
+    pub gain: f32,
 }
 
 /// `lumivol info`.

@@ -1,6 +1,8 @@
 //! The `lumivol` command line. Thin: parsing and resolution here, the work in the library crates.
 
 mod args;
+mod backend;
+mod compare;
 mod illum;
 mod info;
 mod input;
@@ -9,7 +11,25 @@ mod render;
 
 use clap::Parser;
 
+/// Mesa's Vulkan drivers warn on every device when `XDG_RUNTIME_DIR` is unset (as on a
+/// headless server or in CI); give them a private one so that errors stay one line.
+fn quiet_mesa() {
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        let dir = std::env::temp_dir().join("lumivol-xdg-runtime");
+        if std::fs::create_dir_all(&dir).is_ok() {
+            #[cfg(unix)]
+            {
+                use std::os::unix::fs::PermissionsExt;
+                let _ = std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700));
+            }
+            // Before any thread starts: nothing else reads the environment concurrently.
+            std::env::set_var("XDG_RUNTIME_DIR", dir);
+        }
+    }
+}
+
 fn main() {
+    quiet_mesa();
     let cli = args::Cli::parse();
     let result = match cli.command {
         args::Command::Render(a) => render::run(&a),
@@ -17,6 +37,7 @@ fn main() {
         args::Command::Illum(a) => match a.pass {
             args::IllumPass::Lao(l) => illum::run_lao(&l),
         },
+        args::Command::Compare(a) => compare::run(&a.image, &a.reference, a.diff.as_deref(), a.gain),
         args::Command::Presets => {
             info::presets();
             Ok(())

@@ -6,8 +6,9 @@ use anyhow::{bail, Context, Result};
 use glam::DVec3;
 use lumivol_core::camera::{Camera, Orbit};
 use lumivol_core::progress::NoProgress;
-use lumivol_core::render::{Image, Light, Mode, RenderParams, Renderer, Shading};
-use lumivol_cpu::CpuRenderer;
+use lumivol_core::render::{Image, Light, Mode, RenderParams, Shading};
+use lumivol_core::tf::TfLut;
+use lumivol_cpu::reference::ReferenceParams;
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
@@ -81,6 +82,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             ShadingArg::Lao => Shading::Lao,
             ShadingArg::LaoDiffuse => Shading::LaoDiffuse,
             ShadingArg::LaoPhong => Shading::LaoPhong,
+            ShadingArg::Reference => Shading::None,
         },
         light,
         background: [bg[0], bg[1], bg[2], 1.0],
@@ -102,11 +104,18 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     let camera =
         Camera::orbit(&orbit, vol.world_center(), (hi - lo).length() * 0.5, width as f64 / height as f64);
 
-    let t_pre = Instant::now();
     let vol = Arc::new(vol);
-    let mut renderer = CpuRenderer::new(vol.clone())?;
+    if a.shading == ShadingArg::Reference {
+        return render_reference(a, &vol, &tf, &camera, &params, load_ms);
+    }
+    let t_pre = Instant::now();
+    let (mut backend, why) =
+        crate::backend::Backend::open(a.backend, &vol, !params.shading.needs_illumination())?;
+    let renderer = backend.renderer();
     renderer.set_transfer_function(&tf)?;
-    renderer.prepare(&params);
+    if let crate::backend::Backend::Cpu(cpu) = &mut backend {
+        cpu.prepare(&params);
+    }
     let preprocess_ms = t_pre.elapsed().as_secs_f64() * 1e3;
 
     // The illumination pass the shading model needs, once: camera-only frames reuse it.
@@ -117,7 +126,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     if lao && params.mode != Mode::Mip {
         let t = Instant::now();
         let illum = crate::illum::compute_lao(&vol, &tf, &lao_params, &crate::progress::Bar::new())?;
-        renderer.set_illumination(Some(Arc::new(illum)))?;
+        backend.renderer().set_illumination(Some(Arc::new(illum)))?;
         illum_ms = t.elapsed().as_secs_f64() * 1e3;
     }
 
@@ -125,18 +134,16 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     let mut image = None;
     for i in 0..a.repeat {
         let t = Instant::now();
-        let img = if i == 0 {
-            renderer.render(&camera, &params, &bar)?
-        } else {
-            renderer.render(&camera, &params, &NoProgress)?
-        };
+        let r = backend.renderer();
+        let img =
+            if i == 0 { r.render(&camera, &params, &bar)? } else { r.render(&camera, &params, &NoProgress)? };
         frames_ms.push(t.elapsed().as_secs_f64() * 1e3);
         image = Some(img);
     }
     let image = image.context("no frame rendered")?;
     write_png(&a.out, &image)?;
     if a.timings {
-        let stats = renderer.last_stats();
+        let samples = backend.samples();
         let mut sorted = frames_ms.clone();
         sorted.sort_by(f64::total_cmp);
         let best = sorted[0];
@@ -144,7 +151,8 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             "input": vol.name,
             "dims": vol.dims(),
             "type": vol.scalar_type().name(),
-            "renderer": renderer.name(),
+            "renderer": backend.renderer().name(),
+            "backend_choice": why,
             "size": [width, height],
             "step": a.step,
             "mode": format!("{:?}", params.mode).to_lowercase(),
@@ -155,14 +163,64 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             "render_ms": frames_ms,
             "render_min_ms": best,
             "render_median_ms": sorted[sorted.len() / 2],
-            "samples": stats.samples,
-            "samples_per_s": stats.samples as f64 / (best / 1e3),
-            "occupied_bricks": renderer.occupied_fraction(),
+            "samples": samples,
+            "samples_per_s": samples.map(|n| n as f64 / (best / 1e3)),
+            "occupied_bricks": backend.occupied_fraction(),
             "peak_rss_mib": peak_rss_mib(),
         });
         println!("{line}");
     } else {
-        eprintln!("wrote {} ({}x{}, {})", a.out.display(), width, height, renderer.name());
+        let why = why.map(|w| format!("; {w}")).unwrap_or_default();
+        eprintln!("wrote {} ({}x{}, {}{why})", a.out.display(), width, height, backend.renderer().name());
+    }
+    Ok(())
+}
+
+/// `--shading reference`: the Monte Carlo ground truth on the CPU. Ambient light within
+/// `--lao-radius` from `--lao-offset` with `--lao-bias` and τ's emission (unless
+/// `--no-emission`); a `--light X,Y,Z` adds its exact shadows (a headlight adds nothing).
+fn render_reference(
+    a: &RenderArgs,
+    vol: &Arc<lumivol_core::Volume>,
+    tf: &lumivol_core::TransferFunction,
+    camera: &Camera,
+    params: &RenderParams,
+    load_ms: f64,
+) -> Result<()> {
+    let lights = match params.light {
+        Light::Directional { direction } => [Some((direction.normalize(), 1.0)), None],
+        Light::Headlight => [None, None],
+    };
+    let rp = ReferenceParams {
+        spp: a.spp,
+        seed: a.seed,
+        radius: a.lao.lao_radius,
+        offset: a.lao.lao_offset,
+        bias: a.lao.lao_bias,
+        emission: !a.lao.no_emission,
+        lights,
+        ..ReferenceParams::default()
+    };
+    let lut = TfLut::new(tf, vol.raw_range(), vol.rescale, vol.value_range())?;
+    let t = Instant::now();
+    let image = lumivol_cpu::reference::render(vol, &lut, camera, params, &rp, &crate::progress::Bar::new())?;
+    let render_ms = t.elapsed().as_secs_f64() * 1e3;
+    write_png(&a.out, &image)?;
+    if a.timings {
+        let line = serde_json::json!({
+            "input": vol.name,
+            "dims": vol.dims(),
+            "renderer": "reference (cpu, Monte Carlo)",
+            "size": [params.width, params.height],
+            "step": params.step,
+            "spp": a.spp,
+            "load_ms": load_ms,
+            "render_ms": [render_ms],
+            "peak_rss_mib": peak_rss_mib(),
+        });
+        println!("{line}");
+    } else {
+        eprintln!("wrote {} (reference, {} spp, {render_ms:.0} ms)", a.out.display(), a.spp);
     }
     Ok(())
 }

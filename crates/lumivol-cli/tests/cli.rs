@@ -435,3 +435,100 @@ fn render_real_ct_pitch() {
     assert_success(&out, "info CT_pitch.nii.gz");
     assert!(text(&out.stdout).contains("175 x 248 x 58"), "{}", text(&out.stdout));
 }
+
+#[test]
+fn compare_gives_metrics_and_a_difference_image() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a.png");
+    let b = dir.path().join("b.png");
+    let d = dir.path().join("d.png");
+    for (out, az) in [(&a, "30"), (&b, "32")] {
+        let o = lumivol(&[
+            "render",
+            "--size",
+            "48x48",
+            "--builtin-size",
+            "32",
+            "--backend",
+            "cpu",
+            "--azimuth",
+            az,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_success(&o, "render for compare");
+    }
+    // Identical images: RMSE 0, PSNR infinite, SSIM 1.
+    let same = lumivol(&["compare", a.to_str().unwrap(), a.to_str().unwrap()]);
+    assert_success(&same, "compare identical");
+    let v: serde_json::Value = serde_json::from_str(text(&same.stdout).trim()).unwrap();
+    assert_eq!(v["rmse"], 0.0);
+    assert_eq!(v["psnr_db"], "inf");
+    assert!((v["ssim"].as_f64().unwrap() - 1.0).abs() < 1e-12);
+    // A rotated view differs, and the difference image is written.
+    let diff = lumivol(&["compare", a.to_str().unwrap(), b.to_str().unwrap(), "--diff", d.to_str().unwrap()]);
+    assert_success(&diff, "compare different");
+    let v: serde_json::Value = serde_json::from_str(text(&diff.stdout).trim()).unwrap();
+    assert!(v["rmse"].as_f64().unwrap() > 0.0 && v["psnr_db"].as_f64().unwrap().is_finite());
+    assert_eq!(decode_png(&d).0, 48);
+    // Bad input: a missing file and images of different sizes give one clean error line.
+    assert_clean_error(&lumivol(&["compare", a.to_str().unwrap(), "/nonexistent.png"]), "compare missing");
+    let small = dir.path().join("s.png");
+    assert_success(
+        &lumivol(&[
+            "render",
+            "--size",
+            "16x16",
+            "--builtin-size",
+            "16",
+            "--backend",
+            "cpu",
+            "--out",
+            small.to_str().unwrap(),
+        ]),
+        "small render",
+    );
+    assert_clean_error(&lumivol(&["compare", a.to_str().unwrap(), small.to_str().unwrap()]), "compare sizes");
+}
+
+#[test]
+fn reference_shading_renders_and_says_what_it_is() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("r.png");
+    let o = lumivol(&[
+        "render",
+        "--builtin",
+        "ao-scene",
+        "--builtin-size",
+        "24",
+        "--size",
+        "24x24",
+        "--shading",
+        "reference",
+        "--spp",
+        "2",
+        "--lao-radius",
+        "4",
+        "--timings",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_success(&o, "reference render");
+    let v: serde_json::Value = serde_json::from_str(text(&o.stdout).trim().lines().last().unwrap()).unwrap();
+    assert!(v["renderer"].as_str().unwrap().starts_with("reference"));
+    assert_eq!(v["spp"], 2);
+    assert_clean_error(
+        &lumivol(&[
+            "render",
+            "--size",
+            "8x8",
+            "--shading",
+            "reference",
+            "--spp",
+            "0",
+            "--out",
+            out.to_str().unwrap(),
+        ]),
+        "spp 0",
+    );
+}

@@ -26,6 +26,16 @@ pub(crate) fn describe(info: &wgpu::AdapterInfo) -> String {
     format!("{} ({:?}, {:?})", info.name, info.backend, info.device_type)
 }
 
+/// The adapter wgpu would choose, without opening a device or uploading anything: its
+/// description and whether it is a software rasteriser.
+pub fn probe() -> Result<(String, bool), GpuError> {
+    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+    let adapter = pollster::block_on(wgpu::util::initialize_adapter_from_env_or_default(&instance, None))
+        .map_err(|e| GpuError::NoAdapter(e.to_string()))?;
+    let info = adapter.get_info();
+    Ok((describe(&info), info.device_type == wgpu::DeviceType::Cpu))
+}
+
 impl Gpu {
     /// Requests an adapter with no surface (backends and power preference may be set with
     /// `WGPU_BACKEND`, `WGPU_POWER_PREF`, `WGPU_ADAPTER_NAME`) and opens a device with the

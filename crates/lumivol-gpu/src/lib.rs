@@ -59,6 +59,7 @@ pub mod raycast;
 pub mod uniforms;
 pub mod upload;
 
+pub use device::probe;
 pub use error::GpuError;
 pub use upload::{check_volume_fits, TexturePlan, VolumeLimits};
 
@@ -222,6 +223,11 @@ impl GpuRenderer {
     /// (Vulkan, Cpu)"`.
     pub fn adapter_info(&self) -> String {
         device::describe(&self.gpu.info)
+    }
+
+    /// True if the adapter is a software rasteriser (lavapipe, llvmpipe, WARP).
+    pub fn is_software(&self) -> bool {
+        self.gpu.info.device_type == wgpu::DeviceType::Cpu
     }
 
     /// The volume.
