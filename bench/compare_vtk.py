@@ -47,7 +47,7 @@ def main():
     raw = []
     for shade in ("off", "on"):
         for r in range(a.rounds):
-            lum = run_json([a.lumivol, "render", a.volume, "--tf", a.tf, "--size", a.size, "--step", a.step,
+            lum = run_json([a.lumivol, "render", a.volume, "--backend", "cpu", "--tf", a.tf, "--size", a.size, "--step", a.step,
                             "--shading", "phong" if shade == "on" else "none", "--timings",
                             "--repeat", str(a.frames), "--out", "/tmp/lumivol_bench.png"])
             vtk = run_json([a.vtk_python, os.path.join(HERE, "vtk_render.py"), a.volume, "--tf", a.tf,
