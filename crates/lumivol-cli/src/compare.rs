@@ -41,15 +41,9 @@ pub fn read_png(path: &Path) -> Result<Rgb> {
 
 /// Writes an RGB image as an 8-bit PNG.
 pub fn write_rgb_png(path: &Path, img: &Rgb) -> Result<()> {
-    let file = std::fs::File::create(path).with_context(|| format!("{}", path.display()))?;
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), img.width as u32, img.height as u32);
-    enc.set_color(png::ColorType::Rgb);
-    enc.set_depth(png::BitDepth::Eight);
-    let mut w = enc.write_header().with_context(|| format!("{}", path.display()))?;
     let bytes: Vec<u8> =
         img.pixels.iter().flat_map(|p| p.map(|c| (c.clamp(0.0, 1.0) * 255.0 + 0.5) as u8)).collect();
-    w.write_image_data(&bytes).with_context(|| format!("{}", path.display()))?;
-    Ok(())
+    crate::render::write_png_bytes(path, img.width, img.height, png::ColorType::Rgb, &bytes)
 }
 
 /// Runs the command: prints one JSON line with the metrics of `image` against `reference`.

@@ -22,12 +22,17 @@ fn size(s: &str) -> Result<(usize, usize)> {
 
 /// Writes an 8-bit RGBA PNG.
 pub fn write_png(path: &Path, img: &Image) -> Result<()> {
+    write_png_bytes(path, img.width, img.height, png::ColorType::Rgba, &img.to_rgba8())
+}
+
+/// Writes 8-bit samples of `color` type as a PNG.
+pub fn write_png_bytes(path: &Path, w: usize, h: usize, color: png::ColorType, bytes: &[u8]) -> Result<()> {
     let file = std::fs::File::create(path).with_context(|| format!("{}", path.display()))?;
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), img.width as u32, img.height as u32);
-    enc.set_color(png::ColorType::Rgba);
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w as u32, h as u32);
+    enc.set_color(color);
     enc.set_depth(png::BitDepth::Eight);
-    let mut w = enc.write_header().with_context(|| format!("{}", path.display()))?;
-    w.write_image_data(&img.to_rgba8()).with_context(|| format!("{}", path.display()))?;
+    let mut wr = enc.write_header().with_context(|| format!("{}", path.display()))?;
+    wr.write_image_data(bytes).with_context(|| format!("{}", path.display()))?;
     Ok(())
 }
 
