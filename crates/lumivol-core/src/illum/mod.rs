@@ -11,6 +11,7 @@
 //! `lumivol_gpu::illum`), with the same names and step comments in each.
 
 pub mod lao;
+pub mod vicinity;
 
 use crate::error::{CoreError, Result};
 use crate::volume::Geometry;

@@ -8,6 +8,7 @@
 //! that invalidates it ([`lumivol_core::illum::Depends`]): a camera move reuses it.
 
 pub mod lao;
+pub mod vicinity;
 
 use lumivol_core::illum::{Depends, IllumVolume};
 use lumivol_core::Result;
