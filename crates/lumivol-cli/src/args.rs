@@ -133,6 +133,10 @@ pub enum ShadingArg {
     LaoDiffuse,
     /// Local ambient occlusion as the ambient term of Blinn-Phong.
     LaoPhong,
+    /// Vicinity shading (Stewart 2003), isosurfaces only: c·V.
+    Vicinity,
+    /// Vicinity shading times diffuse, isosurfaces only.
+    VicinityDiffuse,
     /// The Monte Carlo ground truth: ambient light over all directions within --lao-radius
     /// (and exact shadows of a --light X,Y,Z), --spp samples per view sample. Slow; CPU only.
     Reference,
@@ -194,6 +198,12 @@ pub struct RenderArgs {
     /// Local ambient occlusion, for the lao shadings.
     #[command(flatten)]
     pub lao: LaoArgs,
+    /// Directions of vicinity shading (even; the paper used 312 and 1272).
+    #[arg(long, default_value_t = 312)]
+    pub vicinity_directions: usize,
+    /// Vicinity radius in voxels: an occluder this far or farther lets the full light through.
+    #[arg(long, default_value_t = 16.0)]
+    pub vicinity_radius: f64,
     /// Monte Carlo samples per view sample for --shading reference.
     #[arg(long, default_value_t = 16)]
     pub spp: u32,

@@ -87,6 +87,8 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             ShadingArg::Lao => Shading::Lao,
             ShadingArg::LaoDiffuse => Shading::LaoDiffuse,
             ShadingArg::LaoPhong => Shading::LaoPhong,
+            ShadingArg::Vicinity => Shading::Vicinity,
+            ShadingArg::VicinityDiffuse => Shading::VicinityDiffuse,
             ShadingArg::Reference => Shading::None,
         },
         light,
@@ -132,6 +134,21 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         let t = Instant::now();
         let illum = crate::illum::compute_lao(&vol, &tf, &lao_params, &crate::progress::Bar::new())?;
         backend.renderer().set_illumination(Some(Arc::new(illum)))?;
+        illum_ms = t.elapsed().as_secs_f64() * 1e3;
+    }
+
+    if matches!(params.shading, Shading::Vicinity | Shading::VicinityDiffuse) {
+        if params.mode != Mode::Iso {
+            bail!("vicinity shading is for isosurfaces: use --mode iso");
+        }
+        let vp = lumivol_core::illum::vicinity::VicinityParams {
+            directions: a.vicinity_directions,
+            radius: a.vicinity_radius,
+        };
+        vp.validate().context("vicinity")?;
+        let t = Instant::now();
+        let v = lumivol_cpu::illum::vicinity::compute(&vol, &vp, &crate::progress::Bar::new())?;
+        backend.renderer().set_illumination(Some(Arc::new(v)))?;
         illum_ms = t.elapsed().as_secs_f64() * 1e3;
     }
 

@@ -532,3 +532,49 @@ fn reference_shading_renders_and_says_what_it_is() {
         "spp 0",
     );
 }
+
+#[test]
+fn vicinity_shading_is_for_isosurfaces() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("v.png");
+    let o = lumivol(&[
+        "render",
+        "--builtin",
+        "ao-scene",
+        "--builtin-size",
+        "24",
+        "--size",
+        "24x24",
+        "--mode",
+        "iso",
+        "--iso",
+        "45",
+        "--shading",
+        "vicinity",
+        "--vicinity-directions",
+        "8",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_success(&o, "vicinity iso render");
+    assert_clean_error(
+        &lumivol(&["render", "--size", "8x8", "--shading", "vicinity", "--out", out.to_str().unwrap()]),
+        "vicinity in DVR",
+    );
+    assert_clean_error(
+        &lumivol(&[
+            "render",
+            "--size",
+            "8x8",
+            "--mode",
+            "iso",
+            "--shading",
+            "vicinity",
+            "--vicinity-directions",
+            "7",
+            "--out",
+            out.to_str().unwrap(),
+        ]),
+        "odd directions",
+    );
+}
