@@ -38,7 +38,7 @@ pub fn compute_lao(
     progress: &dyn Progress,
 ) -> Result<IllumVolume> {
     params.validate().context("LAO")?;
-    let lut = TfLut::new(tf, vol.raw_range(), vol.rescale, vol.value_range())?;
+    let lut = TfLut::for_volume(tf, vol)?;
     Ok(lumivol_cpu::illum::lao::compute(vol.clone(), &lut, params, progress)?)
 }
 

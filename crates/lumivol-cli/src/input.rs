@@ -63,11 +63,16 @@ pub fn transfer_function(t: &TfArgs, a: &InputArgs, vol: &Volume) -> Result<Tran
         None if a.input.is_none() && a.builtin == "shepp-logan" => "shepp-logan",
         None => "auto",
     };
-    let hist = vol.histogram(256);
     if name == "shepp-logan" {
         return Ok(shepp_logan_tf());
     }
     let names: Vec<&str> = PRESETS.iter().map(|p| p.0).collect();
+    // Only `auto` reads the histogram: skip the pass over the voxels for the others.
+    let hist = if name == "auto" {
+        vol.histogram(256)
+    } else {
+        lumivol_core::Histogram { range: vol.value_range(), counts: vec![] }
+    };
     let tf = presets::preset(name, &hist)
         .with_context(|| format!("unknown preset {name:?} (choose from {})", names.join(", ")))?;
     if name.starts_with("ct-") && vol.value_range().min > -500.0 {

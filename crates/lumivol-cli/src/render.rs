@@ -223,7 +223,7 @@ fn render_reference(
         lights,
         ..ReferenceParams::default()
     };
-    let lut = TfLut::new(tf, vol.raw_range(), vol.rescale, vol.value_range())?;
+    let lut = TfLut::for_volume(tf, vol)?;
     let t = Instant::now();
     let image = lumivol_cpu::reference::render(vol, &lut, camera, params, &rp, &crate::progress::Bar::new())?;
     let render_ms = t.elapsed().as_secs_f64() * 1e3;

@@ -272,6 +272,11 @@ impl TfLut {
         Ok(TfLut { raw_min: raw.min as f32, scale, rgba, emission, nonzero_prefix })
     }
 
+    /// Bakes `tf` over the raw values of `vol`, as every renderer and pass does.
+    pub fn for_volume(tf: &TransferFunction, vol: &crate::volume::Volume) -> Result<TfLut> {
+        TfLut::new(tf, vol.raw_range(), vol.rescale, vol.value_range())
+    }
+
     /// The entry index of a raw value (clamped).
     #[inline(always)]
     pub fn index(&self, raw: f32) -> usize {

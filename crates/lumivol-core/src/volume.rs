@@ -314,6 +314,8 @@ pub struct Volume {
     pub rescale: Rescale,
     /// Free text naming where the volume came from (file name, built-in name).
     pub name: String,
+    /// The raw value range, derived from `data` once (the voxels never change after `new`).
+    raw_range: Range,
 }
 
 /// The affine map from stored raw values to data values (e.g. Hounsfield units).
@@ -409,7 +411,8 @@ impl Volume {
         if bad > 0 {
             return Err(CoreError::InvalidVolume(format!("{bad} voxels are NaN or infinite")));
         }
-        Ok(Volume { dims, data, geometry, rescale: Rescale::default(), name: String::new() })
+        let raw_range = min_max_of(&data);
+        Ok(Volume { dims, data, geometry, rescale: Rescale::default(), name: String::new(), raw_range })
     }
 
     /// Sets the value rescale (builder style). Fails on a zero or non-finite slope.
@@ -461,17 +464,9 @@ impl Volume {
         self.rescale.apply(self.data.get_f64(self.index(x, y, z)))
     }
 
-    /// Range of the raw stored values.
+    /// Range of the raw stored values (computed once, when the volume was built).
     pub fn raw_range(&self) -> Range {
-        fn min_max<T: Voxel + PartialOrd>(v: &[T]) -> Range {
-            let Some(&first) = v.first() else { return Range { min: 0.0, max: 0.0 } };
-            // Compare in the native type (vectorises for integers); NaN is excluded by `new`.
-            let (lo, hi) = v.iter().fold((first, first), |(lo, hi), &x| {
-                (if x < lo { x } else { lo }, if x > hi { x } else { hi })
-            });
-            Range { min: lo.to_f64(), max: hi.to_f64() }
-        }
-        with_voxels!(&self.data, v => min_max(v))
+        self.raw_range
     }
 
     /// Range of the data values (after rescale).
@@ -526,6 +521,19 @@ impl Volume {
     pub fn byte_size(&self) -> usize {
         self.voxel_count() * self.scalar_type().size()
     }
+}
+
+/// Range of raw values of `data`.
+fn min_max_of(data: &VoxelData) -> Range {
+    fn min_max<T: Voxel + PartialOrd>(v: &[T]) -> Range {
+        let Some(&first) = v.first() else { return Range { min: 0.0, max: 0.0 } };
+        // Compare in the native type (vectorises for integers); NaN is excluded by `new`.
+        let (lo, hi) = v
+            .iter()
+            .fold((first, first), |(lo, hi), &x| (if x < lo { x } else { lo }, if x > hi { x } else { hi }));
+        Range { min: lo.to_f64(), max: hi.to_f64() }
+    }
+    with_voxels!(data, v => min_max(v))
 }
 
 /// Limits a reader checks before it allocates what a header claims.

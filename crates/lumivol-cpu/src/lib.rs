@@ -28,7 +28,7 @@ use lumivol_core::illum::IllumVolume;
 use lumivol_core::progress::Progress;
 use lumivol_core::render::{Gradient, Image, Light, Mode, RenderParams, Renderer};
 use lumivol_core::tf::{TfLut, TransferFunction};
-use lumivol_core::{with_voxels, CoreError, Range, Result, Volume, Voxel};
+use lumivol_core::{with_voxels, CoreError, Result, Volume, Voxel};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -53,7 +53,6 @@ pub struct RenderStats {
 pub struct CpuRenderer {
     volume: Arc<Volume>,
     grid: BrickGrid,
-    raw_range: Range,
     lut: Option<TfLut>,
     occupancy: Occupancy,
     normals: Option<NormalVolume>,
@@ -73,11 +72,9 @@ impl CpuRenderer {
             )));
         }
         let grid = BrickGrid::new(&volume);
-        let raw_range = volume.raw_range();
         Ok(CpuRenderer {
             volume,
             grid,
-            raw_range,
             lut: None,
             occupancy: Occupancy::default(),
             normals: None,
@@ -128,7 +125,7 @@ impl Renderer for CpuRenderer {
     }
 
     fn set_transfer_function(&mut self, tf: &TransferFunction) -> Result<()> {
-        let lut = TfLut::new(tf, self.raw_range, self.volume.rescale, self.volume.value_range())?;
+        let lut = TfLut::for_volume(tf, &self.volume)?;
         self.occupancy = self.grid.classify(&lut);
         self.lut = Some(lut);
         Ok(())

@@ -69,7 +69,7 @@ use lumivol_core::grid::{BrickGrid, Occupancy};
 use lumivol_core::progress::Progress;
 use lumivol_core::render::{Image, Light, Mode, RenderParams, Renderer, Shading};
 use lumivol_core::tf::{TfLut, TransferFunction, TF_LUT_SIZE};
-use lumivol_core::{CoreError, Range, Result, Volume};
+use lumivol_core::{CoreError, Result, Volume};
 use raycast::{Output, Raycaster};
 use std::sync::Arc;
 use uniforms::{v4, FrameUniforms};
@@ -88,7 +88,6 @@ pub struct GpuRenderer {
     gpu: Gpu,
     volume: Arc<Volume>,
     grid: BrickGrid,
-    raw_range: Range,
     plan: TexturePlan,
     rc: Raycaster,
     uniforms: wgpu::Buffer,
@@ -198,7 +197,6 @@ impl GpuRenderer {
             gpu,
             volume,
             grid,
-            raw_range,
             plan,
             rc,
             uniforms,
@@ -458,7 +456,7 @@ impl Renderer for GpuRenderer {
     }
 
     fn set_transfer_function(&mut self, tf: &TransferFunction) -> Result<()> {
-        let lut = TfLut::new(tf, self.raw_range, self.volume.rescale, self.volume.value_range())?;
+        let lut = TfLut::for_volume(tf, &self.volume)?;
         self.dvr_occupancy = self.grid.classify(&lut);
         self.occupied_box = self.dvr_occupancy.bounding_box(&self.grid, self.box_max());
         self.gpu
