@@ -36,19 +36,7 @@ pub fn write_png_bytes(path: &Path, w: usize, h: usize, color: png::ColorType, b
     Ok(())
 }
 
-/// Peak resident memory of this process in MiB (Linux), or 0 where unknown.
-pub fn peak_rss_mib() -> f64 {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("VmHWM:"))
-                .and_then(|l| l.split_whitespace().nth(1))
-                .and_then(|kb| kb.parse::<f64>().ok())
-        })
-        .map(|kb| kb / 1024.0)
-        .unwrap_or(0.0)
-}
+pub use lumivol_io::memory::peak_rss_mib;
 
 /// Runs the command.
 pub fn run(a: &RenderArgs) -> Result<()> {

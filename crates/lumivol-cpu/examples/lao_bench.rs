@@ -22,16 +22,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
-fn peak_rss_mib() -> f64 {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("VmHWM:"))
-                .and_then(|l| l.split_whitespace().nth(1)?.parse().ok())
-        })
-        .map_or(0.0, |kb: f64| kb / 1024.0)
-}
+use lumivol_io::memory::peak_rss_mib;
 
 fn load(arg: Option<PathBuf>) -> Result<Volume, Box<dyn std::error::Error>> {
     let default = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/ct/bonsai.nii.gz");

@@ -17,16 +17,7 @@ use lumivol_cpu::illum::vicinity;
 use std::path::PathBuf;
 use std::time::Instant;
 
-fn peak_rss_mib() -> f64 {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("VmHWM:"))
-                .and_then(|l| l.split_whitespace().nth(1)?.parse().ok())
-        })
-        .map_or(0.0, |kb: f64| kb / 1024.0)
-}
+use lumivol_io::memory::peak_rss_mib;
 
 /// Seconds of the best of `runs` vicinity passes with `d` directions, and the mean V.
 fn time_set(vol: &Volume, d: usize, runs: usize) -> Result<(f64, f64), Box<dyn std::error::Error>> {

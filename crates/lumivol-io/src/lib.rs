@@ -24,6 +24,7 @@
 #![warn(missing_docs)]
 
 pub mod dicom;
+pub mod memory;
 pub mod metaimage;
 pub mod nifti;
 pub mod nrrd;
