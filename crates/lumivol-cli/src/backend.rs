@@ -21,10 +21,9 @@ pub enum Backend {
 pub type Chosen = (Backend, Option<String>);
 
 impl Backend {
-    /// Opens the renderer `choice` asks for. `auto` takes a hardware GPU when wgpu finds one
-    /// and the frame can run there (`gpu_ok`: the GPU has no illumination volumes yet), else
-    /// the CPU, and says why.
-    pub fn open(choice: BackendArg, vol: &Arc<Volume>, gpu_ok: bool) -> Result<Chosen> {
+    /// Opens the renderer `choice` asks for. `auto` takes a hardware GPU when wgpu finds one,
+    /// else the CPU, and says why.
+    pub fn open(choice: BackendArg, vol: &Arc<Volume>) -> Result<Chosen> {
         match choice {
             BackendArg::Cpu => Ok((Backend::Cpu(CpuRenderer::new(vol.clone())?), None)),
             BackendArg::Gpu => Ok((Backend::Gpu(Box::new(GpuRenderer::new(vol.clone())?)), None)),
@@ -35,9 +34,6 @@ impl Backend {
                         Some(format!("auto chose the CPU: {why}")),
                     ))
                 };
-                if !gpu_ok {
-                    return cpu("the GPU backend has no illumination volumes yet".into());
-                }
                 // Ask which adapter wgpu would take before uploading anything to it.
                 match lumivol_gpu::probe() {
                     Ok((info, true)) => {

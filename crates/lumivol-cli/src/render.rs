@@ -104,8 +104,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         return render_reference(a, &vol, &tf, &camera, &params, load_ms);
     }
     let t_pre = Instant::now();
-    let (mut backend, why) =
-        crate::backend::Backend::open(a.backend, &vol, !params.shading.needs_illumination())?;
+    let (mut backend, why) = crate::backend::Backend::open(a.backend, &vol)?;
     let renderer = backend.renderer();
     renderer.set_transfer_function(&tf)?;
     if let crate::backend::Backend::Cpu(cpu) = &mut backend {

@@ -39,6 +39,14 @@ pub enum Shading {
     Vicinity,
     /// Vicinity times diffuse: `c·V(x)·(k_a + k_d·max(n·l, 0))`.
     VicinityDiffuse,
+    /// Dynamic ambient occlusion with colour bleeding (Ropinski et al. 2008): `c ⊙ I_rgb(x)`,
+    /// the ambient light colour `I_rgb = (1 − O_env) + β·E_env` of the DAO volume (3 channels;
+    /// a 1-channel volume is taken as grey).
+    Dao,
+    /// "Global + ambient" lighting (Hernell et al. 2008): `c ⊙ (k_a·I_a(x) + k_d·L_rgb(x))`,
+    /// `I_a` the LAO ambient term (channel 0) and `L_rgb` the light volume's shadowed and
+    /// scattered light (channels 1–3) of a 4-channel illumination volume.
+    Glp,
 }
 
 impl Shading {
@@ -50,6 +58,18 @@ impl Shading {
     /// True if the model samples an illumination volume.
     pub fn needs_illumination(self) -> bool {
         !matches!(self, Shading::None | Shading::Phong)
+    }
+
+    /// True if the model can sample an illumination volume of `channels` values per voxel
+    /// (see [`crate::illum::IllumVolume`] for what each layout holds).
+    pub fn accepts_channels(self, channels: usize) -> bool {
+        match self {
+            Shading::None | Shading::Phong => true,
+            Shading::Lao | Shading::LaoDiffuse | Shading::LaoPhong => channels == 1,
+            Shading::Vicinity | Shading::VicinityDiffuse => channels == 1,
+            Shading::Dao => channels == 1 || channels == 3,
+            Shading::Glp => channels == 4,
+        }
     }
 }
 

@@ -133,15 +133,7 @@ impl Renderer for CpuRenderer {
 
     fn set_illumination(&mut self, illum: Option<Arc<IllumVolume>>) -> Result<()> {
         if let Some(i) = &illum {
-            if i.channels != 1
-                || i.dims.iter().any(|&n| n < 2)
-                || i.data.len() != i.dims.iter().product::<usize>()
-            {
-                return Err(CoreError::InvalidParameter(format!(
-                    "illumination volume {:?} with {} channels cannot be sampled",
-                    i.dims, i.channels
-                )));
-            }
+            i.validate()?;
         }
         self.illum = illum;
         Ok(())
@@ -163,6 +155,14 @@ impl Renderer for CpuRenderer {
                 "shading {:?} needs an illumination volume (compute one with an illumination pass)",
                 params.shading
             )));
+        }
+        if let Some(i) = self.illum.as_deref() {
+            if params.shading.needs_illumination() && !params.shading.accepts_channels(i.channels) {
+                return Err(CoreError::InvalidParameter(format!(
+                    "shading {:?} cannot use an illumination volume with {} channels",
+                    params.shading, i.channels
+                )));
+            }
         }
         let illum = self.illum.as_deref();
         let (image, stats) = with_voxels!(self.volume.data(), v => {
@@ -242,7 +242,7 @@ fn render_typed<T: Voxel>(
         grad_to_world: w2i.transpose().as_mat3(),
         normals,
         illum: illum.filter(|_| p.shading.needs_illumination()).and_then(|i| {
-            let s = Sampler::new(&i.data, i.dims)?;
+            let s = sample::IllumSampler::new(i)?;
             let scale = Vec3::new(
                 (i.dims[0] - 1) as f32 / (d[0] - 1) as f32,
                 (i.dims[1] - 1) as f32 / (d[1] - 1) as f32,

@@ -5,7 +5,7 @@
 //! one opacity-corrected τ table serves all samples (a last partial step is corrected exactly).
 
 use crate::normals::{NormalVolume, ShadeTable};
-use crate::sample::Sampler;
+use crate::sample::{IllumSampler, Sampler};
 use crate::shading::{combine, terms};
 use glam::{Mat3, Vec3, Vec4};
 use lumivol_core::correct_opacity;
@@ -39,7 +39,7 @@ pub(crate) struct FrameCtx<'a> {
     pub grad_to_world: Mat3,
     /// The illumination volume and the scale from data index to its index, when the shading
     /// model samples one.
-    pub illum: Option<(Sampler<'a, f32>, Vec3)>,
+    pub illum: Option<(IllumSampler<'a>, Vec3)>,
     /// Precomputed normals and this frame's table of their lighting terms, when shading uses
     /// them.
     pub normals: Option<(&'a NormalVolume, &'a ShadeTable)>,
@@ -248,11 +248,11 @@ fn shade_at<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, p: Vec3, c: [f32; 4], ray: &
     } else {
         terms(world_gradient(s, f, p), f.to_light, ray.to_eye, &f.material)
     };
-    let ao = match &f.illum {
-        Some((i, scale)) => i.trilinear((p * *scale).to_array()),
-        None => 1.0,
+    let illum = match &f.illum {
+        Some((i, scale)) => i.sample((p * *scale).to_array()),
+        None => [1.0; 4],
     };
-    combine(c, f.shading, ao, d, sp, &f.material)
+    combine(c, f.shading, illum, d, sp, &f.material)
 }
 
 /// Direct volume rendering: front-to-back compositing `C += (1−A)·α·c, A += (1−A)·α`

@@ -162,6 +162,77 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     }
 }
 
+/// An illumination volume ([`lumivol_core::illum::IllumVolume`]) for sampling: 1, 3 or 4
+/// interleaved f32 channels, trilinear in its own index space (clamped into the volume).
+#[derive(Debug, Clone, Copy)]
+pub struct IllumSampler<'a> {
+    data: &'a [f32],
+    channels: usize,
+    max_cell: [f32; 3],
+    stride_y: usize,
+    stride_z: usize,
+}
+
+impl<'a> IllumSampler<'a> {
+    /// Wraps `v` if its layout is valid ([`lumivol_core::illum::IllumVolume::validate`]).
+    pub fn new(v: &'a lumivol_core::illum::IllumVolume) -> Option<Self> {
+        v.validate().ok()?;
+        Some(IllumSampler {
+            data: &v.data,
+            channels: v.channels,
+            max_cell: v.dims.map(|d| (d - 2) as f32),
+            stride_y: v.dims[0],
+            stride_z: v.dims[0] * v.dims[1],
+        })
+    }
+
+    /// The channels at index-space position `p`, trilinearly interpolated; a 1-channel volume
+    /// gives its value in all four lanes, a 3-channel one `[r, g, b, 0]`.
+    #[inline(always)]
+    pub fn sample(&self, p: [f32; 3]) -> [f32; 4] {
+        match self.channels {
+            1 => [self.interp::<1>(p)[0]; 4],
+            3 => {
+                let v = self.interp::<3>(p);
+                [v[0], v[1], v[2], 0.0]
+            }
+            _ => self.interp::<4>(p),
+        }
+    }
+
+    #[inline(always)]
+    fn interp<const C: usize>(&self, p: [f32; 3]) -> [f32; C] {
+        let mut c = [0usize; 3];
+        let mut f = [0f32; 3];
+        for a in 0..3 {
+            let x = p[a].max(0.0).min(self.max_cell[a] + 1.0);
+            let i = (x as u32).min(self.max_cell[a] as u32);
+            c[a] = i as usize;
+            f[a] = x - i as f32;
+        }
+        let (sy, sz) = (self.stride_y, self.stride_z);
+        let base = c[0] + sy * c[1] + sz * c[2];
+        let corners = [0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1];
+        let mut v = [[0f32; C]; 8];
+        for (k, off) in corners.iter().enumerate() {
+            let i = (base + off) * C;
+            // `new` checked data.len() = voxels·C, and the clamped cell keeps every corner inside.
+            v[k].copy_from_slice(&self.data[i..i + C]);
+        }
+        let mut out = [0f32; C];
+        for (ch, o) in out.iter_mut().enumerate() {
+            let x00 = v[0][ch] + f[0] * (v[1][ch] - v[0][ch]);
+            let x10 = v[2][ch] + f[0] * (v[3][ch] - v[2][ch]);
+            let x01 = v[4][ch] + f[0] * (v[5][ch] - v[4][ch]);
+            let x11 = v[6][ch] + f[0] * (v[7][ch] - v[6][ch]);
+            let y0 = x00 + f[1] * (x10 - x00);
+            let y1 = x01 + f[1] * (x11 - x01);
+            *o = y0 + f[2] * (y1 - y0);
+        }
+        out
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -181,5 +252,34 @@ mod tests {
         // Clamped outside.
         assert!((s.trilinear([-3.0, 0.0, 0.0]) - f(0.0, 0.0, 0.0)).abs() < 1e-5);
         assert!(Sampler::new(&data, [60, 1, 1]).is_none());
+    }
+
+    #[test]
+    fn illumination_channels_interpolate_independently() {
+        use lumivol_core::illum::IllumVolume;
+        use lumivol_core::volume::Geometry;
+        let dims = [3, 2, 2];
+        // Four linear fields, one per channel.
+        let f = |c: usize, x: f32, y: f32, z: f32| (c as f32 + 1.0) * x - y + 0.5 * c as f32 * z;
+        let mut data = Vec::new();
+        for i in 0..12 {
+            let (x, y, z) = ((i % 3) as f32, ((i / 3) % 2) as f32, (i / 6) as f32);
+            data.extend((0..4).map(|c| f(c, x, y, z)));
+        }
+        let v = IllumVolume { dims, channels: 4, data, geometry: Geometry::default() };
+        let s = IllumSampler::new(&v).unwrap();
+        let p = [1.4, 0.3, 0.8];
+        let got = s.sample(p);
+        for (c, g) in got.iter().enumerate() {
+            assert!((g - f(c, p[0], p[1], p[2])).abs() < 1e-5, "channel {c}: {g}");
+        }
+        // Three channels: [r, g, b, 0]; one channel: the value four times.
+        let v3 = IllumVolume { dims, channels: 3, data: (0..36).map(|i| i as f32).collect(), ..v.clone() };
+        assert_eq!(IllumSampler::new(&v3).unwrap().sample([0.0; 3]), [0.0, 1.0, 2.0, 0.0]);
+        let v1 = IllumVolume { dims, channels: 1, data: vec![0.25; 12], ..v.clone() };
+        assert_eq!(IllumSampler::new(&v1).unwrap().sample([2.0, 1.0, 1.0]), [0.25; 4]);
+        // A bad layout is refused.
+        let bad = IllumVolume { channels: 2, data: vec![0.0; 24], ..v };
+        assert!(IllumSampler::new(&bad).is_none());
     }
 }

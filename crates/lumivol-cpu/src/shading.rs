@@ -12,23 +12,23 @@ use lumivol_core::render::{Material, Shading};
 /// highlight.
 #[inline(always)]
 pub fn blinn_phong(c: [f32; 4], normal: Vec3, to_light: Vec3, to_eye: Vec3, m: &Material) -> [f32; 4] {
-    shade(c, Shading::Phong, 1.0, normal, to_light, to_eye, m)
+    shade(c, Shading::Phong, [1.0; 4], normal, to_light, to_eye, m)
 }
 
-/// Shades `c` with the model `shading`, `ao` the illumination-volume value at the sample
-/// (ignored by the models that do not use it).
+/// Shades `c` with the model `shading`, `illum` the illumination volume's channels at the
+/// sample ([`crate::sample::IllumSampler::sample`]; ignored by the models that do not use it).
 #[inline(always)]
 pub fn shade(
     c: [f32; 4],
     shading: Shading,
-    ao: f32,
+    illum: [f32; 4],
     normal: Vec3,
     to_light: Vec3,
     to_eye: Vec3,
     m: &Material,
 ) -> [f32; 4] {
     let (d, s) = terms(normal, to_light, to_eye, m);
-    combine(c, shading, ao, d, s, m)
+    combine(c, shading, illum, d, s, m)
 }
 
 /// The two lighting terms of a normal: the Lambert term `d = max(n·l, 0)` and the highlight
@@ -57,20 +57,30 @@ pub fn terms(normal: Vec3, to_light: Vec3, to_eye: Vec3, m: &Material) -> (f32, 
     (d, s)
 }
 
-/// Applies the model to the lighting terms `(d, s)` of [`terms`]:
+/// Applies the model to the lighting terms `(d, s)` of [`terms`], `I = illum[0]`:
 /// - Phong: `c_rgb·(k_a + k_d·d) + α·s`
 /// - Lao: `c_rgb·I`
 /// - LaoDiffuse: `c_rgb·I·(k_a + k_d·d)`
 /// - Vicinity, VicinityDiffuse: as Lao and LaoDiffuse, with the vicinity volume as I
 /// - LaoPhong: `c_rgb·(k_a·I + k_d·d) + α·s`
+/// - Dao: `c_rgb ⊙ I_rgb`, `I_rgb = illum[0..3]` (Ropinski et al. 2008, ambient light with
+///   colour bleeding)
+/// - Glp: `c_rgb ⊙ (k_a·I_a + k_d·L_rgb)`, `I_a = illum[0]`, `L_rgb = illum[1..4]` (Hernell
+///   et al. 2008, "global + ambient")
 #[inline(always)]
-pub fn combine(c: [f32; 4], shading: Shading, ao: f32, d: f32, s: f32, m: &Material) -> [f32; 4] {
+pub fn combine(c: [f32; 4], shading: Shading, illum: [f32; 4], d: f32, s: f32, m: &Material) -> [f32; 4] {
+    let ao = illum[0];
     let (k, s) = match shading {
         Shading::None => return c,
         Shading::Phong => (m.ambient + m.diffuse * d, s),
         Shading::Lao | Shading::Vicinity => (ao, 0.0),
         Shading::LaoDiffuse | Shading::VicinityDiffuse => (ao * (m.ambient + m.diffuse * d), 0.0),
         Shading::LaoPhong => (m.ambient * ao + m.diffuse * d, s),
+        Shading::Dao => return [c[0] * illum[0], c[1] * illum[1], c[2] * illum[2], c[3]],
+        Shading::Glp => {
+            let k = |l: f32| m.ambient * ao + m.diffuse * l;
+            return [c[0] * k(illum[1]), c[1] * k(illum[2]), c[2] * k(illum[3]), c[3]];
+        }
     };
     [c[0] * k + c[3] * s, c[1] * k + c[3] * s, c[2] * k + c[3] * s, c[3]]
 }
@@ -115,12 +125,20 @@ mod tests {
         let s = blinn_phong(c, Vec3::ZERO, Vec3::Z, Vec3::Z, &m);
         assert!((s[0] - 0.5).abs() < 1e-6 && s[3] == 0.5);
         // LAO models: ambient occlusion scales what it should.
-        let s = shade(c, Shading::Lao, 0.5, Vec3::Z, Vec3::Z, Vec3::Z, &m);
+        let s = shade(c, Shading::Lao, [0.5; 4], Vec3::Z, Vec3::Z, Vec3::Z, &m);
         assert!((s[0] - 0.25).abs() < 1e-6 && s[3] == 0.5);
-        let s = shade(c, Shading::LaoDiffuse, 0.5, Vec3::Z, Vec3::Z, Vec3::Z, &m);
+        let s = shade(c, Shading::LaoDiffuse, [0.5; 4], Vec3::Z, Vec3::Z, Vec3::Z, &m);
         assert!((s[0] - 0.5 * 0.5 * (0.1 + 0.9)).abs() < 1e-6, "no highlight, all scaled by I");
-        let s = shade(c, Shading::LaoPhong, 0.0, Vec3::Z, Vec3::Z, Vec3::Z, &m);
+        let s = shade(c, Shading::LaoPhong, [0.0; 4], Vec3::Z, Vec3::Z, Vec3::Z, &m);
         assert!((s[0] - (0.5 * 0.9 + 0.5 * 0.5)).abs() < 1e-6, "I = 0 removes the ambient only");
+        // DAO: the ambient colour multiplies each channel; the gradient plays no part.
+        let s = shade(c, Shading::Dao, [1.0, 0.5, 0.0, 0.0], Vec3::Z, Vec3::X, Vec3::Z, &m);
+        assert_eq!(s, [0.5, 0.25, 0.0, 0.5]);
+        // Global + ambient: k_a·I_a + k_d·L per channel, no highlight.
+        let s = shade(c, Shading::Glp, [0.5, 1.0, 0.0, 2.0], Vec3::Z, Vec3::Z, Vec3::Z, &m);
+        let k = |l: f32| 0.1 * 0.5 + 0.9 * l;
+        assert!((s[0] - 0.5 * k(1.0)).abs() < 1e-6 && (s[1] - 0.5 * k(0.0)).abs() < 1e-6);
+        assert!((s[2] - 0.5 * k(2.0)).abs() < 1e-6 && s[3] == 0.5);
         assert!((pow_shininess(0.9, 16.0) - 0.9f32.powf(16.0)).abs() < 1e-6);
         assert!((pow_shininess(0.9, 2.5) - 0.9f32.powf(2.5)).abs() < 1e-6);
     }

@@ -23,6 +23,8 @@ struct Frame {
     iso_color: vec4<f32>,
     occupied_lo: vec4<f32>,
     occupied_hi: vec4<f32>,
+    illum_scale: vec4<f32>,
+    illum_dims: vec4<u32>,
     width: u32,
     height: u32,
     row0: u32,
@@ -59,6 +61,9 @@ struct Frame {
 @group(0) @binding(3) var<storage, read> brick_ranges: array<vec2<f32>>;
 // Occupancy bits, 32 per word: coarse bricks from word 0, fine bricks from fine_word_offset.
 @group(0) @binding(4) var<storage, read> occupancy: array<u32>;
+// The illumination volume (IllumVolume: 1, 3 or 4 interleaved channels, x fastest), or one
+// dummy value when there is none.
+@group(0) @binding(5) var<storage, read> illum: array<f32>;
 @group(1) @binding(0) var<storage, read_write> out_color: array<vec4<f32>>;
 // Ray parameter of the first contributing sample; −1 where there is none (infinity on the CPU).
 @group(1) @binding(1) var<storage, read_write> out_depth: array<f32>;

@@ -27,6 +27,7 @@
 //! |---|---|
 //! | volume | everything: make a new renderer |
 //! | τ | the τ table, the occupancy bits and their bounding box |
+//! | illumination volume (`set_illumination`) | its storage buffer (and the bind group when its size changes) |
 //! | step | the step-corrected half of the τ table |
 //! | iso-value (iso mode), DVR ↔ iso | the occupancy bits |
 //! | image size, band limit | the output buffers |
@@ -37,8 +38,10 @@
 //! - [`Gradient::Precomputed`](lumivol_core::render::Gradient::Precomputed) shades with central
 //!   differences of the trilinear reconstruction as `Central` does: the GPU computes gradients
 //!   on the fly and keeps no normal volume.
-//! - The illumination shadings (`Lao`, `LaoDiffuse`, `LaoPhong`) are refused with an error:
-//!   there is no illumination volume on the GPU yet.
+//! - The illumination shadings (LAO, vicinity, DAO, global + ambient) sample the
+//!   [`IllumVolume`] given to [`Renderer::set_illumination`] from a storage buffer, with the
+//!   CPU's trilinear interpolation (`IllumSampler`); a volume larger than the device's
+//!   storage-binding limit is refused with an error that suggests a lower resolution.
 //! - Ray directions are formed per pixel in f32 on the GPU (the CPU uses f64 and rounds), so
 //!   sample positions differ by float rounding. Where that flips a discrete decision a pixel
 //!   differs more: above all where a ray enters the box on a plateau of the data, whose
@@ -66,6 +69,7 @@ pub use upload::{check_volume_fits, TexturePlan, VolumeLimits};
 use device::Gpu;
 use lumivol_core::camera::{Camera, Projection};
 use lumivol_core::grid::{BrickGrid, Occupancy};
+use lumivol_core::illum::IllumVolume;
 use lumivol_core::progress::Progress;
 use lumivol_core::render::{Image, Light, Mode, RenderParams, Renderer, Shading};
 use lumivol_core::tf::{TfLut, TransferFunction, TF_LUT_SIZE};
@@ -95,7 +99,12 @@ pub struct GpuRenderer {
     occupancy_buffer: wgpu::Buffer,
     /// Kept alive with the bind group that reads them.
     _volume_texture: wgpu::Texture,
-    _brick_ranges: wgpu::Buffer,
+    volume_view: wgpu::TextureView,
+    brick_ranges: wgpu::Buffer,
+    /// The illumination volume's values (one dummy value when there is none).
+    illum_buffer: wgpu::Buffer,
+    /// The illumination volume's dimensions and channels, if one is set.
+    illum: Option<([usize; 3], usize)>,
     scene: wgpu::BindGroup,
     fine_word_offset: u32,
     lut: Option<TfLut>,
@@ -152,7 +161,7 @@ impl GpuRenderer {
         let texture = upload::upload_volume(&gpu, &volume, &plan)?;
         let coarse_words = grid.ranges.len().div_ceil(32);
         let words = coarse_words + grid.fine_ranges.len().div_ceil(32);
-        let (uniforms, lut_buffer, occupancy_buffer, brick_ranges, scene) =
+        let (uniforms, lut_buffer, occupancy_buffer, brick_ranges, view, illum_buffer) =
             gpu.scoped("GpuRenderer::scene", || {
                 let dev = &gpu.device;
                 let buffer = |label, size: usize, usage| {
@@ -177,22 +186,15 @@ impl GpuRenderer {
                     label: Some("GpuRenderer::volume_view"),
                     ..Default::default()
                 });
-                let scene = dev.create_bind_group(&wgpu::BindGroupDescriptor {
-                    label: Some("GpuRenderer::scene_bind_group"),
-                    layout: &rc.scene_layout,
-                    entries: &[
-                        wgpu::BindGroupEntry { binding: 0, resource: uniforms.as_entire_binding() },
-                        wgpu::BindGroupEntry {
-                            binding: 1,
-                            resource: wgpu::BindingResource::TextureView(&view),
-                        },
-                        wgpu::BindGroupEntry { binding: 2, resource: lut.as_entire_binding() },
-                        wgpu::BindGroupEntry { binding: 3, resource: ranges.as_entire_binding() },
-                        wgpu::BindGroupEntry { binding: 4, resource: occ.as_entire_binding() },
-                    ],
-                });
-                (uniforms, lut, occ, ranges, scene)
+                let illum = buffer("GpuRenderer::illum", 16, storage);
+                (uniforms, lut, occ, ranges, view, illum)
             })?;
+        let scene = scene_bind_group(
+            &gpu,
+            &rc,
+            [&uniforms, &lut_buffer, &brick_ranges, &occupancy_buffer, &illum_buffer],
+            &view,
+        )?;
         Ok(GpuRenderer {
             gpu,
             volume,
@@ -203,7 +205,10 @@ impl GpuRenderer {
             lut_buffer,
             occupancy_buffer,
             _volume_texture: texture,
-            _brick_ranges: brick_ranges,
+            volume_view: view,
+            brick_ranges,
+            illum_buffer,
+            illum: None,
             scene,
             fine_word_offset: coarse_words as u32,
             lut: None,
@@ -291,6 +296,25 @@ impl GpuRenderer {
     ) -> Result<Image, GpuError> {
         p.validate()?;
         let shading = shading_code(p.shading)?;
+        if p.shading.needs_illumination() && p.mode != Mode::Mip {
+            match self.illum {
+                None => {
+                    return Err(CoreError::InvalidParameter(format!(
+                        "shading {:?} needs an illumination volume (compute one with an illumination pass)",
+                        p.shading
+                    ))
+                    .into())
+                }
+                Some((_, c)) if !p.shading.accepts_channels(c) => {
+                    return Err(CoreError::InvalidParameter(format!(
+                        "shading {:?} cannot use an illumination volume with {c} channels",
+                        p.shading
+                    ))
+                    .into())
+                }
+                _ => {}
+            }
+        }
         self.gpu.check()?;
         let lut = self
             .lut
@@ -357,6 +381,63 @@ impl GpuRenderer {
         Ok(Image { width: w, height: h, pixels, depth })
     }
 
+    /// Uploads the illumination volume the LAO, vicinity, DAO and GLP shadings sample (or frees
+    /// it); it stays across camera moves. Refused when its layout is invalid or it exceeds
+    /// the device's storage-buffer limit (use a lower illumination resolution then).
+    pub fn set_illumination_gpu(&mut self, illum: Option<&IllumVolume>) -> Result<(), GpuError> {
+        let values: &[f32] = match illum {
+            Some(i) => {
+                i.validate()?;
+                let bytes = i.byte_size() as u64;
+                let max =
+                    self.gpu.limits.max_storage_buffer_binding_size.min(self.gpu.limits.max_buffer_size);
+                if bytes > max {
+                    return Err(CoreError::InvalidParameter(format!(
+                        "illumination volume {}x{}x{} with {} channels needs {} MiB; this GPU binds at most {} MiB \
+                         (use a lower illumination resolution)",
+                        i.dims[0],
+                        i.dims[1],
+                        i.dims[2],
+                        i.channels,
+                        bytes >> 20,
+                        max >> 20
+                    ))
+                    .into());
+                }
+                &i.data
+            }
+            None => &[0.0; 4],
+        };
+        let size = std::mem::size_of_val(values) as u64;
+        if self.illum_buffer.size() != size {
+            self.illum_buffer = self.gpu.scoped("GpuRenderer::illum buffer", || {
+                self.gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("GpuRenderer::illum"),
+                    size,
+                    usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                })
+            })?;
+            self.scene = scene_bind_group(
+                &self.gpu,
+                &self.rc,
+                [
+                    &self.uniforms,
+                    &self.lut_buffer,
+                    &self.brick_ranges,
+                    &self.occupancy_buffer,
+                    &self.illum_buffer,
+                ],
+                &self.volume_view,
+            )?;
+        }
+        self.gpu.scoped("GpuRenderer::illum upload", || {
+            self.gpu.queue.write_buffer(&self.illum_buffer, 0, bytemuck::cast_slice(values));
+        })?;
+        self.illum = illum.map(|i| (i.dims, i.channels));
+        Ok(())
+    }
+
     /// Index-space upper corner of the volume's box, `n − 1` per axis.
     fn box_max(&self) -> [f32; 3] {
         self.volume.dims().map(|n| (n - 1) as f32)
@@ -406,6 +487,18 @@ impl GpuRenderer {
             iso_color,
             occupied_lo: [lo[0], lo[1], lo[2], has_box],
             occupied_hi: [hi[0], hi[1], hi[2], 0.0],
+            illum_scale: match self.illum {
+                Some((m, _)) => {
+                    let n = self.volume.dims();
+                    let s = |a: usize| (m[a] - 1) as f32 / (n[a] - 1) as f32;
+                    [s(0), s(1), s(2), 0.0]
+                }
+                None => [0.0; 4],
+            },
+            illum_dims: match self.illum {
+                Some((m, c)) => [m[0] as u32, m[1] as u32, m[2] as u32, c as u32],
+                None => [2, 2, 2, 0],
+            },
             width: p.width as u32,
             height: p.height as u32,
             row0: 0,
@@ -433,17 +526,41 @@ impl GpuRenderer {
     }
 }
 
-/// The shader's code for a shading model; the ones that need an illumination volume are refused.
+/// The shader's code for a shading model (vicinity shading samples its volume as LAO does).
 fn shading_code(s: Shading) -> Result<u32, GpuError> {
-    match s {
-        Shading::None => Ok(raycast::SHADING_NONE),
-        Shading::Phong => Ok(raycast::SHADING_PHONG),
-        other => Err(CoreError::InvalidParameter(format!(
-            "shading {other:?} needs an illumination volume: the GPU backend has none yet and shades with \
-             none or phong only"
-        ))
-        .into()),
-    }
+    Ok(match s {
+        Shading::None => raycast::SHADING_NONE,
+        Shading::Phong => raycast::SHADING_PHONG,
+        Shading::Lao | Shading::Vicinity => raycast::SHADING_LAO,
+        Shading::LaoDiffuse | Shading::VicinityDiffuse => raycast::SHADING_LAO_DIFFUSE,
+        Shading::LaoPhong => raycast::SHADING_LAO_PHONG,
+        Shading::Dao => raycast::SHADING_DAO,
+        Shading::Glp => raycast::SHADING_GLP,
+    })
+}
+
+/// The scene bind group (group 0 of frame.wgsl): uniforms, volume, τ table, brick ranges,
+/// occupancy bits, illumination volume.
+fn scene_bind_group(
+    gpu: &Gpu,
+    rc: &Raycaster,
+    [uniforms, lut, ranges, occ, illum]: [&wgpu::Buffer; 5],
+    view: &wgpu::TextureView,
+) -> Result<wgpu::BindGroup, GpuError> {
+    gpu.scoped("GpuRenderer::scene_bind_group", || {
+        gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("GpuRenderer::scene_bind_group"),
+            layout: &rc.scene_layout,
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: uniforms.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(view) },
+                wgpu::BindGroupEntry { binding: 2, resource: lut.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 3, resource: ranges.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 4, resource: occ.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 5, resource: illum.as_entire_binding() },
+            ],
+        })
+    })
 }
 
 fn rs_sign(slope: f64) -> f32 {
@@ -469,6 +586,10 @@ impl Renderer for GpuRenderer {
         self.uploaded_occupancy = None;
         self.upload_occupancy(OccupancyKey::Dvr, 0.0)?;
         Ok(())
+    }
+
+    fn set_illumination(&mut self, illum: Option<Arc<IllumVolume>>) -> Result<()> {
+        Ok(self.set_illumination_gpu(illum.as_deref())?)
     }
 
     fn render(&mut self, camera: &Camera, params: &RenderParams, progress: &dyn Progress) -> Result<Image> {

@@ -188,14 +188,21 @@ fn brick_walk_next(s: ptr<function, BrickWalk>, t1: f32) -> Segment {
     return Segment(0u, 0.0, 0.0, false);
 }
 
-// Shades a premultiplied sample at index-space position p with the pipeline's model (none or
-// Phong: the GPU has no illumination volume, and computes gradients by central differences).
+// Shades a premultiplied sample at index-space position p with the pipeline's model
+// (gradients by central differences: the GPU has no normal volume).
 fn shade_at(p: vec3<f32>, c: vec4<f32>, ray: IndexRay) -> vec4<f32> {
     if SHADING == SHADING_NONE {
         return c;
     }
-    let t = terms(world_gradient(p), frame.to_light.xyz, ray.to_eye);
-    return combine(c, t.x, t.y);
+    var t = vec2<f32>(0.0);
+    if SHADING == SHADING_PHONG || SHADING == SHADING_LAO_DIFFUSE || SHADING == SHADING_LAO_PHONG {
+        t = terms(world_gradient(p), frame.to_light.xyz, ray.to_eye);
+    }
+    var i = vec4<f32>(1.0);
+    if SHADING != SHADING_PHONG {
+        i = illum_sample(p * frame.illum_scale.xyz);
+    }
+    return combine(c, i, t.x, t.y);
 }
 
 // Direct volume rendering: front-to-back compositing C += (1−A)·α·c, A += (1−A)·α, with

@@ -50,9 +50,32 @@ fn terms(normal: vec3<f32>, to_light: vec3<f32>, to_eye: vec3<f32>) -> vec2<f32>
     return vec2<f32>(d, s);
 }
 
-// combine for the Phong model: c_rgb·(k_a + k_d·d) + α·s (the illumination-volume models are
-// CPU-only for now).
-fn combine(c: vec4<f32>, d: f32, s: f32) -> vec4<f32> {
-    let k = frame.material.x + frame.material.y * d;
-    return vec4<f32>(c.xyz * k + c.w * s, c.w);
+// Applies the pipeline's model to the lighting terms (d, s) of terms, I = illum.x (as
+// shading.rs's combine):
+// - Phong: c_rgb·(k_a + k_d·d) + α·s
+// - Lao (and Vicinity): c_rgb·I;  LaoDiffuse (and VicinityDiffuse): c_rgb·I·(k_a + k_d·d)
+// - LaoPhong: c_rgb·(k_a·I + k_d·d) + α·s
+// - Dao: c_rgb ⊙ I_rgb (Ropinski et al. 2008)
+// - Glp: c_rgb ⊙ (k_a·I_a + k_d·L_rgb), I_a = illum.x, L_rgb = illum.yzw (Hernell et al. 2008)
+fn combine(c: vec4<f32>, illum: vec4<f32>, d: f32, s: f32) -> vec4<f32> {
+    let m = frame.material;
+    let ao = illum.x;
+    if SHADING == SHADING_DAO {
+        return vec4<f32>(c.xyz * illum.xyz, c.w);
+    }
+    if SHADING == SHADING_GLP {
+        return vec4<f32>(c.xyz * (m.x * ao + m.y * illum.yzw), c.w);
+    }
+    var k = m.x + m.y * d;
+    var sp = s;
+    if SHADING == SHADING_LAO {
+        k = ao;
+        sp = 0.0;
+    } else if SHADING == SHADING_LAO_DIFFUSE {
+        k = ao * (m.x + m.y * d);
+        sp = 0.0;
+    } else if SHADING == SHADING_LAO_PHONG {
+        k = m.x * ao + m.y * d;
+    }
+    return vec4<f32>(c.xyz * k + c.w * sp, c.w);
 }

@@ -49,6 +49,10 @@ pub struct FrameUniforms {
     pub occupied_lo: [f32; 4],
     /// Upper corner of that box.
     pub occupied_hi: [f32; 4],
+    /// Data index → illumination-volume index, per axis: `(m − 1)/(n − 1)`.
+    pub illum_scale: [f32; 4],
+    /// The illumination volume's dimensions and channel count (0 when there is none).
+    pub illum_dims: [u32; 4],
     /// Image width.
     pub width: u32,
     /// Image height.
@@ -97,7 +101,7 @@ pub struct FrameUniforms {
     pub _pad: [u32; 2],
 }
 
-const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 368);
+const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 400);
 
 /// Extends a 3-vector to a WGSL `vec4<f32>` with w = 0.
 pub(crate) fn v4(v: glam::DVec3) -> [f32; 4] {

@@ -98,6 +98,8 @@ fn frame_uniforms_match_the_wgsl_struct_member_by_member() {
         iso_color,
         occupied_lo,
         occupied_hi,
+        illum_scale,
+        illum_dims,
         width,
         height,
         row0,

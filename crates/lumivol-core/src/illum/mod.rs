@@ -40,8 +40,15 @@ impl Depends {
     }
 }
 
-/// A volume of illumination values (`channels` f32 per voxel, x fastest), covering the same
-/// world box as the data volume at its own resolution (full, half, quarter…).
+/// A volume of illumination values (`channels` f32 per voxel, interleaved, x fastest),
+/// covering the same world box as the data volume at its own resolution (full, half, quarter…).
+///
+/// The layouts the ray casters sample ([`crate::render::Shading::accepts_channels`]):
+/// - 1 channel: an ambient (or vicinity) term `I` — LAO, vicinity shading;
+/// - 3 channels: an ambient light colour `I_rgb` — dynamic ambient occlusion with colour
+///   bleeding;
+/// - 4 channels: ambient `I_a` then light `L_rgb` — global light propagation with LAO
+///   ("global + ambient").
 #[derive(Debug, Clone, PartialEq)]
 pub struct IllumVolume {
     /// Voxels along x, y, z.
@@ -55,6 +62,24 @@ pub struct IllumVolume {
 }
 
 impl IllumVolume {
+    /// Checks that the layout is one the ray casters sample: 1, 3 or 4 channels, at least 2
+    /// voxels along every axis, and as many values as the dimensions and channels say.
+    pub fn validate(&self) -> Result<()> {
+        let n = self.dims.iter().product::<usize>();
+        if ![1, 3, 4].contains(&self.channels)
+            || self.dims.iter().any(|&d| d < 2)
+            || self.data.len() != n * self.channels
+        {
+            return Err(CoreError::InvalidParameter(format!(
+                "illumination volume {:?} with {} channels and {} values cannot be sampled",
+                self.dims,
+                self.channels,
+                self.data.len()
+            )));
+        }
+        Ok(())
+    }
+
     /// Bytes the values occupy.
     pub fn byte_size(&self) -> usize {
         self.data.len() * std::mem::size_of::<f32>()
