@@ -198,12 +198,9 @@ pub struct RenderArgs {
     /// Local ambient occlusion, for the lao shadings.
     #[command(flatten)]
     pub lao: LaoArgs,
-    /// Directions of vicinity shading (even; the paper used 312 and 1272).
-    #[arg(long, default_value_t = 312)]
-    pub vicinity_directions: usize,
-    /// Vicinity radius in voxels: an occluder this far or farther lets the full light through.
-    #[arg(long, default_value_t = 16.0)]
-    pub vicinity_radius: f64,
+    /// Vicinity shading, for the vicinity shadings.
+    #[command(flatten)]
+    pub vicinity: VicinityArgs,
     /// Monte Carlo samples per view sample for --shading reference.
     #[arg(long, default_value_t = 16)]
     pub spp: u32,
@@ -233,6 +230,35 @@ pub struct RenderArgs {
     pub threads: Option<usize>,
 }
 
+/// Vicinity shading's parameters (Stewart 2003).
+#[derive(Debug, Args, Clone)]
+pub struct VicinityArgs {
+    /// Directions of vicinity shading (even; the paper used 312 and 1272).
+    #[arg(long, default_value_t = 312)]
+    pub vicinity_directions: usize,
+    /// Vicinity radius in voxels: an occluder this far or farther lets the full light through.
+    #[arg(long, default_value_t = 16.0)]
+    pub vicinity_radius: f64,
+}
+
+/// What every `lumivol illum` pass writes and reports.
+#[derive(Debug, Args)]
+pub struct IllumOutArgs {
+    /// Output NRRD (f32, the data's world geometry; a vector axis first when the volume has
+    /// several channels).
+    #[arg(short, long)]
+    pub out: Option<PathBuf>,
+    /// Compress the NRRD with gzip.
+    #[arg(long)]
+    pub gzip: bool,
+    /// Print a JSON line with the time and the volume's size and range.
+    #[arg(long)]
+    pub timings: bool,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
 /// `lumivol illum`.
 #[derive(Debug, Args)]
 pub struct IllumArgs {
@@ -246,6 +272,23 @@ pub struct IllumArgs {
 pub enum IllumPass {
     /// Local ambient occlusion (Hernell et al. 2007): the ambient light I(x) per voxel.
     Lao(Box<IllumLaoArgs>),
+    /// Vicinity shading (Stewart 2003): the unoccluded fraction V(x) per voxel, for every
+    /// iso-value at once (no transfer function).
+    Vicinity(Box<IllumVicinityArgs>),
+}
+
+/// `lumivol illum vicinity`.
+#[derive(Debug, Args)]
+pub struct IllumVicinityArgs {
+    /// The volume.
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// The vicinity parameters.
+    #[command(flatten)]
+    pub vicinity: VicinityArgs,
+    /// Output and reporting (default output: vicinity.nrrd).
+    #[command(flatten)]
+    pub out: IllumOutArgs,
 }
 
 /// `lumivol illum lao`.
@@ -254,24 +297,15 @@ pub struct IllumLaoArgs {
     /// The volume.
     #[command(flatten)]
     pub input: InputArgs,
-    /// Output NRRD (f32, the data's world geometry).
-    #[arg(short, long, default_value = "lao.nrrd")]
-    pub out: PathBuf,
-    /// Compress the NRRD with gzip.
-    #[arg(long)]
-    pub gzip: bool,
     /// The transfer function.
     #[command(flatten)]
     pub tf: TfArgs,
     /// The LAO parameters.
     #[command(flatten)]
     pub lao: LaoArgs,
-    /// Print a JSON line with the time and the volume's size and range.
-    #[arg(long)]
-    pub timings: bool,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
-    pub threads: Option<usize>,
+    /// Output and reporting (default output: lao.nrrd).
+    #[command(flatten)]
+    pub out: IllumOutArgs,
 }
 
 /// `lumivol compare`.

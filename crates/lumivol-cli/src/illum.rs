@@ -1,10 +1,11 @@
-//! Illumination passes from the command line: the LAO parameters from the flags, the pass with
-//! a progress bar, and `lumivol illum lao`, which writes the LAO volume as NRRD.
+//! Illumination passes from the command line: their parameters from the flags, the passes with
+//! a progress bar, and `lumivol illum lao|vicinity`, which write the volume as NRRD.
 
-use crate::args::{IllumLaoArgs, LaoArgs, ResolutionArg};
+use crate::args::{IllumLaoArgs, IllumOutArgs, IllumVicinityArgs, LaoArgs, ResolutionArg, VicinityArgs};
 use crate::input;
 use anyhow::{Context, Result};
 use lumivol_core::illum::lao::LaoParams;
+use lumivol_core::illum::vicinity::VicinityParams;
 use lumivol_core::illum::{IllumVolume, Resolution};
 use lumivol_core::progress::Progress;
 use lumivol_core::tf::TfLut;
@@ -42,45 +43,91 @@ pub fn compute_lao(
     Ok(lumivol_cpu::illum::lao::compute(vol.clone(), &lut, params, progress)?)
 }
 
+/// The library's vicinity parameters from the `--vicinity-*` flags (checked by the pass).
+pub fn vicinity_params(a: &VicinityArgs) -> VicinityParams {
+    VicinityParams { directions: a.vicinity_directions, radius: a.vicinity_radius }
+}
+
 /// Runs `lumivol illum lao`.
 pub fn run_lao(a: &IllumLaoArgs) -> Result<()> {
-    if let Some(n) = a.threads {
-        rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("--threads")?;
-    }
+    threads(&a.out)?;
     let params = lao_params(&a.lao);
     params.validate().context("LAO")?;
     let vol = Arc::new(input::load(&a.input)?);
     let tf = input::transfer_function(&a.tf, &a.input, &vol)?;
     let t = Instant::now();
     let lao = compute_lao(&vol, &tf, &params, &crate::progress::Bar::new())?;
-    let illum_ms = t.elapsed().as_secs_f64() * 1e3;
-    lumivol_io::nrrd::write_f32_volume(&a.out, lao.dims, &lao.data, &lao.geometry, a.gzip)?;
+    let what = format!("LAO of {} directions", params.directions);
+    let extra = serde_json::json!({
+        "directions": params.directions,
+        "radius": params.radius,
+        "samples": params.samples,
+        "resolution": params.resolution.name(),
+    });
+    write_report(&a.out, "lao.nrrd", &vol, &lao, t, &what, extra)
+}
+
+/// Runs `lumivol illum vicinity`.
+pub fn run_vicinity(a: &IllumVicinityArgs) -> Result<()> {
+    threads(&a.out)?;
+    let params = vicinity_params(&a.vicinity);
+    params.validate().context("vicinity")?;
+    let vol = Arc::new(input::load(&a.input)?);
+    let t = Instant::now();
+    let v = lumivol_cpu::illum::vicinity::compute(&vol, &params, &crate::progress::Bar::new())?;
+    let what = format!("vicinity of {} directions, radius {}", params.directions, params.radius);
+    let extra = serde_json::json!({ "directions": params.directions, "radius": params.radius });
+    write_report(&a.out, "vicinity.nrrd", &vol, &v, t, &what, extra)
+}
+
+/// Sets the worker threads of `--threads`.
+fn threads(a: &IllumOutArgs) -> Result<()> {
+    if let Some(n) = a.threads {
+        rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("--threads")?;
+    }
+    Ok(())
+}
+
+/// Writes a pass's volume as NRRD (to `--out`, else `default_out`) and reports it: one line on
+/// stderr, or with `--timings` a JSON line holding `extra`'s fields too.
+pub fn write_report(
+    a: &IllumOutArgs,
+    default_out: &str,
+    vol: &Volume,
+    illum: &IllumVolume,
+    started: Instant,
+    what: &str,
+    extra: serde_json::Value,
+) -> Result<()> {
+    let illum_ms = started.elapsed().as_secs_f64() * 1e3;
+    let out = a.out.clone().unwrap_or_else(|| default_out.into());
+    lumivol_io::nrrd::write_f32_channels(&out, illum.dims, illum.channels, &illum.data, &illum.geometry, a.gzip)?;
     let (lo, hi) =
-        lao.data.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
-    let d = lao.dims;
+        illum.data.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+    let d = illum.dims;
     if a.timings {
-        let line = serde_json::json!({
+        let mut line = serde_json::json!({
             "input": vol.name,
             "dims": vol.dims(),
-            "lao_dims": d,
-            "directions": params.directions,
-            "radius": params.radius,
-            "samples": params.samples,
-            "resolution": params.resolution.name(),
+            "illum_dims": d,
+            "channels": illum.channels,
             "illum_ms": illum_ms,
             "min": lo,
             "max": hi,
             "peak_rss_mib": crate::render::peak_rss_mib(),
         });
+        if let (Some(l), serde_json::Value::Object(e)) = (line.as_object_mut(), extra) {
+            l.extend(e);
+        }
         println!("{line}");
     } else {
         eprintln!(
-            "wrote {} ({}x{}x{} f32, LAO of {} directions, I in {lo:.4}..{hi:.4}, {illum_ms:.0} ms)",
-            a.out.display(),
+            "wrote {} ({}x{}x{}x{} f32, {what}, values in {lo:.4}..{hi:.4}, {illum_ms:.0} ms)",
+            out.display(),
             d[0],
             d[1],
             d[2],
-            params.directions
+            illum.channels
         );
     }
     Ok(())
@@ -96,7 +143,11 @@ mod tests {
     fn lao_flag_defaults_are_the_library_defaults() {
         let cli = Cli::parse_from(["lumivol", "illum", "lao"]);
         let crate::args::Command::Illum(i) = cli.command else { panic!("not illum") };
-        let crate::args::IllumPass::Lao(a) = i.pass;
+        let crate::args::IllumPass::Lao(a) = i.pass else { panic!("not lao") };
         assert_eq!(super::lao_params(&a.lao), lumivol_core::illum::lao::LaoParams::default());
+        let cli = Cli::parse_from(["lumivol", "illum", "vicinity"]);
+        let crate::args::Command::Illum(i) = cli.command else { panic!("not illum") };
+        let crate::args::IllumPass::Vicinity(v) = i.pass else { panic!("not vicinity") };
+        assert_eq!(super::vicinity_params(&v.vicinity), super::VicinityParams::default());
     }
 }

@@ -36,6 +36,7 @@ fn main() {
         args::Command::Info(a) => info::run(&a),
         args::Command::Illum(a) => match a.pass {
             args::IllumPass::Lao(l) => illum::run_lao(&l),
+            args::IllumPass::Vicinity(v) => illum::run_vicinity(&v),
         },
         args::Command::Compare(a) => compare::run(&a.image, &a.reference, a.diff.as_deref(), a.gain),
         args::Command::Presets => {

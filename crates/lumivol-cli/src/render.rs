@@ -128,10 +128,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         if params.mode != Mode::Iso {
             bail!("vicinity shading is for isosurfaces: use --mode iso");
         }
-        let vp = lumivol_core::illum::vicinity::VicinityParams {
-            directions: a.vicinity_directions,
-            radius: a.vicinity_radius,
-        };
+        let vp = crate::illum::vicinity_params(&a.vicinity);
         vp.validate().context("vicinity")?;
         let t = Instant::now();
         let v = lumivol_cpu::illum::vicinity::compute(&vol, &vp, &crate::progress::Bar::new())?;

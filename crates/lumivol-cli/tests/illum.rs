@@ -96,7 +96,7 @@ fn illum_lao_writes_nrrd() {
     let out = lumivol(&[&args[..], &["--gzip", "--timings"][..]].concat());
     assert_success(&out, "illum lao --gzip --timings");
     let t = timings(&out);
-    assert_eq!(t["lao_dims"], serde_json::json!([13, 13, 13]), "{t}");
+    assert_eq!(t["illum_dims"], serde_json::json!([13, 13, 13]), "{t}");
     assert_eq!(lumivol_io::load(&out_path, &Default::default()).unwrap().dims(), [13, 13, 13]);
 }
 
@@ -127,4 +127,26 @@ fn bad_lao_flags_are_errors() {
             assert!(!out_path.exists());
         }
     }
+}
+
+/// `illum vicinity` writes the vicinity volume at the data's resolution with values in [0, 1],
+/// 1 outside everything; bad parameters are one `error:` line.
+#[test]
+fn illum_vicinity_writes_nrrd() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_path = dir.path().join("v.nrrd");
+    let o = out_path.to_str().unwrap();
+    let args = ["illum", "vicinity", "--builtin", "ao-scene", "--builtin-size", "24", "--out", o];
+    let out = lumivol(&[&args[..], &["--vicinity-directions", "26", "--timings"][..]].concat());
+    assert_success(&out, "illum vicinity");
+    let t = timings(&out);
+    assert_eq!(t["illum_dims"], serde_json::json!([24, 24, 24]), "{t}");
+    assert_eq!(t["directions"], 26, "{t}");
+    let vol = lumivol_io::load(&out_path, &Default::default()).unwrap();
+    let r = vol.value_range();
+    assert!(r.min >= 0.0 && r.max <= 1.0 + 1e-6 && r.min < r.max, "{r:?}");
+    let out = lumivol(&[&args[..], &["--vicinity-directions", "7"][..]].concat());
+    assert!(!out.status.success());
+    let e = text(&out.stderr);
+    assert!(e.starts_with("error:") && e.contains("even"), "{e}");
 }

@@ -472,3 +472,56 @@ pub fn write_f32_volume(
     let vol = Volume::new(dims, VoxelData::F32(data.to_vec()), *geometry)?;
     write(path, &vol, gzip)
 }
+
+/// Writes an illumination volume of `channels` interleaved f32 values per voxel (x fastest) as
+/// an attached NRRD: 3-D for one channel ([`write_f32_volume`]), else 4-D with the channels as
+/// a first `vector` axis (`sizes: C X Y Z`, `space directions: none …`), as 3D Slicer and
+/// teem read colour and vector volumes. Fails on a size mismatch, a bad geometry or a value
+/// that is NaN or infinite.
+pub fn write_f32_channels(
+    path: &Path,
+    dims: [usize; 3],
+    channels: usize,
+    data: &[f32],
+    geometry: &Geometry,
+    gzip: bool,
+) -> Result<()> {
+    if channels == 1 {
+        return write_f32_volume(path, dims, data, geometry, gzip);
+    }
+    let bad = |msg: String| Err(IoError::Format { format: "NRRD", msg }.in_file(path));
+    let n = dims.iter().product::<usize>();
+    if channels == 0 || data.len() != n * channels {
+        return bad(format!("{} values for {dims:?} voxels of {channels} channels", data.len()));
+    }
+    if let Some(v) = data.iter().find(|v| !v.is_finite()) {
+        return bad(format!("the values hold {v}, which NRRD readers would take literally"));
+    }
+    geometry.validate()?;
+    let axes = geometry.index_to_world_linear().to_cols_array_2d();
+    let vec = |v: [f64; 3]| format!("({},{},{})", v[0], v[1], v[2]);
+    let head = format!(
+        "NRRD0004\n# written by lumivol\ntype: float\ndimension: 4\nspace: left-posterior-superior\n\
+         sizes: {channels} {} {} {}\nspace directions: none {} {} {}\nkinds: vector domain domain domain\n\
+         endian: little\nencoding: {}\nspace origin: {}\n\n",
+        dims[0],
+        dims[1],
+        dims[2],
+        vec(axes[0]),
+        vec(axes[1]),
+        vec(axes[2]),
+        if gzip { "gzip" } else { "raw" },
+        vec(geometry.origin.to_array()),
+    );
+    let io = |err| IoError::Io { path: path.to_path_buf(), err };
+    let mut out = head.into_bytes();
+    let bytes: Vec<u8> = data.iter().flat_map(|v| v.to_le_bytes()).collect();
+    if gzip {
+        let mut e = flate2::write::GzEncoder::new(out, flate2::Compression::default());
+        e.write_all(&bytes).map_err(io)?;
+        out = e.finish().map_err(io)?;
+    } else {
+        out.extend_from_slice(&bytes);
+    }
+    std::fs::write(path, out).map_err(io)
+}

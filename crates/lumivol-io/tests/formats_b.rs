@@ -367,3 +367,30 @@ fn dicom_refuses_truncated_and_garbage_files() {
     let e = dicom::read(&f, &Limits::default()).unwrap_err();
     assert!(e.to_string().contains("deep"), "{e}");
 }
+
+/// A multi-channel illumination volume written as a 4-D vector NRRD: the header says what a
+/// reader needs, and the bytes are the values in order.
+#[test]
+fn multichannel_nrrd_has_a_vector_axis_and_the_values_in_order() {
+    use lumivol_core::volume::Geometry;
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("glp.nrrd");
+    let g = Geometry::with_spacing(glam::DVec3::new(0.5, 1.0, 2.0));
+    let data: Vec<f32> = (0..2 * 3 * 2 * 3).map(|i| i as f32 * 0.25).collect();
+    lumivol_io::nrrd::write_f32_channels(&p, [2, 3, 2], 3, &data, &g, false).unwrap();
+    let bytes = std::fs::read(&p).unwrap();
+    let end = bytes.windows(2).position(|w| w == b"\n\n").unwrap();
+    let head = std::str::from_utf8(&bytes[..end]).unwrap();
+    assert!(head.contains("dimension: 4") && head.contains("sizes: 3 2 3 2"), "{head}");
+    assert!(head.contains("space directions: none (0.5,0,0) (0,1,0) (0,0,2)"), "{head}");
+    assert!(head.contains("kinds: vector domain domain domain"), "{head}");
+    let body: Vec<f32> =
+        bytes[end + 2..].chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+    assert_eq!(body, data);
+    // A size mismatch and a NaN are errors naming the file.
+    let e = lumivol_io::nrrd::write_f32_channels(&p, [2, 3, 2], 4, &data, &g, false).unwrap_err();
+    assert!(e.to_string().contains("glp.nrrd"), "{e}");
+    let mut nan = data.clone();
+    nan[5] = f32::NAN;
+    assert!(lumivol_io::nrrd::write_f32_channels(&p, [2, 3, 2], 3, &nan, &g, true).is_err());
+}
