@@ -144,7 +144,8 @@ fn varying_illumination_agrees_between_cpu_and_gpu() {
                 "{mode:?} {shading:?}: CPU vs GPU {d:?}; vs flat illumination PSNR {:.1} dB",
                 contrast.psnr
             );
-            assert!(d.psnr >= 45.0 && d.max < 0.02, "{mode:?} {shading:?}: {d:?}");
+            // Measured on lavapipe: ≥ 109 dB, max 4.6e-4.
+            assert!(d.psnr >= 90.0 && d.max < 2e-3, "{mode:?} {shading:?}: {d:?}");
             assert!(
                 contrast.psnr < 45.0 && contrast.psnr + 30.0 < d.psnr,
                 "{mode:?} {shading:?}: the illumination volume's variation is not clearly above the backends' difference"
@@ -176,5 +177,38 @@ fn wrong_layouts_are_errors_on_both_backends() {
         assert!(e.to_string().contains("channels"), "{}: {e}", r.name());
         // But DAO takes it as grey.
         r.render(&cam, &params(Mode::Dvr, Shading::Dao), &NoProgress).unwrap();
+    }
+}
+
+/// The passes' real volumes, not synthetic ones: LAO (DVR, LAO × diffuse) and vicinity
+/// shading (isosurface) computed by the CPU passes and rendered by both backends.
+#[test]
+fn lao_and_vicinity_volumes_render_alike_on_both_backends() {
+    use lumivol_core::illum::lao::LaoParams;
+    use lumivol_core::illum::vicinity::VicinityParams;
+    use lumivol_core::tf::TfLut;
+    let (vol, t, cam) = scene();
+    let Some(mut gpu) = gpu_renderer(&vol, "lao_and_vicinity") else { return };
+    let mut cpu = CpuRenderer::new(vol.clone()).unwrap();
+    cpu.set_transfer_function(&t).unwrap();
+    gpu.set_transfer_function(&t).unwrap();
+    let lut = TfLut::for_volume(&t, &vol).unwrap();
+    let lp = LaoParams { directions: 8, radius: 8.0, ..LaoParams::default() };
+    let lao = Arc::new(lumivol_cpu::illum::lao::compute(vol.clone(), &lut, &lp, &NoProgress).unwrap());
+    let vp = VicinityParams { directions: 26, radius: 8.0 };
+    let vic = Arc::new(lumivol_cpu::illum::vicinity::compute(&vol, &vp, &NoProgress).unwrap());
+    for (what, v, mode, shading) in [
+        ("LAO", &lao, Mode::Dvr, Shading::Lao),
+        ("LAO", &lao, Mode::Dvr, Shading::LaoDiffuse),
+        ("vicinity", &vic, Mode::Iso, Shading::Vicinity),
+        ("vicinity", &vic, Mode::Iso, Shading::VicinityDiffuse),
+    ] {
+        cpu.set_illumination(Some(v.clone())).unwrap();
+        gpu.set_illumination(Some(v.clone())).unwrap();
+        let p = params(mode, shading);
+        let d = diff(&render(&mut cpu, &cam, &p), &render(&mut gpu, &cam, &p));
+        println!("{what} {mode:?} {shading:?}: CPU vs GPU {d:?}");
+        // Measured on lavapipe: ≥ 110 dB, max 4.6e-4 (float rounding of the ray directions).
+        assert!(d.psnr >= 90.0 && d.max < 2e-3, "{what} {shading:?}: {d:?}");
     }
 }
