@@ -80,6 +80,17 @@ def parse_args(argv=None):
     p.add_argument("--threads", type=int, default=None,
                    help="threads for the fixed mapper (default: the cores this process may use)")
     p.add_argument("--out", metavar="PNG", help="write the last frame to this PNG file")
+    p.add_argument("--shadows", type=float, default=None, metavar="BLEND",
+                   help="volumetric shadows of vtkGPUVolumeRayCastMapper "
+                        "(SetVolumetricScatteringBlending, 0..2; implies --mapper gpu and --shade on)")
+    p.add_argument("--reach", type=float, default=0.5,
+                   help="with --shadows: SetGlobalIlluminationReach (0..1, the fraction of the "
+                        "volume a shadow ray travels)")
+    p.add_argument("--light", default=None, metavar="X,Y,Z",
+                   help="a directional scene light toward X,Y,Z (world) instead of the headlight")
+    p.add_argument("--vary", choices=["camera", "light"], default="camera",
+                   help="what changes between timed frames: the camera (0.01 degrees) or the "
+                        "light (0.5 degrees; needs --light)")
     args = p.parse_args(argv)
 
     if (args.input is None) == (args.synthetic is None):
@@ -93,6 +104,17 @@ def parse_args(argv=None):
     except ValueError:
         p.error("--size must look like 512x512")
     args.width, args.height = w, h
+    if args.shadows is not None:
+        args.mapper, args.shade = "gpu", "on"
+    if args.light is not None:
+        try:
+            args.light = [float(v) for v in args.light.split(",")]
+            if len(args.light) != 3 or not any(args.light):
+                raise ValueError
+        except ValueError:
+            p.error("--light must look like 1,0,0 and be non-zero")
+    if args.vary == "light" and args.light is None:
+        p.error("--vary light needs --light")
     if args.frames < 1:
         p.error("--frames must be >= 1")
     if args.step <= 0:
@@ -272,6 +294,9 @@ def build_pipeline(image, ctf, otf, args):
     else:
         mapper = vtk.vtkGPUVolumeRayCastMapper()
         mapper.SetUseJittering(0)
+        if args.shadows is not None:
+            mapper.SetVolumetricScatteringBlending(args.shadows)
+            mapper.SetGlobalIlluminationReach(args.reach)
     mapper.SetInputData(image)
     mapper.SetBlendModeToComposite()
     mapper.SetAutoAdjustSampleDistances(0)
@@ -306,6 +331,12 @@ def build_pipeline(image, ctf, otf, args):
     ren.SetBackground(0.0, 0.0, 0.0)
     ren.SetTwoSidedLighting(1 if args.two_sided == "on" else 0)
     ren.AddVolume(volume)  # no light added: the renderer creates its default headlight
+    if args.light is not None:
+        light = vtk.vtkLight()
+        light.SetLightTypeToSceneLight()
+        light.PositionalOff()
+        ren.AddLight(light)
+        ren.SetAutomaticLightCreation(0)
 
     win = vtk.vtkRenderWindow()
     win.SetOffScreenRendering(1)
@@ -351,6 +382,19 @@ def main(argv=None):
     mapper, volume, ren, win = build_pipeline(image, ctf, otf, args)
     camera = ren.GetActiveCamera()
     distance = place_camera(camera, image, args)
+    light = None
+    if args.light is not None:
+        light = ren.GetLights().GetItemAsObject(0)
+        focal = camera.GetFocalPoint()
+
+        def aim(deg):
+            # Rotate the light's direction about world z by deg degrees.
+            x, y, z = args.light
+            c, s_ = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+            d = (c * x - s_ * y, s_ * x + c * y, z)
+            light.SetFocalPoint(*focal)
+            light.SetPosition(*(focal[i] + d[i] * distance for i in range(3)))
+        aim(0.0)
     ren.ResetCameraClippingRange()
 
     # Warm-up, untimed: the first render builds the transfer-function tables, the
@@ -363,7 +407,10 @@ def main(argv=None):
     for i in range(args.frames):
         # A tiny camera change so that each Render() really re-casts every ray;
         # alternating sign keeps the view where it was to within 0.01 degrees.
-        camera.Azimuth(0.01 if i % 2 == 0 else -0.01)
+        if args.vary == "light":
+            aim(0.5 if i % 2 == 0 else 0.0)
+        else:
+            camera.Azimuth(0.01 if i % 2 == 0 else -0.01)
         ren.ResetCameraClippingRange()
         t0 = time.perf_counter()
         win.Render()
@@ -386,6 +433,10 @@ def main(argv=None):
         "size": [args.width, args.height],
         "step": args.step,
         "shade": args.shade == "on",
+        "shadows": args.shadows,
+        "reach": args.reach if args.shadows is not None else None,
+        "light": args.light,
+        "vary": args.vary,
         "two_sided": args.two_sided == "on",
         "threads": args.threads if args.mapper == "fixed" else None,
         "azimuth": args.azimuth,
