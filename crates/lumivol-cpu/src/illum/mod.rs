@@ -3,10 +3,14 @@
 //!
 //! - [`lao`]: local ambient occlusion (Hernell et al. 2007), by a sweep along lines of each
 //!   direction, with [`lao::reference_direction`] as the readable per-voxel specification.
+//! - [`glp`]: global light propagation (Hernell et al. 2008): shadows from directional and
+//!   point lights by local piecewise integration, first-order scattering, with
+//!   [`glp::reference`] (full-resolution shadow rays) as the readable specification.
 //!
 //! A pass's result is kept across frames in an [`IllumCache`], which drops it only on a change
 //! that invalidates it ([`lumivol_core::illum::Depends`]): a camera move reuses it.
 
+pub mod glp;
 pub mod lao;
 pub mod vicinity;
 
