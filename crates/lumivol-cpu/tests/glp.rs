@@ -436,8 +436,9 @@ fn scattering_adds_the_gathered_direct_light() {
                 }
             }
         }
-        for c in 0..3 {
-            let expect = direct.data[3 * i + c] as f64 + s.bias + sum[c] / (s.directions * s.samples) as f64;
+        for (c, gathered) in sum.iter().enumerate() {
+            let expect =
+                direct.data[3 * i + c] as f64 + s.bias + gathered / (s.directions * s.samples) as f64;
             worst = worst.max((with.data[3 * i + c] as f64 - expect).abs());
         }
     }

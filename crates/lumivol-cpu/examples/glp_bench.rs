@@ -1,0 +1,154 @@
+//! Benchmark of the CPU global light propagation pass (Hernell et al. 2008; TECHNIQUES.md §5;
+//! issue 5): the seed's table on our machine, the light-volume computation time for segment
+//! lengths 4, 8, 16, 32 and light volumes of 32³, 64³, 128³, 256³, beside Hernell's
+//! milliseconds (GeForce 8800 GTX-class GPU, 512³ data reduced 8.9:1, which includes their
+//! multiresolution decoding), and the error of each segment length against the full-resolution
+//! shadow-ray reference (`glp::reference`) on a 64³ light grid.
+//!
+//! `cargo run --release -p lumivol-cpu --example glp_bench [VOLUME] [--tf FILE] [--threads N]
+//! [--sizes 32,64,128,256] [--samples-per-voxel S]`
+//!
+//! The volume: the argument, else `../shared/data/ct/bonsai.nii.gz` beside the workspace when it
+//! is there, else the built-in Shepp–Logan phantom at 256³. τ: `--tf FILE`, else
+//! `bench/tf/bonsai.json` (the benchmark scene), else the `auto` preset. One white directional
+//! light toward (0.5, −0.3, 0.8); `M = S·L` samples per segment (S = 1 by default: one sample
+//! per voxel). Times are the median of 3 runs for light grids up to 64³, one run above.
+
+use lumivol_core::illum::glp::{GlpLight, GlpParams};
+use lumivol_core::illum::Resolution;
+use lumivol_core::progress::NoProgress;
+use lumivol_core::tf::TfLut;
+use lumivol_core::{phantom, presets, TransferFunction, Volume};
+use lumivol_cpu::illum::glp;
+use lumivol_io::memory::peak_rss_mib;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Hernell et al. 2008 (the EG 2009 tutorial's table), ms: rows L = 4, 8, 16, 32; columns
+/// 32³, 64³, 128³, 256³.
+const HERNELL_MS: [[u32; 4]; 4] =
+    [[261, 267, 439, 1428], [284, 297, 373, 552], [331, 339, 380, 641], [436, 439, 463, 862]];
+const SEGMENTS: [usize; 4] = [4, 8, 16, 32];
+const SIZES: [usize; 4] = [32, 64, 128, 256];
+
+fn workspace() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn load(arg: Option<PathBuf>) -> Result<Volume, Box<dyn std::error::Error>> {
+    let default = workspace().join("../shared/data/ct/bonsai.nii.gz");
+    match arg {
+        Some(p) => Ok(lumivol_io::load(&p, &Default::default())?),
+        None if default.exists() => Ok(lumivol_io::load(&default, &Default::default())?),
+        None => Ok(phantom::shepp_logan(256)?),
+    }
+}
+
+fn transfer_function(
+    arg: Option<PathBuf>,
+    vol: &Volume,
+) -> Result<TransferFunction, Box<dyn std::error::Error>> {
+    let default = workspace().join("bench/tf/bonsai.json");
+    let path = arg.or_else(|| (vol.name.contains("bonsai") && default.exists()).then_some(default));
+    match path {
+        Some(p) => Ok(TransferFunction::from_any_json(&std::fs::read_to_string(p)?)?),
+        None => Ok(presets::auto(&vol.histogram(256))),
+    }
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+fn params(segment: usize, samples_per_voxel: usize, size: usize) -> GlpParams {
+    GlpParams {
+        lights: vec![GlpLight::directional([0.5, -0.3, 0.8])],
+        segment_length: segment as f64,
+        samples: samples_per_voxel * segment,
+        resolution: Resolution::Full,
+        light_dims: Some([size; 3]),
+        scattering: None,
+    }
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut args = std::env::args().skip(1);
+    let (mut input, mut tf_path, mut sizes, mut spv) = (None, None, SIZES.to_vec(), 1usize);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--threads" => {
+                let n: usize = args.next().ok_or("--threads needs a number")?.parse()?;
+                rayon::ThreadPoolBuilder::new().num_threads(n).build_global()?;
+            }
+            "--tf" => tf_path = Some(PathBuf::from(args.next().ok_or("--tf needs a file")?)),
+            "--sizes" => {
+                let s = args.next().ok_or("--sizes needs a list")?;
+                sizes = s.split(',').map(|x| x.parse()).collect::<Result<_, _>>()?;
+            }
+            "--samples-per-voxel" => {
+                spv = args.next().ok_or("--samples-per-voxel needs a number")?.parse()?
+            }
+            _ => input = Some(PathBuf::from(a)),
+        }
+    }
+    let vol = load(input)?;
+    let tf = transfer_function(tf_path, &vol)?;
+    let lut = TfLut::for_volume(&tf, &vol)?;
+    let d = vol.dims();
+    println!(
+        "GLP light-volume computation, {} {}x{}x{}, τ {:?}, {} threads, M = {spv}·L, one directional light; \
+         ms (Hernell 2008 on the GPU in parentheses)\n",
+        vol.name,
+        d[0],
+        d[1],
+        d[2],
+        tf.name,
+        rayon::current_num_threads()
+    );
+    let header: Vec<String> = sizes.iter().map(|s| format!("{s}³")).collect();
+    println!("| segment length (voxels) | {} |", header.join(" | "));
+    println!("|---|{}", "---|".repeat(sizes.len()));
+    for (row, &len) in SEGMENTS.iter().enumerate() {
+        let mut cells = vec![];
+        for &size in &sizes {
+            let p = params(len, spv, size);
+            let reps = if size <= 64 { 3 } else { 1 };
+            let mut t = vec![];
+            for _ in 0..reps {
+                let s = Instant::now();
+                let v = glp::compute(&vol, &lut, &p, &NoProgress)?;
+                t.push(s.elapsed().as_secs_f64() * 1e3);
+                std::hint::black_box(v);
+            }
+            let col = SIZES.iter().position(|&s| s == size);
+            let theirs = col.map_or(String::new(), |c| format!(" ({})", HERNELL_MS[row][c]));
+            cells.push(format!("{:.0}{theirs}", median(&mut t)));
+        }
+        println!("| {len} | {} |", cells.join(" | "));
+    }
+
+    // The error against the full-resolution shadow rays, on a 64³ light grid.
+    let size = 64;
+    let s = Instant::now();
+    let r = glp::reference(&vol, &lut, &params(4, spv, size))?;
+    let ref_ms = s.elapsed().as_secs_f64() * 1e3;
+    let mean_light = r.data.iter().map(|&x| x as f64).sum::<f64>() / r.data.len() as f64;
+    println!(
+        "\nError against the reference (per-voxel shadow rays, step {} voxel, {size}³ light grid, {ref_ms:.0} ms; \
+         mean light {mean_light:.3} of I_0 = 1):\n",
+        glp::REFERENCE_STEP
+    );
+    println!("| segment length (voxels) | mean abs error | 99th percentile | largest |");
+    println!("|---|---|---|---|");
+    for &len in &SEGMENTS {
+        let v = glp::compute(&vol, &lut, &params(len, spv, size), &NoProgress)?;
+        let mut e: Vec<f32> = v.data.iter().zip(&r.data).map(|(a, b)| (a - b).abs()).collect();
+        let mean = e.iter().map(|&x| x as f64).sum::<f64>() / e.len() as f64;
+        e.sort_by(f32::total_cmp);
+        let p99 = e[((e.len() - 1) as f64 * 0.99) as usize];
+        println!("| {len} | {mean:.4} | {p99:.4} | {:.4} |", e[e.len() - 1]);
+    }
+    println!("\npeak RSS {:.0} MiB", peak_rss_mib());
+    Ok(())
+}
