@@ -137,6 +137,10 @@ pub enum ShadingArg {
     Vicinity,
     /// Vicinity shading times diffuse, isosurfaces only.
     VicinityDiffuse,
+    /// Global + ambient (Hernell et al. 2008): c·(k_a·I_a + k_d·L), L the light volume's
+    /// shadowed (and scattered) light from the --glp-* lights, I_a the LAO volume of the
+    /// --lao-* flags.
+    Glp,
     /// The Monte Carlo ground truth: ambient light over all directions within --lao-radius
     /// (and exact shadows of a --light X,Y,Z), --spp samples per view sample. Slow; CPU only.
     Reference,
@@ -201,6 +205,9 @@ pub struct RenderArgs {
     /// Vicinity shading, for the vicinity shadings.
     #[command(flatten)]
     pub vicinity: VicinityArgs,
+    /// Global light propagation, for the glp shading.
+    #[command(flatten)]
+    pub glp: GlpArgs,
     /// Monte Carlo samples per view sample for --shading reference.
     #[arg(long, default_value_t = 16)]
     pub spp: u32,
@@ -241,6 +248,46 @@ pub struct VicinityArgs {
     pub vicinity_radius: f64,
 }
 
+/// Global light propagation's parameters (Hernell et al. 2008).
+#[derive(Debug, Args, Clone)]
+pub struct GlpArgs {
+    /// A light: `dir:X,Y,Z` (toward the light, world LPS axes) or `point:X,Y,Z` (a world
+    /// position), then optionally `:R,G,B` (colour) and `:I` (intensity I_0), e.g.
+    /// `dir:1,-1,1:1,0.9,0.8:1.2`. Repeat for several lights. Default: one white light from
+    /// above, `dir:0,0,1`.
+    #[arg(long = "glp-light", value_name = "LIGHT")]
+    pub glp_lights: Vec<String>,
+    /// Segment length L in voxels: the light is integrated at full resolution over one
+    /// segment, then chained through the light volume segment by segment.
+    #[arg(long, default_value_t = 16.0, value_name = "L")]
+    pub glp_segment: f64,
+    /// Samples per segment M.
+    #[arg(long, default_value_t = 16, value_name = "M")]
+    pub glp_samples: usize,
+    /// Resolution of the light volume.
+    #[arg(long, value_enum, default_value = "half")]
+    pub glp_resolution: ResolutionArg,
+    /// An explicit light-volume size X,Y,Z (replaces --glp-resolution), e.g. 64,64,64.
+    #[arg(long, value_name = "X,Y,Z")]
+    pub glp_size: Option<String>,
+    /// First-order scattering: the radius R_Ω in voxels over which the direct light is
+    /// gathered (translucency); 0 turns it off.
+    #[arg(long, default_value_t = 0.0, value_name = "R")]
+    pub glp_scatter_radius: f64,
+    /// Scattering: I_bias added everywhere.
+    #[arg(long, default_value_t = 0.0)]
+    pub glp_scatter_bias: f64,
+    /// Scattering: directions K.
+    #[arg(long, default_value_t = 16)]
+    pub glp_scatter_directions: usize,
+    /// Scattering: samples per direction.
+    #[arg(long, default_value_t = 16)]
+    pub glp_scatter_samples: usize,
+    /// Global + ambient without the LAO term (I_a = 1: direct light and a constant ambient).
+    #[arg(long)]
+    pub glp_no_ambient: bool,
+}
+
 /// What every `lumivol illum` pass writes and reports.
 #[derive(Debug, Args)]
 pub struct IllumOutArgs {
@@ -275,6 +322,26 @@ pub enum IllumPass {
     /// Vicinity shading (Stewart 2003): the unoccluded fraction V(x) per voxel, for every
     /// iso-value at once (no transfer function).
     Vicinity(Box<IllumVicinityArgs>),
+    /// Global light propagation (Hernell et al. 2008): the RGB light volume (shadowed direct
+    /// light, plus first-order scattering with --glp-scatter-radius).
+    Glp(Box<IllumGlpArgs>),
+}
+
+/// `lumivol illum glp`.
+#[derive(Debug, Args)]
+pub struct IllumGlpArgs {
+    /// The volume.
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// The transfer function.
+    #[command(flatten)]
+    pub tf: TfArgs,
+    /// The light-propagation parameters.
+    #[command(flatten)]
+    pub glp: GlpArgs,
+    /// Output and reporting (default output: glp.nrrd, 3 channels).
+    #[command(flatten)]
+    pub out: IllumOutArgs,
 }
 
 /// `lumivol illum vicinity`.

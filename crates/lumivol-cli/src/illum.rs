@@ -101,7 +101,14 @@ pub fn write_report(
 ) -> Result<()> {
     let illum_ms = started.elapsed().as_secs_f64() * 1e3;
     let out = a.out.clone().unwrap_or_else(|| default_out.into());
-    lumivol_io::nrrd::write_f32_channels(&out, illum.dims, illum.channels, &illum.data, &illum.geometry, a.gzip)?;
+    lumivol_io::nrrd::write_f32_channels(
+        &out,
+        illum.dims,
+        illum.channels,
+        &illum.data,
+        &illum.geometry,
+        a.gzip,
+    )?;
     let (lo, hi) =
         illum.data.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
     let d = illum.dims;

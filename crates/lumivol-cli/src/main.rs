@@ -3,6 +3,7 @@
 mod args;
 mod backend;
 mod compare;
+mod glp;
 mod illum;
 mod info;
 mod input;
@@ -37,6 +38,7 @@ fn main() {
         args::Command::Illum(a) => match a.pass {
             args::IllumPass::Lao(l) => illum::run_lao(&l),
             args::IllumPass::Vicinity(v) => illum::run_vicinity(&v),
+            args::IllumPass::Glp(g) => glp::run(&g),
         },
         args::Command::Compare(a) => compare::run(&a.image, &a.reference, a.diff.as_deref(), a.gain),
         args::Command::Presets => {

@@ -77,6 +77,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             ShadingArg::LaoPhong => Shading::LaoPhong,
             ShadingArg::Vicinity => Shading::Vicinity,
             ShadingArg::VicinityDiffuse => Shading::VicinityDiffuse,
+            ShadingArg::Glp => Shading::Glp,
             ShadingArg::Reference => Shading::None,
         },
         light,
@@ -124,6 +125,14 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         illum_ms = t.elapsed().as_secs_f64() * 1e3;
     }
 
+    let mut glp_ms = None;
+    if params.shading == Shading::Glp && params.mode != Mode::Mip {
+        let (v, light_ms, lao_ms) = crate::glp::global_ambient(&vol, &tf, &a.glp, &a.lao)?;
+        backend.renderer().set_illumination(Some(Arc::new(v)))?;
+        glp_ms = Some(light_ms);
+        illum_ms = light_ms + lao_ms;
+    }
+
     if matches!(params.shading, Shading::Vicinity | Shading::VicinityDiffuse) {
         if params.mode != Mode::Iso {
             bail!("vicinity shading is for isosurfaces: use --mode iso");
@@ -166,6 +175,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             "load_ms": load_ms,
             "preprocess_ms": preprocess_ms,
             "illum_ms": illum_ms,
+            "glp_ms": glp_ms,
             "render_ms": frames_ms,
             "render_min_ms": best,
             "render_median_ms": sorted[sorted.len() / 2],

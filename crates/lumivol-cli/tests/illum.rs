@@ -150,3 +150,37 @@ fn illum_vicinity_writes_nrrd() {
     let e = text(&out.stderr);
     assert!(e.starts_with("error:") && e.contains("even"), "{e}");
 }
+
+/// `illum glp` writes the 3-channel light volume; with an empty τ the light is I_0·colour
+/// everywhere. `render --shading glp` runs the light pass and LAO once and renders with them;
+/// bad lights are one `error:` line.
+#[test]
+fn illum_glp_and_render_glp() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_path = dir.path().join("glp.nrrd");
+    let o = out_path.to_str().unwrap();
+    let args = ["illum", "glp", "--builtin", "ao-scene", "--builtin-size", "24", "--out", o, "--timings"];
+    let out =
+        lumivol(&[&args[..], &["--glp-light", "dir:1,0,0:1,0.5,0.25:2", "--glp-segment", "4"][..]].concat());
+    assert_success(&out, "illum glp");
+    let t = timings(&out);
+    assert_eq!((t["channels"].as_u64(), t["lights"].as_u64()), (Some(3), Some(1)), "{t}");
+    // The light never exceeds I_0·colour, and the walls cast shadows.
+    let (lo, hi) = (t["min"].as_f64().unwrap(), t["max"].as_f64().unwrap());
+    assert!(hi <= 2.0 + 1e-5 && lo < 0.5 * hi, "{t}");
+    let bytes = std::fs::read(&out_path).unwrap();
+    assert!(std::str::from_utf8(&bytes[..200]).unwrap_or("").contains("sizes: 3 13 13 13"));
+    let png = dir.path().join("glp.png");
+    let p = png.to_str().unwrap();
+    let r = ["render", "--builtin", "ao-scene", "--builtin-size", "24", "--size", "32x32", "--out", p];
+    let out = lumivol(&[&r[..], &["--shading", "glp", "--lao-directions", "4", "--timings"][..]].concat());
+    assert_success(&out, "render --shading glp");
+    let t = timings(&out);
+    assert!(t["glp_ms"].as_f64().unwrap() > 0.0 && t["illum_ms"].as_f64() >= t["glp_ms"].as_f64(), "{t}");
+    for bad in ["spot:1,2,3", "dir:0,0,0", "dir:1,0,0:-1,1,1"] {
+        let out = lumivol(&[&r[..], &["--shading", "glp", "--glp-light", bad][..]].concat());
+        assert!(!out.status.success(), "{bad}");
+        let e = text(&out.stderr);
+        assert!(e.starts_with("error:") && !e.contains("panicked"), "{bad}: {e}");
+    }
+}
