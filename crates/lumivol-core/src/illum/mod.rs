@@ -6,10 +6,12 @@
 //! declares what invalidates it ([`Depends`]), so that a camera move never recomputes
 //! occlusion, and a τ change recomputes only what depends on τ.
 //!
-//! Passes: [`lao`] (local ambient occlusion, Hernell et al. 2007). A pass's parameters live
+//! Passes: [`lao`] (local ambient occlusion, Hernell et al. 2007), [`dao`] (dynamic ambient
+//! occlusion with colour bleeding, Ropinski et al. 2008). A pass's parameters live
 //! here, in the core; its computation lives in a backend (`lumivol_cpu::illum`, later
 //! `lumivol_gpu::illum`), with the same names and step comments in each.
 
+pub mod dao;
 pub mod lao;
 pub mod vicinity;
 

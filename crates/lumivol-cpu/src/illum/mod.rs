@@ -3,10 +3,13 @@
 //!
 //! - [`lao`]: local ambient occlusion (Hernell et al. 2007), by a sweep along lines of each
 //!   direction, with [`lao::reference_direction`] as the readable per-voxel specification.
+//! - [`dao`]: dynamic ambient occlusion with colour bleeding (Ropinski et al. 2008): local
+//!   histograms by FFT convolution, a tree-structured code book, per-τ modulation per cluster.
 //!
 //! A pass's result is kept across frames in an [`IllumCache`], which drops it only on a change
 //! that invalidates it ([`lumivol_core::illum::Depends`]): a camera move reuses it.
 
+pub mod dao;
 pub mod lao;
 pub mod vicinity;
 
