@@ -207,7 +207,7 @@ impl DaoParams {
 #[inline]
 pub fn fine_bin(raw: f64, range: Range, bins: usize) -> usize {
     let span = range.max - range.min;
-    if !(span > 0.0) {
+    if span.is_nan() || span <= 0.0 {
         return 0;
     }
     let k = ((raw - range.min) / span * bins as f64).floor();

@@ -19,7 +19,9 @@
 //!   convolution over `N ≥ n + e` never wraps material into the wanted `[0, n)`), to lengths
 //!   with factors 2, 3, 5, 7, and the transforms are pruned ([`super::fft3`]);
 //! - the results are stored as `LH_j/W` (`W` the kernel's weight sum) in u16 fixed point,
-//!   voxel-major (`j` values per voxel), ready for the clustering: 2·j bytes per voxel.
+//!   2·j bytes per voxel, bin-major: each pair writes two contiguous volumes. (Voxel-major
+//!   rows made every pair stream through the whole store: on CT_AVM at j = 64 the histograms
+//!   took 31 s instead of about 15.) The clustering transposes blocks of voxels as it reads.
 //!
 //! [`reference_histogram`] is the readable definition: the loop over the sphere the tests
 //! compare with.
@@ -70,7 +72,7 @@ impl Kernel {
             }
         }
         let weight_sum = taps.iter().map(|t| t.1).sum::<f64>();
-        if !(weight_sum > 0.0) {
+        if weight_sum.is_nan() || weight_sum <= 0.0 {
             return Err(CoreError::InvalidParameter(format!(
                 "DAO radius {r} holds no neighbour on this grid (spacing {:?})",
                 geo.spacing.to_array()
@@ -131,7 +133,7 @@ pub struct PackedHistograms {
     pub bins: usize,
     /// `W`, the kernel's weight sum.
     pub weight_sum: f64,
-    /// `j` values per voxel, voxel-major (x fastest), `round(65535·LH_j/W)`.
+    /// `round(65535·LH_j/W)`, bin-major: the volume of bin 0 (x fastest), then bin 1, …
     pub(crate) data: Vec<u16>,
 }
 
@@ -151,9 +153,26 @@ impl PackedHistograms {
         self.row(i).iter().map(|&q| q as f64 / QUANT as f64 * self.weight_sum).collect()
     }
 
-    /// The stored row of voxel `i` (empty outside).
-    pub(crate) fn row(&self, i: usize) -> &[u16] {
-        self.data.get(i * self.bins..(i + 1) * self.bins).unwrap_or(&[])
+    /// The stored values of voxel `i` (empty outside).
+    pub(crate) fn row(&self, i: usize) -> Vec<u16> {
+        let v = self.voxels();
+        if i >= v {
+            return Vec::new();
+        }
+        (0..self.bins).map(|p| self.data[p * v + i]).collect()
+    }
+
+    /// The stored values of voxels `start..start + len` into `out`, voxel-major (`j` per voxel).
+    pub(crate) fn block(&self, start: usize, len: usize, out: &mut Vec<u16>) {
+        let (v, j) = (self.voxels(), self.bins);
+        let len = len.min(v.saturating_sub(start));
+        out.clear();
+        out.resize(len * j, 0);
+        for p in 0..j {
+            for (k, &q) in self.data[p * v + start..][..len].iter().enumerate() {
+                out[k * j + p] = q;
+            }
+        }
     }
 
     /// The scale from a stored value to the fraction `LH_j/W`.
@@ -194,7 +213,7 @@ pub fn histograms(
         return Err(CoreError::InvalidParameter(format!(
             "DAO histograms of {dims:?} at radius {} need {} MiB of FFT buffers (limit {} MiB)",
             params.radius,
-            total * 12 >> 20,
+            (total * 12) >> 20,
             MAX_FFT_BYTES >> 20
         )));
     }
@@ -235,21 +254,27 @@ pub fn histograms(
         fft.forward(&mut buf, dims);
         buf.par_iter_mut().zip(spectrum.par_iter()).for_each(|(c, &k)| *c *= k);
         fft.inverse(&mut buf, dims);
-        // Step 6: the fractions LH/W of the wanted box into the voxel-major store.
+        // Step 6: the fractions LH/W of the wanted box into the bin-major store, each bin's
+        // volume written contiguously.
         let q = |v: f32| (v * QUANT + 0.5).clamp(0.0, QUANT) as u16;
-        data.par_chunks_mut(nx * ny * j).enumerate().for_each(|(z, out)| {
-            let plane = &buf[padded[0] * padded[1] * z..];
-            for y in 0..ny {
-                for x in 0..nx {
-                    let c = plane[x + padded[0] * y];
-                    let o = &mut out[(x + nx * y) * j..][..j];
-                    o[a] = q(c.re);
-                    if let Some(b) = b {
-                        o[b] = q(c.im);
+        let (lo, hi) = data.split_at_mut(voxels * (a + 1));
+        let out_a = &mut lo[voxels * a..];
+        let out_b = b.and_then(|b| hi.get_mut(voxels * (b - a - 1)..voxels * (b - a)));
+        let write = |out: &mut [u16], imag: bool| {
+            out.par_chunks_mut(nx * ny).enumerate().for_each(|(z, o)| {
+                let plane = &buf[padded[0] * padded[1] * z..];
+                for y in 0..ny {
+                    let src = &plane[padded[0] * y..][..nx];
+                    for (d, c) in o[nx * y..][..nx].iter_mut().zip(src) {
+                        *d = q(if imag { c.im } else { c.re });
                     }
                 }
-            }
-        });
+            })
+        };
+        write(out_a, false);
+        if let Some(out_b) = out_b {
+            write(out_b, true);
+        }
         progress.advance(1);
     }
     progress.finish();

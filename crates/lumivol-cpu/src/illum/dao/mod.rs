@@ -206,7 +206,9 @@ impl DaoPrecomp {
     /// [`DaoPrecomp::ambient_volume`] into a volume of an earlier τ, reusing its memory (an
     /// interactive front end keeps one: no page faults on a τ change).
     pub fn ambient_volume_into(&self, lut: &TfLut, out: &mut IllumVolume) -> Result<()> {
-        let light = self.cluster_light(lut)?;
+        let mut light = self.cluster_light(lut)?;
+        // A table over every u16, so that the expansion indexes it without a bounds check.
+        light.resize(1 << 16, [1.0; 3]);
         let n = self.ids.len() * 3;
         if out.data.len() != n {
             out.data = vec![0.0; n];
@@ -218,7 +220,7 @@ impl DaoPrecomp {
         out.data.par_chunks_mut(EXPAND_CHUNK * 3).zip(self.ids.par_chunks(EXPAND_CHUNK)).for_each(
             |(o, ids)| {
                 for (px, &id) in o.chunks_exact_mut(3).zip(ids) {
-                    px.copy_from_slice(light.get(id as usize).unwrap_or(&[1.0; 3]));
+                    px.copy_from_slice(&light[id as usize]);
                 }
             },
         );

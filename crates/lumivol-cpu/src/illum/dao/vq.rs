@@ -113,10 +113,24 @@ fn mean_sse(data: &[f32], d: usize, idx: &[u32]) -> (Vec<f64>, f64) {
     (mean, sse)
 }
 
+/// `w·h` with eight partial sums (so that it vectorises), added in a fixed order.
+#[inline(always)]
+fn dot(w: &[f32], h: &[f32]) -> f32 {
+    let mut acc = [0.0f32; 8];
+    let (wc, hc) = (w.chunks_exact(8), h.chunks_exact(8));
+    let tail: f32 = wc.remainder().iter().zip(hc.remainder()).map(|(a, b)| a * b).sum();
+    for (a, b) in wc.zip(hc) {
+        for k in 0..8 {
+            acc[k] += a[k] * b[k];
+        }
+    }
+    acc.iter().sum::<f32>() + tail
+}
+
 /// `w·h > t`: the side of hyperplane `(w, t)` that sample `h` lies on.
 #[inline(always)]
 fn right_of(w: &[f32], t: f32, h: &[f32]) -> bool {
-    w.iter().zip(h).map(|(a, b)| a * b).sum::<f32>() > t
+    dot(w, h) > t
 }
 
 /// The hyperplane between centroids `c0` and `c1`.
@@ -132,7 +146,15 @@ fn divide(data: &[f32], d: usize, idx: &[u32], w: &[f32], t: f32) -> (Vec<u32>, 
 }
 
 /// Splits the samples `idx` by 2-means; `None` if they cannot be split (all equal).
-fn split(data: &[f32], d: usize, idx: &[u32], mean: &[f64]) -> Option<(Vec<f32>, f32, Vec<u32>, Vec<u32>)> {
+/// A split: hyperplane `(w, t)` and the samples left and right of it.
+struct Split {
+    w: Vec<f32>,
+    t: f32,
+    left: Vec<u32>,
+    right: Vec<u32>,
+}
+
+fn split(data: &[f32], d: usize, idx: &[u32], mean: &[f64]) -> Option<Split> {
     // Step 1: the bin of largest variance; the halves either side of the mean along it.
     let var =
         |k: usize| idx.iter().map(|&i| (data[i as usize * d + k] as f64 - mean[k]).powi(2)).sum::<f64>();
@@ -151,7 +173,7 @@ fn split(data: &[f32], d: usize, idx: &[u32], mean: &[f64]) -> Option<(Vec<f32>,
         (w, t) = hyperplane(&c0, &c1);
         (left, right) = divide(data, d, idx, &w, t);
     }
-    (!left.is_empty() && !right.is_empty()).then_some((w, t, left, right))
+    (!left.is_empty() && !right.is_empty()).then_some(Split { w, t, left, right })
 }
 
 /// Grows the tree on `S = params.train_samples` samples of `hist` up to `m` leaves.
@@ -176,11 +198,11 @@ pub(crate) fn train(
             return Err(CoreError::Cancelled);
         }
         let Some(g) = heap.pop() else { break };
-        if !(g.sse > 0.0) {
+        if g.sse.is_nan() || g.sse <= 0.0 {
             break;
         }
         let (mean, _) = mean_sse(&data, d, &g.samples);
-        let Some((w, t, left, right)) = split(&data, d, &g.samples, &mean) else {
+        let Some(Split { w, t, left, right }) = split(&data, d, &g.samples, &mean) else {
             continue;
         };
         let (l, r) = (nodes.len(), nodes.len() + 1);
@@ -236,19 +258,28 @@ pub(crate) fn assign(
     progress.start("DAO assignment", ids.len().div_ceil(CHUNK) as u64);
     let sums = ids
         .par_chunks_mut(CHUNK)
-        .zip(hist.data.par_chunks(CHUNK * d))
+        .enumerate()
         .try_fold(
-            || (vec![0u64; c * d], vec![0u64; c]),
-            |(mut sum, mut count), (ids, rows)| {
+            || (vec![0u64; c * d], vec![0u64; c], Vec::new()),
+            |(mut sum, mut count, mut rows), (k, ids)| {
                 if progress.cancelled() {
                     return Err(CoreError::Cancelled);
                 }
+                hist.block(k * CHUNK, ids.len(), &mut rows);
                 let mut h = vec![0.0f32; d];
+                let mut last: Option<(&[u16], u16)> = None;
                 for (id, row) in ids.iter_mut().zip(rows.chunks_exact(d)) {
-                    for (x, &q) in h.iter_mut().zip(row) {
-                        *x = q as f32 * unit;
-                    }
-                    *id = tree.find(&h);
+                    // Runs of equal histograms (air, homogeneous tissue) descend the tree once.
+                    *id = match last {
+                        Some((r, c)) if r == row => c,
+                        _ => {
+                            for (x, &q) in h.iter_mut().zip(row) {
+                                *x = q as f32 * unit;
+                            }
+                            tree.find(&h)
+                        }
+                    };
+                    last = Some((row, *id));
                     let k = *id as usize;
                     count[k] += 1;
                     for (s, &q) in sum[k * d..][..d].iter_mut().zip(row) {
@@ -256,9 +287,10 @@ pub(crate) fn assign(
                     }
                 }
                 progress.advance(1);
-                Ok((sum, count))
+                Ok((sum, count, rows))
             },
         )
+        .map(|r| r.map(|(s, c, _)| (s, c)))
         .try_reduce(
             || (vec![0u64; c * d], vec![0u64; c]),
             |mut a, b| {
@@ -284,8 +316,10 @@ pub fn quantisation_error(hist: &PackedHistograms, ids: &[u16], words: &[f32]) -
     let unit = PackedHistograms::unit();
     let total: f64 = ids
         .par_chunks(CHUNK)
-        .zip(hist.data.par_chunks(CHUNK * d))
-        .map(|(ids, rows)| {
+        .enumerate()
+        .map(|(k, ids)| {
+            let mut rows = Vec::new();
+            hist.block(k * CHUNK, ids.len(), &mut rows);
             let mut e = 0.0f64;
             for (&id, row) in ids.iter().zip(rows.chunks_exact(d)) {
                 let w = words.get(id as usize * d..(id as usize + 1) * d).unwrap_or(&[]);
