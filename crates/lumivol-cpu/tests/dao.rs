@@ -448,3 +448,74 @@ fn packing_splits_where_the_mass_is() {
     let packed = p.pack(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0]);
     assert_eq!(packed.iter().sum::<f64>(), 36.0);
 }
+
+// ---------------------------------------------------------------------------------------------
+// Real data
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn on_a_real_ct_histograms_clusters_and_packing_stay_within_their_bounds() {
+    // The VTK headsq CT at quarter resolution (64×64×93, spacing 3.2×3.2×1.5: the sphere is an
+    // ellipsoid of 15×15×33 voxels), r = 16, b = 8, j = 16, m = 2048, τ = the auto preset.
+    let Some(path) = lumivol_io::testdata::shared_file("ct/headsq_quarter.nhdr", "dao real CT") else {
+        return;
+    };
+    let vol = lumivol_io::load(&path, &Default::default()).unwrap();
+    let params = DaoParams::default();
+    let packing = Packing::new(&vol, &params).unwrap();
+    let hist = histograms(&vol, &params, &packing, &NoProgress).unwrap();
+    let pre = DaoPrecomp::from_histograms(
+        &vol,
+        &params,
+        cache_key(&vol, &params).unwrap(),
+        packing.clone(),
+        &hist,
+        &NoProgress,
+    )
+    .unwrap();
+    let l = lut(&vol, &lumivol_core::presets::auto(&vol.histogram(256)));
+    let terms = pre.bin_terms(&l).unwrap();
+    let table = pre.cluster_table(&l).unwrap();
+    // τ per fine bin: the same definition over the identity packing.
+    let identity = Packing::from_counts(packing.counts.clone(), packing.counts.len()).unwrap();
+    let fine_terms = lumivol_cpu::illum::dao::modulate::bin_terms(&identity, vol.raw_range(), &l).unwrap();
+    let d = vol.dims();
+    let (mut worst_hist, mut pack_err, mut pack_max, mut count) = (0.0f64, 0.0f64, 0.0f64, 0);
+    for k in 0..60 {
+        let p = [(k * 17 + 5) % d[0], (k * 29 + 11) % d[1], (k * 13 + 7) % d[2]];
+        let i = linear(d, p);
+        let fine = reference_histogram(&vol, p, &params).unwrap();
+        for (a, b) in packing.pack(&fine).iter().zip(hist.weights(i)) {
+            worst_hist = worst_hist.max((a - b).abs() / hist.weight_sum);
+        }
+        let fr: Vec<f32> = fine.iter().map(|&h| (h / hist.weight_sum) as f32).collect();
+        let unpacked = env_terms(&fine_terms, &fr)[3] as f64;
+        let packed = env_terms(&terms, &hist.fractions(i))[3] as f64;
+        pack_err += (unpacked - packed).abs();
+        pack_max = pack_max.max((unpacked - packed).abs());
+        count += 1;
+    }
+    let mut d_o: Vec<f64> = pre
+        .ids()
+        .iter()
+        .enumerate()
+        .map(|(i, &id)| (env_terms(&terms, &hist.fractions(i))[3] - table[id as usize][3]).abs() as f64)
+        .collect();
+    let mean_o = d_o.iter().sum::<f64>() / d_o.len() as f64;
+    d_o.sort_by(f64::total_cmp);
+    let p99 = d_o[d_o.len() * 99 / 100];
+    println!(
+        "headsq: {} clusters; |fast − loop|/W ≤ {worst_hist:.2e} (60 voxels); packing |ΔO_env| mean {:.2e} max \
+         {pack_max:.2e}; clustering |ΔO_env| mean {mean_o:.2e} p99 {p99:.2e}",
+        pre.clusters(),
+        pack_err / count as f64
+    );
+    // Bounds: the fast histograms as on random data (3e-5 of W); the clustering's mean error in
+    // O_env ∈ [0, 2] below 0.012 and its 99th percentile below 0.06 (measured 8.7e-3 and
+    // 4.9e-2: 186 voxels a cluster, fewer equal histograms than in a CT with much air; 8
+    // refinement steps with 16 neighbours gain only 4 %); the packing (16 bins for 256)
+    // below 0.005 on average (measured 9.8e-4).
+    assert!(worst_hist < 3e-5);
+    assert!(mean_o < 0.012 && p99 < 0.06);
+    assert!(pack_err / (count as f64) < 0.005);
+}

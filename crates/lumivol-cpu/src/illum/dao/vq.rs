@@ -20,6 +20,12 @@
 //!    in integers, so independent of the thread count), the word minimising that cluster's
 //!    squared error; since `O_env` and `E_env` are linear in the histogram, the cluster's
 //!    value is then the mean of its voxels' exact values.
+//! 5. **Refine.** A tree's cells are not the nearest-word cells. Three Lloyd steps fix most of
+//!    that cheaply: each voxel moves to the nearest of its word and that word's 8 nearest
+//!    words (`9·j` per voxel instead of `m·j`), then the words are the means again. Neither
+//!    half of a step can raise the squared error. On the headsq CT at m = 2048 the mean
+//!    `O_env` error falls from 9.7e-3 (tree alone) to 8.7e-3; 8 steps with 16 neighbours
+//!    reach 8.4e-3, so the tree's cells were close to a local optimum already.
 
 use super::histogram::PackedHistograms;
 use lumivol_core::progress::Progress;
@@ -31,6 +37,10 @@ use std::collections::BinaryHeap;
 const LLOYD_STEPS: usize = 6;
 /// Voxels per assignment task.
 const CHUNK: usize = 1 << 14;
+/// Lloyd refinement steps after the tree assignment.
+const REFINE_STEPS: usize = 3;
+/// Neighbouring words a voxel may move to in a refinement step.
+const NEIGHBOURS: usize = 8;
 
 /// A node of the tree: a leaf with its cluster number, or a hyperplane and two children.
 #[derive(Debug, Clone)]
@@ -245,17 +255,18 @@ impl Tree {
     }
 }
 
-/// Assigns every voxel to its leaf and makes each leaf's code word the mean of its voxels.
-/// Returns (ids, code book: `clusters × j` fractions).
-pub(crate) fn assign(
+/// One pass over every voxel: `choose(h, old id)` gives its new cluster; returns the integer
+/// sums of the stored values and the counts per cluster. Runs of equal histograms (air,
+/// homogeneous tissue) with equal old ids are chosen for once.
+fn assign_pass(
     hist: &PackedHistograms,
-    tree: &Tree,
+    ids: &mut [u16],
+    clusters: usize,
+    choose: &(dyn Fn(&[f32], u16) -> u16 + Sync),
     progress: &dyn Progress,
-) -> Result<(Vec<u16>, Vec<f32>)> {
-    let (d, c) = (hist.bins, tree.clusters);
-    let mut ids = vec![0u16; hist.voxels()];
+) -> Result<(Vec<u64>, Vec<u64>)> {
+    let (d, c) = (hist.bins, clusters);
     let unit = PackedHistograms::unit();
-    progress.start("DAO assignment", ids.len().div_ceil(CHUNK) as u64);
     let sums = ids
         .par_chunks_mut(CHUNK)
         .enumerate()
@@ -267,20 +278,20 @@ pub(crate) fn assign(
                 }
                 hist.block(k * CHUNK, ids.len(), &mut rows);
                 let mut h = vec![0.0f32; d];
-                let mut last: Option<(&[u16], u16)> = None;
+                let mut last: Option<(&[u16], u16, u16)> = None;
                 for (id, row) in ids.iter_mut().zip(rows.chunks_exact(d)) {
-                    // Runs of equal histograms (air, homogeneous tissue) descend the tree once.
+                    let old = *id;
                     *id = match last {
-                        Some((r, c)) if r == row => c,
+                        Some((r, o, new)) if o == old && r == row => new,
                         _ => {
                             for (x, &q) in h.iter_mut().zip(row) {
                                 *x = q as f32 * unit;
                             }
-                            tree.find(&h)
+                            choose(&h, old)
                         }
                     };
-                    last = Some((row, *id));
-                    let k = *id as usize;
+                    last = Some((row, old, *id));
+                    let k = (*id as usize).min(c - 1);
                     count[k] += 1;
                     for (s, &q) in sum[k * d..][..d].iter_mut().zip(row) {
                         *s += q as u64;
@@ -299,15 +310,87 @@ pub(crate) fn assign(
                 Ok(a)
             },
         );
-    progress.finish();
-    let (sum, count) = sums?;
-    let words: Vec<f32> = (0..c * d)
-        .map(|i| {
-            let n = count[i / d].max(1);
-            (sum[i] as f64 / n as f64) as f32 * unit
+    sums
+}
+
+/// The mean of each cluster's voxels (as fractions); an empty cluster keeps `old`'s word.
+fn means(sum: &[u64], count: &[u64], d: usize, old: Option<&[f32]>) -> Vec<f32> {
+    let unit = PackedHistograms::unit();
+    (0..sum.len())
+        .map(|i| match (count[i / d], old) {
+            (0, Some(o)) => o.get(i).copied().unwrap_or(0.0),
+            (n, _) => (sum[i] as f64 / n.max(1) as f64) as f32 * unit,
         })
-        .collect();
-    Ok((ids, words))
+        .collect()
+}
+
+/// `|a − b|²` with eight partial sums, added in a fixed order.
+#[inline(always)]
+fn dist2(a: &[f32], b: &[f32]) -> f32 {
+    let mut acc = [0.0f32; 8];
+    let (ac, bc) = (a.chunks_exact(8), b.chunks_exact(8));
+    let tail: f32 = ac.remainder().iter().zip(bc.remainder()).map(|(x, y)| (x - y) * (x - y)).sum();
+    for (x, y) in ac.zip(bc) {
+        for k in 0..8 {
+            acc[k] += (x[k] - y[k]) * (x[k] - y[k]);
+        }
+    }
+    acc.iter().sum::<f32>() + tail
+}
+
+/// For every word, itself and its [`NEIGHBOURS`] nearest other words (ties to the lower index).
+fn neighbours(words: &[f32], d: usize) -> Vec<Vec<u16>> {
+    let c = words.len() / d.max(1);
+    (0..c)
+        .into_par_iter()
+        .map(|a| {
+            let wa = &words[a * d..][..d];
+            let mut near: Vec<(f32, u16)> =
+                (0..c).filter(|&b| b != a).map(|b| (dist2(wa, &words[b * d..][..d]), b as u16)).collect();
+            let k = NEIGHBOURS.min(near.len());
+            if k < near.len() {
+                near.select_nth_unstable_by(k, |x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+            }
+            std::iter::once(a as u16).chain(near[..k].iter().map(|n| n.1)).collect()
+        })
+        .collect()
+}
+
+/// Steps 3–5: every voxel down the tree, each word the mean of its voxels, then
+/// [`REFINE_STEPS`] Lloyd steps in which a voxel moves to the nearest of its word's
+/// neighbours. Returns (ids, code book: `clusters × j` fractions).
+pub(crate) fn assign(
+    hist: &PackedHistograms,
+    tree: &Tree,
+    progress: &dyn Progress,
+) -> Result<(Vec<u16>, Vec<f32>)> {
+    let (d, c) = (hist.bins, tree.clusters);
+    let mut ids = vec![0u16; hist.voxels()];
+    let chunks = ids.len().div_ceil(CHUNK) as u64;
+    progress.start("DAO assignment", chunks * (1 + REFINE_STEPS as u64));
+    let result = (|| -> Result<Vec<f32>> {
+        let (sum, count) = assign_pass(hist, &mut ids, c, &|h, _| tree.find(h), progress)?;
+        let mut words = means(&sum, &count, d, None);
+        for _ in 0..REFINE_STEPS {
+            let near = neighbours(&words, d);
+            let choose = |h: &[f32], old: u16| {
+                let cand = near.get(old as usize).map(|v| v.as_slice()).unwrap_or(&[]);
+                let mut best = (f32::INFINITY, old);
+                for &w in cand {
+                    let e = dist2(h, &words[w as usize * d..][..d]);
+                    if e < best.0 {
+                        best = (e, w);
+                    }
+                }
+                best.1
+            };
+            let (sum, count) = assign_pass(hist, &mut ids, c, &choose, progress)?;
+            words = means(&sum, &count, d, Some(&words));
+        }
+        Ok(words)
+    })();
+    progress.finish();
+    Ok((ids, result?))
 }
 
 /// The mean squared quantisation error `(1/V)·Σ_x |LH(x)/W − word(id(x))|²`.
