@@ -217,13 +217,10 @@ impl DaoPrecomp {
         out.channels = 3;
         out.geometry = Resolution::Full.geometry(self.dims, &self.geometry)?;
         // Cluster → voxel, in parallel.
-        out.data.par_chunks_mut(EXPAND_CHUNK * 3).zip(self.ids.par_chunks(EXPAND_CHUNK)).for_each(
-            |(o, ids)| {
-                for (px, &id) in o.chunks_exact_mut(3).zip(ids) {
-                    px.copy_from_slice(&light[id as usize]);
-                }
-            },
-        );
+        out.data
+            .par_chunks_mut(EXPAND_CHUNK * 3)
+            .zip(self.ids.par_chunks(EXPAND_CHUNK))
+            .for_each(|(o, ids)| modulate::expand(o, ids, &light));
         Ok(())
     }
 }

@@ -79,3 +79,16 @@ pub fn ambient_light(env: [f32; 4], beta: f32) -> [f32; 3] {
     let base = (1.0 - env[3]).clamp(0.0, 1.0);
     [base + beta * env[0], base + beta * env[1], base + beta * env[2]]
 }
+
+/// Cluster → voxel: `out[3v..3v + 3] = light[ids[v]]` (`light` has an entry for every u16,
+/// so the look-up needs no bounds check). Streaming (non-temporal) stores were tried and
+/// measured slower here (CT_AVM: 67 ms against 35–45 ms reusing the output, on the busy 2-core
+/// machine), so the plain loop stays.
+pub(crate) fn expand(out: &mut [f32], ids: &[u16], light: &[[f32; 3]]) {
+    if light.len() < 1 << 16 {
+        return;
+    }
+    for (px, &id) in out.chunks_exact_mut(3).zip(ids) {
+        px.copy_from_slice(&light[id as usize]);
+    }
+}
