@@ -15,7 +15,7 @@ use lumivol_core::progress::{NoProgress, Progress};
 use lumivol_core::tf::TfLut;
 use lumivol_core::{phantom, presets, TransferFunction, Volume};
 use lumivol_cpu::illum::dao::modulate::env_terms;
-use lumivol_cpu::illum::dao::{cache_key, histograms, DaoPrecomp, Packing};
+use lumivol_cpu::illum::dao::{cache_key, histograms, reference_histogram, DaoPrecomp, Packing};
 use lumivol_io::memory::peak_rss_mib;
 use std::path::PathBuf;
 use std::sync::Mutex;
@@ -94,6 +94,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let t = Instant::now();
     let packing = Packing::new(&vol, &params)?;
     let packing_s = secs(t);
+    // The direct alternative: the loop over the sphere per voxel (what the paper streamed),
+    // timed on 2000 voxels and extrapolated to all of them on every thread.
+    let t = Instant::now();
+    let probes = 2000;
+    for k in 0..probes {
+        let p = [(k * 37 + 3) % d[0], (k * 53 + 5) % d[1], (k * 71 + 7) % d[2]];
+        std::hint::black_box(reference_histogram(&vol, p, &params)?);
+    }
+    let direct_s = secs(t) / probes as f64 * vol.voxel_count() as f64 / rayon::current_num_threads() as f64;
     let t = Instant::now();
     let hist = histograms(&vol, &params, &packing, &NoProgress)?;
     let hist_s = secs(t);
@@ -181,6 +190,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("| | lumivol (this run) | Ropinski et al. 2008 (Visible Human 256×256×147, r = 16) |");
     println!("|---|---|---|");
     println!("| local histograms | {hist_s:.2} s (+ packing {packing_s:.2} s, checksum {checksum_s:.2} s) | 10.26 min |");
+    println!("| (direct loop over the sphere, extrapolated from 2000 voxels) | {direct_s:.0} s | — |");
     println!("| code-book training + assignment | {vq_s:.2} s ({train_s:.2} + {assign_s:.2}) | 61.6 min |");
     println!("| preprocessing in all | {:.2} s | 71.9 min |", hist_s + packing_s + checksum_s + vq_s);
     println!(
@@ -205,7 +215,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!(
         "{{\"input\":{:?},\"dims\":[{},{},{}],\"threads\":{threads},\"radius\":{},\"bits\":{},\"packed\":{},\"words\":{},\
          \"clusters\":{},\"load_s\":{load_s:.2},\"checksum_s\":{checksum_s:.3},\"packing_s\":{packing_s:.3},\
-         \"histograms_s\":{hist_s:.2},\"vq_s\":{vq_s:.2},\"train_s\":{train_s:.2},\"assign_s\":{assign_s:.2},\"peak_rss_mib\":{rss_vq:.0},\"table_ms\":{table_med:.3},\
+         \"histograms_s\":{hist_s:.2},\"direct_extrapolated_s\":{direct_s:.0},\"vq_s\":{vq_s:.2},\"train_s\":{train_s:.2},\"assign_s\":{assign_s:.2},\"peak_rss_mib\":{rss_vq:.0},\"table_ms\":{table_med:.3},\
          \"tau_change_ms\":{fresh_med:.1},\"tau_change_reuse_ms\":{reuse_med:.1},\"qerr\":{qerr:.3e},\
          \"o_env_mean_err\":{:.3e},\"o_env_max_err\":{max_o:.3e},\"e_env_mean_err\":{:.3e},\"cache_mb\":{:.1}}}",
         vol.name,
