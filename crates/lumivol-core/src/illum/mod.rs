@@ -7,10 +7,12 @@
 //! occlusion, and a τ change recomputes only what depends on τ.
 //!
 //! Passes: [`lao`] (local ambient occlusion, Hernell et al. 2007), [`glp`] (global light
-//! propagation, Hernell et al. 2008). A pass's parameters live
-//! here, in the core; its computation lives in a backend (`lumivol_cpu::illum`, later
+//! propagation, Hernell et al. 2008), [`dao`] (dynamic ambient occlusion with colour bleeding,
+//! Ropinski et al. 2008), [`vicinity`] (vicinity shading, Stewart 2003). A pass's parameters
+//! live here, in the core; its computation lives in a backend (`lumivol_cpu::illum`,
 //! `lumivol_gpu::illum`), with the same names and step comments in each.
 
+pub mod dao;
 pub mod glp;
 pub mod lao;
 pub mod vicinity;

@@ -6,10 +6,13 @@
 //! - [`glp`]: global light propagation (Hernell et al. 2008): shadows from directional and
 //!   point lights by local piecewise integration, first-order scattering, with
 //!   [`glp::reference`] (full-resolution shadow rays) as the readable specification.
+//! - [`dao`]: dynamic ambient occlusion with colour bleeding (Ropinski et al. 2008): local
+//!   histograms by FFT convolution, a tree-structured code book, per-τ modulation per cluster.
 //!
 //! A pass's result is kept across frames in an [`IllumCache`], which drops it only on a change
 //! that invalidates it ([`lumivol_core::illum::Depends`]): a camera move reuses it.
 
+pub mod dao;
 pub mod glp;
 pub mod lao;
 pub mod vicinity;
