@@ -141,6 +141,10 @@ pub enum ShadingArg {
     /// shadowed (and scattered) light from the --glp-* lights, I_a the LAO volume of the
     /// --lao-* flags.
     Glp,
+    /// Dynamic ambient occlusion with colour bleeding (Ropinski et al. 2008): c ⊙ I_rgb, from
+    /// local histograms precomputed once per data set (cached on disk, see --dao-cache) and
+    /// modulated by τ per cluster.
+    Dao,
     /// The Monte Carlo ground truth: ambient light over all directions within --lao-radius
     /// (and exact shadows of a --light X,Y,Z), --spp samples per view sample. Slow; CPU only.
     Reference,
@@ -208,6 +212,9 @@ pub struct RenderArgs {
     /// Global light propagation, for the glp shading.
     #[command(flatten)]
     pub glp: GlpArgs,
+    /// Dynamic ambient occlusion, for the dao shading.
+    #[command(flatten)]
+    pub dao: DaoArgs,
     /// Monte Carlo samples per view sample for --shading reference.
     #[arg(long, default_value_t = 16)]
     pub spp: u32,
@@ -288,6 +295,47 @@ pub struct GlpArgs {
     pub glp_no_ambient: bool,
 }
 
+/// Dynamic ambient occlusion's parameters (Ropinski et al. 2008).
+#[derive(Debug, Args, Clone)]
+pub struct DaoArgs {
+    /// r: the radius of the local histograms' sphere, in voxels.
+    #[arg(long, default_value_t = 16.0, value_name = "R")]
+    pub dao_radius: f64,
+    /// b: histogram bits (2^b fine bins over the data's range).
+    #[arg(long, default_value_t = 8, value_name = "B")]
+    pub dao_bits: u32,
+    /// j: packed bins (the value range split where the data has most voxels).
+    #[arg(long, default_value_t = 16, value_name = "J")]
+    pub dao_bins: usize,
+    /// m: code words of the vector quantisation (clusters).
+    #[arg(long, default_value_t = 2048, value_name = "M")]
+    pub dao_words: usize,
+    /// f_dist, the neighbours' weight by distance.
+    #[arg(long, value_enum, default_value = "constant")]
+    pub dao_falloff: FalloffArg,
+    /// β: colour-bleeding strength (0: grey occlusion only). Not part of the cache key.
+    #[arg(long, default_value_t = 1.0)]
+    pub dao_bleeding: f64,
+    /// The preprocessing cache file (default: $XDG_CACHE_HOME/lumivol or ~/.cache/lumivol,
+    /// named by the data's checksum and the parameters); reused when its key matches.
+    #[arg(long, value_name = "FILE")]
+    pub dao_cache: Option<PathBuf>,
+    /// Neither read nor write a cache file.
+    #[arg(long)]
+    pub no_dao_cache: bool,
+}
+
+/// `f_dist` of the DAO histograms.
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum FalloffArg {
+    /// Every neighbour counts alike.
+    Constant,
+    /// 1 − d/r.
+    Linear,
+    /// 1/d².
+    InverseSquare,
+}
+
 /// What every `lumivol illum` pass writes and reports.
 #[derive(Debug, Args)]
 pub struct IllumOutArgs {
@@ -325,6 +373,33 @@ pub enum IllumPass {
     /// Global light propagation (Hernell et al. 2008): the RGB light volume (shadowed direct
     /// light, plus first-order scattering with --glp-scatter-radius).
     Glp(Box<IllumGlpArgs>),
+    /// Dynamic ambient occlusion (Ropinski et al. 2008): the ambient light colour I_rgb
+    /// under τ (3 channels), or with --env the per-cluster [E_env, O_env] (4 channels), and the
+    /// cluster ids with --ids.
+    Dao(Box<IllumDaoArgs>),
+}
+
+/// `lumivol illum dao`.
+#[derive(Debug, Args)]
+pub struct IllumDaoArgs {
+    /// The volume.
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// The transfer function.
+    #[command(flatten)]
+    pub tf: TfArgs,
+    /// The DAO parameters.
+    #[command(flatten)]
+    pub dao: DaoArgs,
+    /// Write [E_r, E_g, E_b, O_env] per voxel instead of I_rgb.
+    #[arg(long)]
+    pub env: bool,
+    /// Also write the cluster ids (u16 NRRD) here.
+    #[arg(long, value_name = "FILE")]
+    pub ids: Option<PathBuf>,
+    /// Output and reporting (default output: dao.nrrd).
+    #[command(flatten)]
+    pub out: IllumOutArgs,
 }
 
 /// `lumivol illum glp`.

@@ -3,6 +3,7 @@
 mod args;
 mod backend;
 mod compare;
+mod dao;
 mod glp;
 mod illum;
 mod info;
@@ -39,6 +40,7 @@ fn main() {
             args::IllumPass::Lao(l) => illum::run_lao(&l),
             args::IllumPass::Vicinity(v) => illum::run_vicinity(&v),
             args::IllumPass::Glp(g) => glp::run(&g),
+            args::IllumPass::Dao(d) => dao::run(&d),
         },
         args::Command::Compare(a) => compare::run(&a.image, &a.reference, a.diff.as_deref(), a.gain),
         args::Command::Presets => {

@@ -78,6 +78,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             ShadingArg::Vicinity => Shading::Vicinity,
             ShadingArg::VicinityDiffuse => Shading::VicinityDiffuse,
             ShadingArg::Glp => Shading::Glp,
+            ShadingArg::Dao => Shading::Dao,
             ShadingArg::Reference => Shading::None,
         },
         light,
@@ -125,6 +126,23 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         illum_ms = t.elapsed().as_secs_f64() * 1e3;
     }
 
+    let mut dao_stats = None;
+    if params.shading == Shading::Dao && params.mode != Mode::Mip {
+        let t = Instant::now();
+        let (pre, cached, cache) = crate::dao::precompute(&vol, &a.dao)?;
+        let pre_ms = t.elapsed().as_secs_f64() * 1e3;
+        let t = Instant::now();
+        let v = pre.ambient_volume(&TfLut::for_volume(&tf, &vol)?)?;
+        let modulate_ms = t.elapsed().as_secs_f64() * 1e3;
+        backend.renderer().set_illumination(Some(Arc::new(v)))?;
+        illum_ms = pre_ms + modulate_ms;
+        dao_stats = Some(serde_json::json!({
+            "cached": cached,
+            "cache": cache.map(|p| p.display().to_string()),
+            "precompute_ms": pre_ms,
+            "modulate_ms": modulate_ms,
+        }));
+    }
     let mut glp_ms = None;
     if params.shading == Shading::Glp && params.mode != Mode::Mip {
         let (v, light_ms, lao_ms) = crate::glp::global_ambient(&vol, &tf, &a.glp, &a.lao)?;
@@ -176,6 +194,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             "preprocess_ms": preprocess_ms,
             "illum_ms": illum_ms,
             "glp_ms": glp_ms,
+            "dao": dao_stats,
             "render_ms": frames_ms,
             "render_min_ms": best,
             "render_median_ms": sorted[sorted.len() / 2],

@@ -184,3 +184,63 @@ fn illum_glp_and_render_glp() {
         assert!(e.starts_with("error:") && !e.contains("panicked"), "{bad}: {e}");
     }
 }
+
+/// `illum dao` precomputes once into the cache file and reuses it; it writes I_rgb (3
+/// channels), or [E_env, O_env] with --env, and the cluster ids; a fully transparent τ gives
+/// I = 1 everywhere. `render --shading dao` renders with it.
+#[test]
+fn illum_dao_caches_and_writes_nrrd() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("c.dao");
+    let (out_path, ids_path) = (dir.path().join("dao.nrrd"), dir.path().join("ids.nrrd"));
+    let (c, o, i) = (cache.to_str().unwrap(), out_path.to_str().unwrap(), ids_path.to_str().unwrap());
+    let base = [
+        "--builtin",
+        "ao-scene",
+        "--builtin-size",
+        "24",
+        "--dao-radius",
+        "4",
+        "--dao-words",
+        "64",
+        "--dao-cache",
+        c,
+    ];
+    let illum = |more: &[&str]| {
+        lumivol(&[&["illum", "dao"][..], &base[..], &["--out", o, "--timings"][..], more].concat())
+    };
+    let out = illum(&["--ids", i]);
+    assert_success(&out, "illum dao");
+    let t = timings(&out);
+    assert_eq!((t["cached"].as_bool(), t["channels"].as_u64()), (Some(false), Some(3)), "{t}");
+    assert!(cache.exists() && ids_path.exists());
+    let ids = lumivol_io::load(&ids_path, &Default::default()).unwrap();
+    assert_eq!(ids.dims(), [24, 24, 24]);
+    assert!(ids.value_range().max < 64.0, "{:?}", ids.value_range());
+    // Second run: from the cache; --env gives 4 channels.
+    let out = illum(&["--env"]);
+    assert_success(&out, "illum dao --env");
+    let t = timings(&out);
+    assert_eq!((t["cached"].as_bool(), t["channels"].as_u64()), (Some(true), Some(4)), "{t}");
+    // A fully transparent τ: no occlusion, I = 1 exactly.
+    let tf = dir.path().join("clear.json");
+    std::fs::write(
+        &tf,
+        r#"{"name":"clear","space":"normalized","color":[[0,1,1,1]],"opacity":[[0,0],[1,0]]}"#,
+    )
+    .unwrap();
+    let out = illum(&["--tf", tf.to_str().unwrap()]);
+    assert_success(&out, "illum dao, clear τ");
+    let t = timings(&out);
+    assert_eq!((t["min"].as_f64(), t["max"].as_f64()), (Some(1.0), Some(1.0)), "{t}");
+    // Rendering with it, from the cache.
+    let png = dir.path().join("dao.png");
+    let r = ["render", "--size", "32x32", "--shading", "dao", "--timings", "--out", png.to_str().unwrap()];
+    let out = lumivol(&[&r[..], &base[..]].concat());
+    assert_success(&out, "render --shading dao");
+    assert_eq!(timings(&out)["dao"]["cached"].as_bool(), Some(true));
+    // Bad parameters: one error line.
+    let out = lumivol(&[&r[..], &base[..], &["--dao-words", "0"][..]].concat());
+    assert!(!out.status.success());
+    assert!(text(&out.stderr).starts_with("error:"), "{}", text(&out.stderr));
+}

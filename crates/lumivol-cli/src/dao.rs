@@ -1,0 +1,128 @@
+//! Dynamic ambient occlusion from the command line: the `--dao-*` flags as [`DaoParams`], the
+//! preprocessing through its cache file, and `lumivol illum dao`, which writes the DAO volume
+//! (and the cluster ids) as NRRD.
+
+use crate::args::{DaoArgs, FalloffArg, IllumDaoArgs};
+use crate::input;
+use anyhow::{Context, Result};
+use lumivol_core::illum::dao::{DaoParams, Falloff};
+use lumivol_core::illum::{IllumVolume, Resolution};
+use lumivol_core::tf::TfLut;
+use lumivol_core::{Geometry, Volume, VoxelData};
+use lumivol_cpu::illum::dao::{data_checksum, DaoPrecomp};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// The library's parameters from the `--dao-*` flags, checked.
+pub fn params(a: &DaoArgs) -> Result<DaoParams> {
+    let p = DaoParams {
+        radius: a.dao_radius,
+        bits: a.dao_bits,
+        packed_bins: a.dao_bins,
+        code_words: a.dao_words,
+        falloff: match a.dao_falloff {
+            FalloffArg::Constant => Falloff::Constant,
+            FalloffArg::Linear => Falloff::Linear,
+            FalloffArg::InverseSquare => Falloff::InverseSquare,
+        },
+        bleeding: a.dao_bleeding,
+        ..DaoParams::default()
+    };
+    p.validate().context("DAO")?;
+    Ok(p)
+}
+
+/// The cache file for `vol` under `p`: `--dao-cache`, else one in the user's cache folder
+/// named by the data's checksum and the preprocessing parameters; `None` with
+/// `--no-dao-cache` or when there is no home folder.
+fn cache_path(a: &DaoArgs, vol: &Volume, p: &DaoParams) -> Option<PathBuf> {
+    if a.no_dao_cache {
+        return None;
+    }
+    if let Some(f) = &a.dao_cache {
+        return Some(f.clone());
+    }
+    let base = std::env::var_os("XDG_CACHE_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))?;
+    let dir = base.join("lumivol");
+    std::fs::create_dir_all(&dir).ok()?;
+    let name = format!(
+        "dao-{:016x}-r{}-b{}-j{}-m{}-f{:?}.dao",
+        data_checksum(vol),
+        p.radius,
+        p.bits,
+        p.packed_bins,
+        p.code_words,
+        p.falloff
+    );
+    Some(dir.join(name))
+}
+
+/// The preprocessing of `vol`: from the cache file when its key matches, else computed (with a
+/// progress bar) and written there. Returns it, whether it came from the file, and the file.
+pub fn precompute(vol: &Arc<Volume>, a: &DaoArgs) -> Result<(DaoPrecomp, bool, Option<PathBuf>)> {
+    let p = params(a)?;
+    let bar = crate::progress::Bar::new();
+    match cache_path(a, vol, &p) {
+        Some(path) => {
+            let (pre, cached) = DaoPrecomp::load_or_compute(&path, vol, &p, &bar)
+                .with_context(|| format!("DAO cache {}", path.display()))?;
+            Ok((pre, cached, Some(path)))
+        }
+        None => Ok((lumivol_cpu::illum::dao::precompute(vol, &p, &bar)?, false, None)),
+    }
+}
+
+/// Runs `lumivol illum dao`.
+pub fn run(a: &IllumDaoArgs) -> Result<()> {
+    if let Some(n) = a.out.threads {
+        rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("--threads")?;
+    }
+    let p = params(&a.dao)?;
+    let vol = Arc::new(input::load(&a.input)?);
+    let tf = input::transfer_function(&a.tf, &a.input, &vol)?;
+    let t0 = Instant::now();
+    let (pre, cached, cache) = precompute(&vol, &a.dao)?;
+    let pre_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let lut = TfLut::for_volume(&tf, &vol)?;
+    let t = Instant::now();
+    let v = if a.env { env_volume(&pre, &lut)? } else { pre.ambient_volume(&lut)? };
+    let modulate_ms = t.elapsed().as_secs_f64() * 1e3;
+    if let Some(ids) = &a.ids {
+        let g: Geometry = v.geometry;
+        let ids_vol = Volume::new(pre.dims(), VoxelData::U16(pre.ids().to_vec()), g)?;
+        lumivol_io::nrrd::write(ids, &ids_vol, a.out.gzip)?;
+    }
+    let what = format!(
+        "DAO {} of {} clusters, r = {}{}",
+        if a.env { "[E_env, O_env]" } else { "I_rgb" },
+        pre.clusters(),
+        p.radius,
+        if cached { ", preprocessing from the cache" } else { "" }
+    );
+    let extra = serde_json::json!({
+        "cached": cached,
+        "cache": cache.map(|c| c.display().to_string()),
+        "clusters": pre.clusters(),
+        "precompute_ms": pre_ms,
+        "modulate_ms": modulate_ms,
+    });
+    crate::illum::write_report(&a.out, "dao.nrrd", &vol, &v, t0, &what, extra)
+}
+
+/// `[E_r, E_g, E_b, O_env]` per voxel: the per-cluster table expanded through the ids.
+fn env_volume(pre: &DaoPrecomp, lut: &TfLut) -> Result<IllumVolume> {
+    let table = pre.cluster_table(lut)?;
+    let mut data = Vec::with_capacity(pre.ids().len() * 4);
+    for &id in pre.ids() {
+        data.extend_from_slice(table.get(id as usize).context("DAO: a cluster id outside the code book")?);
+    }
+    Ok(IllumVolume {
+        dims: pre.dims(),
+        channels: 4,
+        data,
+        geometry: Resolution::Full.geometry(pre.dims(), pre.geometry())?,
+    })
+}
