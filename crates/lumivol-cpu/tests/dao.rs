@@ -424,6 +424,16 @@ fn bad_parameters_and_volumes_are_errors() {
     assert!(precompute(&flat, &small(3.0), &NoProgress).is_err(), "one slice: no illumination grid");
     assert!(reference_histogram(&vol, [8, 0, 0], &small(3.0)).is_err());
     assert!(Packing::from_counts(vec![1, 2, 3], 4).is_err());
+    // A packing whose public fields disagree is refused, not indexed out of bounds.
+    let good = Packing::new(&vol, &small(3.0)).unwrap();
+    good.check().unwrap();
+    for bad in [
+        Packing { counts: vec![], ..good.clone() },
+        Packing { packed_bins: 9, ..good.clone() },
+        Packing { map: good.map.iter().rev().copied().collect(), ..good.clone() },
+    ] {
+        assert!(histograms(&vol, &small(3.0), &bad, &NoProgress).is_err());
+    }
     // A radius below the spacing holds no neighbour.
     let coarse =
         volume_u8([8, 8, 8], Geometry::with_spacing(DVec3::new(1.0, 3.0, 3.0)), |x, y, z| noise(x, y, z, 7));

@@ -263,6 +263,7 @@ impl DaoPrecomp {
             return Err("raw range, weight sum or code book invalid".into());
         }
         let packing = Packing { counts, map, packed_bins: j };
+        packing.check().map_err(|e| e.to_string())?;
         Ok(DaoPrecomp { key, dims, geometry, raw_range, weight_sum, packing, code_book, ids, bleeding: 1.0 })
     }
 }

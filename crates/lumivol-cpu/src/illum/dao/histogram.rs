@@ -193,6 +193,7 @@ pub fn histograms(
     progress: &dyn Progress,
 ) -> Result<PackedHistograms> {
     let kernel = Kernel::new(volume, params)?;
+    packing.check()?;
     let dims = volume.dims();
     let j = packing.packed_bins;
     let voxels = volume.voxel_count();

@@ -22,6 +22,7 @@ pub const WEIGHT_TO_NORMALISER: f32 = 2.0;
 /// weighted by the global histogram (the expected τ of a voxel in it), or the plain mean if
 /// the data have no voxel there.
 pub fn bin_terms(packing: &Packing, raw_range: Range, lut: &TfLut) -> Result<Vec<[f32; 4]>> {
+    packing.check()?;
     if lut.rgba.is_empty() {
         return Err(CoreError::InvalidTransferFunction("an empty τ table".into()));
     }

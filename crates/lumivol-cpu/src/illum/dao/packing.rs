@@ -86,6 +86,25 @@ impl Packing {
         Ok(Packing { counts, map, packed_bins: intervals.len() })
     }
 
+    /// Checks that the fields agree (they are public): a global histogram and a map of the
+    /// same length `n ≥ 2`, `2 ≤ j ≤ 256`, the map monotone, below `j` and using every packed bin.
+    pub fn check(&self) -> Result<()> {
+        let (n, j) = (self.map.len(), self.packed_bins);
+        let ok = n >= 2
+            && self.counts.len() == n
+            && (2..=256).contains(&j)
+            && self.map.first() == Some(&0)
+            && self.map.last().map(|&m| m as usize + 1) == Some(j)
+            && self.map.windows(2).all(|w| w[1] == w[0] || w[1] == w[0] + 1);
+        if ok {
+            Ok(())
+        } else {
+            Err(CoreError::InvalidParameter(format!(
+                "inconsistent DAO packing: {n} fine bins, {j} packed bins"
+            )))
+        }
+    }
+
     /// The fine bins of packed bin `p`, as a range.
     pub fn fine_range(&self, p: usize) -> std::ops::Range<usize> {
         let a = self.map.partition_point(|&m| (m as usize) < p);
