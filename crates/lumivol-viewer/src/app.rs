@@ -1,0 +1,533 @@
+//! The eframe application: panels around the rendered image, the transfer-function editor
+//! below it, the status line at the bottom.
+//!
+//! Controls on the image: drag (left button) orbits, drag with the right or middle button or
+//! with Shift pans, the wheel zooms, a double click resets the view. Files dropped on the
+//! window are opened (a `.json` file as a scene).
+
+use crate::frame::{BackendChoice, Frame, RenderWorker, WorkerReport};
+use crate::load::{Loader, Source};
+use crate::refine::Refiner;
+use crate::state::{LaoKey, ViewerState};
+use crate::tf_widget::{self, EditorState};
+use crate::ViewerError;
+use lumivol_core::illum::Resolution;
+use lumivol_core::phantom::Builtin;
+use lumivol_core::render::Light;
+use lumivol_core::scene::Technique;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// How the viewer starts.
+#[derive(Debug, Clone)]
+pub struct ViewerOptions {
+    /// What to open first (`None`: the built-in Shepp–Logan head).
+    pub source: Option<Source>,
+    /// Which renderer.
+    pub backend: BackendChoice,
+    /// Time budget of one LAO refinement step.
+    pub refine_budget: Duration,
+}
+
+impl Default for ViewerOptions {
+    fn default() -> Self {
+        ViewerOptions {
+            source: None,
+            backend: BackendChoice::Auto,
+            refine_budget: Duration::from_millis(100),
+        }
+    }
+}
+
+/// Text fields of the top bar.
+#[derive(Debug, Clone)]
+struct Paths {
+    open: String,
+    scene: String,
+    screenshot: String,
+}
+
+/// The viewer application (see the module documentation).
+pub struct ViewerApp {
+    /// The state the UI edits.
+    pub state: ViewerState,
+    worker: RenderWorker,
+    refiner: Refiner,
+    loader: Option<Loader>,
+    backend: BackendChoice,
+    texture: Option<egui::TextureHandle>,
+    last_frame: Option<Frame>,
+    last_shown: Option<Instant>,
+    frame_interval_ms: f64,
+    frames_shown: u64,
+    illum_for: Option<LaoKey>,
+    need_frame: bool,
+    volume_ready: bool,
+    message: String,
+    paths: Paths,
+    builtin: (String, usize),
+    editor: EditorState,
+    light_angles: (f64, f64),
+    renderer_name: String,
+    view_rect: Option<egui::Rect>,
+}
+
+impl ViewerApp {
+    /// The application, starting to open `options.source`. `ctx` is woken by the background
+    /// threads.
+    pub fn new(ctx: &egui::Context, options: ViewerOptions) -> ViewerApp {
+        let (c1, c2) = (ctx.clone(), ctx.clone());
+        let mut app = ViewerApp {
+            state: ViewerState::new(),
+            worker: RenderWorker::new(move || c1.request_repaint()),
+            refiner: Refiner::new(options.refine_budget, move || c2.request_repaint()),
+            loader: None,
+            backend: options.backend,
+            texture: None,
+            last_frame: None,
+            last_shown: None,
+            frame_interval_ms: 0.0,
+            frames_shown: 0,
+            illum_for: None,
+            need_frame: false,
+            volume_ready: false,
+            message: String::new(),
+            paths: Paths {
+                open: String::new(),
+                scene: "scene.json".into(),
+                screenshot: "screenshot.png".into(),
+            },
+            builtin: ("shepp-logan".into(), 128),
+            editor: EditorState::default(),
+            light_angles: (30.0, 30.0),
+            renderer_name: String::new(),
+            view_rect: None,
+        };
+        let source = options.source.unwrap_or(Source::Builtin { name: "shepp-logan".into(), size: 128 });
+        if let Source::File(p) = &source {
+            app.paths.open = p.display().to_string();
+        }
+        app.open(ctx, source);
+        app
+    }
+
+    /// Starts opening `source` in the background (the current view stays until it is ready).
+    pub fn open(&mut self, ctx: &egui::Context, source: Source) {
+        let c = ctx.clone();
+        self.loader = Some(Loader::start(source, move || c.request_repaint()));
+    }
+
+    /// Frames shown so far.
+    pub fn frames_shown(&self) -> u64 {
+        self.frames_shown
+    }
+
+    /// The last frame shown.
+    pub fn last_frame(&self) -> Option<&Frame> {
+        self.last_frame.as_ref()
+    }
+
+    /// LAO directions done and in all (0, 0 when no LAO technique ran).
+    pub fn refine_progress(&self) -> (usize, usize) {
+        self.refiner.progress()
+    }
+
+    /// The key of the LAO volume under refinement.
+    pub fn refine_key(&self) -> Option<LaoKey> {
+        self.refiner.key()
+    }
+
+    /// Where the image and the transfer-function editor (plot and colour bar) were drawn in
+    /// the last frame, in points (for tests).
+    pub fn layout(&self) -> (Option<egui::Rect>, Option<egui::Rect>) {
+        (self.view_rect, self.editor.rect)
+    }
+
+    /// The status line's message (errors, saved files).
+    pub fn message(&self) -> &str {
+        &self.message
+    }
+
+    /// True when nothing is loading, refining or rendering and the last frame shows the state.
+    pub fn is_settled(&self) -> bool {
+        self.loader.is_none()
+            && self.volume_ready
+            && !self.refiner.is_refining()
+            && !self.worker.busy()
+            && !self.need_frame
+            && self.frames_shown > 0
+    }
+
+    /// Saves the current scene as JSON.
+    pub fn save_scene(&self, path: &Path) -> Result<(), ViewerError> {
+        let scene = self.state.scene().ok_or_else(|| {
+            ViewerError::Core(lumivol_core::CoreError::InvalidParameter("no volume loaded".into()))
+        })?;
+        std::fs::write(path, scene.to_json_string()).map_err(|e| ViewerError::File(path.into(), e))
+    }
+
+    /// Writes the last frame as a PNG.
+    pub fn screenshot(&self, path: &Path) -> Result<(), ViewerError> {
+        let f = self.last_frame.as_ref().ok_or_else(|| {
+            ViewerError::Core(lumivol_core::CoreError::InvalidParameter("no frame yet".into()))
+        })?;
+        crate::write_png(path, &f.image)
+    }
+
+    /// Step 1 of a frame: what the background threads finished.
+    fn poll_background(&mut self, ctx: &egui::Context) {
+        if let Some(result) = self.loader.as_ref().and_then(Loader::poll) {
+            self.loader = None;
+            match result {
+                Ok(l) => {
+                    let tf = l.tf.clone();
+                    match self.state.set_volume(l.volume.clone(), l.input, tf) {
+                        Ok(()) => {
+                            if let Some(scene) = &l.scene {
+                                if let Err(e) = self.state.apply_scene(scene) {
+                                    self.message = format!("scene: {e}");
+                                }
+                            }
+                            self.volume_ready = false;
+                            self.illum_for = None;
+                            self.worker.set_volume(l.volume, self.backend);
+                            self.message = format!("opened {}", l_name(&self.state));
+                        }
+                        Err(e) => self.message = e.to_string(),
+                    }
+                }
+                Err(e) => self.message = e,
+            }
+        }
+        for r in self.worker.poll() {
+            match r {
+                WorkerReport::Ready { gpu_error } => {
+                    self.volume_ready = true;
+                    self.need_frame = true;
+                    if let Some(e) = gpu_error {
+                        self.message = format!("no GPU, rendering on the CPU: {e}");
+                    }
+                }
+                WorkerReport::Frame(f) => {
+                    let img = egui::ColorImage::from_rgba_unmultiplied(
+                        [f.image.width, f.image.height],
+                        &f.image.to_rgba8(),
+                    );
+                    match &mut self.texture {
+                        Some(t) => t.set(img, egui::TextureOptions::LINEAR),
+                        None => {
+                            self.texture =
+                                Some(ctx.load_texture("lumivol-frame", img, egui::TextureOptions::LINEAR))
+                        }
+                    }
+                    let now = Instant::now();
+                    if let Some(t) = self.last_shown {
+                        self.frame_interval_ms = (now - t).as_secs_f64() * 1e3;
+                    }
+                    self.last_shown = Some(now);
+                    self.renderer_name = f.renderer.clone();
+                    self.frames_shown += 1;
+                    self.last_frame = Some(f);
+                }
+                WorkerReport::Error(e) => self.message = e,
+            }
+        }
+        if let Some(u) = self.refiner.poll() {
+            self.worker.set_illumination(Some(u.illum));
+            self.illum_for = Some(u.key);
+            self.need_frame = true;
+        }
+        if let Some(f) = self.refiner.failure() {
+            self.message = format!("LAO: {f}");
+        }
+    }
+
+    /// Step 3 of a frame: what the UI changed goes to the threads; a frame is asked for.
+    fn sync(&mut self) {
+        let ch = self.state.take_changes();
+        if ch.tf {
+            self.worker.set_transfer_function(self.state.tf().clone());
+        }
+        self.need_frame |= ch.frame;
+        let key = self.state.lao_key();
+        if let (Some(k), Some(v)) = (key, self.state.volume()) {
+            if self.refiner.key() != Some(k) {
+                if let Err(e) = self.refiner.restart(k, v.clone(), self.state.tf()) {
+                    self.message = format!("LAO: {e}");
+                }
+            }
+        }
+        // A LAO frame waits for the first estimate of its key (published at once).
+        let illum_ok = key.is_none() || self.illum_for == key;
+        if self.need_frame && self.volume_ready && illum_ok && !self.worker.busy() {
+            if let Some(cam) = self.state.frame_camera() {
+                self.worker.request(cam, self.state.render_params());
+                self.need_frame = false;
+            }
+        }
+    }
+
+    /// The whole UI of one frame (what `eframe::App::ui` calls; tests call it headless).
+    pub fn show(&mut self, ui: &mut egui::Ui) {
+        let ctx = ui.ctx().clone();
+        self.poll_background(&ctx);
+        self.handle_drops(&ctx);
+        egui::Panel::top("lumivol-top").show(ui, |ui| self.top_bar(ui));
+        egui::Panel::bottom("lumivol-status").show(ui, |ui| self.status_line(ui));
+        egui::Panel::bottom("lumivol-tf").resizable(true).default_size(230.0).show(ui, |ui| {
+            if let Some(m) = tf_widget::show(ui, &mut self.state, &mut self.editor) {
+                self.message = m;
+            }
+        });
+        egui::Panel::left("lumivol-controls").default_size(230.0).show(ui, |ui| self.controls(ui));
+        egui::CentralPanel::no_frame().show(ui, |ui| self.view(ui));
+        self.sync();
+        if self.loader.is_some() || self.refiner.is_refining() || self.worker.busy() || self.need_frame {
+            ctx.request_repaint_after(Duration::from_millis(30));
+        }
+    }
+
+    fn handle_drops(&mut self, ctx: &egui::Context) {
+        let dropped: Vec<PathBuf> = ctx.input(|i| {
+            i.raw
+                .dropped_files
+                .iter()
+                .map(|f| f.path().to_path_buf())
+                .filter(|p| !p.as_os_str().is_empty())
+                .collect()
+        });
+        if let Some(p) = dropped.into_iter().next() {
+            let is_scene = p.extension().is_some_and(|e| e == "json");
+            self.paths.open = p.display().to_string();
+            self.open(ctx, if is_scene { Source::Scene(p) } else { Source::File(p) });
+        }
+    }
+
+    fn top_bar(&mut self, ui: &mut egui::Ui) {
+        let ctx = ui.ctx().clone();
+        ui.horizontal_wrapped(|ui| {
+            ui.label("File:");
+            ui.add(
+                egui::TextEdit::singleline(&mut self.paths.open)
+                    .desired_width(220.0)
+                    .hint_text("path or drop a file"),
+            );
+            if ui.button("Open").clicked() && !self.paths.open.trim().is_empty() {
+                let p = PathBuf::from(self.paths.open.trim());
+                self.open(&ctx, Source::File(p));
+            }
+            ui.separator();
+            egui::ComboBox::from_id_salt("builtin").selected_text(self.builtin.0.clone()).show_ui(ui, |ui| {
+                for n in Builtin::NAMES {
+                    ui.selectable_value(&mut self.builtin.0, n.to_string(), n);
+                }
+            });
+            ui.add(egui::DragValue::new(&mut self.builtin.1).range(8..=512).suffix("³"));
+            if ui.button("Built-in").clicked() {
+                let (name, size) = self.builtin.clone();
+                self.open(&ctx, Source::Builtin { name, size });
+            }
+            ui.separator();
+            ui.add(egui::TextEdit::singleline(&mut self.paths.scene).desired_width(120.0));
+            if ui.button("Save scene").clicked() {
+                let p = PathBuf::from(&self.paths.scene);
+                self.message = match self.save_scene(&p) {
+                    Ok(()) => format!("saved {}", p.display()),
+                    Err(e) => e.to_string(),
+                };
+            }
+            if ui.button("Load scene").clicked() {
+                self.open(&ctx, Source::Scene(PathBuf::from(&self.paths.scene)));
+            }
+            ui.separator();
+            ui.add(egui::TextEdit::singleline(&mut self.paths.screenshot).desired_width(120.0));
+            if ui.button("Screenshot").clicked() {
+                let p = PathBuf::from(&self.paths.screenshot);
+                self.message = match self.screenshot(&p) {
+                    Ok(()) => format!("wrote {}", p.display()),
+                    Err(e) => e.to_string(),
+                };
+            }
+        });
+    }
+
+    fn controls(&mut self, ui: &mut egui::Ui) {
+        egui::ScrollArea::vertical().show(ui, |ui| {
+            ui.heading("Technique");
+            let mut t = self.state.technique();
+            for opt in Technique::ALL {
+                ui.radio_value(&mut t, opt, opt.label());
+            }
+            self.state.set_technique(t);
+
+            ui.separator();
+            ui.heading("Camera");
+            let mut ortho = self.state.camera().orbit.orthographic;
+            ui.horizontal(|ui| {
+                ui.radio_value(&mut ortho, false, "perspective");
+                ui.radio_value(&mut ortho, true, "orthographic");
+            });
+            self.state.set_orthographic(ortho);
+            if ui.button("Reset view").clicked() {
+                self.state.reset_view();
+            }
+            let mut step = self.state.render_params().step;
+            if ui
+                .add(egui::Slider::new(&mut step, 0.1..=4.0).logarithmic(true).text("step (voxels)"))
+                .changed()
+            {
+                let r = self.state.set_step(step);
+                self.report(r);
+            }
+
+            ui.separator();
+            ui.heading("Light");
+            let mut head = matches!(self.state.render_params().light, Light::Headlight);
+            ui.checkbox(&mut head, "headlight");
+            let (mut az, mut el) = self.light_angles;
+            if !head {
+                ui.add(egui::Slider::new(&mut az, -180.0..=180.0).text("azimuth °"));
+                ui.add(egui::Slider::new(&mut el, -90.0..=90.0).text("elevation °"));
+                if let Some((a, e)) = tf_widget::light_gizmo(ui, az, el) {
+                    (az, el) = (a, e);
+                }
+            }
+            self.light_angles = (az, el);
+            let light = if head { Ok(Light::Headlight) } else { ViewerState::light_from_angles(az, el) };
+            match light {
+                Ok(l) => {
+                    let r = self.state.set_light(l);
+                    self.report(r);
+                }
+                Err(e) => self.message = e.to_string(),
+            }
+
+            ui.separator();
+            ui.heading("Local ambient occlusion");
+            let mut p = *self.state.lao_params();
+            ui.add(egui::Slider::new(&mut p.directions, 1..=256).logarithmic(true).text("K directions"));
+            ui.add(egui::Slider::new(&mut p.radius, 2.0..=64.0).text("R_Ω (voxels)"));
+            ui.add(egui::Slider::new(&mut p.samples, 2..=64).text("M samples"));
+            ui.add(egui::Slider::new(&mut p.bias, 0.0..=1.0).text("bias"));
+            egui::ComboBox::from_label("resolution").selected_text(p.resolution.name()).show_ui(ui, |ui| {
+                for r in [Resolution::Full, Resolution::Half, Resolution::Quarter] {
+                    ui.selectable_value(&mut p.resolution, r, r.name());
+                }
+            });
+            ui.checkbox(&mut p.emission, "emission");
+            if p != *self.state.lao_params() {
+                let r = self.state.set_lao_params(p);
+                self.report(r);
+            }
+        });
+    }
+
+    fn report(&mut self, r: lumivol_core::Result<()>) {
+        if let Err(e) = r {
+            self.message = e.to_string();
+        }
+    }
+
+    fn view(&mut self, ui: &mut egui::Ui) {
+        let rect = ui.available_rect_before_wrap();
+        self.view_rect = Some(rect);
+        let ppp = ui.ctx().pixels_per_point();
+        let (w, h) = (
+            ((rect.width() * ppp).round() as usize).max(16),
+            ((rect.height() * ppp).round() as usize).max(16),
+        );
+        let r = self.state.set_size(w, h);
+        self.report(r);
+        let resp = ui.allocate_rect(rect, egui::Sense::click_and_drag());
+        ui.painter().rect_filled(rect, 0.0, egui::Color32::BLACK);
+        if let Some(t) = &self.texture {
+            let uv = egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0));
+            ui.painter().image(t.id(), rect, uv, egui::Color32::WHITE);
+        } else {
+            ui.painter().text(
+                rect.center(),
+                egui::Align2::CENTER_CENTER,
+                "loading…",
+                egui::FontId::proportional(18.0),
+                egui::Color32::GRAY,
+            );
+        }
+        // Mouse: orbit, pan, zoom, reset.
+        let d = resp.drag_delta();
+        let shift = ui.input(|i| i.modifiers.shift);
+        if resp.dragged_by(egui::PointerButton::Primary) && !shift {
+            self.state.orbit(-d.x as f64 * 0.4, d.y as f64 * 0.4);
+        } else if resp.dragged_by(egui::PointerButton::Secondary)
+            || resp.dragged_by(egui::PointerButton::Middle)
+            || (resp.dragged_by(egui::PointerButton::Primary) && shift)
+        {
+            let s = 2.0 / (rect.height() as f64 * self.state.camera().zoom);
+            self.state.pan_by(-d.x as f64 * s, d.y as f64 * s);
+        }
+        if resp.hovered() {
+            let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+            if scroll != 0.0 {
+                self.state.zoom_by((scroll as f64 * 0.003).exp());
+            }
+        }
+        if resp.double_clicked() {
+            self.state.reset_view();
+        }
+    }
+
+    fn status_line(&mut self, ui: &mut egui::Ui) {
+        ui.horizontal(|ui| {
+            if let Some(l) = &self.loader {
+                ui.spinner();
+                ui.label(format!("loading {} ({:.1} s)", l.what, l.started.elapsed().as_secs_f64()));
+                ui.separator();
+            } else if !self.volume_ready && self.state.volume().is_some() {
+                ui.spinner();
+                ui.label("uploading…");
+                ui.separator();
+            }
+            if let Some(f) = &self.last_frame {
+                ui.label(format!(
+                    "frame {:.0} ms (render {:.0} ms) · {}×{} · {}",
+                    self.frame_interval_ms, f.render_ms, f.image.width, f.image.height, self.renderer_name
+                ));
+            }
+            if self.state.technique().uses_lao() {
+                let (k, n) = self.refiner.progress();
+                ui.separator();
+                if k < n {
+                    ui.spinner();
+                }
+                ui.label(format!("LAO {k}/{n} directions"));
+            }
+            if !self.message.is_empty() {
+                ui.separator();
+                ui.label(&self.message);
+            }
+        });
+    }
+}
+
+fn l_name(s: &ViewerState) -> String {
+    s.volume().map(|v| format!("{} {:?}", v.name, v.dims())).unwrap_or_default()
+}
+
+impl eframe::App for ViewerApp {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        self.show(ui);
+    }
+}
+
+/// Opens the viewer window (eframe on wgpu) and runs it until it is closed.
+pub fn run(options: ViewerOptions) -> Result<(), ViewerError> {
+    let native = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default().with_inner_size([1280.0, 860.0]).with_title("lumivol"),
+        ..Default::default()
+    };
+    eframe::run_native(
+        "lumivol",
+        native,
+        Box::new(move |cc| Ok(Box::new(ViewerApp::new(&cc.egui_ctx, options)))),
+    )
+    .map_err(|e| ViewerError::Window(e.to_string()))
+}

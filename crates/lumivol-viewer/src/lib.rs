@@ -1,0 +1,73 @@
+//! # lumivol-viewer
+//!
+//! The interactive viewer: orbit, zoom and pan a volume, edit its transfer function over the
+//! histogram, switch the shading technique, and watch local ambient occlusion (Hernell,
+//! Ljung, Ynnerman 2007) refine frame by frame after every τ change.
+//!
+//! The state and logic are apart from the window, so they are tested without one:
+//!
+//! | module | what it holds |
+//! |---|---|
+//! | [`state`] | [`ViewerState`]: volume, τ, camera, render parameters, technique, LAO parameters, and what each change invalidates |
+//! | [`tf_edit`] | τ's point operations (add, move, delete, recolour), the histogram, ParaView export |
+//! | [`refine`] | [`refine::Refiner`]: the LAO pass on a background thread, a few directions per step within a time budget |
+//! | [`frame`] | [`frame::FrameRenderer`] (GPU when wgpu finds an adapter, else CPU, via `Renderer`) and its thread [`frame::RenderWorker`] |
+//! | [`load`] | opening files, built-in volumes and scenes in the background |
+//! | [`app`] | the eframe/egui application ([`app::ViewerApp`]) and [`run`] |
+//!
+//! Data flow of a frame: the UI edits the [`ViewerState`]; its [`state::Changes`] send τ to the
+//! render thread, its [`state::LaoKey`] restarts the refiner when it changes; each refined LAO
+//! volume goes to the render thread (`set_illumination`); the render thread renders the newest
+//! request into an `Image`, which the UI uploads as an egui texture (a copy per frame; a
+//! zero-copy path that renders into the texture the UI samples is future work).
+//!
+//! This crate must never be a dependency of the core, io, cpu or gpu crates.
+#![warn(missing_docs)]
+
+pub mod app;
+pub mod frame;
+pub mod load;
+pub mod refine;
+pub mod state;
+pub mod tf_edit;
+mod tf_widget;
+
+pub use app::{run, ViewerApp, ViewerOptions};
+pub use state::ViewerState;
+
+use std::path::PathBuf;
+
+/// The viewer's errors.
+#[derive(Debug, thiserror::Error)]
+pub enum ViewerError {
+    /// The data model refused something.
+    #[error("{0}")]
+    Core(#[from] lumivol_core::CoreError),
+    /// A volume file could not be read.
+    #[error("{0}")]
+    Io(#[from] lumivol_io::IoError),
+    /// A file could not be read or written.
+    #[error("{path}: {err}", path = .0.display(), err = .1)]
+    File(PathBuf, std::io::Error),
+    /// A scene file is not a valid scene.
+    #[error("{path}: {err}", path = .0.display(), err = .1)]
+    Scene(PathBuf, lumivol_core::CoreError),
+    /// A PNG could not be written.
+    #[error("{path}: {err}", path = .0.display(), err = .1)]
+    Png(PathBuf, String),
+    /// The window could not be opened.
+    #[error("window: {0}")]
+    Window(String),
+}
+
+/// Writes an image as an 8-bit RGBA PNG.
+pub fn write_png(path: &std::path::Path, img: &lumivol_core::render::Image) -> Result<(), ViewerError> {
+    let file = std::fs::File::create(path).map_err(|e| ViewerError::File(path.into(), e))?;
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), img.width as u32, img.height as u32);
+    enc.set_color(png::ColorType::Rgba);
+    enc.set_depth(png::BitDepth::Eight);
+    let png_err = |e: png::EncodingError| ViewerError::Png(path.into(), e.to_string());
+    let mut w = enc.write_header().map_err(png_err)?;
+    w.write_image_data(&img.to_rgba8()).map_err(png_err)?;
+    Ok(())
+}

@@ -1,0 +1,367 @@
+//! The viewer's state, without any window: the volume, τ, the camera, the render parameters,
+//! the technique and its LAO parameters, and what each change invalidates.
+//!
+//! Every setter records what it touched in [`Changes`] (taken once per frame by the app with
+//! [`ViewerState::take_changes`]). The LAO volume is identified by an [`LaoKey`] (the volume's
+//! and τ's generations and the LAO parameters, Hernell et al. 2007's dependencies, see
+//! `lumivol_core::illum::lao::DEPENDS`): the refinement restarts exactly when the key changes,
+//! so a camera move, a step or light change, or a technique switch keeps it, a τ edit does not.
+
+use glam::DVec3;
+use lumivol_core::illum::lao::LaoParams;
+use lumivol_core::render::{Light, RenderParams};
+use lumivol_core::scene::{Scene, SceneInput, Technique, ViewCamera, SCENE_VERSION};
+use lumivol_core::{CoreError, Histogram, Result, TransferFunction, Volume};
+use std::sync::Arc;
+
+/// Histogram bins of the transfer-function editor.
+pub const HISTOGRAM_BINS: usize = 256;
+/// Elevation is kept within ±this many degrees, so the orbit never flips over a pole.
+pub const MAX_ELEVATION: f64 = 89.0;
+/// Zoom limits.
+pub const ZOOM_RANGE: (f64, f64) = (0.05, 50.0);
+
+/// What changed since the app last looked.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Changes {
+    /// A new volume: new renderers, a new histogram.
+    pub volume: bool,
+    /// τ changed: the renderers' lookup tables.
+    pub tf: bool,
+    /// Something the next frame shows changed (camera, params, technique, τ…).
+    pub frame: bool,
+}
+
+impl Changes {
+    fn merge(&mut self, o: Changes) {
+        self.volume |= o.volume;
+        self.tf |= o.tf;
+        self.frame |= o.frame;
+    }
+}
+
+/// What the LAO volume was computed from: the refinement restarts when this changes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LaoKey {
+    /// Generation of the volume (counts loads).
+    pub volume: u64,
+    /// Generation of τ (counts edits).
+    pub tf: u64,
+    /// The LAO parameters.
+    pub params: LaoParams,
+}
+
+/// The viewer's state (see the module documentation).
+#[derive(Debug, Clone)]
+pub struct ViewerState {
+    input: Option<SceneInput>,
+    volume: Option<Arc<Volume>>,
+    histogram: Option<Histogram>,
+    tf: TransferFunction,
+    /// The camera (orbit, zoom, pan).
+    camera: ViewCamera,
+    render: RenderParams,
+    technique: Technique,
+    lao: LaoParams,
+    volume_gen: u64,
+    tf_gen: u64,
+    changes: Changes,
+}
+
+impl Default for ViewerState {
+    fn default() -> Self {
+        ViewerState::new()
+    }
+}
+
+impl ViewerState {
+    /// No volume yet; Phong, default camera, 800×600, the default LAO parameters.
+    pub fn new() -> ViewerState {
+        ViewerState {
+            input: None,
+            volume: None,
+            histogram: None,
+            tf: TransferFunction {
+                name: "none".into(),
+                space: Default::default(),
+                color: vec![],
+                opacity: vec![[0.0, 0.0]],
+                emission: vec![],
+            },
+            camera: ViewCamera::default(),
+            render: RenderParams { width: 800, height: 600, ..RenderParams::default() },
+            technique: Technique::Phong,
+            lao: LaoParams::default(),
+            volume_gen: 0,
+            tf_gen: 0,
+            changes: Changes::default(),
+        }
+    }
+
+    fn touch(&mut self, c: Changes) {
+        self.changes.merge(c);
+    }
+
+    const FRAME: Changes = Changes { volume: false, tf: false, frame: true };
+
+    /// Takes the changes recorded since the last call.
+    pub fn take_changes(&mut self) -> Changes {
+        std::mem::take(&mut self.changes)
+    }
+
+    /// Shows a new volume from `input` with `tf` (resolved to data values over the volume's
+    /// range: the editor works in data units), and the camera reset.
+    pub fn set_volume(&mut self, volume: Arc<Volume>, input: SceneInput, tf: TransferFunction) -> Result<()> {
+        let tf = tf.resolved(volume.value_range()).validated()?;
+        self.histogram = Some(volume.histogram(HISTOGRAM_BINS));
+        self.volume = Some(volume);
+        self.input = Some(input);
+        self.tf = tf;
+        self.volume_gen += 1;
+        self.tf_gen += 1;
+        let ortho = self.camera.orbit.orthographic;
+        self.camera = ViewCamera::default();
+        self.camera.orbit.orthographic = ortho;
+        self.touch(Changes { volume: true, tf: true, frame: true });
+        Ok(())
+    }
+
+    /// The volume, once one is loaded.
+    pub fn volume(&self) -> Option<&Arc<Volume>> {
+        self.volume.as_ref()
+    }
+
+    /// Where the volume came from.
+    pub fn input(&self) -> Option<&SceneInput> {
+        self.input.as_ref()
+    }
+
+    /// The volume's histogram ([`HISTOGRAM_BINS`] bins over its value range).
+    pub fn histogram(&self) -> Option<&Histogram> {
+        self.histogram.as_ref()
+    }
+
+    /// τ, in data values.
+    pub fn tf(&self) -> &TransferFunction {
+        &self.tf
+    }
+
+    /// Replaces τ (validated; normalised points are resolved over the volume's range).
+    pub fn set_tf(&mut self, tf: TransferFunction) -> Result<()> {
+        let tf = match &self.volume {
+            Some(v) => tf.resolved(v.value_range()),
+            None => tf,
+        }
+        .validated()?;
+        if tf != self.tf {
+            self.tf = tf;
+            self.tf_gen += 1;
+            self.touch(Changes { tf: true, frame: true, ..Changes::default() });
+        }
+        Ok(())
+    }
+
+    /// Edits τ in place with `edit`; the result is validated, and refused (τ unchanged) if bad.
+    pub fn edit_tf(&mut self, edit: impl FnOnce(&mut TransferFunction)) -> Result<()> {
+        let mut tf = self.tf.clone();
+        edit(&mut tf);
+        self.set_tf(tf)
+    }
+
+    /// The camera.
+    pub fn camera(&self) -> &ViewCamera {
+        &self.camera
+    }
+
+    /// Replaces the camera (validated).
+    pub fn set_camera(&mut self, camera: ViewCamera) -> Result<()> {
+        camera.validate()?;
+        if camera != self.camera {
+            self.camera = camera;
+            self.touch(Self::FRAME);
+        }
+        Ok(())
+    }
+
+    /// Orbits by `d_az`, `d_el` degrees (the elevation kept within ±[`MAX_ELEVATION`], the
+    /// azimuth wrapped to −180..180).
+    pub fn orbit(&mut self, d_az: f64, d_el: f64) {
+        if !(d_az.is_finite() && d_el.is_finite()) || (d_az == 0.0 && d_el == 0.0) {
+            return;
+        }
+        let o = &mut self.camera.orbit;
+        o.azimuth = (o.azimuth + d_az + 180.0).rem_euclid(360.0) - 180.0;
+        o.elevation = (o.elevation + d_el).clamp(-MAX_ELEVATION, MAX_ELEVATION);
+        self.touch(Self::FRAME);
+    }
+
+    /// Multiplies the zoom by `factor` (kept within [`ZOOM_RANGE`]).
+    pub fn zoom_by(&mut self, factor: f64) {
+        if !(factor.is_finite() && factor > 0.0) || factor == 1.0 {
+            return;
+        }
+        self.camera.zoom = (self.camera.zoom * factor).clamp(ZOOM_RANGE.0, ZOOM_RANGE.1);
+        self.touch(Self::FRAME);
+    }
+
+    /// Pans by `dx`, `dy` in units of the bounding radius (right and up in the view).
+    pub fn pan_by(&mut self, dx: f64, dy: f64) {
+        if !(dx.is_finite() && dy.is_finite()) || (dx == 0.0 && dy == 0.0) {
+            return;
+        }
+        self.camera.pan[0] += dx;
+        self.camera.pan[1] += dy;
+        self.touch(Self::FRAME);
+    }
+
+    /// The default view (azimuth 30°, elevation 20°, zoom 1, no pan), keeping the projection.
+    pub fn reset_view(&mut self) {
+        let ortho = self.camera.orbit.orthographic;
+        let fov = self.camera.orbit.fov_y_deg;
+        let mut c = ViewCamera::default();
+        c.orbit.orthographic = ortho;
+        c.orbit.fov_y_deg = fov;
+        if c != self.camera {
+            self.camera = c;
+            self.touch(Self::FRAME);
+        }
+    }
+
+    /// Orthographic (true) or perspective projection.
+    pub fn set_orthographic(&mut self, ortho: bool) {
+        if self.camera.orbit.orthographic != ortho {
+            self.camera.orbit.orthographic = ortho;
+            self.touch(Self::FRAME);
+        }
+    }
+
+    /// The render parameters the next frame uses (the shading is the technique's).
+    pub fn render_params(&self) -> RenderParams {
+        RenderParams { shading: self.technique.shading(), ..self.render }
+    }
+
+    /// Sets the image size (the view's size in pixels).
+    pub fn set_size(&mut self, width: usize, height: usize) -> Result<()> {
+        let p = RenderParams { width, height, ..self.render };
+        p.validate()?;
+        if p != self.render {
+            self.render = p;
+            self.touch(Self::FRAME);
+        }
+        Ok(())
+    }
+
+    /// Sets the step along the ray in voxels (0.01..64); the LAO volume is kept.
+    pub fn set_step(&mut self, step: f64) -> Result<()> {
+        let p = RenderParams { step, ..self.render };
+        p.validate()?;
+        if p != self.render {
+            self.render = p;
+            self.touch(Self::FRAME);
+        }
+        Ok(())
+    }
+
+    /// Sets the light: a headlight, or a direction toward the light (world); the LAO volume is
+    /// kept (it does not depend on the light).
+    pub fn set_light(&mut self, light: Light) -> Result<()> {
+        let p = RenderParams { light, ..self.render };
+        p.validate()?;
+        if p != self.render {
+            self.render = p;
+            self.touch(Self::FRAME);
+        }
+        Ok(())
+    }
+
+    /// Replaces every render parameter but the size (from a scene).
+    pub fn set_render_params(&mut self, params: RenderParams) -> Result<()> {
+        let p = RenderParams { width: self.render.width, height: self.render.height, ..params };
+        p.validate()?;
+        if p != self.render {
+            self.render = p;
+            self.touch(Self::FRAME);
+        }
+        Ok(())
+    }
+
+    /// The technique.
+    pub fn technique(&self) -> Technique {
+        self.technique
+    }
+
+    /// Switches the technique; the LAO volume (if any) is kept for switching back.
+    pub fn set_technique(&mut self, t: Technique) {
+        if t != self.technique {
+            self.technique = t;
+            self.touch(Self::FRAME);
+        }
+    }
+
+    /// The LAO parameters.
+    pub fn lao_params(&self) -> &LaoParams {
+        &self.lao
+    }
+
+    /// Sets the LAO parameters (validated); a change restarts the refinement (new [`LaoKey`]).
+    pub fn set_lao_params(&mut self, p: LaoParams) -> Result<()> {
+        p.validate()?;
+        if p != self.lao {
+            self.lao = p;
+            self.touch(Self::FRAME);
+        }
+        Ok(())
+    }
+
+    /// The key of the LAO volume the current state needs, or `None` when the technique uses
+    /// none or no volume is loaded.
+    pub fn lao_key(&self) -> Option<LaoKey> {
+        (self.technique.uses_lao() && self.volume.is_some()).then_some(LaoKey {
+            volume: self.volume_gen,
+            tf: self.tf_gen,
+            params: self.lao,
+        })
+    }
+
+    /// The camera for the current volume and image size.
+    pub fn frame_camera(&self) -> Option<lumivol_core::camera::Camera> {
+        let v = self.volume.as_ref()?;
+        Some(self.camera.camera(v, self.render.width as f64 / self.render.height as f64))
+    }
+
+    /// The scene of the current view (`None` before a volume is loaded).
+    pub fn scene(&self) -> Option<Scene> {
+        Some(Scene {
+            version: SCENE_VERSION,
+            input: self.input.clone()?,
+            transfer_function: self.tf.clone(),
+            camera: self.camera,
+            render: self.render_params(),
+            technique: self.technique,
+            lao: self.lao,
+        })
+    }
+
+    /// Takes a scene's τ, camera, render parameters (its image size too), technique and LAO
+    /// parameters; its input is loaded by the caller, before (τ is resolved over the volume).
+    pub fn apply_scene(&mut self, scene: &Scene) -> Result<()> {
+        scene.validate()?;
+        self.set_tf(scene.transfer_function.clone())?;
+        self.set_camera(scene.camera)?;
+        self.set_render_params(scene.render)?;
+        self.set_size(scene.render.width, scene.render.height)?;
+        self.set_lao_params(scene.lao)?;
+        self.set_technique(scene.technique);
+        Ok(())
+    }
+
+    /// A directional light from azimuth and elevation in degrees (VTK's orbit convention, as
+    /// the camera: `(sin az·cos el, −cos az·cos el, sin el)`), for the light gizmo.
+    pub fn light_from_angles(azimuth: f64, elevation: f64) -> Result<Light> {
+        if !(azimuth.is_finite() && elevation.is_finite()) {
+            return Err(CoreError::InvalidParameter("light angles must be finite".into()));
+        }
+        let (a, e) = (azimuth.to_radians(), elevation.to_radians());
+        Ok(Light::Directional { direction: DVec3::new(a.sin() * e.cos(), -a.cos() * e.cos(), e.sin()) })
+    }
+}
