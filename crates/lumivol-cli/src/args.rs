@@ -26,6 +26,8 @@ pub enum Command {
     Presets,
     /// Compare an image with a reference: RMSE, PSNR, SSIM, largest difference (one JSON line).
     Compare(CompareArgs),
+    /// Open the interactive viewer on a volume, a built-in volume or a saved scene.
+    View(crate::view::ViewArgs),
 }
 
 /// Where the volume comes from.
@@ -162,6 +164,10 @@ pub struct RenderArgs {
     /// Output PNG.
     #[arg(short, long, default_value = "lumivol.png")]
     pub out: PathBuf,
+    /// Render a scene saved by the viewer (its volume, τ, camera, parameters, technique);
+    /// only --out and --backend apply then.
+    #[arg(long, value_name = "FILE")]
+    pub scene: Option<PathBuf>,
     /// The transfer function.
     #[command(flatten)]
     pub tf: TfArgs,

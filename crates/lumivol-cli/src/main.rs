@@ -8,6 +8,8 @@ mod info;
 mod input;
 mod progress;
 mod render;
+mod scene;
+mod view;
 
 use clap::Parser;
 
@@ -38,6 +40,7 @@ fn main() {
             args::IllumPass::Lao(l) => illum::run_lao(&l),
         },
         args::Command::Compare(a) => compare::run(&a.image, &a.reference, a.diff.as_deref(), a.gain),
+        args::Command::View(a) => view::run(&a),
         args::Command::Presets => {
             info::presets();
             Ok(())

@@ -40,6 +40,9 @@ pub use lumivol_io::memory::peak_rss_mib;
 
 /// Runs the command.
 pub fn run(a: &RenderArgs) -> Result<()> {
+    if let Some(scene) = &a.scene {
+        return crate::scene::run(scene, a);
+    }
     if let Some(n) = a.threads {
         rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("--threads")?;
     }
