@@ -1,9 +1,12 @@
 //! Rendering the viewer's frames through `lumivol_core::render::Renderer`.
 //!
 //! [`FrameRenderer`] holds the renderers of one volume: `lumivol_gpu::GpuRenderer` when wgpu
-//! finds an adapter (a software one such as lavapipe too), else `lumivol_cpu::CpuRenderer`.
-//! A frame whose shading samples an illumination volume goes to the GPU only if it accepts
-//! one (`set_illumination`); otherwise the CPU renders it. Each renderer gets τ and the
+//! finds a hardware adapter (or, with [`BackendChoice::Gpu`], any adapter, lavapipe too), else
+//! `lumivol_cpu::CpuRenderer`. On a software adapter the CPU path is the faster one (on the
+//! 2-core machine lavapipe took 4.2 s for an 800×600 Phong frame of a 128³ volume, the CPU
+//! 0.3 s), so `Auto` leaves lavapipe out, as `lumivol render --backend auto` does. A frame
+//! whose shading samples an illumination volume goes to the GPU only if it accepts one
+//! (`set_illumination`); otherwise the CPU renders it. Each renderer gets τ and the
 //! illumination lazily, when it next renders. [`RenderWorker`] runs a `FrameRenderer` on its
 //! own thread, so loading, uploading and rendering never block the window; requests are
 //! coalesced (only the newest frame is rendered).
@@ -26,12 +29,13 @@ use std::time::Instant;
 /// Which renderer the viewer uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum BackendChoice {
-    /// The GPU when wgpu finds any adapter, else the CPU.
+    /// The GPU when wgpu finds a hardware adapter, else the CPU.
     #[default]
     Auto,
     /// The CPU reference path only.
     Cpu,
-    /// The GPU only (an error without an adapter).
+    /// The GPU on any adapter wgpu finds, a software one too (an error without any); frames
+    /// the GPU cannot draw (LAO shading) still go to the CPU.
     Gpu,
 }
 
@@ -45,7 +49,6 @@ struct Slot<R> {
 /// The renderers of one volume (see the module documentation).
 pub struct FrameRenderer {
     volume: Arc<Volume>,
-    choice: BackendChoice,
     gpu: Option<Slot<Box<GpuRenderer>>>,
     gpu_error: Option<String>,
     gpu_takes_illum: bool,
@@ -70,12 +73,11 @@ pub struct Frame {
 }
 
 impl FrameRenderer {
-    /// Prepares the renderers of `volume`: with `Auto` or `Gpu` a GPU renderer is opened now
-    /// (uploading the volume); `Gpu` fails without one.
+    /// Prepares the renderers of `volume`: with `Auto` (a hardware adapter) or `Gpu` (any) a
+    /// GPU renderer is opened now, uploading the volume; `Gpu` fails without an adapter.
     pub fn new(volume: Arc<Volume>, choice: BackendChoice) -> Result<FrameRenderer> {
         let mut f = FrameRenderer {
             volume,
-            choice,
             gpu: None,
             gpu_error: None,
             gpu_takes_illum: true,
@@ -85,7 +87,19 @@ impl FrameRenderer {
             illum: None,
             illum_gen: 0,
         };
-        if choice != BackendChoice::Cpu {
+        if choice == BackendChoice::Auto {
+            // Ask which adapter wgpu would take before uploading anything to it.
+            match lumivol_gpu::probe() {
+                Ok((info, true)) => {
+                    f.gpu_error = Some(format!(
+                        "the only GPU adapter is a software one ({info}); --backend gpu takes it"
+                    ))
+                }
+                Ok(_) => {}
+                Err(e) => f.gpu_error = Some(e.to_string()),
+            }
+        }
+        if choice != BackendChoice::Cpu && f.gpu_error.is_none() {
             match GpuRenderer::new(f.volume.clone()) {
                 Ok(g) => f.gpu = Some(Slot { r: Box::new(g), tf_gen: 0, illum_gen: 0 }),
                 Err(e) if choice == BackendChoice::Gpu => return Err(e.into()),
@@ -143,11 +157,6 @@ impl FrameRenderer {
             }
         }
         // Step 2: the CPU reference path.
-        if self.choice == BackendChoice::Gpu && self.gpu.is_some() && needs_illum {
-            return Err(lumivol_core::CoreError::InvalidParameter(
-                "the GPU backend samples no illumination volumes yet: choose the CPU or auto backend".into(),
-            ));
-        }
         if self.cpu.is_none() {
             self.cpu = Some(Slot { r: CpuRenderer::new(self.volume.clone())?, tf_gen: 0, illum_gen: 0 });
         }
@@ -297,7 +306,6 @@ impl Drop for RenderWorker {
 fn render_thread(rx: Receiver<Msg>, out: Sender<WorkerReport>, wake: impl Fn()) {
     let mut fr: Option<FrameRenderer> = None;
     let mut tf: Option<TransferFunction> = None;
-    let mut illum: Option<Arc<IllumVolume>> = None;
     while let Ok(first) = rx.recv() {
         // Step 1: apply every message waiting; keep only the newest render request.
         let mut request = None;
@@ -305,23 +313,19 @@ fn render_thread(rx: Receiver<Msg>, out: Sender<WorkerReport>, wake: impl Fn()) 
         msgs.extend(rx.try_iter());
         for m in msgs {
             match m {
-                Msg::Volume(v, choice) => {
-                    illum = None;
-                    match FrameRenderer::new(v, choice) {
-                        Ok(mut f) => {
-                            if let Some(t) = &tf {
-                                f.set_transfer_function(t.clone());
-                            }
-                            let _ =
-                                out.send(WorkerReport::Ready { gpu_error: f.gpu_error().map(String::from) });
-                            fr = Some(f);
+                Msg::Volume(v, choice) => match FrameRenderer::new(v, choice) {
+                    Ok(mut f) => {
+                        if let Some(t) = &tf {
+                            f.set_transfer_function(t.clone());
                         }
-                        Err(e) => {
-                            let _ = out.send(WorkerReport::Error(e.to_string()));
-                            fr = None;
-                        }
+                        let _ = out.send(WorkerReport::Ready { gpu_error: f.gpu_error().map(String::from) });
+                        fr = Some(f);
                     }
-                }
+                    Err(e) => {
+                        let _ = out.send(WorkerReport::Error(e.to_string()));
+                        fr = None;
+                    }
+                },
                 Msg::Tf(t) => {
                     if let Some(f) = fr.as_mut() {
                         f.set_transfer_function(t.clone());
@@ -330,14 +334,12 @@ fn render_thread(rx: Receiver<Msg>, out: Sender<WorkerReport>, wake: impl Fn()) 
                 }
                 Msg::Illum(i) => {
                     if let Some(f) = fr.as_mut() {
-                        f.set_illumination(i.clone());
+                        f.set_illumination(i);
                     }
-                    illum = i;
                 }
                 Msg::Render(id, cam, params) => request = Some((id, cam, params)),
             }
         }
-        let _ = &illum;
         // Step 2: render the newest request.
         if let (Some((id, cam, params)), Some(f)) = (request, fr.as_mut()) {
             let t0 = Instant::now();

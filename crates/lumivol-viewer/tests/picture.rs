@@ -100,3 +100,41 @@ fn the_frame_shows_the_volume_and_the_editor_and_follows_a_tf_edit() {
     assert!(rmse > 0.02, "the picture did not change with τ (RMSE {rmse})");
     assert!(lit_fraction(&v2) > 0.05, "the volume is still there");
 }
+
+#[test]
+fn a_drag_orbits_without_restarting_lao_and_a_tf_edit_restarts_it() {
+    let mut h = harness();
+    settle(&mut h);
+    h.get_by_label("LAO").click();
+    settle(&mut h);
+    let app = h.state().as_ref().unwrap();
+    assert_eq!(app.state.technique(), lumivol_core::scene::Technique::Lao);
+    let key = app.refine_key().expect("LAO is refining or refined");
+    let k = key.params.directions;
+    assert_eq!(app.refine_progress(), (k, k));
+    let (az, frames) = (app.state.camera().orbit.azimuth, app.frames_shown());
+    let c = app.layout().0.unwrap().center();
+    // A drag of 50 points to the right on the image: the azimuth turns by −50·0.4 = −20°.
+    h.hover_at(c);
+    h.step();
+    h.drag_at(c);
+    h.step();
+    for i in 1..=5 {
+        h.hover_at(c + egui::vec2(10.0 * i as f32, 0.0));
+        h.step();
+    }
+    h.drop_at(c + egui::vec2(50.0, 0.0));
+    settle(&mut h);
+    let app = h.state().as_ref().unwrap();
+    let turned = app.state.camera().orbit.azimuth - az;
+    assert!((turned + 20.0).abs() < 1e-9, "the drag turned the azimuth by {turned}°");
+    assert!(app.frames_shown() > frames, "the drag redrew");
+    assert_eq!(app.refine_key(), Some(key), "a camera move must not restart LAO");
+    assert_eq!(app.refine_progress(), (k, k));
+    // A τ edit restarts it (and it refines to the end again).
+    h.get_by_label("Apply preset").click();
+    settle(&mut h);
+    let app = h.state().as_ref().unwrap();
+    assert_ne!(app.refine_key(), Some(key), "a τ edit must restart LAO");
+    assert_eq!(app.refine_progress(), (k, k));
+}

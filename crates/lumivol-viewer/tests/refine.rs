@@ -117,31 +117,41 @@ fn the_frame_renderer_draws_what_the_renderers_draw() {
     let want = direct.render(&cam, &lp, &NoProgress).unwrap();
     f.set_illumination(Some(lao.clone()));
     assert_eq!(f.render(&cam, &lp).unwrap().0, want);
-    // Auto: the GPU for Phong when there is an adapter, the CPU for LAO (the GPU has none).
+    // Any GPU (lavapipe too): Phong there, LAO frames fall back to the CPU (the GPU has none).
+    let mut gpu = match FrameRenderer::new(vol.clone(), BackendChoice::Gpu) {
+        Ok(g) => g,
+        Err(e) => {
+            eprintln!("SKIPPED the GPU half: no wgpu adapter ({e})");
+            return;
+        }
+    };
+    gpu.set_transfer_function(tf.clone());
+    gpu.set_illumination(Some(lao));
+    let (img, name) = gpu.render(&cam, &lp).unwrap();
+    assert_eq!(img, want, "LAO frames fall back to the CPU ({name})");
+    assert!(name.starts_with("cpu"), "{name}");
+    // Unshaded: the GPU's own accuracy (gradients on plateaus) is cpu_vs_gpu.rs's business;
+    // here what matters is that the frame went to the GPU and shows the same volume.
+    let params = RenderParams { shading: Shading::None, ..params };
+    let (g, name) = gpu.render(&cam, &params).unwrap();
+    assert!(name.starts_with("gpu"), "{name}");
+    let cpu = f.render(&cam, &params).unwrap().0;
+    let rgb = |i: &lumivol_core::render::Image| lumivol_core::metrics::Rgb {
+        width: i.width,
+        height: i.height,
+        pixels: i.pixels.iter().map(|p| [p[0], p[1], p[2]]).collect(),
+    };
+    let c = lumivol_core::metrics::compare(&rgb(&g), &rgb(&cpu)).unwrap();
+    eprintln!("GPU vs CPU, unshaded: PSNR {:.1} dB, largest difference {:.2e}", c.psnr, c.max_abs);
+    // The bound of lumivol-gpu's cpu_vs_gpu.rs (it measures ≥ 98 dB on the built-ins).
+    assert!(c.psnr >= 40.0, "GPU vs CPU PSNR {:.1} dB", c.psnr);
+    // Auto leaves a software adapter out; with a hardware one it takes the GPU.
     let mut auto = FrameRenderer::new(vol.clone(), BackendChoice::Auto).unwrap();
     auto.set_transfer_function(tf.clone());
-    auto.set_illumination(Some(lao));
-    let (img, name) = auto.render(&cam, &lp).unwrap();
-    assert_eq!(img, want, "LAO frames fall back to the CPU ({name})");
-    match auto.gpu_error() {
-        Some(e) => eprintln!("SKIPPED the GPU half: no adapter ({e})"),
-        None => {
-            // Unshaded: the GPU's own accuracy (gradients on plateaus) is cpu_vs_gpu.rs's business;
-            // here what matters is that the frame went to the GPU and shows the same volume.
-            let params = RenderParams { shading: Shading::None, ..params };
-            let (g, name) = auto.render(&cam, &params).unwrap();
-            assert!(name.starts_with("gpu"), "{name}");
-            let cpu = f.render(&cam, &params).unwrap().0;
-            let rgb = |i: &lumivol_core::render::Image| lumivol_core::metrics::Rgb {
-                width: i.width,
-                height: i.height,
-                pixels: i.pixels.iter().map(|p| [p[0], p[1], p[2]]).collect(),
-            };
-            let c = lumivol_core::metrics::compare(&rgb(&g), &rgb(&cpu)).unwrap();
-            // The bound of lumivol-gpu's cpu_vs_gpu.rs (it measures ≥ 98 dB on the built-ins).
-            eprintln!("GPU vs CPU, unshaded: PSNR {:.1} dB, largest difference {:.2e}", c.psnr, c.max_abs);
-            assert!(c.psnr >= 40.0, "GPU vs CPU PSNR {:.1} dB", c.psnr);
-        }
+    let (_, name) = auto.render(&cam, &params).unwrap();
+    match lumivol_gpu::probe() {
+        Ok((_, true)) => assert!(name.starts_with("cpu") && auto.gpu_error().is_some(), "{name}"),
+        _ => assert!(name.starts_with("gpu") || auto.gpu_error().is_some(), "{name}"),
     }
 }
 
