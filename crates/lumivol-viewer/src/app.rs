@@ -27,6 +27,10 @@ pub struct ViewerOptions {
     pub backend: BackendChoice,
     /// Time budget of one LAO refinement step.
     pub refine_budget: Duration,
+    /// Render time a frame should keep to while the view is being moved: frames predicted to
+    /// take longer are rendered at a lower resolution (at least a quarter along each axis)
+    /// and the full-resolution frame follows once the view stands still.
+    pub frame_budget: Duration,
 }
 
 impl Default for ViewerOptions {
@@ -35,6 +39,7 @@ impl Default for ViewerOptions {
             source: None,
             backend: BackendChoice::Auto,
             refine_budget: Duration::from_millis(100),
+            frame_budget: Duration::from_millis(60),
         }
     }
 }
@@ -70,6 +75,12 @@ pub struct ViewerApp {
     light_angles: (f64, f64),
     renderer_name: String,
     view_rect: Option<egui::Rect>,
+    frame_budget_ms: f64,
+    /// Render milliseconds per pixel of the last frame.
+    ms_per_pixel: Option<f64>,
+    /// The last frame asked for was at reduced resolution.
+    reduced: bool,
+    last_change: Instant,
 }
 
 impl ViewerApp {
@@ -102,6 +113,10 @@ impl ViewerApp {
             light_angles: (30.0, 30.0),
             renderer_name: String::new(),
             view_rect: None,
+            frame_budget_ms: options.frame_budget.as_secs_f64() * 1e3,
+            ms_per_pixel: None,
+            reduced: false,
+            last_change: Instant::now(),
         };
         let source = options.source.unwrap_or(Source::Builtin { name: "shepp-logan".into(), size: 128 });
         if let Source::File(p) = &source {
@@ -155,6 +170,7 @@ impl ViewerApp {
             && !self.refiner.is_refining()
             && !self.worker.busy()
             && !self.need_frame
+            && !self.reduced
             && self.frames_shown > 0
     }
 
@@ -226,6 +242,7 @@ impl ViewerApp {
                     }
                     self.last_shown = Some(now);
                     self.renderer_name = f.renderer.clone();
+                    self.ms_per_pixel = Some(f.render_ms / (f.image.width * f.image.height).max(1) as f64);
                     self.frames_shown += 1;
                     self.last_frame = Some(f);
                 }
@@ -257,13 +274,37 @@ impl ViewerApp {
                 }
             }
         }
+        // After a reduced frame, once the view has stood still for 150 ms, the full one.
+        if ch.frame {
+            self.last_change = Instant::now();
+        } else if self.reduced && self.last_change.elapsed() > Duration::from_millis(150) {
+            self.need_frame = true;
+        }
         // A LAO frame waits for the first estimate of its key (published at once).
         let illum_ok = key.is_none() || self.illum_for == key;
         if self.need_frame && self.volume_ready && illum_ok && !self.worker.busy() {
             if let Some(cam) = self.state.frame_camera() {
-                self.worker.request(cam, self.state.render_params());
+                let mut p = self.state.render_params();
+                let s = if ch.frame { self.interactive_scale(p.width * p.height) } else { 1.0 };
+                if s < 1.0 {
+                    p.width = ((p.width as f64 * s).round() as usize).max(16);
+                    p.height = ((p.height as f64 * s).round() as usize).max(16);
+                }
+                self.reduced = s < 1.0;
+                self.worker.request(cam, p);
                 self.need_frame = false;
             }
+        }
+    }
+
+    /// The scale (1 or less) of a frame of `pixels` pixels that keeps to the frame budget,
+    /// from the last frame's time per pixel: `√(budget / predicted)`, at least ¼.
+    fn interactive_scale(&self, pixels: usize) -> f64 {
+        match self.ms_per_pixel {
+            Some(m) if m * pixels as f64 > self.frame_budget_ms => {
+                (self.frame_budget_ms / (m * pixels as f64)).sqrt().clamp(0.25, 1.0)
+            }
+            _ => 1.0,
         }
     }
 
@@ -282,7 +323,12 @@ impl ViewerApp {
         egui::Panel::left("lumivol-controls").default_size(230.0).show(ui, |ui| self.controls(ui));
         egui::CentralPanel::no_frame().show(ui, |ui| self.view(ui));
         self.sync();
-        if self.loader.is_some() || self.refiner.is_refining() || self.worker.busy() || self.need_frame {
+        if self.loader.is_some()
+            || self.refiner.is_refining()
+            || self.worker.busy()
+            || self.need_frame
+            || self.reduced
+        {
             ctx.request_repaint_after(Duration::from_millis(30));
         }
     }
@@ -306,7 +352,7 @@ impl ViewerApp {
     fn top_bar(&mut self, ui: &mut egui::Ui) {
         let ctx = ui.ctx().clone();
         ui.horizontal_wrapped(|ui| {
-            ui.label("File:");
+            let l = ui.label("File:");
             ui.add(
                 egui::TextEdit::singleline(&mut self.paths.open)
                     .desired_width(220.0)
@@ -317,18 +363,20 @@ impl ViewerApp {
                 self.open(&ctx, Source::File(p));
             }
             ui.separator();
-            egui::ComboBox::from_id_salt("builtin").selected_text(self.builtin.0.clone()).show_ui(ui, |ui| {
+            egui::ComboBox::from_label("built-in").selected_text(self.builtin.0.clone()).show_ui(ui, |ui| {
                 for n in Builtin::NAMES {
                     ui.selectable_value(&mut self.builtin.0, n.to_string(), n);
                 }
             });
-            ui.add(egui::DragValue::new(&mut self.builtin.1).range(8..=512).suffix("³"));
+            let l = ui.label("size");
+            ui.add(egui::DragValue::new(&mut self.builtin.1).range(8..=512).suffix("³")).labelled_by(l.id);
             if ui.button("Built-in").clicked() {
                 let (name, size) = self.builtin.clone();
                 self.open(&ctx, Source::Builtin { name, size });
             }
             ui.separator();
-            ui.add(egui::TextEdit::singleline(&mut self.paths.scene).desired_width(120.0));
+            let l = ui.label("Scene:");
+            ui.add(egui::TextEdit::singleline(&mut self.paths.scene).desired_width(120.0)).labelled_by(l.id);
             if ui.button("Save scene").clicked() {
                 let p = PathBuf::from(&self.paths.scene);
                 self.message = match self.save_scene(&p) {
@@ -340,7 +388,9 @@ impl ViewerApp {
                 self.open(&ctx, Source::Scene(PathBuf::from(&self.paths.scene)));
             }
             ui.separator();
-            ui.add(egui::TextEdit::singleline(&mut self.paths.screenshot).desired_width(120.0));
+            let l = ui.label("PNG:");
+            ui.add(egui::TextEdit::singleline(&mut self.paths.screenshot).desired_width(120.0))
+                .labelled_by(l.id);
             if ui.button("Screenshot").clicked() {
                 let p = PathBuf::from(&self.paths.screenshot);
                 self.message = match self.screenshot(&p) {

@@ -69,7 +69,7 @@ pub fn show(ui: &mut egui::Ui, state: &mut ViewerState, ed: &mut EditorState) ->
         ui.radio_value(&mut ed.curve, Curve::Emission, "emission");
         ui.checkbox(&mut ed.log, "log histogram");
         ui.separator();
-        egui::ComboBox::from_id_salt("preset").selected_text(ed.preset.clone()).show_ui(ui, |ui| {
+        egui::ComboBox::from_label("preset").selected_text(ed.preset.clone()).show_ui(ui, |ui| {
             for (name, what) in PRESETS {
                 ui.selectable_value(&mut ed.preset, name.to_string(), name).on_hover_text(what);
             }
@@ -85,7 +85,8 @@ pub fn show(ui: &mut egui::Ui, state: &mut ViewerState, ed: &mut EditorState) ->
             }
         }
         ui.separator();
-        ui.add(egui::TextEdit::singleline(&mut ed.path).desired_width(110.0));
+        let l = ui.label("τ file:");
+        ui.add(egui::TextEdit::singleline(&mut ed.path).desired_width(110.0)).labelled_by(l.id);
         if ui.button("Load τ").on_hover_text("our JSON or a ParaView preset").clicked() {
             msg = Some(match std::fs::read_to_string(&ed.path) {
                 Ok(text) => match TransferFunction::from_any_json(&text).and_then(|tf| state.set_tf(tf)) {

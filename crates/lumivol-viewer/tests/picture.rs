@@ -131,6 +131,8 @@ fn a_drag_orbits_without_restarting_lao_and_a_tf_edit_restarts_it() {
     assert!(app.frames_shown() > frames, "the drag redrew");
     assert_eq!(app.refine_key(), Some(key), "a camera move must not restart LAO");
     assert_eq!(app.refine_progress(), (k, k));
+    let (f, p) = (&app.last_frame().unwrap().image, app.state.render_params());
+    assert_eq!((f.width, f.height), (p.width, p.height), "at rest the frame has the full resolution");
     // A τ edit restarts it (and it refines to the end again).
     h.get_by_label("Apply preset").click();
     settle(&mut h);
