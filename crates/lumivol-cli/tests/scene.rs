@@ -21,8 +21,10 @@ fn read_png(path: &Path) -> Rgb {
     let mut buf = vec![0; r.output_buffer_size()];
     let info = r.next_frame(&mut buf).unwrap();
     assert_eq!(info.color_type, png::ColorType::Rgba);
-    let pixels =
-        buf[..info.buffer_size()].chunks_exact(4).map(|p| [p[0], p[1], p[2]].map(|c| c as f32 / 255.0)).collect();
+    let pixels = buf[..info.buffer_size()]
+        .chunks_exact(4)
+        .map(|p| [p[0], p[1], p[2]].map(|c| c as f32 / 255.0))
+        .collect();
     Rgb { width: info.width as usize, height: info.height as usize, pixels }
 }
 
@@ -80,8 +82,14 @@ fn render_scene(state: &ViewerState, dir: &Path) -> Rgb {
 fn a_saved_scene_renders_the_viewers_picture_again() {
     let dir = tempfile::tempdir().unwrap();
     let mut lao = edited_state(Technique::LaoDiffuse);
-    lao.set_lao_params(LaoParams { directions: 8, radius: 6.0, samples: 8, resolution: Resolution::Full, ..LaoParams::default() })
-        .unwrap();
+    lao.set_lao_params(LaoParams {
+        directions: 8,
+        radius: 6.0,
+        samples: 8,
+        resolution: Resolution::Full,
+        ..LaoParams::default()
+    })
+    .unwrap();
     let mut phong = edited_state(Technique::Phong);
     phong.set_orthographic(true);
     phong.set_light(Light::Directional { direction: glam::DVec3::new(1.0, -1.0, 1.0) }).unwrap();
@@ -89,7 +97,10 @@ fn a_saved_scene_renders_the_viewers_picture_again() {
         let want = viewer_frame(&s);
         let got = render_scene(&s, dir.path());
         let c = compare(&got, &want).unwrap();
-        eprintln!("{what}: viewer vs render --scene: PSNR {:.1} dB, largest difference {:.4}", c.psnr, c.max_abs);
+        eprintln!(
+            "{what}: viewer vs render --scene: PSNR {:.1} dB, largest difference {:.4}",
+            c.psnr, c.max_abs
+        );
         // Same renderer, same LAO directions in the same order: at most one 8-bit step apart.
         assert!(c.max_abs <= 1.0 / 255.0 + 1e-6, "{what}: {c:?}");
         // And the picture is not empty.
@@ -101,13 +112,12 @@ fn a_saved_scene_renders_the_viewers_picture_again() {
 fn a_bad_scene_is_one_error_line() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("bad.json");
-    for (text, want) in [
-        ("{\"input\": 1}", "no \"version\""),
-        ("{\"version\": 7}", "version 7"),
-        ("not json", "JSON"),
-    ] {
+    for (text, want) in
+        [("{\"input\": 1}", "no \"version\""), ("{\"version\": 7}", "version 7"), ("not json", "JSON")]
+    {
         std::fs::write(&p, text).unwrap();
-        let o = Command::new(env!("CARGO_BIN_EXE_lumivol")).args(["render", "--scene"]).arg(&p).output().unwrap();
+        let o =
+            Command::new(env!("CARGO_BIN_EXE_lumivol")).args(["render", "--scene"]).arg(&p).output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{err}");
         assert_eq!(err.lines().count(), 1, "{err}");

@@ -357,7 +357,8 @@ impl ViewerApp {
                 egui::TextEdit::singleline(&mut self.paths.open)
                     .desired_width(220.0)
                     .hint_text("path or drop a file"),
-            );
+            )
+            .labelled_by(l.id);
             if ui.button("Open").clicked() && !self.paths.open.trim().is_empty() {
                 let p = PathBuf::from(self.paths.open.trim());
                 self.open(&ctx, Source::File(p));
