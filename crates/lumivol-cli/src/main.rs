@@ -10,6 +10,8 @@ mod info;
 mod input;
 mod progress;
 mod render;
+mod scene;
+mod view;
 
 use clap::Parser;
 
@@ -43,6 +45,7 @@ fn main() {
             args::IllumPass::Dao(d) => dao::run(&d),
         },
         args::Command::Compare(a) => compare::run(&a.image, &a.reference, a.diff.as_deref(), a.gain),
+        args::Command::View(a) => view::run(&a),
         args::Command::Presets => {
             info::presets();
             Ok(())
