@@ -55,6 +55,7 @@
 
 mod device;
 pub mod error;
+pub mod illum;
 pub mod raycast;
 pub mod uniforms;
 pub mod upload;

@@ -127,3 +127,73 @@ fn frame_uniforms_match_the_wgsl_struct_member_by_member() {
         .collect();
     assert_eq!(wgsl, rust, "WGSL members (left) and Rust fields (right) differ in name, order or offset");
 }
+
+// ---- The LAO pass (src/illum/lao.wgsl) ----
+
+use lumivol_gpu::illum::lao::{self as gpu_lao, LaoUniforms, LAO_FILES, LAO_WORKGROUP};
+
+#[test]
+fn the_lao_shader_validates_and_uses_its_prelude() {
+    let source = gpu_lao::lao_source();
+    let module = validate("illum/lao", &source).unwrap_or_else(|r| panic!("{r}"));
+    // Every .wgsl file in src/illum/ is part of the module.
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src/illum");
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "wgsl") {
+            let file = path.file_name().unwrap().to_string_lossy().into_owned();
+            assert!(LAO_FILES.iter().any(|(n, _)| *n == file), "illum/{file} is in no module");
+        }
+    }
+    // Without the prelude it must not compile, and it redefines none of its constants.
+    let bare: String = LAO_FILES.iter().map(|(_, t)| *t).collect();
+    assert!(naga::front::wgsl::parse_str(&bare).is_err(), "lao.wgsl compiles without the prelude");
+    for line in gpu_lao::prelude().lines().filter(|l| l.starts_with("const ")) {
+        let name = line["const ".len()..].split(':').next().unwrap_or_default();
+        assert!(!bare.contains(&format!("const {name}")), "{name} is defined in WGSL too");
+    }
+    let main = module.entry_points.iter().find(|e| e.name == "main").expect("entry point main");
+    assert_eq!(main.workgroup_size, LAO_WORKGROUP);
+    // The check can fail: a type error is caught.
+    let broken = source.replace("let v000 = voxel(c);", "let v000: u32 = voxel(c);");
+    assert_ne!(broken, source);
+    assert!(validate("broken lao", &broken).is_err());
+}
+
+/// `(name, offset)` of the named fields of `LaoUniforms`.
+macro_rules! lao_offsets {
+    ($($f:ident),* $(,)?) => { vec![$((stringify!($f), offset_of!(LaoUniforms, $f))),*] };
+}
+
+#[test]
+fn lao_uniforms_match_the_wgsl_struct_member_by_member() {
+    let module = validate("illum/lao", &gpu_lao::lao_source()).unwrap();
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).unwrap();
+    let (handle, ty) =
+        module.types.iter().find(|(_, t)| t.name.as_deref() == Some("LaoFrame")).expect("struct LaoFrame");
+    let naga::TypeInner::Struct { members, span } = &ty.inner else { panic!("LaoFrame is not a struct") };
+    assert_eq!(*span as usize, size_of::<LaoUniforms>(), "struct size");
+    assert_eq!(layouter[handle].size as usize, size_of::<LaoUniforms>());
+    let rust = lao_offsets!(
+        data_max,
+        grid_scale,
+        dims_x,
+        dims_y,
+        z0,
+        slices,
+        directions,
+        samples,
+        raw_round,
+        raw_scale,
+        lut_raw_min,
+        lut_scale,
+        lut_top,
+        inv_m,
+    );
+    let wgsl: Vec<(&str, usize)> = members
+        .iter()
+        .filter_map(|m| m.name.as_deref().filter(|n| !n.starts_with('_')).map(|n| (n, m.offset as usize)))
+        .collect();
+    assert_eq!(wgsl, rust, "WGSL members (left) and Rust fields (right) differ in name, order or offset");
+}
