@@ -299,6 +299,32 @@ fn gpu_matches_the_cpu_on_a_real_ct() {
     assert!(mean <= 0.015 && rms <= 0.03, "mean {mean}, rms {rms}, max {max}");
 }
 
+/// Empty-space skipping is exact: with it on (samples in fine bricks τ leaves inert add `t`
+/// without reading the voxels) and off, the volume is the same bit for bit, on the ao-scene and
+/// on a real CT (where most bricks are air), and skipping does skip (inert fraction printed;
+/// asserted > 0.1).
+#[test]
+fn empty_space_skipping_is_exact() {
+    let test = "empty_space_skipping_is_exact";
+    let mut cases = vec![ao_scene(32)];
+    if let Some(path) = lumivol_io::testdata::shared_file("ct/CT_pitch.nii.gz", test) {
+        let vol = Arc::new(lumivol_io::load(&path, &Default::default()).unwrap());
+        let l = lut(&vol, &presets::auto(&vol.histogram(256)));
+        cases.push((vol, l));
+    }
+    for (vol, l) in cases {
+        let p = LaoParams { directions: 4, ..LaoParams::default() };
+        let Some(mut on) = skip_without_adapter(GpuLaoPass::new(vol.clone(), &l, p), test) else { return };
+        let mut off = GpuLaoPass::new(vol.clone(), &l, p).unwrap();
+        off.set_empty_space_skipping(false).unwrap();
+        on.add_directions(4, &NoProgress).unwrap();
+        off.add_directions(4, &NoProgress).unwrap();
+        println!("{}: inert fraction {:.3}", vol.name, on.inert_fraction());
+        assert!(on.inert_fraction() > 0.1, "{}", on.inert_fraction());
+        assert_eq!(on.volume().unwrap(), off.volume().unwrap(), "{}", vol.name);
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Incremental refinement, slabs, τ changes, cancellation
 // ---------------------------------------------------------------------------------------------

@@ -190,6 +190,9 @@ fn lao_uniforms_match_the_wgsl_struct_member_by_member() {
         lut_scale,
         lut_top,
         inv_m,
+        fine_x,
+        fine_y,
+        fine_z,
     );
     let wgsl: Vec<(&str, usize)> = members
         .iter()

@@ -1,8 +1,9 @@
 // Local ambient occlusion (Hernell, Ljung, Ynnerman, VG 2007; TECHNIQUES.md §3): a port of
 // lumivol-cpu's `illum/lao.rs` `reference_direction` (the per-voxel specification of one
-// direction's I_k) and its `trilinear` and `Tables::index`, with the same names and step
-// comments. One invocation per voxel of the LAO grid; each adds w_k·I_k of the batch's
-// directions to its running sum. lao.rs puts the generated prelude (LAO_WORKGROUP_*) first.
+// direction's I_k) and its `Tables::index` (`table_index`), with the same names and step
+// comments; its `trilinear` is cell_coords then interpolate here (as in sample.wgsl), so that a
+// sample in a brick τ leaves inert skips its voxels. One invocation per voxel of the LAO grid; each adds w_k·I_k of the batch's
+// directions to its running sum. lao.rs puts the generated prelude (LAO_WORKGROUP_*, LAO_FINE) first.
 //
 // I_k(x) = Σ_{m=0}^{M−1} (1/M)·(1 + c_{E,m})·Π_{i<m}(1 − α_i)           (Hernell eq. 1–2)
 // with sample i at data position x + (a + (i + ½)Δ)·v_k (v_k: the data-index displacement of one
@@ -36,6 +37,11 @@ struct LaoFrame {
     _pad1: f32,
     _pad2: f32,
     _pad3: f32,
+    // Fine bricks (BrickGrid::fine_dims) along x, y, z.
+    fine_x: u32,
+    fine_y: u32,
+    fine_z: u32,
+    _pad4: u32,
 }
 
 @group(0) @binding(0) var<uniform> lao: LaoFrame;
@@ -48,6 +54,9 @@ struct LaoFrame {
 @group(0) @binding(3) var<storage, read> steps: array<vec4<f32>>;
 // Σ_{k done} w_k·I_k for the slab's voxels, x fastest.
 @group(0) @binding(4) var<storage, read_write> sum: array<f32>;
+// One bit per fine brick (LAO_FINE³ cells), 32 per word: set where τ maps every value the
+// brick's cells can interpolate to B = G = 1 (no attenuation, no emission).
+@group(0) @binding(5) var<storage, read> inert_bits: array<u32>;
 
 // The raw value of voxel c: a unorm/snorm texel times its scale, rounded back to the integer
 // it was (exact); float texels as they are.
@@ -60,13 +69,24 @@ fn lerp(a: f32, b: f32, t: f32) -> f32 {
     return a + t * (b - a);
 }
 
-// The raw value at data position p (clamped into the box [0, n − 1]³) by trilinear
-// interpolation.
-fn trilinear(p: vec3<f32>) -> f32 {
+struct Cell {
+    c: vec3<u32>,
+    f: vec3<f32>,
+}
+
+// The cell holding data position p (clamped into the box [0, n − 1]³): its lower corner voxel
+// and the fraction.
+fn cell_coords(p: vec3<f32>) -> Cell {
     let top = lao.data_max.xyz;
     let x = clamp(p, vec3<f32>(0.0), top);
     let c = min(vec3<u32>(floor(x)), vec3<u32>(top) - vec3<u32>(1u));
-    let f = x - vec3<f32>(c);
+    return Cell(c, x - vec3<f32>(c));
+}
+
+// Trilinear interpolation inside the cell at its fraction, in the CPU's order of operations.
+fn interpolate(cell: Cell) -> f32 {
+    let c = cell.c;
+    let f = cell.f;
     let v000 = voxel(c);
     let v010 = voxel(c + vec3<u32>(0u, 1u, 0u));
     let v001 = voxel(c + vec3<u32>(0u, 0u, 1u));
@@ -79,6 +99,13 @@ fn trilinear(p: vec3<f32>) -> f32 {
     let l0 = lerp(lerp(v000, v010, f.y), lerp(v001, v011, f.y), f.z);
     let l1 = lerp(lerp(v100, v110, f.y), lerp(v101, v111, f.y), f.z);
     return lerp(l0, l1, f.x);
+}
+
+// True if the fine brick holding cell c is inert under τ (see inert_bits).
+fn inert(c: vec3<u32>) -> bool {
+    let b = c / LAO_FINE;
+    let i = b.x + lao.fine_x * (b.y + lao.fine_y * b.z);
+    return ((inert_bits[i >> 5u] >> (i & 31u)) & 1u) != 0u;
 }
 
 // Tables::index: the table entry of a raw value, the position clamped into the table, then
@@ -94,7 +121,14 @@ fn reference_direction(x: vec3<f32>, k: u32) -> f32 {
     var t = 1.0;
     let first = k * lao.samples;
     for (var i = 0u; i < lao.samples; i++) {
-        let e = table_index(trilinear(x + steps[first + i].xyz));
+        let cell = cell_coords(x + steps[first + i].xyz);
+        // Empty space: in an inert brick the table would give B = G = 1, so the term is t and
+        // t stays; the voxels are not read.
+        if inert(cell.c) {
+            s += t;
+            continue;
+        }
+        let e = table_index(interpolate(cell));
         let bg = tables[e];
         s += t * bg.y;
         t *= bg.x;
