@@ -419,9 +419,55 @@ fn cancellation_keeps_the_estimate() {
     assert_eq!(pass.volume().unwrap(), kept);
 }
 
+/// Voxel types other than u8 take other texture formats (i16 with negative values: R16Snorm or
+/// R32Float; f32: R32Float): the ao-scene mapped to i16 `4v − 500` and to f32 `v/255` agrees with
+/// the formula as the u8 one does (tolerances as above: max ≤ 2e-3, RMS ≤ 2e-5).
+#[test]
+fn other_voxel_types_match_the_formula() {
+    let src = phantom::ao_scene(24).unwrap();
+    let VoxelData::U8(v) = src.data() else { panic!("the ao-scene is u8") };
+    for data in [
+        VoxelData::I16(v.iter().map(|&x| 4 * x as i16 - 500).collect()),
+        VoxelData::F32(v.iter().map(|&x| x as f32 / 255.0).collect()),
+    ] {
+        let vol = Arc::new(Volume::new(src.dims(), data, src.geometry).unwrap());
+        let l = lut(&vol, &presets::auto(&vol.histogram(256)));
+        let p = LaoParams { resolution: Resolution::Full, ..LaoParams::default() };
+        for (d, _) in directions(2) {
+            let Some(g) = gpu_direction(&vol, &l, &p, d, "other_voxel_types_match_the_formula") else {
+                return;
+            };
+            let (max, rms, _) = diff(&g, &reference_direction(&vol, &l, &p, d).unwrap());
+            println!("{:?}: GPU − formula max {max:.2e}, RMS {rms:.2e}", vol.scalar_type());
+            assert!(max <= 2e-3 && rms <= 2e-5, "{:?}: max {max}, rms {rms}", vol.scalar_type());
+        }
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Bad input
 // ---------------------------------------------------------------------------------------------
+
+/// A volume one voxel wider than the device's largest 3D texture is refused with
+/// `VolumeTooLarge`, before anything is uploaded.
+#[test]
+fn a_volume_beyond_the_device_limits_is_refused() {
+    let (small, l) = ao_scene(8);
+    let p = LaoParams { directions: 1, radius: 4.0, samples: 4, ..LaoParams::default() };
+    let test = "a_volume_beyond_the_device_limits_is_refused";
+    let Some(pass) = skip_without_adapter(GpuLaoPass::new(small, &l, p), test) else { return };
+    let max = pass.volume_limits().max_texture_dimension_3d as usize;
+    drop(pass);
+    let vol = Arc::new(
+        Volume::new([max + 1, 2, 2], VoxelData::U8(vec![7; (max + 1) * 4]), Geometry::default()).unwrap(),
+    );
+    let l = lut(&vol, &tf(&[[0.0, 0.1]], &[]));
+    match GpuLaoPass::new(vol, &l, p) {
+        Err(GpuError::VolumeTooLarge { max: m, .. }) => assert_eq!(m as usize, max),
+        Err(e) => panic!("wrong error: {e}"),
+        Ok(_) => panic!("a {}-wide volume was accepted", max + 1),
+    }
+}
 
 /// Bad parameters, a flat volume, bad directions and an empty τ table are errors, found before
 /// any device is opened (so these run without an adapter too).

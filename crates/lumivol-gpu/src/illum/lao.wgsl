@@ -2,14 +2,15 @@
 // lumivol-cpu's `illum/lao.rs` `reference_direction` (the per-voxel specification of one
 // direction's I_k) and its `Tables::index` (`table_index`), with the same names and step
 // comments; its `trilinear` is cell_coords then interpolate here (as in sample.wgsl), so that a
-// sample in a brick τ leaves inert skips its voxels. One invocation per voxel of the LAO grid; each adds w_k·I_k of the batch's
-// directions to its running sum. lao.rs puts the generated prelude (LAO_WORKGROUP_*, LAO_FINE) first.
+// sample in a brick τ leaves inert skips its voxels. One invocation per voxel of the LAO grid;
+// each adds w_k·I_k of the batch's directions to its running sum. lao_shader.rs puts the
+// generated prelude (LAO_WORKGROUP_*, LAO_FINE) first.
 //
 // I_k(x) = Σ_{m=0}^{M−1} (1/M)·(1 + c_{E,m})·Π_{i<m}(1 − α_i)           (Hernell eq. 1–2)
 // with sample i at data position x + (a + (i + ½)Δ)·v_k (v_k: the data-index displacement of one
 // reference length along d_k), α_i = 1 − (1 − α_ref)^Δ from τ's table.
 
-// Mirrors `illum::lao::LaoUniforms` (src/illum/lao.rs). One per slab of z-slices of the LAO grid.
+// Mirrors `illum::lao::LaoUniforms` (src/illum/lao_shader.rs); one per slab of z-slices.
 struct LaoFrame {
     // n − 1 per data axis: the index box positions are clamped into.
     data_max: vec4<f32>,

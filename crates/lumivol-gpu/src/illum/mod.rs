@@ -10,3 +10,4 @@
 //! the layout the CPU pass produces.
 
 pub mod lao;
+mod lao_shader;
