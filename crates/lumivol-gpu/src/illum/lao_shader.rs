@@ -9,8 +9,9 @@ use lumivol_core::tf::{correct_opacity, TfLut};
 use lumivol_core::CoreError;
 use std::ops::Range;
 
-/// Invocations per workgroup along x, y, z of the LAO grid (4×4×4 voxels).
-pub const LAO_WORKGROUP: [u32; 3] = [4, 4, 4];
+/// Invocations per workgroup along x, y, z of the LAO grid: 8×8 voxels of one slice (on
+/// lavapipe 1.5–2× faster than 4×4×4, measured side by side with gpu_lao_bench).
+pub const LAO_WORKGROUP: [u32; 3] = [8, 8, 1];
 /// The `const` lines put before `lao.wgsl`: the constants Rust and WGSL share, written once here.
 pub fn prelude() -> String {
     let mut s =
