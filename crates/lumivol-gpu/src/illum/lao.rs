@@ -21,7 +21,8 @@
 //! each looked up in a table of `(B, G) = (1 − α_Δ, 1 + c_E)` built on the CPU as the CPU pass
 //! builds its own. Empty space is skipped exactly: a sample whose cell lies in a fine brick
 //! (`lumivol_core::grid`, 2³ cells) that τ maps to `B = G = 1` throughout adds `t` without
-//! reading the voxels, which is what the table would give ([`inert_bits`]). The
+//! reading the voxels, which is what the table would give (`inert_bits`; on lavapipe, which
+//! runs both sides of a branch, it gains nothing measurable; on real GPUs it is unmeasured). The
 //! sample offsets `(a + (i + ½)Δ)·v_k` (`v_k` the data-index displacement of one reference
 //! length along `d_k`) are computed in f64 on the CPU and uploaded per batch of directions. A
 //! running sum `Σ w_k I_k` stays on the GPU; [`GpuLaoPass::add_directions`] adds one batch of
