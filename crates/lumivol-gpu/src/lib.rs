@@ -58,6 +58,7 @@
 
 mod device;
 pub mod error;
+pub mod illum;
 pub mod raycast;
 pub mod uniforms;
 pub mod upload;
