@@ -1,8 +1,8 @@
 //! Benchmark of the CPU global light propagation pass (Hernell et al. 2008; TECHNIQUES.md §5;
 //! issue 5): the seed's table on our machine, the light-volume computation time for segment
 //! lengths 4, 8, 16, 32 and light volumes of 32³, 64³, 128³, 256³, beside Hernell's
-//! milliseconds (GeForce 8800 GTX-class GPU, 512³ data reduced 8.9:1, which includes their
-//! multiresolution decoding), and the error of each segment length against the full-resolution
+//! milliseconds (on their 2008 GPU, for a 512³ volume in a multiresolution representation
+//! reduced 8.9:1, at a 1024² viewport: not the same work, a point of reference), and the error of each segment length against the full-resolution
 //! shadow-ray reference (`glp::reference`) on a 64³ light grid.
 //!
 //! `cargo run --release -p lumivol-cpu --example glp_bench [VOLUME] [--tf FILE] [--threads N]

@@ -240,7 +240,7 @@ pub(crate) fn trilinear_grid<const C: usize>(values: &[f32], g: [usize; 3], p: D
 
 /// The cell of `p` clamped into a grid of `n` (each ≥ 2) and the fractions within it.
 #[inline]
-fn cell(n: [usize; 3], p: DVec3) -> ([usize; 3], [f32; 3]) {
+pub(crate) fn cell(n: [usize; 3], p: DVec3) -> ([usize; 3], [f32; 3]) {
     let mut c = [0usize; 3];
     let mut f = [0f32; 3];
     for a in 0..3 {
