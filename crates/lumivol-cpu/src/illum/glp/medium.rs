@@ -2,7 +2,7 @@
 //! τ, the rays toward a light (where they end), and trilinear interpolation in the light grid.
 
 use glam::{DMat3, DVec3};
-use lumivol_core::grid::{BrickGrid, Occupancy};
+use lumivol_core::grid::{BrickGrid, Occupancy, BRICK};
 use lumivol_core::illum::glp::{GlpLight, GlpParams, LightSource};
 use lumivol_core::tf::{correct_opacity, TfLut};
 use lumivol_core::{CoreError, Geometry, Result, Volume, Voxel};
@@ -138,6 +138,9 @@ pub(crate) struct Medium<'a, T> {
     lut: &'a TfLut,
     grid: BrickGrid,
     occupancy: Occupancy,
+    /// Summed-area table of the occupied coarse bricks: entry `(i, j, k)` (dims + 1 per axis)
+    /// counts the occupied bricks below `(i, j, k)`, so a box of bricks is tested in O(1).
+    occupied_sum: Vec<u32>,
 }
 
 impl<'a, T: Voxel> Medium<'a, T> {
@@ -147,7 +150,28 @@ impl<'a, T: Voxel> Medium<'a, T> {
         }
         let grid = BrickGrid::new(volume);
         let occupancy = grid.classify(lut);
-        Ok(Medium { data, n: volume.dims(), lut, grid, occupancy })
+        let occupied_sum = summed_area(&occupancy.coarse, grid.dims);
+        Ok(Medium { data, n: volume.dims(), lut, grid, occupancy, occupied_sum })
+    }
+
+    /// True if every trilinear sample in the box spanned by data positions `a` and `b` lies in
+    /// a coarse brick that τ maps to α = 0 (then any transmittance inside it is exactly 1).
+    #[inline]
+    pub fn box_is_clear(&self, a: DVec3, b: DVec3) -> bool {
+        let (lo, hi) = (a.min(b), a.max(b));
+        let brick = |v: f64, ax: usize| (v.clamp(0.0, (self.n[ax] - 2) as f64) as usize) / BRICK;
+        let l = [0, 1, 2].map(|ax| brick(lo[ax], ax));
+        let h = [0, 1, 2].map(|ax| brick(hi[ax], ax) + 1);
+        let d = self.grid.dims;
+        let at = |x: usize, y: usize, z: usize| -> i64 {
+            self.occupied_sum.get(x + (d[0] + 1) * (y + (d[1] + 1) * z)).map_or(1, |&v| v as i64)
+        };
+        let count = at(h[0], h[1], h[2]) - at(l[0], h[1], h[2]) - at(h[0], l[1], h[2]) - at(h[0], h[1], l[2])
+            + at(l[0], l[1], h[2])
+            + at(l[0], h[1], l[2])
+            + at(h[0], l[1], l[2])
+            - at(l[0], l[1], l[2]);
+        count == 0
     }
 
     /// `1 − α_Δ` per τ entry for samples `step` reference lengths apart.
@@ -182,7 +206,7 @@ impl<'a, T: Voxel> Medium<'a, T> {
     /// that a homogeneous medium gives `(1 − α_ref)^end` exactly.
     #[inline]
     pub fn transmittance(&self, x: DVec3, v: DVec3, end: f64, step: f64, table: &[f32]) -> f32 {
-        if end <= 0.0 {
+        if end <= 0.0 || self.box_is_clear(x, x + v * end) {
             return 1.0;
         }
         let full = ((end / step) * (1.0 + 1e-12)).floor();
@@ -199,6 +223,24 @@ impl<'a, T: Voxel> Medium<'a, T> {
         }
         t
     }
+}
+
+/// The summed-area table of `occupied` (x fastest over `d`): `(d + 1)` entries per axis.
+fn summed_area(occupied: &[bool], d: [usize; 3]) -> Vec<u32> {
+    let (sx, sy) = (d[0] + 1, (d[0] + 1) * (d[1] + 1));
+    let mut s = vec![0u32; sy * (d[2] + 1)];
+    for z in 0..d[2] {
+        for y in 0..d[1] {
+            for x in 0..d[0] {
+                let o = occupied.get(x + d[0] * (y + d[1] * z)).is_some_and(|&b| b) as u32;
+                let k = (x + 1) + sx * (y + 1) + sy * (z + 1);
+                // Inclusion–exclusion over the three lower neighbours.
+                s[k] = o + s[k - 1] + s[k - sx] + s[k - sy] - s[k - 1 - sx] - s[k - 1 - sy] - s[k - sx - sy]
+                    + s[k - 1 - sx - sy];
+            }
+        }
+    }
+    s
 }
 
 /// The raw value at data position `p` (clamped into the box) by trilinear interpolation.
