@@ -14,6 +14,7 @@
 //! light toward (0.5, −0.3, 0.8); `M = S·L` samples per segment (S = 1 by default: one sample
 //! per voxel). Times are the median of 3 runs for light grids up to 64³, one run above.
 
+use lumivol_core::grid::BrickGrid;
 use lumivol_core::illum::glp::{GlpLight, GlpParams};
 use lumivol_core::illum::Resolution;
 use lumivol_core::progress::NoProgress;
@@ -106,6 +107,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         tf.name,
         rayon::current_num_threads()
     );
+    let s = Instant::now();
+    let grid = BrickGrid::new(&vol);
+    println!(
+        "Brick grid (built once per volume, `glp::compute_with_grid`; `glp::compute` builds it each call): {:.0} ms\n",
+        s.elapsed().as_secs_f64() * 1e3
+    );
     let header: Vec<String> = sizes.iter().map(|s| format!("{s}³")).collect();
     println!("| segment length (voxels) | {} |", header.join(" | "));
     println!("|---|{}", "---|".repeat(sizes.len()));
@@ -117,7 +124,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let mut t = vec![];
             for _ in 0..reps {
                 let s = Instant::now();
-                let v = glp::compute(&vol, &lut, &p, &NoProgress)?;
+                let v = glp::compute_with_grid(&vol, &grid, &lut, &p, &NoProgress)?;
                 t.push(s.elapsed().as_secs_f64() * 1e3);
                 std::hint::black_box(v);
             }

@@ -510,8 +510,8 @@ fn global_ambient_stacks_ambient_and_light() {
 // Bad input, progress, determinism
 // ---------------------------------------------------------------------------------------------
 
-/// Invalid parameters, a volume one voxel thick and an empty lookup table are errors from both
-/// `compute` and `reference`, never panics.
+/// Invalid parameters, a volume one voxel thick, a brick grid of another volume and an empty
+/// lookup table are errors from both `compute` and `reference`, never panics.
 #[test]
 fn bad_input_is_an_error() {
     let vol = volume_f32([8, 8, 8], Geometry::default(), |x, _, _| x as f32);
@@ -531,6 +531,17 @@ fn bad_input_is_an_error() {
     let flat = volume_f32([8, 1, 8], Geometry::default(), |x, _, _| x as f32);
     let lf = lut(&flat, &tf(&[[0.0, 0.0], [7.0, 0.5]]));
     assert!(matches!(glp::compute(&flat, &lf, &good, &NoProgress), Err(CoreError::InvalidVolume(_))));
+    let other =
+        lumivol_core::grid::BrickGrid::new(&volume_f32([8, 8, 20], Geometry::default(), |x, _, _| x as f32));
+    assert!(matches!(
+        glp::compute_with_grid(&vol, &other, &l, &good, &NoProgress),
+        Err(CoreError::InvalidParameter(_))
+    ));
+    let own = lumivol_core::grid::BrickGrid::new(&vol);
+    assert_eq!(
+        glp::compute_with_grid(&vol, &own, &l, &good, &NoProgress).unwrap(),
+        glp::compute(&vol, &l, &good, &NoProgress).unwrap()
+    );
     let mut empty = l.clone();
     empty.rgba.clear();
     empty.emission.clear();

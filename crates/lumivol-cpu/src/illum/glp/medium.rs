@@ -2,7 +2,7 @@
 //! τ, the rays toward a light (where they end), and trilinear interpolation in the light grid.
 
 use glam::{DMat3, DVec3};
-use lumivol_core::grid::{BrickGrid, Occupancy, BRICK};
+use lumivol_core::grid::{BrickGrid, Occupancy, BRICK, FINE};
 use lumivol_core::illum::glp::{GlpLight, GlpParams, LightSource};
 use lumivol_core::tf::{correct_opacity, TfLut};
 use lumivol_core::{CoreError, Geometry, Result, Volume, Voxel};
@@ -136,7 +136,7 @@ pub(crate) struct Medium<'a, T> {
     pub data: &'a [T],
     pub n: [usize; 3],
     lut: &'a TfLut,
-    grid: BrickGrid,
+    grid: &'a BrickGrid,
     occupancy: Occupancy,
     /// Summed-area table of the occupied coarse bricks: entry `(i, j, k)` (dims + 1 per axis)
     /// counts the occupied bricks below `(i, j, k)`, so a box of bricks is tested in O(1).
@@ -144,11 +144,24 @@ pub(crate) struct Medium<'a, T> {
 }
 
 impl<'a, T: Voxel> Medium<'a, T> {
-    pub fn new(volume: &'a Volume, data: &'a [T], lut: &'a TfLut) -> Result<Medium<'a, T>> {
+    pub fn new(
+        volume: &'a Volume,
+        data: &'a [T],
+        lut: &'a TfLut,
+        grid: &'a BrickGrid,
+    ) -> Result<Medium<'a, T>> {
         if lut.rgba.is_empty() || lut.rgba.len() != lut.emission.len() {
             return Err(CoreError::InvalidTransferFunction("empty or inconsistent lookup table".into()));
         }
-        let grid = BrickGrid::new(volume);
+        let cells = volume.dims().map(|n| (n - 1).max(1));
+        if grid.fine_dims != cells.map(|c| c.div_ceil(FINE)) || grid.dims != cells.map(|c| c.div_ceil(BRICK))
+        {
+            return Err(CoreError::InvalidParameter(format!(
+                "the brick grid ({:?} bricks) was not built for this {:?} volume",
+                grid.dims,
+                volume.dims()
+            )));
+        }
         let occupancy = grid.classify(lut);
         let occupied_sum = summed_area(&occupancy.coarse, grid.dims);
         Ok(Medium { data, n: volume.dims(), lut, grid, occupancy, occupied_sum })

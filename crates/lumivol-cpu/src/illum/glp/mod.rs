@@ -34,6 +34,7 @@ pub(crate) mod scatter;
 pub use ambient::global_ambient;
 pub use lumivol_core::illum::glp::{GlpLight, GlpParams, GlpScattering, LightSource, DEPENDS};
 
+use lumivol_core::grid::BrickGrid;
 use lumivol_core::illum::IllumVolume;
 use lumivol_core::progress::{NoProgress, Progress};
 use lumivol_core::tf::TfLut;
@@ -60,12 +61,27 @@ pub fn compute(
     progress: &dyn Progress,
 ) -> Result<IllumVolume> {
     params.validate()?;
+    compute_with_grid(volume, &BrickGrid::new(volume), lut, params, progress)
+}
+
+/// [`compute`] with the volume's brick grid ([`BrickGrid::new`], which depends on the data
+/// only) built once by the caller: building it costs about as much as a whole 32³ light volume
+/// of a 256³ volume, and the renderer keeps one anyway. Errors as [`compute`], and
+/// [`CoreError::InvalidParameter`] for a grid built for other dimensions.
+pub fn compute_with_grid(
+    volume: &Volume,
+    grid: &BrickGrid,
+    lut: &TfLut,
+    params: &GlpParams,
+    progress: &dyn Progress,
+) -> Result<IllumVolume> {
+    params.validate()?;
     let grids = Grids::new(volume, params)?;
     let lights: Vec<Light> = params.lights.iter().map(|l| Light::new(&grids, l)).collect();
     let units = grids.g[2] * (2 * lights.len() + params.scattering.is_some() as usize);
     progress.start("glp", units as u64);
     let r = with_voxels!(volume.data(), v => {
-        let medium = Medium::new(volume, v.as_slice(), lut);
+        let medium = Medium::new(volume, v.as_slice(), lut, grid);
         medium.and_then(|m| run(&m, &grids, &lights, params, progress))
     });
     progress.finish();
@@ -101,8 +117,9 @@ pub fn reference(volume: &Volume, lut: &TfLut, params: &GlpParams) -> Result<Ill
     params.validate()?;
     let grids = Grids::new(volume, params)?;
     let lights: Vec<Light> = params.lights.iter().map(|l| Light::new(&grids, l)).collect();
+    let grid = BrickGrid::new(volume);
     with_voxels!(volume.data(), v => {
-        let medium = Medium::new(volume, v.as_slice(), lut)?;
+        let medium = Medium::new(volume, v.as_slice(), lut, &grid)?;
         let step = REFERENCE_STEP;
         let table = medium.table(step);
         let [g0, g1, _] = grids.g;
