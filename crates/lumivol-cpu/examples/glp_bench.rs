@@ -1,8 +1,8 @@
 //! Benchmark of the CPU global light propagation pass (Hernell et al. 2008; TECHNIQUES.md §5;
 //! issue 5): the seed's table on our machine, the light-volume computation time for segment
 //! lengths 4, 8, 16, 32 and light volumes of 32³, 64³, 128³, 256³, beside Hernell's
-//! milliseconds (GeForce 8800 GTX-class GPU, 512³ data reduced 8.9:1, which includes their
-//! multiresolution decoding), and the error of each segment length against the full-resolution
+//! milliseconds (on their 2008 GPU, for a 512³ volume in a multiresolution representation
+//! reduced 8.9:1, at a 1024² viewport: not the same work, a point of reference), and the error of each segment length against the full-resolution
 //! shadow-ray reference (`glp::reference`) on a 64³ light grid.
 //!
 //! `cargo run --release -p lumivol-cpu --example glp_bench [VOLUME] [--tf FILE] [--threads N]
@@ -14,6 +14,7 @@
 //! light toward (0.5, −0.3, 0.8); `M = S·L` samples per segment (S = 1 by default: one sample
 //! per voxel). Times are the median of 3 runs for light grids up to 64³, one run above.
 
+use lumivol_core::grid::BrickGrid;
 use lumivol_core::illum::glp::{GlpLight, GlpParams};
 use lumivol_core::illum::Resolution;
 use lumivol_core::progress::NoProgress;
@@ -106,6 +107,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         tf.name,
         rayon::current_num_threads()
     );
+    let s = Instant::now();
+    let grid = BrickGrid::new(&vol);
+    println!(
+        "Brick grid (built once per volume, `glp::compute_with_grid`; `glp::compute` builds it each call): {:.0} ms\n",
+        s.elapsed().as_secs_f64() * 1e3
+    );
     let header: Vec<String> = sizes.iter().map(|s| format!("{s}³")).collect();
     println!("| segment length (voxels) | {} |", header.join(" | "));
     println!("|---|{}", "---|".repeat(sizes.len()));
@@ -117,7 +124,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let mut t = vec![];
             for _ in 0..reps {
                 let s = Instant::now();
-                let v = glp::compute(&vol, &lut, &p, &NoProgress)?;
+                let v = glp::compute_with_grid(&vol, &grid, &lut, &p, &NoProgress)?;
                 t.push(s.elapsed().as_secs_f64() * 1e3);
                 std::hint::black_box(v);
             }

@@ -2,7 +2,7 @@
 //! τ, the rays toward a light (where they end), and trilinear interpolation in the light grid.
 
 use glam::{DMat3, DVec3};
-use lumivol_core::grid::{BrickGrid, Occupancy};
+use lumivol_core::grid::{BrickGrid, Occupancy, BRICK, FINE};
 use lumivol_core::illum::glp::{GlpLight, GlpParams, LightSource};
 use lumivol_core::tf::{correct_opacity, TfLut};
 use lumivol_core::{CoreError, Geometry, Result, Volume, Voxel};
@@ -136,18 +136,55 @@ pub(crate) struct Medium<'a, T> {
     pub data: &'a [T],
     pub n: [usize; 3],
     lut: &'a TfLut,
-    grid: BrickGrid,
+    grid: &'a BrickGrid,
     occupancy: Occupancy,
+    /// Summed-area table of the occupied coarse bricks: entry `(i, j, k)` (dims + 1 per axis)
+    /// counts the occupied bricks below `(i, j, k)`, so a box of bricks is tested in O(1).
+    occupied_sum: Vec<u32>,
 }
 
 impl<'a, T: Voxel> Medium<'a, T> {
-    pub fn new(volume: &'a Volume, data: &'a [T], lut: &'a TfLut) -> Result<Medium<'a, T>> {
+    pub fn new(
+        volume: &'a Volume,
+        data: &'a [T],
+        lut: &'a TfLut,
+        grid: &'a BrickGrid,
+    ) -> Result<Medium<'a, T>> {
         if lut.rgba.is_empty() || lut.rgba.len() != lut.emission.len() {
             return Err(CoreError::InvalidTransferFunction("empty or inconsistent lookup table".into()));
         }
-        let grid = BrickGrid::new(volume);
+        let cells = volume.dims().map(|n| (n - 1).max(1));
+        if grid.fine_dims != cells.map(|c| c.div_ceil(FINE)) || grid.dims != cells.map(|c| c.div_ceil(BRICK))
+        {
+            return Err(CoreError::InvalidParameter(format!(
+                "the brick grid ({:?} bricks) was not built for this {:?} volume",
+                grid.dims,
+                volume.dims()
+            )));
+        }
         let occupancy = grid.classify(lut);
-        Ok(Medium { data, n: volume.dims(), lut, grid, occupancy })
+        let occupied_sum = summed_area(&occupancy.coarse, grid.dims);
+        Ok(Medium { data, n: volume.dims(), lut, grid, occupancy, occupied_sum })
+    }
+
+    /// True if every trilinear sample in the box spanned by data positions `a` and `b` lies in
+    /// a coarse brick that τ maps to α = 0 (then any transmittance inside it is exactly 1).
+    #[inline]
+    pub fn box_is_clear(&self, a: DVec3, b: DVec3) -> bool {
+        let (lo, hi) = (a.min(b), a.max(b));
+        let brick = |v: f64, ax: usize| (v.clamp(0.0, (self.n[ax] - 2) as f64) as usize) / BRICK;
+        let l = [brick(lo.x, 0), brick(lo.y, 1), brick(lo.z, 2)];
+        let h = [brick(hi.x, 0) + 1, brick(hi.y, 1) + 1, brick(hi.z, 2) + 1];
+        let d = self.grid.dims;
+        let at = |x: usize, y: usize, z: usize| -> i64 {
+            self.occupied_sum.get(x + (d[0] + 1) * (y + (d[1] + 1) * z)).map_or(1, |&v| v as i64)
+        };
+        let count = at(h[0], h[1], h[2]) - at(l[0], h[1], h[2]) - at(h[0], l[1], h[2]) - at(h[0], h[1], l[2])
+            + at(l[0], l[1], h[2])
+            + at(l[0], h[1], l[2])
+            + at(h[0], l[1], l[2])
+            - at(l[0], l[1], l[2]);
+        count == 0
     }
 
     /// `1 − α_Δ` per τ entry for samples `step` reference lengths apart.
@@ -159,7 +196,13 @@ impl<'a, T: Voxel> Medium<'a, T> {
     /// every value the sample's fine brick holds (then `1 − α = 1` without reconstructing it).
     #[inline]
     pub fn entry(&self, p: DVec3) -> Option<usize> {
-        let c = [0, 1, 2].map(|a| p[a].clamp(0.0, (self.n[a] - 2) as f64) as u32);
+        // Written out per axis: `[0, 1, 2].map(…)` is not inlined here and costs 12 % of the pass.
+        let n = self.n;
+        let c = [
+            p.x.clamp(0.0, (n[0] - 2) as f64) as u32,
+            p.y.clamp(0.0, (n[1] - 2) as f64) as u32,
+            p.z.clamp(0.0, (n[2] - 2) as f64) as u32,
+        ];
         if !self.occupancy.fine_occupied(self.grid.fine_of_cell(c)) {
             return None;
         }
@@ -182,7 +225,7 @@ impl<'a, T: Voxel> Medium<'a, T> {
     /// that a homogeneous medium gives `(1 − α_ref)^end` exactly.
     #[inline]
     pub fn transmittance(&self, x: DVec3, v: DVec3, end: f64, step: f64, table: &[f32]) -> f32 {
-        if end <= 0.0 {
+        if end <= 0.0 || self.box_is_clear(x, x + v * end) {
             return 1.0;
         }
         let full = ((end / step) * (1.0 + 1e-12)).floor();
@@ -199,6 +242,24 @@ impl<'a, T: Voxel> Medium<'a, T> {
         }
         t
     }
+}
+
+/// The summed-area table of `occupied` (x fastest over `d`): `(d + 1)` entries per axis.
+fn summed_area(occupied: &[bool], d: [usize; 3]) -> Vec<u32> {
+    let (sx, sy) = (d[0] + 1, (d[0] + 1) * (d[1] + 1));
+    let mut s = vec![0u32; sy * (d[2] + 1)];
+    for z in 0..d[2] {
+        for y in 0..d[1] {
+            for x in 0..d[0] {
+                let o = occupied.get(x + d[0] * (y + d[1] * z)).is_some_and(|&b| b) as u32;
+                let k = (x + 1) + sx * (y + 1) + sy * (z + 1);
+                // Inclusion–exclusion over the three lower neighbours.
+                s[k] = o + s[k - 1] + s[k - sx] + s[k - sy] - s[k - 1 - sx] - s[k - 1 - sy] - s[k - sx - sy]
+                    + s[k - 1 - sx - sy];
+            }
+        }
+    }
+    s
 }
 
 /// The raw value at data position `p` (clamped into the box) by trilinear interpolation.
@@ -240,7 +301,7 @@ pub(crate) fn trilinear_grid<const C: usize>(values: &[f32], g: [usize; 3], p: D
 
 /// The cell of `p` clamped into a grid of `n` (each ≥ 2) and the fractions within it.
 #[inline]
-fn cell(n: [usize; 3], p: DVec3) -> ([usize; 3], [f32; 3]) {
+pub(crate) fn cell(n: [usize; 3], p: DVec3) -> ([usize; 3], [f32; 3]) {
     let mut c = [0usize; 3];
     let mut f = [0f32; 3];
     for a in 0..3 {
