@@ -109,6 +109,10 @@ pub struct LaoArgs {
     /// LAO: ignore the transfer function's emission (no light from luminous tissue).
     #[arg(long)]
     pub no_emission: bool,
+    /// LAO: where the pass runs: auto (a hardware GPU when wgpu finds one, else the CPU's
+    /// line sweep, which beats a software GPU by far), cpu or gpu (any adapter).
+    #[arg(long, value_enum, default_value = "auto")]
+    pub lao_backend: BackendArg,
 }
 
 /// Rendering mode.

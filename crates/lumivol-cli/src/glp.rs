@@ -105,6 +105,7 @@ pub fn global_ambient(
             vol,
             tf,
             &crate::illum::lao_params(lao),
+            lao.lao_backend,
             &crate::progress::Bar::new(),
         )?)
     };

@@ -1,7 +1,9 @@
 //! Illumination passes from the command line: their parameters from the flags, the passes with
 //! a progress bar, and `lumivol illum lao|vicinity`, which write the volume as NRRD.
 
-use crate::args::{IllumLaoArgs, IllumOutArgs, IllumVicinityArgs, LaoArgs, ResolutionArg, VicinityArgs};
+use crate::args::{
+    BackendArg, IllumLaoArgs, IllumOutArgs, IllumVicinityArgs, LaoArgs, ResolutionArg, VicinityArgs,
+};
 use crate::input;
 use anyhow::{Context, Result};
 use lumivol_core::illum::lao::LaoParams;
@@ -31,15 +33,25 @@ pub fn lao_params(a: &LaoArgs) -> LaoParams {
 }
 
 /// Computes the LAO volume of `vol` under `tf` (baked as the renderer bakes it), all K
-/// directions, reporting to `progress`.
+/// directions, reporting to `progress`, on the backend `--lao-backend` names (the CPU's
+/// sweep or the GPU pass: the same volume within the GPU tests' tolerance).
 pub fn compute_lao(
     vol: &Arc<Volume>,
     tf: &TransferFunction,
     params: &LaoParams,
+    backend: BackendArg,
     progress: &dyn Progress,
 ) -> Result<IllumVolume> {
     params.validate().context("LAO")?;
     let lut = TfLut::for_volume(tf, vol)?;
+    let gpu = match backend {
+        BackendArg::Cpu => false,
+        BackendArg::Gpu => true,
+        BackendArg::Auto => matches!(lumivol_gpu::probe(), Ok((_, false))),
+    };
+    if gpu {
+        return Ok(lumivol_gpu::illum::lao::compute(vol.clone(), &lut, params, progress).context("GPU LAO")?);
+    }
     Ok(lumivol_cpu::illum::lao::compute(vol.clone(), &lut, params, progress)?)
 }
 
@@ -56,7 +68,7 @@ pub fn run_lao(a: &IllumLaoArgs) -> Result<()> {
     let vol = Arc::new(input::load(&a.input)?);
     let tf = input::transfer_function(&a.tf, &a.input, &vol)?;
     let t = Instant::now();
-    let lao = compute_lao(&vol, &tf, &params, &crate::progress::Bar::new())?;
+    let lao = compute_lao(&vol, &tf, &params, a.lao.lao_backend, &crate::progress::Bar::new())?;
     let what = format!("LAO of {} directions", params.directions);
     let extra = serde_json::json!({
         "directions": params.directions,

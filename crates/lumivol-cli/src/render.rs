@@ -124,7 +124,13 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     let mut illum_ms = 0.0;
     if lao && params.mode != Mode::Mip {
         let t = Instant::now();
-        let illum = crate::illum::compute_lao(&vol, &tf, &lao_params, &crate::progress::Bar::new())?;
+        let illum = crate::illum::compute_lao(
+            &vol,
+            &tf,
+            &lao_params,
+            a.lao.lao_backend,
+            &crate::progress::Bar::new(),
+        )?;
         backend.renderer().set_illumination(Some(Arc::new(illum)))?;
         illum_ms = t.elapsed().as_secs_f64() * 1e3;
     }

@@ -244,3 +244,40 @@ fn illum_dao_caches_and_writes_nrrd() {
     assert!(!out.status.success());
     assert!(text(&out.stderr).starts_with("error:"), "{}", text(&out.stderr));
 }
+
+/// `illum lao --lao-backend gpu` runs the GPU pass (lavapipe under CI) and gives the CPU's
+/// volume within the GPU tests' tolerance (the GPU evaluates the per-voxel formula, the CPU
+/// its line sweep: mean difference ≤ 0.01 measured 0.004 on the ao-scene, see gpu_lao.rs).
+#[test]
+fn illum_lao_on_the_gpu_agrees_with_the_cpu() {
+    let dir = tempfile::tempdir().unwrap();
+    let (c, g) = (dir.path().join("c.nrrd"), dir.path().join("g.nrrd"));
+    let base = [
+        "illum",
+        "lao",
+        "--builtin",
+        "ao-scene",
+        "--builtin-size",
+        "24",
+        "--lao-directions",
+        "8",
+        "--lao-resolution",
+        "full",
+    ];
+    let out = lumivol(&[&base[..], &["--lao-backend", "cpu", "--out", c.to_str().unwrap()][..]].concat());
+    assert_success(&out, "illum lao --lao-backend cpu");
+    let out = lumivol(&[&base[..], &["--lao-backend", "gpu", "--out", g.to_str().unwrap()][..]].concat());
+    if !out.status.success() && std::env::var_os("CI").is_none() && text(&out.stderr).contains("adapter") {
+        eprintln!("SKIPPED (no GPU adapter): {}", text(&out.stderr));
+        return;
+    }
+    assert_success(&out, "illum lao --lao-backend gpu");
+    let read = |p: &Path| match lumivol_io::load(p, &Default::default()).unwrap().data() {
+        lumivol_core::VoxelData::F32(v) => v.clone(),
+        _ => panic!("not f32"),
+    };
+    let (a, b) = (read(&c), read(&g));
+    let mean = a.iter().zip(&b).map(|(x, y)| (x - y).abs() as f64).sum::<f64>() / a.len() as f64;
+    println!("LAO CPU sweep vs GPU pass: mean |Δ| = {mean:.4}");
+    assert!(mean < 0.02, "mean difference {mean}");
+}

@@ -34,8 +34,8 @@ pub enum BackendChoice {
     Auto,
     /// The CPU reference path only.
     Cpu,
-    /// The GPU on any adapter wgpu finds, a software one too (an error without any); frames
-    /// the GPU cannot draw (LAO shading) still go to the CPU.
+    /// The GPU on any adapter wgpu finds, a software one too (an error without any); a frame
+    /// the GPU refuses (an illumination volume over its storage limit) goes to the CPU.
     Gpu,
 }
 
@@ -144,7 +144,8 @@ impl FrameRenderer {
             if needs_illum && g.illum_gen != illum_gen {
                 match g.r.set_illumination(illum) {
                     Ok(()) => g.illum_gen = illum_gen,
-                    // This GPU backend samples no illumination volumes: the CPU draws those.
+                    // The GPU refused the volume (e.g. over its storage-binding limit): the CPU
+                    // draws those frames.
                     Err(_) => {
                         self.gpu_takes_illum = false;
                         usable = false;

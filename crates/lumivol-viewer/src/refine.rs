@@ -73,6 +73,9 @@ pub struct Refiner {
     key: Option<LaoKey>,
     progress: (usize, usize),
     failed: Option<String>,
+    /// The newest estimate received for `key` (so that a refinement finished before anyone
+    /// waited is still seen as finished).
+    last: Option<Update>,
 }
 
 impl Refiner {
@@ -85,7 +88,16 @@ impl Refiner {
             .name("lumivol-lao-refine".into())
             .spawn(move || worker(job_rx, report_tx, budget, wake))
             .ok();
-        Refiner { tx: Some(tx), rx, thread, cancel: None, key: None, progress: (0, 0), failed: None }
+        Refiner {
+            tx: Some(tx),
+            rx,
+            thread,
+            cancel: None,
+            key: None,
+            progress: (0, 0),
+            failed: None,
+            last: None,
+        }
     }
 
     /// Starts refining the LAO volume of `volume` under `tf` with `key.params`, cancelling the
@@ -106,6 +118,7 @@ impl Refiner {
         self.key = Some(key);
         self.progress = (0, key.params.directions);
         self.failed = None;
+        self.last = None;
         let sent =
             self.tx.as_ref().map(|tx| tx.send(Job { key, volume, lut, cancel }).is_ok()).unwrap_or(false);
         if !sent {
@@ -142,6 +155,7 @@ impl Refiner {
             match self.rx.try_recv() {
                 Ok(Report::Update(u)) if Some(u.key) == self.key => {
                     self.progress = (u.done, u.total);
+                    self.last = Some(u.clone());
                     newest = Some(u);
                 }
                 Ok(Report::Failed { key, message }) if Some(key) == self.key => self.failed = Some(message),
@@ -154,11 +168,15 @@ impl Refiner {
     /// Waits (up to `timeout`) until the current refinement is complete, returning its last
     /// estimate: for tests, benchmarks and `lumivol render --scene` style use.
     pub fn wait_complete(&mut self, timeout: Duration) -> Option<Update> {
+        if let Some(u) = self.last.as_ref().filter(|u| u.done == u.total && Some(u.key) == self.key) {
+            return Some(u.clone());
+        }
         let t0 = Instant::now();
         while t0.elapsed() < timeout {
             match self.rx.recv_timeout(Duration::from_millis(50)) {
                 Ok(Report::Update(u)) if Some(u.key) == self.key => {
                     self.progress = (u.done, u.total);
+                    self.last = Some(u.clone());
                     if u.done == u.total {
                         return Some(u);
                     }

@@ -88,6 +88,10 @@ fn the_first_estimate_is_at_once_and_a_restart_drops_the_old_key() {
     }
     let last = r.wait_complete(Duration::from_secs(120)).expect("refinement did not complete");
     assert_eq!((last.key, last.done), (k2, 12));
+    // A refinement that finished before anyone waits (or that a poll already drained) is seen
+    // as finished at once.
+    let again = r.wait_complete(Duration::from_millis(1)).expect("a finished refinement is finished");
+    assert_eq!((again.key, again.done), (k2, 12));
     // Bad parameters are refused before the thread sees them.
     let bad = LaoKey { params: LaoParams { directions: 0, ..p }, ..k2 };
     assert!(r.restart(bad, vol, &tf).is_err());
@@ -117,7 +121,7 @@ fn the_frame_renderer_draws_what_the_renderers_draw() {
     let want = direct.render(&cam, &lp, &NoProgress).unwrap();
     f.set_illumination(Some(lao.clone()));
     assert_eq!(f.render(&cam, &lp).unwrap().0, want);
-    // Any GPU (lavapipe too): Phong there, LAO frames fall back to the CPU (the GPU has none).
+    // Any GPU (lavapipe too): LAO frames render there too, sampling the same LAO volume.
     let mut gpu = match FrameRenderer::new(vol.clone(), BackendChoice::Gpu) {
         Ok(g) => g,
         Err(e) => {
@@ -128,8 +132,15 @@ fn the_frame_renderer_draws_what_the_renderers_draw() {
     gpu.set_transfer_function(tf.clone());
     gpu.set_illumination(Some(lao));
     let (img, name) = gpu.render(&cam, &lp).unwrap();
-    assert_eq!(img, want, "LAO frames fall back to the CPU ({name})");
-    assert!(name.starts_with("cpu"), "{name}");
+    assert!(name.starts_with("gpu"), "LAO frames go to the GPU: {name}");
+    let worst = img
+        .pixels
+        .iter()
+        .zip(&want.pixels)
+        .flat_map(|(a, b)| (0..4).map(move |c| (a[c] - b[c]).abs()))
+        .fold(0f32, f32::max);
+    // lumivol-gpu's illum_shading.rs measures 4.6e-4 on such scenes (float rounding of rays).
+    assert!(worst < 2e-3, "GPU LAO frame off the CPU's by {worst}");
     // Unshaded: the GPU's own accuracy (gradients on plateaus) is cpu_vs_gpu.rs's business;
     // here what matters is that the frame went to the GPU and shows the same volume.
     let params = RenderParams { shading: Shading::None, ..params };
