@@ -50,7 +50,7 @@ pub fn compute_lao(
         BackendArg::Auto => matches!(lumivol_gpu::probe(), Ok((_, false))),
     };
     if gpu {
-        return Ok(lumivol_gpu::illum::lao::compute(vol.clone(), &lut, params, progress).context("GPU LAO")?);
+        return lumivol_gpu::illum::lao::compute(vol.clone(), &lut, params, progress).context("GPU LAO");
     }
     Ok(lumivol_cpu::illum::lao::compute(vol.clone(), &lut, params, progress)?)
 }
