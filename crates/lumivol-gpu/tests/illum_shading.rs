@@ -212,3 +212,28 @@ fn lao_and_vicinity_volumes_render_alike_on_both_backends() {
         assert!(d.psnr >= 90.0 && d.max < 2e-3, "{what} {shading:?}: {d:?}");
     }
 }
+
+/// A real DAO volume (the CPU preprocessing and per-τ modulation) rendered by both backends.
+#[test]
+fn dao_volume_renders_alike_on_both_backends() {
+    use lumivol_core::illum::dao::DaoParams;
+    use lumivol_core::tf::TfLut;
+    let (vol, t, cam) = scene();
+    let Some(mut gpu) = gpu_renderer(&vol, "dao_volume") else { return };
+    let mut cpu = CpuRenderer::new(vol.clone()).unwrap();
+    cpu.set_transfer_function(&t).unwrap();
+    gpu.set_transfer_function(&t).unwrap();
+    let p = DaoParams { radius: 4.0, code_words: 64, ..DaoParams::default() };
+    let pre = lumivol_cpu::illum::dao::precompute(&vol, &p, &NoProgress).unwrap();
+    let dao = Arc::new(pre.ambient_volume(&TfLut::for_volume(&t, &vol).unwrap()).unwrap());
+    assert_eq!(dao.channels, 3);
+    cpu.set_illumination(Some(dao.clone())).unwrap();
+    gpu.set_illumination(Some(dao)).unwrap();
+    for mode in [Mode::Dvr, Mode::Iso] {
+        let p = params(mode, Shading::Dao);
+        let d = diff(&render(&mut cpu, &cam, &p), &render(&mut gpu, &cam, &p));
+        println!("DAO {mode:?}: CPU vs GPU {d:?}");
+        // As the other illumination volumes: ≥ 90 dB, max 2e-3 (float rounding of the rays).
+        assert!(d.psnr >= 90.0 && d.max < 2e-3, "DAO {mode:?}: {d:?}");
+    }
+}
