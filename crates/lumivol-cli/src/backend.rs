@@ -60,6 +60,31 @@ impl Backend {
         }
     }
 
+    /// Gives the renderer its illumination volume. When `auto` chose the GPU and the GPU
+    /// refuses the volume (over its storage-binding limit), the CPU takes over with τ
+    /// `tf`, and `why` says so; with an explicit `--backend gpu` the refusal is the error.
+    pub fn set_illumination(
+        &mut self,
+        choice: BackendArg,
+        vol: &Arc<Volume>,
+        tf: &lumivol_core::TransferFunction,
+        illum: Arc<lumivol_core::illum::IllumVolume>,
+        why: &mut Option<String>,
+    ) -> Result<()> {
+        match self.renderer().set_illumination(Some(illum.clone())) {
+            Ok(()) => Ok(()),
+            Err(e) if choice == BackendArg::Auto && matches!(self, Backend::Gpu(_)) => {
+                let mut cpu = CpuRenderer::new(vol.clone())?;
+                cpu.set_transfer_function(tf)?;
+                cpu.set_illumination(Some(illum))?;
+                *why = Some(format!("auto chose the CPU: the GPU refused the illumination volume ({e})"));
+                *self = Backend::Cpu(cpu);
+                Ok(())
+            }
+            Err(e) => Err(e.into()),
+        }
+    }
+
     /// Reconstructed samples of the last frame (CPU only).
     pub fn samples(&self) -> Option<u64> {
         match self {

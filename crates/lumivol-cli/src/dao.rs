@@ -49,7 +49,8 @@ fn cache_path(a: &DaoArgs, vol: &Volume, p: &DaoParams) -> Option<PathBuf> {
     let dir = base.join("lumivol");
     std::fs::create_dir_all(&dir).ok()?;
     let name = format!(
-        "dao-{:016x}-r{}-b{}-j{}-m{}-f{:?}.dao",
+        "dao-v{}-{:016x}-r{}-b{}-j{}-m{}-f{:?}.dao",
+        lumivol_core::illum::dao::CACHE_VERSION,
         data_checksum(vol),
         p.radius,
         p.bits,
@@ -67,7 +68,10 @@ pub fn precompute(vol: &Arc<Volume>, a: &DaoArgs) -> Result<(DaoPrecomp, bool, O
     let bar = crate::progress::Bar::new();
     match cache_path(a, vol, &p) {
         Some(path) => {
-            let (pre, cached) = DaoPrecomp::load_or_compute(&path, vol, &p, &bar)
+            let warn = |e: &lumivol_cpu::illum::dao::DaoCacheError| {
+                eprintln!("warning: DAO cache: {e}; computing it again");
+            };
+            let (pre, cached) = DaoPrecomp::load_or_compute(&path, vol, &p, &bar, &warn)
                 .with_context(|| format!("DAO cache {}", path.display()))?;
             Ok((pre, cached, Some(path)))
         }
@@ -77,9 +81,7 @@ pub fn precompute(vol: &Arc<Volume>, a: &DaoArgs) -> Result<(DaoPrecomp, bool, O
 
 /// Runs `lumivol illum dao`.
 pub fn run(a: &IllumDaoArgs) -> Result<()> {
-    if let Some(n) = a.out.threads {
-        rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("--threads")?;
-    }
+    crate::illum::threads(&a.out)?;
     let p = params(&a.dao)?;
     let vol = Arc::new(input::load(&a.input)?);
     let tf = input::transfer_function(&a.tf, &a.input, &vol)?;

@@ -116,9 +116,7 @@ pub fn global_ambient(
 
 /// Runs `lumivol illum glp`.
 pub fn run(a: &IllumGlpArgs) -> Result<()> {
-    if let Some(n) = a.out.threads {
-        rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("--threads")?;
-    }
+    crate::illum::threads(&a.out)?;
     let p = params(&a.glp)?;
     let vol = Arc::new(input::load(&a.input)?);
     let tf = input::transfer_function(&a.tf, &a.input, &vol)?;

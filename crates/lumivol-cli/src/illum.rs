@@ -11,7 +11,7 @@ use lumivol_core::illum::vicinity::VicinityParams;
 use lumivol_core::illum::{IllumVolume, Resolution};
 use lumivol_core::progress::Progress;
 use lumivol_core::tf::TfLut;
-use lumivol_core::{TransferFunction, Volume};
+use lumivol_core::{CoreError, TransferFunction, Volume};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -50,7 +50,17 @@ pub fn compute_lao(
         BackendArg::Auto => matches!(lumivol_gpu::probe(), Ok((_, false))),
     };
     if gpu {
-        return lumivol_gpu::illum::lao::compute(vol.clone(), &lut, params, progress).context("GPU LAO");
+        match lumivol_gpu::illum::lao::compute(vol.clone(), &lut, params, progress) {
+            Ok(v) => return Ok(v),
+            // auto: a GPU that cannot take the volume leaves the pass to the CPU.
+            Err(e)
+                if backend == BackendArg::Auto
+                    && !matches!(e, lumivol_gpu::GpuError::Core(CoreError::Cancelled)) =>
+            {
+                eprintln!("warning: the GPU LAO pass failed ({e}); computing it on the CPU");
+            }
+            Err(e) => return Err(e).context("GPU LAO"),
+        }
     }
     Ok(lumivol_cpu::illum::lao::compute(vol.clone(), &lut, params, progress)?)
 }
@@ -93,7 +103,7 @@ pub fn run_vicinity(a: &IllumVicinityArgs) -> Result<()> {
 }
 
 /// Sets the worker threads of `--threads`.
-fn threads(a: &IllumOutArgs) -> Result<()> {
+pub(crate) fn threads(a: &IllumOutArgs) -> Result<()> {
     if let Some(n) = a.threads {
         rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("--threads")?;
     }

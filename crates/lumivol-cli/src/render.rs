@@ -109,7 +109,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         return render_reference(a, &vol, &tf, &camera, &params, load_ms);
     }
     let t_pre = Instant::now();
-    let (mut backend, why) = crate::backend::Backend::open(a.backend, &vol)?;
+    let (mut backend, mut why) = crate::backend::Backend::open(a.backend, &vol)?;
     let renderer = backend.renderer();
     renderer.set_transfer_function(&tf)?;
     if let crate::backend::Backend::Cpu(cpu) = &mut backend {
@@ -131,7 +131,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             a.lao.lao_backend,
             &crate::progress::Bar::new(),
         )?;
-        backend.renderer().set_illumination(Some(Arc::new(illum)))?;
+        backend.set_illumination(a.backend, &vol, &tf, Arc::new(illum), &mut why)?;
         illum_ms = t.elapsed().as_secs_f64() * 1e3;
     }
 
@@ -143,7 +143,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         let t = Instant::now();
         let v = pre.ambient_volume(&TfLut::for_volume(&tf, &vol)?)?;
         let modulate_ms = t.elapsed().as_secs_f64() * 1e3;
-        backend.renderer().set_illumination(Some(Arc::new(v)))?;
+        backend.set_illumination(a.backend, &vol, &tf, Arc::new(v), &mut why)?;
         illum_ms = pre_ms + modulate_ms;
         dao_stats = Some(serde_json::json!({
             "cached": cached,
@@ -155,7 +155,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     let mut glp_ms = None;
     if params.shading == Shading::Glp && params.mode != Mode::Mip {
         let (v, light_ms, lao_ms) = crate::glp::global_ambient(&vol, &tf, &a.glp, &a.lao)?;
-        backend.renderer().set_illumination(Some(Arc::new(v)))?;
+        backend.set_illumination(a.backend, &vol, &tf, Arc::new(v), &mut why)?;
         glp_ms = Some(light_ms);
         illum_ms = light_ms + lao_ms;
     }
@@ -168,7 +168,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         vp.validate().context("vicinity")?;
         let t = Instant::now();
         let v = lumivol_cpu::illum::vicinity::compute(&vol, &vp, &crate::progress::Bar::new())?;
-        backend.renderer().set_illumination(Some(Arc::new(v)))?;
+        backend.set_illumination(a.backend, &vol, &tf, Arc::new(v), &mut why)?;
         illum_ms = t.elapsed().as_secs_f64() * 1e3;
     }
 

@@ -47,7 +47,8 @@ pub fn run(path: &Path, a: &RenderArgs) -> Result<()> {
             &vol,
             &scene.transfer_function,
             &scene.lao,
-            a.lao.lao_backend,
+            // The viewer refines LAO on the CPU: the same volume, so the same picture.
+            crate::args::BackendArg::Cpu,
             &crate::progress::Bar::new(),
         )?;
         backend.renderer().set_illumination(Some(Arc::new(illum)))?;

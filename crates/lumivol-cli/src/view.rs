@@ -19,7 +19,8 @@ pub struct ViewArgs {
     /// Edge length of the built-in volume in voxels.
     #[arg(long, default_value_t = 128)]
     pub builtin_size: usize,
-    /// The renderer: auto (the GPU when wgpu finds any adapter, else the CPU), cpu or gpu.
+    /// The renderer: auto (a hardware GPU when wgpu finds one, else the CPU), cpu or gpu (any
+    /// adapter, a software one too).
     #[arg(long, value_enum, default_value = "auto")]
     pub backend: crate::args::BackendArg,
 }

@@ -340,6 +340,10 @@ fn precompute_is_the_same_for_any_thread_count_and_cancels() {
 // The cache
 // ---------------------------------------------------------------------------------------------
 
+fn no_warning(e: &DaoCacheError) {
+    panic!("unexpected cache warning: {e}");
+}
+
 #[test]
 fn the_cache_round_trips_misses_on_changes_and_rejects_damage() {
     let dir = std::env::temp_dir().join(format!("lumivol-dao-test-{}", std::process::id()));
@@ -351,11 +355,11 @@ fn the_cache_round_trips_misses_on_changes_and_rejects_damage() {
     let params = small(3.0);
     let key = cache_key(&vol, &params).unwrap();
     assert!(DaoPrecomp::load(&path, &key).unwrap().is_none(), "no file: a miss");
-    let (pre, hit) = DaoPrecomp::load_or_compute(&path, &vol, &params, &NoProgress).unwrap();
+    let (pre, hit) = DaoPrecomp::load_or_compute(&path, &vol, &params, &NoProgress, &no_warning).unwrap();
     assert!(!hit);
     let back = DaoPrecomp::load(&path, &key).unwrap().expect("the same key: a hit");
     assert_eq!(back, pre);
-    let (again, hit) = DaoPrecomp::load_or_compute(&path, &vol, &params, &NoProgress).unwrap();
+    let (again, hit) = DaoPrecomp::load_or_compute(&path, &vol, &params, &NoProgress, &no_warning).unwrap();
     assert!(hit && again == pre);
     // β is not in the key.
     assert_eq!(cache_key(&vol, &DaoParams { bleeding: 0.3, ..params }).unwrap(), key);
@@ -398,7 +402,24 @@ fn the_cache_round_trips_misses_on_changes_and_rejects_damage() {
             Err(e @ DaoCacheError::Corrupt { .. }) => println!("{name}: {e}"),
             other => panic!("{name}: {other:?}"),
         }
+        // load_or_compute warns, computes again and replaces the damaged file.
+        let warned = std::cell::Cell::new(0);
+        let (p, hit) = DaoPrecomp::load_or_compute(&path, &vol, &params, &NoProgress, &|e| {
+            assert!(matches!(e, DaoCacheError::Corrupt { .. }), "{name}: {e}");
+            warned.set(warned.get() + 1);
+        })
+        .unwrap();
+        assert!(!hit && p == pre && warned.get() == 1, "{name}");
+        assert_eq!(DaoPrecomp::load(&path, &key).unwrap().as_ref(), Some(&pre), "{name}: replaced");
     }
+    // A cache that cannot be written: a warning, and the result all the same.
+    let unwritable = dir.join("no-such-folder").join("ct.dao");
+    let warned = std::cell::Cell::new(0);
+    let (p, hit) = DaoPrecomp::load_or_compute(&unwritable, &vol, &params, &NoProgress, &|_| {
+        warned.set(warned.get() + 1)
+    })
+    .unwrap();
+    assert!(!hit && p == pre && warned.get() == 1);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

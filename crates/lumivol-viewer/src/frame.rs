@@ -124,6 +124,9 @@ impl FrameRenderer {
     pub fn set_illumination(&mut self, illum: Option<Arc<IllumVolume>>) {
         self.illum = illum;
         self.illum_gen += 1;
+        // A new volume (a smaller one after a resolution change) may fit where the last did
+        // not; the GPU checks the size before it uploads anything, so trying again is cheap.
+        self.gpu_takes_illum = true;
     }
 
     /// Renders a frame on the renderer that can draw it (see the module documentation).

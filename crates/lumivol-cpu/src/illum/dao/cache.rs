@@ -161,9 +161,13 @@ impl DaoPrecomp {
     /// half-written cache under the name).
     pub fn save(&self, path: &Path) -> Result<(), DaoCacheError> {
         let io = |source| DaoCacheError::Io { path: path.to_path_buf(), source };
-        let tmp = path.with_extension("dao-partial");
-        std::fs::write(&tmp, self.to_bytes()).map_err(io)?;
-        std::fs::rename(&tmp, path).map_err(io)
+        // One temporary per process, so that two runs caching the same data do not mix.
+        let tmp = path.with_extension(format!("dao-partial-{}", std::process::id()));
+        let r = std::fs::write(&tmp, self.to_bytes()).and_then(|()| std::fs::rename(&tmp, path));
+        if r.is_err() {
+            let _ = std::fs::remove_file(&tmp);
+        }
+        r.map_err(io)
     }
 
     /// Reads a cache file made for `expected`: `Ok(None)` if there is no file or it was made
@@ -180,20 +184,31 @@ impl DaoPrecomp {
     }
 
     /// The cache of `volume` under `params` at `path` if it is there and matches, else a fresh
-    /// [`super::precompute`] written to `path`. Returns the result and whether it came from the file.
+    /// [`super::precompute`] written to `path`. Returns the result and whether it came from the
+    /// file. A cache that cannot be used (another version, damaged, unreadable) is computed
+    /// again and replaced, and a cache that cannot be written leaves the result valid: both
+    /// only call `warn` with the reason, since the cache is an optimisation, never a reason to
+    /// fail.
     pub fn load_or_compute(
         path: &Path,
         volume: &Volume,
         params: &DaoParams,
         progress: &dyn lumivol_core::progress::Progress,
+        warn: &dyn Fn(&DaoCacheError),
     ) -> Result<(DaoPrecomp, bool), DaoCacheError> {
         let key = super::cache_key(volume, params)?;
-        if let Some(mut p) = DaoPrecomp::load(path, &key)? {
-            p.set_bleeding(params.bleeding)?;
-            return Ok((p, true));
+        match DaoPrecomp::load(path, &key) {
+            Ok(Some(mut p)) => {
+                p.set_bleeding(params.bleeding)?;
+                return Ok((p, true));
+            }
+            Ok(None) => {}
+            Err(e) => warn(&e),
         }
         let p = super::precompute(volume, params, progress)?;
-        p.save(path)?;
+        if let Err(e) = p.save(path) {
+            warn(&e);
+        }
         Ok((p, false))
     }
 
