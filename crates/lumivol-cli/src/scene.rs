@@ -40,8 +40,7 @@ pub fn run(path: &Path, a: &RenderArgs) -> Result<()> {
     let vol = Arc::new(load_input(&scene, path)?);
     let params = scene.render_params();
     let camera = scene.camera.camera(&vol, params.width as f64 / params.height as f64);
-    let (mut backend, why) =
-        crate::backend::Backend::open(a.backend, &vol)?;
+    let (mut backend, why) = crate::backend::Backend::open(a.backend, &vol)?;
     backend.renderer().set_transfer_function(&scene.transfer_function)?;
     if scene.technique.uses_lao() && params.mode != Mode::Mip {
         let illum = crate::illum::compute_lao(

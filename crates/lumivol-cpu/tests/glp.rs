@@ -14,7 +14,7 @@ use lumivol_core::illum::{IllumVolume, Resolution};
 use lumivol_core::progress::{Counter, NoProgress};
 use lumivol_core::tf::{correct_opacity, TfLut, TfSpace, TransferFunction};
 use lumivol_core::{phantom, presets, CoreError, Geometry, Volume, VoxelData};
-use lumivol_cpu::illum::glp::{self, global_ambient, reference};
+use lumivol_cpu::illum::glp::{self, global_ambient, reference, scattering_reference};
 use std::sync::atomic::Ordering;
 
 // ---------------------------------------------------------------------------------------------
@@ -381,10 +381,11 @@ fn interp(values: &[f32], g: [usize; 3], channels: usize, c: usize, p: DVec3) ->
     out
 }
 
-/// Scattering off gives the direct light alone; scattering on adds exactly the LAO-style gather
-/// of that direct light, `I_bias + (1/K)Σ_k Σ_m (1/M_s)·I_d(s_m)·Π_{i<m}(1 − α_i)`, evaluated
-/// here by brute force (its own trilinear interpolation of the data and of the direct light,
-/// no empty-space skipping). Tolerance 1e-5 (f32 sums of ≤ 40 terms).
+/// Scattering off gives the direct light alone; [`scattering_reference`] adds exactly the
+/// LAO-style gather of that direct light, `I_bias + (1/K)Σ_k Σ_m (1/M_s)·I_d(s_m)·Π_{i<m}(1 − α_i)`,
+/// evaluated here by brute force (its own trilinear interpolation of the data and of the direct
+/// light, no empty-space skipping). Tolerance 1e-5 (f32 sums of ≤ 40 terms). The pass's sweep
+/// ([`glp::compute`]) is checked against `scattering_reference` below.
 #[test]
 fn scattering_adds_the_gathered_direct_light() {
     let vol = phantom::shepp_logan(24).unwrap();
@@ -403,7 +404,7 @@ fn scattering_adds_the_gathered_direct_light() {
     assert!(mean < 0.02, "mean {mean}");
     let s = GlpScattering { radius: 6.0, bias: 0.1, directions: 6, samples: 5, offset: 1.0 };
     p.scattering = Some(s);
-    let with = compute(&vol, &l, &p);
+    let with = scattering_reference(&vol, &l, &p, &direct).unwrap();
     let n = vol.dims();
     let g = direct.dims;
     let h = vol.geometry.spacing.min_element();
@@ -448,6 +449,91 @@ fn scattering_adds_the_gathered_direct_light() {
     let darkest = |v: &IllumVolume| v.data.iter().step_by(3).fold(f32::INFINITY, |a, &b| a.min(b));
     println!("darkest light voxel: {} direct, {} with scattering", darkest(&direct), darkest(&with));
     assert!(darkest(&with) >= darkest(&direct) + s.bias as f32);
+    let swept = compute(&vol, &l, &p);
+    assert!(darkest(&swept) >= darkest(&direct) + s.bias as f32);
+}
+
+/// Mean, 99th-percentile and largest error of the scattered light `I_s` of [`glp::compute`]
+/// (the sweep) against [`scattering_reference`] (the per-voxel gather) over the same direct
+/// light, and the mean reference `I_s`.
+fn sweep_error(vol: &Volume, l: &TfLut, p: &GlpParams) -> ((f64, f32, f32), f64) {
+    let direct = compute(vol, l, &GlpParams { scattering: None, ..p.clone() });
+    let gathered = scattering_reference(vol, l, p, &direct).unwrap();
+    let swept = compute(vol, l, p);
+    let scattered: Vec<f32> = gathered.data.iter().zip(&direct.data).map(|(g, d)| g - d).collect();
+    let mean_is = scattered.iter().map(|&x| x as f64).sum::<f64>() / scattered.len() as f64;
+    (error_stats(&swept.data, &gathered.data), mean_is)
+}
+
+/// Where the lattice's lines run through the light voxels and its planes lie on slices (one
+/// axis-aligned direction, `K = 1` is +x, a full-resolution isotropic grid, `Δ_s` = ½, 1 or 2
+/// voxels, the last with two lattice steps per sample), the sweep interpolates nothing: it
+/// equals the per-voxel gather up to f32 rounding of the running sums. Measured: largest error
+/// 1.5e-6. Tolerance 1e-5.
+#[test]
+fn scattering_sweep_is_exact_on_lattice_aligned_lines() {
+    let vol = phantom::shepp_logan(24).unwrap();
+    let l = lut(&vol, &sl_tf());
+    let light = GlpLight::directional([0.5, -0.3, 0.8]).with([1.0, 0.6, 0.3], 1.0);
+    assert_eq!(directions(1)[0].0, [1.0, 0.0, 0.0]);
+    for samples in [8, 4, 2] {
+        let s = GlpScattering { radius: 5.0, bias: 0.1, directions: 1, samples, offset: 1.0 };
+        let mut p = params(vec![light], 4.0, 8, Resolution::Full);
+        p.scattering = Some(s);
+        let ((mean, _, max), _) = sweep_error(&vol, &l, &p);
+        println!("aligned, M_s = {samples}: error mean {mean:e}, largest {max:e}");
+        assert!(max < 1e-5, "M_s = {samples}: largest error {max}");
+    }
+}
+
+/// The sweep against the per-voxel gather on the Shepp–Logan phantom (40³, half-resolution
+/// light grid), for a short and a long radius, several direction counts (all LAO direction
+/// sets' axis cases) and a coloured light. The only approximation is the interpolation between
+/// lines of the lattice (module docs of the sweep); an empty neighbourhood is exact.
+/// Measured (mean / 99th percentile / largest, mean `I_s` ≈ 0.45): 0.0022/0.019/0.056 at
+/// R_Ω = 8, 0.0054/0.042/0.11 at R_Ω = 20 with M_s = 5 (two lattice steps per sample),
+/// 0.0033/0.036/0.085 at R_Ω = 3. Tolerance: mean ≤ 0.01, 99th percentile ≤ 0.06.
+#[test]
+fn scattering_sweep_matches_the_gather_on_a_phantom() {
+    let vol = phantom::shepp_logan(40).unwrap();
+    let l = lut(&vol, &sl_tf());
+    let light = GlpLight::directional([0.5, -0.3, 0.8]).with([1.0, 0.6, 0.3], 1.0);
+    for s in [
+        GlpScattering { radius: 8.0, bias: 0.05, directions: 16, samples: 16, offset: 1.0 },
+        GlpScattering { radius: 20.0, bias: 0.0, directions: 7, samples: 5, offset: 0.5 },
+        GlpScattering { radius: 3.0, bias: 0.0, directions: 3, samples: 4, offset: 0.0 },
+    ] {
+        let mut p = params(vec![light], 4.0, 8, Resolution::Half);
+        p.scattering = Some(s);
+        let ((mean, p99, max), mean_is) = sweep_error(&vol, &l, &p);
+        println!("phantom, {s:?}: mean I_s {mean_is:.3}, error mean {mean:.5} p99 {p99:.5} max {max:.5}");
+        assert!(mean < 0.01 && p99 < 0.06, "{s:?}: mean {mean}, 99th percentile {p99}");
+    }
+}
+
+/// The sweep against the per-voxel gather on a real head CT (CT_pitch, anisotropic, the `auto`
+/// τ) at a 44×62×30 light grid (about 4×4×2 data voxels per light voxel), R_Ω = 8, K = 16,
+/// M_s = 16. Measured: mean 0.0049, 99th percentile 0.052, largest 0.12 (mean `I_s` 0.37), on
+/// edges sharper than the lattice's line spacing. Tolerance: mean ≤ 0.01, 99th percentile
+/// ≤ 0.08.
+#[test]
+fn scattering_sweep_matches_the_gather_on_a_real_ct() {
+    let Some(path) = lumivol_io::testdata::shared_file(
+        "ct/CT_pitch.nii.gz",
+        "scattering_sweep_matches_the_gather_on_a_real_ct",
+    ) else {
+        return;
+    };
+    let vol = lumivol_io::load(&path, &Default::default()).unwrap();
+    let l = lut(&vol, &presets::auto(&vol.histogram(256)));
+    let p = GlpParams {
+        light_dims: Some([44, 62, 30]),
+        scattering: Some(GlpScattering { radius: 8.0, ..Default::default() }),
+        ..params(vec![GlpLight::directional([0.4, 0.6, 0.7])], 8.0, 8, Resolution::Full)
+    };
+    let ((mean, p99, max), mean_is) = sweep_error(&vol, &l, &p);
+    println!("CT_pitch: mean I_s {mean_is:.3}, error mean {mean:.5} p99 {p99:.5} max {max:.5}");
+    assert!(mean < 0.01 && p99 < 0.08, "mean {mean}, 99th percentile {p99}");
 }
 
 // ---------------------------------------------------------------------------------------------

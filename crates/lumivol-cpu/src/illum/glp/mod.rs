@@ -9,8 +9,10 @@
 //!    grid, `1 − α_g(s_1) = Π_{i≥1} T_lp(s_i)`, each `T_lp(s_i)` interpolated trilinearly.
 //! 3. [`direct::direct_light`]: `I_d = I_0·c·(1 − α_g(s_1))·(1 − α_lp(s_0))`, summed over the
 //!    lights into an RGB volume.
-//! 4. [`scatter::scattering`] (when enabled): the direct light gathered over the neighbourhood
-//!    `R_Ω` LAO-style with `I_bias`, added to it.
+//! 4. [`sweep::scattering_sweep`] (when enabled): the direct light gathered over the
+//!    neighbourhood `R_Ω` LAO-style with `I_bias`, added to it, by a line sweep per direction;
+//!    [`scattering_reference`] is the same gather per voxel ([`scatter::scattering`]), the
+//!    readable specification the sweep is checked against.
 //!
 //! [`reference`] is the independent specification the pass is checked against: per light
 //! voxel, one shadow ray per light marched at full resolution (samples [`REFERENCE_STEP`]
@@ -30,6 +32,7 @@ mod ambient;
 pub(crate) mod direct;
 mod medium;
 pub(crate) mod scatter;
+mod sweep;
 
 pub use ambient::global_ambient;
 pub use lumivol_core::illum::glp::{GlpLight, GlpParams, GlpScattering, LightSource, DEPENDS};
@@ -101,7 +104,7 @@ fn run<T: Voxel>(
         direct::direct_light(&t_lp, grids, light, &mut rgb, progress)?;
     }
     if let Some(s) = &params.scattering {
-        rgb = scatter::scattering(medium, grids, s, &rgb, progress)?;
+        rgb = sweep::scattering_sweep(medium, grids, s, &rgb, progress)?;
     }
     Ok(IllumVolume { dims: grids.g, channels: 3, data: rgb, geometry: grids.light_geometry })
 }
@@ -145,6 +148,37 @@ pub fn reference(volume: &Volume, lut: &TfLut, params: &GlpParams) -> Result<Ill
             rgb = scatter::scattering(&medium, &grids, s, &rgb, &NoProgress)?;
         }
         Ok(IllumVolume { dims: grids.g, channels: 3, data: rgb, geometry: grids.light_geometry })
+    })
+}
+
+/// The scattering of `params.scattering` gathered per voxel by brute force over the direct light
+/// `direct` (a light volume of `params`'s grid, e.g. [`compute`] without scattering):
+/// `I_d + I_s` exactly as [`lumivol_core::illum::glp`] writes it, `K·M_s` data and light-grid
+/// samples per voxel. The reference [`compute`]'s sweep is tested against; slow.
+/// Errors: as [`compute`], [`CoreError::InvalidParameter`] without scattering parameters or for
+/// a `direct` volume of another grid or channel count.
+pub fn scattering_reference(
+    volume: &Volume,
+    lut: &TfLut,
+    params: &GlpParams,
+    direct: &IllumVolume,
+) -> Result<IllumVolume> {
+    params.validate()?;
+    let s = params.scattering.as_ref().ok_or_else(|| {
+        CoreError::InvalidParameter("scattering_reference needs scattering parameters".into())
+    })?;
+    let grids = Grids::new(volume, params)?;
+    if direct.dims != grids.g || direct.channels != 3 || direct.data.len() != 3 * grids.light_voxels() {
+        return Err(CoreError::InvalidParameter(format!(
+            "the direct light ({:?}, {} channels) is not an RGB volume of the {:?} light grid",
+            direct.dims, direct.channels, grids.g
+        )));
+    }
+    let grid = BrickGrid::new(volume);
+    with_voxels!(volume.data(), v => {
+        let medium = Medium::new(volume, v.as_slice(), lut, &grid)?;
+        let data = scatter::scattering(&medium, &grids, s, &direct.data, &NoProgress)?;
+        Ok(IllumVolume { dims: grids.g, channels: 3, data, geometry: grids.light_geometry })
     })
 }
 
