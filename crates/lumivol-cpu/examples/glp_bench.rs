@@ -6,7 +6,13 @@
 //! shadow-ray reference (`glp::reference`) on a 64³ light grid.
 //!
 //! `cargo run --release -p lumivol-cpu --example glp_bench [VOLUME] [--tf FILE] [--threads N]
-//! [--sizes 32,64,128,256] [--samples-per-voxel S]`
+//! [--sizes 32,64,128,256] [--samples-per-voxel S] [--light-change [--gather]]`
+//!
+//! `--light-change` measures instead what a light change costs (issue 5): the light volume at
+//! the default half-resolution grid with L = 16, M = 16, the light toward (1, −1, 1), first
+//! without and then with first-order scattering (R_Ω = 8, K = 16, M_s = 16, the CLI's
+//! `--glp-scatter-radius 8`), median of 3 runs; with `--gather`, also the per-voxel gather
+//! (`glp::scattering_reference`, one run) and the sweep's error against it.
 //!
 //! The volume: the argument, else `../shared/data/ct/bonsai.nii.gz` beside the workspace when it
 //! is there, else the built-in Shepp–Logan phantom at 256³. τ: `--tf FILE`, else
@@ -15,7 +21,7 @@
 //! per voxel). Times are the median of 3 runs for light grids up to 64³, one run above.
 
 use lumivol_core::grid::BrickGrid;
-use lumivol_core::illum::glp::{GlpLight, GlpParams};
+use lumivol_core::illum::glp::{GlpLight, GlpParams, GlpScattering};
 use lumivol_core::illum::Resolution;
 use lumivol_core::progress::NoProgress;
 use lumivol_core::tf::TfLut;
@@ -76,6 +82,7 @@ fn params(segment: usize, samples_per_voxel: usize, size: usize) -> GlpParams {
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let (mut input, mut tf_path, mut sizes, mut spv) = (None, None, SIZES.to_vec(), 1usize);
+    let (mut light_change, mut gather) = (false, false);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--threads" => {
@@ -90,6 +97,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "--samples-per-voxel" => {
                 spv = args.next().ok_or("--samples-per-voxel needs a number")?.parse()?
             }
+            "--light-change" => light_change = true,
+            "--gather" => gather = true,
             _ => input = Some(PathBuf::from(a)),
         }
     }
@@ -113,6 +122,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "Brick grid (built once per volume, `glp::compute_with_grid`; `glp::compute` builds it each call): {:.0} ms\n",
         s.elapsed().as_secs_f64() * 1e3
     );
+    if light_change {
+        return light_change_bench(&vol, &grid, &lut, gather);
+    }
     let header: Vec<String> = sizes.iter().map(|s| format!("{s}³")).collect();
     println!("| segment length (voxels) | {} |", header.join(" | "));
     println!("|---|{}", "---|".repeat(sizes.len()));
@@ -155,6 +167,61 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         e.sort_by(f32::total_cmp);
         let p99 = e[((e.len() - 1) as f64 * 0.99) as usize];
         println!("| {len} | {mean:.4} | {p99:.4} | {:.4} |", e[e.len() - 1]);
+    }
+    println!("\npeak RSS {:.0} MiB", peak_rss_mib());
+    Ok(())
+}
+
+/// The cost of a light change (see the module docs): direct light alone, with scattering by the
+/// sweep, and (with `gather`) by the per-voxel gather, with the sweep's error against it.
+fn light_change_bench(
+    vol: &Volume,
+    grid: &BrickGrid,
+    lut: &TfLut,
+    gather: bool,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let direct = GlpParams { lights: vec![GlpLight::directional([1.0, -1.0, 1.0])], ..Default::default() };
+    let scattering = GlpScattering { radius: 8.0, ..Default::default() };
+    let with = GlpParams { scattering: Some(scattering), ..direct.clone() };
+    let g = direct.grid_dims(vol.dims())?;
+    println!(
+        "Light change: light grid {}x{}x{}, L = 16, M = 16, scattering {scattering:?}\n",
+        g[0], g[1], g[2]
+    );
+    let time =
+        |p: &GlpParams| -> Result<(f64, lumivol_core::illum::IllumVolume), Box<dyn std::error::Error>> {
+            let mut t = vec![];
+            let mut last = None;
+            for _ in 0..3 {
+                let s = Instant::now();
+                last = Some(glp::compute_with_grid(vol, grid, lut, p, &NoProgress)?);
+                t.push(s.elapsed().as_secs_f64() * 1e3);
+            }
+            Ok((median(&mut t), last.ok_or("no run")?))
+        };
+    let (direct_ms, direct_light) = time(&direct)?;
+    let (sweep_ms, swept) = time(&with)?;
+    println!("| step | ms |");
+    println!("|---|---|");
+    println!("| direct light (shadows) | {direct_ms:.0} |");
+    println!("| direct + scattering by the sweep | {sweep_ms:.0} |");
+    if gather {
+        let s = Instant::now();
+        let gathered = glp::scattering_reference(vol, lut, &with, &direct_light)?;
+        let gather_ms = s.elapsed().as_secs_f64() * 1e3;
+        println!(
+            "| scattering by the per-voxel gather alone (`scattering_reference`, 1 run) | {gather_ms:.0} |"
+        );
+        let mut e: Vec<f32> = swept.data.iter().zip(&gathered.data).map(|(a, b)| (a - b).abs()).collect();
+        let mean = e.iter().map(|&x| x as f64).sum::<f64>() / e.len() as f64;
+        let mean_is = gathered.data.iter().zip(&direct_light.data).map(|(a, b)| (a - b) as f64).sum::<f64>()
+            / e.len() as f64;
+        e.sort_by(f32::total_cmp);
+        let p99 = e[((e.len() - 1) as f64 * 0.99) as usize];
+        println!(
+            "\nSweep against the gather: mean abs error {mean:.5}, 99th percentile {p99:.5}, largest {:.5} (mean I_s {mean_is:.3})",
+            e[e.len() - 1]
+        );
     }
     println!("\npeak RSS {:.0} MiB", peak_rss_mib());
     Ok(())

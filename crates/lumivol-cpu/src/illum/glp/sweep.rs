@@ -24,7 +24,7 @@
 //! Directions run in parallel, each into its own buffer, summed in direction order: the result
 //! is the same for any thread count.
 
-use super::medium::{trilinear_grid, Grids, Medium};
+use super::medium::{Grids, Medium};
 use glam::DVec3;
 use lumivol_core::illum::glp::GlpScattering;
 use lumivol_core::illum::lao::directions;
@@ -59,7 +59,7 @@ pub(crate) fn scattering_sweep<T: Voxel>(
         }
         let sums: Vec<Vec<f32>> = group
             .par_iter()
-            .map(|&v| Sweep::new(grids, params, v).run(medium, grids, direct, step, &table))
+            .map(|&v| Sweep::new(grids, params, v).run(medium, grids, direct, &table))
             .collect();
         for s in &sums {
             for (a, x) in acc.iter_mut().zip(s) {
@@ -144,79 +144,82 @@ impl Sweep {
         ]
     }
 
-    /// The storage index of line `(i, j)` in plane `t`, if it is stored there.
-    #[inline]
-    fn index(&self, t: i64, i: i64, j: i64) -> Option<usize> {
-        let o = self.origin(t);
-        let (x, y) = (i - o[0], j - o[1]);
-        let ok = x >= 0 && y >= 0 && (x as usize) < self.width[0] && (y as usize) < self.width[1];
-        ok.then(|| x as usize + self.width[0] * y as usize)
-    }
-
-    /// Frame coordinates to light-grid index coordinates.
-    #[inline]
-    fn to_grid(&self, f: [f64; 3]) -> DVec3 {
-        let mut p = DVec3::ZERO;
-        p[self.axes[0]] = f[0];
-        p[self.axes[1]] = f[1];
-        p[self.axes[2]] = if self.flip { (self.dims[2] - 1) as f64 - f[2] } else { f[2] };
-        p
-    }
-
     /// The window sums `S` of this direction interpolated at every light voxel (3 channels).
-    fn run<T: Voxel>(
-        &self,
-        medium: &Medium<T>,
-        grids: &Grids,
-        direct: &[f32],
-        step: f64,
-        table: &[f32],
-    ) -> Vec<f32> {
-        let plane = self.width[0] * self.width[1];
+    fn run<T: Voxel>(&self, medium: &Medium<T>, grids: &Grids, direct: &[f32], table: &[f32]) -> Vec<f32> {
+        let [wa, wb] = self.width;
+        let plane = wa * wb;
         let ring = self.q * self.m + 1;
         let mut b = vec![vec![1f32; plane]; ring];
         let mut c = vec![vec![[0f32; 3]; plane]; ring];
         let (mut s_here, mut s_next) = (vec![[0f32; 3]; plane], vec![[0f32; 3]; plane]);
+        let mut rows = Rows::new(self, medium, grids, direct);
         let mut out = vec![0f32; direct.len()];
-        let top = [(grids.n[0] - 1) as f64, (grids.n[1] - 1) as f64, (grids.n[2] - 1) as f64];
         let slot = |t: i64| (t as usize) % ring;
         let (q, m) = (self.q as i64, self.m as i64);
         let mut z = self.dims[2] as i64 - 1;
+        let mut e_row = vec![[0f32; 3]; wa];
+        let mut p_row = vec![0f32; wa];
         for t in (0..=self.top).rev() {
-            // Step 3: the sample plane; step 4: the running sums.
             let o = self.origin(t);
             let s = t as f64 + self.off;
             let here = slot(t);
-            for y in 0..self.width[1] {
+            // The planes t + q·l (l = 1 … M_s) this one reads, as shifts of (x, y); `None`
+            // beyond the farthest plane (B = 1, C = 0 there).
+            let shifts: Vec<Option<(i64, i64, usize)>> = (1..=m)
+                .map(|l| {
+                    let tl = t + q * l;
+                    (tl <= self.top).then(|| {
+                        let ol = self.origin(tl);
+                        (o[0] - ol[0], o[1] - ol[1], slot(tl))
+                    })
+                })
+                .collect();
+            for y in 0..wb {
+                // Step 3: the sample row.
                 let j = o[1] + y as i64;
-                for x in 0..self.width[0] {
-                    let i = o[0] + x as i64;
-                    let k = x + self.width[0] * y;
-                    let g = self.to_grid([i as f64 + s * self.u[0], j as f64 + s * self.u[1], s * self.u[2]]);
-                    let e = trilinear_grid::<3>(direct, grids.g, g);
-                    let p = g * grids.r;
-                    let inside = (0..3).all(|a| p[a] >= 0.0 && p[a] <= top[a]);
-                    let bt = if inside { medium.sample(p, step, step, table) } else { 1.0 };
-                    b[here][k] = bt;
-                    let prev = if t + q <= self.top {
-                        self.index(t + q, i, j).map_or([0.0; 3], |n| c[slot(t + q)][n])
-                    } else {
-                        [0.0; 3]
-                    };
-                    let ct = [e[0] + bt * prev[0], e[1] + bt * prev[1], e[2] + bt * prev[2]];
-                    let mut pw = bt;
-                    for l in 1..m {
-                        let tl = t + q * l;
-                        if tl <= self.top {
-                            pw *= self.index(tl, i, j).map_or(1.0, |n| b[slot(tl)][n]);
+                let row = y * wa;
+                rows.sample(
+                    [o[0] as f64 + s * self.u[0], j as f64 + s * self.u[1], s * self.u[2]],
+                    table,
+                    &mut b[here][row..row + wa],
+                    &mut e_row,
+                );
+                // Step 4: the running sums.
+                p_row.copy_from_slice(&b[here][row..row + wa]);
+                let mut prev = None;
+                let mut far = None;
+                for (l, sh) in shifts.iter().enumerate() {
+                    let Some((dx, dy, sl)) = *sh else { continue };
+                    let yl = y as i64 + dy;
+                    if yl < 0 || yl >= wb as i64 {
+                        continue;
+                    }
+                    let base = yl as usize * wa;
+                    let (x0, x1) = ((-dx).max(0) as usize, (wa as i64 - dx).clamp(0, wa as i64) as usize);
+                    let off = |x: usize| base + (x as i64 + dx) as usize;
+                    if l + 1 < self.m {
+                        let bl = &b[sl];
+                        for x in x0..x1 {
+                            p_row[x] *= bl[off(x)];
                         }
                     }
-                    let far = if t + q * m <= self.top {
-                        self.index(t + q * m, i, j).map_or([0.0; 3], |n| c[slot(t + q * m)][n])
-                    } else {
-                        [0.0; 3]
+                    if l == 0 {
+                        prev = Some((sl, x0, x1, base as i64 + dx));
+                    }
+                    if l + 1 == self.m {
+                        far = Some((sl, x0, x1, base as i64 + dx));
+                    }
+                }
+                for x in 0..wa {
+                    let k = row + x;
+                    let get = |r: Option<(usize, usize, usize, i64)>| match r {
+                        Some((sl, x0, x1, d)) if x >= x0 && x < x1 => c[sl][(x as i64 + d) as usize],
+                        _ => [0.0; 3],
                     };
-                    s_here[k] = [ct[0] - pw * far[0], ct[1] - pw * far[1], ct[2] - pw * far[2]];
+                    let (pv, fv) = (get(prev), get(far));
+                    let (bt, e, pw) = (b[here][k], e_row[x], p_row[x]);
+                    let ct = [e[0] + bt * pv[0], e[1] + bt * pv[1], e[2] + bt * pv[2]];
+                    s_here[k] = [ct[0] - pw * fv[0], ct[1] - pw * fv[1], ct[2] - pw * fv[2]];
                     c[here][k] = ct;
                 }
             }
@@ -235,7 +238,7 @@ impl Sweep {
     }
 
     /// Writes slice `z'` (at `t* = t + ft`) of `out` from the window sums of planes `t` and
-    /// `t + 1`: the trilinear interpolation of step 5.
+    /// `t + 1`: the trilinear interpolation of step 5, its weights constant over the slice.
     #[allow(clippy::too_many_arguments)]
     fn interpolate(
         &self,
@@ -248,36 +251,173 @@ impl Sweep {
         out: &mut [f32],
     ) {
         let ts = t as f64 + ft;
-        let [g0, g1, _] = grids.g;
+        let (ci, cj) = ((-ts * self.u[0]).floor(), (-ts * self.u[1]).floor());
+        let (fi, fj) = ((-ts * self.u[0] - ci) as f32, (-ts * self.u[1] - cj) as f32);
         let ft = ft as f32;
+        let wa = self.width[0] as i64;
+        let [g0, g1, _] = grids.g;
+        let stride = [1, g0, g0 * g1];
+        let (sa, sb) = (stride[self.axes[0]], stride[self.axes[1]]);
+        let zc = if self.flip { self.dims[2] - 1 - z } else { z };
+        let zbase = zc * stride[self.axes[2]];
+        let w = [
+            (1.0 - ft) * (1.0 - fj) * (1.0 - fi),
+            (1.0 - ft) * (1.0 - fj) * fi,
+            (1.0 - ft) * fj * (1.0 - fi),
+            (1.0 - ft) * fj * fi,
+            ft * (1.0 - fj) * (1.0 - fi),
+            ft * (1.0 - fj) * fi,
+            ft * fj * (1.0 - fi),
+            ft * fj * fi,
+        ];
+        let start = |tt: i64| {
+            let o = self.origin(tt);
+            (ci as i64 - o[0]) + wa * (cj as i64 - o[1])
+        };
+        let (k0, k1) = (start(t), start(t + 1));
         for y in 0..self.dims[1] {
-            let js = y as f64 - ts * self.u[1];
-            let j0 = js.floor();
-            let fj = (js - j0) as f32;
             for x in 0..self.dims[0] {
-                let is = x as f64 - ts * self.u[0];
-                let i0 = is.floor();
-                let fi = (is - i0) as f32;
-                let (i0, j0) = (i0 as i64, j0 as i64);
+                let d = x as i64 + wa * y as i64;
                 let mut v = [0f32; 3];
-                for (plane, tt, wt) in [(s0, t, 1.0 - ft), (s1, t + 1, ft)] {
-                    for (dj, wj) in [(0, 1.0 - fj), (1, fj)] {
-                        for (di, wi) in [(0, 1.0 - fi), (1, fi)] {
-                            let w = wt * wj * wi;
-                            if let Some(n) = self.index(tt, i0 + di, j0 + dj) {
-                                for (o, s) in v.iter_mut().zip(plane[n]) {
-                                    *o += w * s;
-                                }
+                for (plane, k, ws) in [(s0, k0 + d, &w[..4]), (s1, k1 + d, &w[4..])] {
+                    for (n, wt) in [0, 1, wa, wa + 1].iter().zip(ws) {
+                        if let Some(sv) = usize::try_from(k + n).ok().and_then(|i| plane.get(i)) {
+                            for (o, s) in v.iter_mut().zip(sv) {
+                                *o += wt * s;
                             }
                         }
                     }
                 }
-                let g = self.to_grid([x as f64, y as f64, z as f64]);
-                let idx = g.x as usize + g0 * (g.y as usize + g1 * g.z as usize);
+                let idx = x * sa + y * sb + zbase;
                 if let Some(px) = out.get_mut(3 * idx..3 * idx + 3) {
                     px.copy_from_slice(&v);
                 }
             }
         }
     }
+}
+
+/// Step 3 one row at a time: along a row of a plane only the `x'` coordinate changes, so the
+/// light grid is interpolated bilinearly across the row once (constant weights) and linearly
+/// along it, and the data likewise; a row whose coarse bricks are all transparent under τ is 1
+/// without reconstructing it.
+struct Rows<'a, T> {
+    sweep: &'a Sweep,
+    medium: &'a Medium<'a, T>,
+    direct: &'a [f32],
+    g: [usize; 3],
+    n: [usize; 3],
+    r: DVec3,
+    /// The light grid bilinearly across the current row, per light voxel along `x'`.
+    light: Vec<[f32; 3]>,
+    /// The data bilinearly across the current row, per data voxel along `x'`.
+    data: Vec<f32>,
+}
+
+impl<'a, T: Voxel> Rows<'a, T> {
+    fn new(sweep: &'a Sweep, medium: &'a Medium<'a, T>, grids: &Grids, direct: &'a [f32]) -> Self {
+        let a = sweep.axes[0];
+        Rows {
+            sweep,
+            medium,
+            direct,
+            g: grids.g,
+            n: grids.n,
+            r: grids.r,
+            light: vec![[0.0; 3]; grids.g[a]],
+            data: vec![0.0; grids.n[a]],
+        }
+    }
+
+    /// The row of plane samples starting at frame position `f` (then one light voxel further
+    /// along `x'` per entry): `B` into `b`, `E` into `e`.
+    fn sample(&mut self, f: [f64; 3], table: &[f32], b: &mut [f32], e: &mut [[f32; 3]]) {
+        let [a, ab, ac] = self.sweep.axes;
+        let fc = if self.sweep.flip { (self.g[ac] - 1) as f64 - f[2] } else { f[2] };
+        // E: the four light-grid rows around (f_y, f_z), blended across, then along x'.
+        let gs = [1, self.g[0], self.g[0] * self.g[1]];
+        let (cb, wb) = cell1(self.g[ab], f[1]);
+        let (cc, wc) = cell1(self.g[ac], fc);
+        let corners = [
+            (cb * gs[ab] + cc * gs[ac], (1.0 - wb) * (1.0 - wc)),
+            ((cb + 1) * gs[ab] + cc * gs[ac], wb * (1.0 - wc)),
+            (cb * gs[ab] + (cc + 1) * gs[ac], (1.0 - wb) * wc),
+            ((cb + 1) * gs[ab] + (cc + 1) * gs[ac], wb * wc),
+        ];
+        for (ia, q) in self.light.iter_mut().enumerate() {
+            let mut v = [0f32; 3];
+            for &(base, w) in &corners {
+                let k = 3 * (base + ia * gs[a]);
+                if let Some(d) = self.direct.get(k..k + 3) {
+                    for (o, x) in v.iter_mut().zip(d) {
+                        *o += w * x;
+                    }
+                }
+            }
+            *q = v;
+        }
+        let top = (self.g[a] - 1) as f64;
+        for (x, ex) in e.iter_mut().enumerate() {
+            let xa = f[0] + x as f64;
+            *ex = if xa <= 0.0 {
+                self.light[0]
+            } else if xa >= top {
+                self.light[self.g[a] - 1]
+            } else {
+                let i = xa as usize;
+                let w = (xa - i as f64) as f32;
+                let (l0, l1) = (self.light[i], self.light[i + 1]);
+                [l0[0] + w * (l1[0] - l0[0]), l0[1] + w * (l1[1] - l0[1]), l0[2] + w * (l1[2] - l0[2])]
+            };
+        }
+        // B: 1 outside the data's box and where τ is transparent for the whole row.
+        b.fill(1.0);
+        let (pb, pc) = (f[1] * self.r[ab], fc * self.r[ac]);
+        let (tb, tc, ta) = ((self.n[ab] - 1) as f64, (self.n[ac] - 1) as f64, (self.n[a] - 1) as f64);
+        if !(pb >= 0.0 && pb <= tb && pc >= 0.0 && pc <= tc) {
+            return;
+        }
+        let mut lo = DVec3::ZERO;
+        lo[ab] = pb;
+        lo[ac] = pc;
+        let mut hi = lo;
+        hi[a] = ta;
+        if self.medium.box_is_clear(lo, hi) {
+            return;
+        }
+        let ns = [1, self.n[0], self.n[0] * self.n[1]];
+        let (cb, wb) = cell1(self.n[ab], pb);
+        let (cc, wc) = cell1(self.n[ac], pc);
+        let corners = [
+            (cb * ns[ab] + cc * ns[ac], (1.0 - wb) * (1.0 - wc)),
+            ((cb + 1) * ns[ab] + cc * ns[ac], wb * (1.0 - wc)),
+            (cb * ns[ab] + (cc + 1) * ns[ac], (1.0 - wb) * wc),
+            ((cb + 1) * ns[ab] + (cc + 1) * ns[ac], wb * wc),
+        ];
+        let data = self.medium.data;
+        for (ia, dv) in self.data.iter_mut().enumerate() {
+            *dv = corners
+                .iter()
+                .map(|&(base, w)| w * data.get(base + ia * ns[a]).map_or(0.0, |v| v.to_f32()))
+                .sum();
+        }
+        let last = self.n[a] - 2;
+        for (x, bx) in b.iter_mut().enumerate() {
+            let pa = (f[0] + x as f64) * self.r[a];
+            if pa >= 0.0 && pa <= ta {
+                let i = (pa as usize).min(last);
+                let w = (pa - i as f64) as f32;
+                let (d0, d1) = (self.data[i], self.data[i + 1]);
+                *bx = self.medium.transmittance_of(d0 + w * (d1 - d0), table);
+            }
+        }
+    }
+}
+
+/// The cell of coordinate `x` clamped into `[0, n − 1]` (`n ≥ 2`) and the fraction within it.
+#[inline]
+fn cell1(n: usize, x: f64) -> (usize, f32) {
+    let x = x.clamp(0.0, (n - 1) as f64);
+    let i = (x as usize).min(n - 2);
+    (i, (x - i as f64) as f32)
 }
