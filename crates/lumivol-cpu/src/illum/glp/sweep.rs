@@ -159,6 +159,7 @@ impl Sweep {
         let mut z = self.dims[2] as i64 - 1;
         let mut e_row = vec![[0f32; 3]; wa];
         let mut p_row = vec![0f32; wa];
+        let (mut prev_row, mut far_row) = (vec![[0f32; 3]; wa], vec![[0f32; 3]; wa]);
         for t in (0..=self.top).rev() {
             let o = self.origin(t);
             let s = t as f64 + self.off;
@@ -184,43 +185,46 @@ impl Sweep {
                     &mut b[here][row..row + wa],
                     &mut e_row,
                 );
-                // Step 4: the running sums.
+                // Step 4: the running sums. P starts as B(t); C(t + q) and C(t + q·M_s) are
+                // read as rows of their planes (0 where a line is not stored: lines that far
+                // out feed no voxel).
                 p_row.copy_from_slice(&b[here][row..row + wa]);
-                let mut prev = None;
-                let mut far = None;
+                prev_row.fill([0.0; 3]);
+                far_row.fill([0.0; 3]);
                 for (l, sh) in shifts.iter().enumerate() {
                     let Some((dx, dy, sl)) = *sh else { continue };
                     let yl = y as i64 + dy;
                     if yl < 0 || yl >= wb as i64 {
                         continue;
                     }
-                    let base = yl as usize * wa;
                     let (x0, x1) = ((-dx).max(0) as usize, (wa as i64 - dx).clamp(0, wa as i64) as usize);
-                    let off = |x: usize| base + (x as i64 + dx) as usize;
+                    if x0 >= x1 {
+                        continue;
+                    }
+                    let s0 = (yl * wa as i64 + dx + x0 as i64) as usize;
+                    let span = s0..s0 + (x1 - x0);
                     if l + 1 < self.m {
-                        let bl = &b[sl];
-                        for x in x0..x1 {
-                            p_row[x] *= bl[off(x)];
+                        if let Some(bl) = b[sl].get(span.clone()) {
+                            for (p, v) in p_row[x0..x1].iter_mut().zip(bl) {
+                                *p *= v;
+                            }
                         }
                     }
-                    if l == 0 {
-                        prev = Some((sl, x0, x1, base as i64 + dx));
-                    }
-                    if l + 1 == self.m {
-                        far = Some((sl, x0, x1, base as i64 + dx));
+                    if let Some(cl) = c[sl].get(span) {
+                        if l == 0 {
+                            prev_row[x0..x1].copy_from_slice(cl);
+                        }
+                        if l + 1 == self.m {
+                            far_row[x0..x1].copy_from_slice(cl);
+                        }
                     }
                 }
-                for x in 0..wa {
-                    let k = row + x;
-                    let get = |r: Option<(usize, usize, usize, i64)>| match r {
-                        Some((sl, x0, x1, d)) if x >= x0 && x < x1 => c[sl][(x as i64 + d) as usize],
-                        _ => [0.0; 3],
-                    };
-                    let (pv, fv) = (get(prev), get(far));
-                    let (bt, e, pw) = (b[here][k], e_row[x], p_row[x]);
+                let rows_out = s_here[row..row + wa].iter_mut().zip(&mut c[here][row..row + wa]);
+                for (x, (sv, cv)) in rows_out.enumerate() {
+                    let (bt, e, pw, pv, fv) = (b[here][row + x], e_row[x], p_row[x], prev_row[x], far_row[x]);
                     let ct = [e[0] + bt * pv[0], e[1] + bt * pv[1], e[2] + bt * pv[2]];
-                    s_here[k] = [ct[0] - pw * fv[0], ct[1] - pw * fv[1], ct[2] - pw * fv[2]];
-                    c[here][k] = ct;
+                    *sv = [ct[0] - pw * fv[0], ct[1] - pw * fv[1], ct[2] - pw * fv[2]];
+                    *cv = ct;
                 }
             }
             // Step 5: the slices between planes t and t + 1.
@@ -344,17 +348,14 @@ impl<'a, T: Voxel> Rows<'a, T> {
             (cb * gs[ab] + (cc + 1) * gs[ac], (1.0 - wb) * wc),
             ((cb + 1) * gs[ab] + (cc + 1) * gs[ac], wb * wc),
         ];
-        for (ia, q) in self.light.iter_mut().enumerate() {
-            let mut v = [0f32; 3];
-            for &(base, w) in &corners {
-                let k = 3 * (base + ia * gs[a]);
-                if let Some(d) = self.direct.get(k..k + 3) {
-                    for (o, x) in v.iter_mut().zip(d) {
-                        *o += w * x;
-                    }
+        self.light.fill([0.0; 3]);
+        for &(base, w) in &corners {
+            let Some(src) = self.direct.get(3 * base..) else { continue };
+            for (q, d) in self.light.iter_mut().zip(src.chunks_exact(3).step_by(gs[a])) {
+                if let [r, g, bl] = *d {
+                    *q = [q[0] + w * r, q[1] + w * g, q[2] + w * bl];
                 }
             }
-            *q = v;
         }
         let top = (self.g[a] - 1) as f64;
         for (x, ex) in e.iter_mut().enumerate() {
@@ -395,11 +396,12 @@ impl<'a, T: Voxel> Rows<'a, T> {
             ((cb + 1) * ns[ab] + (cc + 1) * ns[ac], wb * wc),
         ];
         let data = self.medium.data;
-        for (ia, dv) in self.data.iter_mut().enumerate() {
-            *dv = corners
-                .iter()
-                .map(|&(base, w)| w * data.get(base + ia * ns[a]).map_or(0.0, |v| v.to_f32()))
-                .sum();
+        self.data.fill(0.0);
+        for &(base, w) in &corners {
+            let Some(src) = data.get(base..) else { continue };
+            for (dv, v) in self.data.iter_mut().zip(src.iter().step_by(ns[a])) {
+                *dv += w * v.to_f32();
+            }
         }
         let last = self.n[a] - 2;
         for (x, bx) in b.iter_mut().enumerate() {
