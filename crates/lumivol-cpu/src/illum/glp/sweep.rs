@@ -51,15 +51,32 @@ pub(crate) fn scattering_sweep<T: Voxel>(
         .collect();
     let k = dirs.len();
     let units = grids.g[2];
+    let sweeps: Vec<Sweep> = dirs.iter().map(|&v| Sweep::new(grids, params, v)).collect();
+    // Rows run along y where the plane axis is x: y-fastest copies keep them contiguous.
+    let natural = Layout::natural(medium.data, grids.n, direct, grids.g);
+    let (data_y, light_y) = if sweeps.iter().any(|s| s.axes[2] == 0) {
+        (y_fastest(medium.data, grids.n, 1), y_fastest(direct, grids.g, 3))
+    } else {
+        (vec![], vec![])
+    };
+    let transposed = Layout {
+        data: &data_y,
+        ds: [grids.n[1], 1, grids.n[0] * grids.n[1]],
+        light: &light_y,
+        ls: [grids.g[1], 1, grids.g[0] * grids.g[1]],
+    };
     let mut acc = vec![0f32; direct.len()];
     let chunk = rayon::current_num_threads().max(1);
-    for (c, group) in dirs.chunks(chunk).enumerate() {
+    for (c, group) in sweeps.chunks(chunk).enumerate() {
         if progress.cancelled() {
             return Err(CoreError::Cancelled);
         }
         let sums: Vec<Vec<f32>> = group
             .par_iter()
-            .map(|&v| Sweep::new(grids, params, v).run(medium, grids, direct, &table))
+            .map(|sw| {
+                let layout = if sw.axes[2] == 0 { &transposed } else { &natural };
+                sw.run(medium, layout, grids, direct.len(), &table)
+            })
             .collect();
         for s in &sums {
             for (a, x) in acc.iter_mut().zip(s) {
@@ -72,6 +89,38 @@ pub(crate) fn scattering_sweep<T: Voxel>(
     let norm = 1.0 / (params.directions * params.samples) as f32;
     let bias = params.bias as f32;
     Ok(direct.iter().zip(&acc).map(|(d, s)| d + bias + s * norm).collect())
+}
+
+/// Where the data and the direct light are read: element strides per axis (x, y, z).
+struct Layout<'a, T> {
+    data: &'a [T],
+    ds: [usize; 3],
+    /// 3 floats per light voxel; `ls` counts light voxels.
+    light: &'a [f32],
+    ls: [usize; 3],
+}
+
+impl<'a, T> Layout<'a, T> {
+    fn natural(data: &'a [T], n: [usize; 3], light: &'a [f32], g: [usize; 3]) -> Self {
+        Layout { data, ds: [1, n[0], n[0] * n[1]], light, ls: [1, g[0], g[0] * g[1]] }
+    }
+}
+
+/// A copy of `values` (`c` per voxel, x fastest over `n`) with y fastest, then x, then z.
+fn y_fastest<V: Copy + Send + Sync>(values: &[V], n: [usize; 3], c: usize) -> Vec<V> {
+    let mut out = values.to_vec();
+    out.par_chunks_mut(c * n[0] * n[1]).enumerate().for_each(|(z, slab)| {
+        for x in 0..n[0] {
+            for y in 0..n[1] {
+                let src = c * (x + n[0] * (y + n[1] * z));
+                let dst = c * (y + n[1] * x);
+                if let (Some(d), Some(v)) = (slab.get_mut(dst..dst + c), values.get(src..src + c)) {
+                    d.copy_from_slice(v);
+                }
+            }
+        }
+    });
+    out
 }
 
 /// One direction's frame, lattice and plane layout (module docs, steps 1–2).
@@ -145,15 +194,22 @@ impl Sweep {
     }
 
     /// The window sums `S` of this direction interpolated at every light voxel (3 channels).
-    fn run<T: Voxel>(&self, medium: &Medium<T>, grids: &Grids, direct: &[f32], table: &[f32]) -> Vec<f32> {
+    fn run<T: Voxel>(
+        &self,
+        medium: &Medium<T>,
+        layout: &Layout<T>,
+        grids: &Grids,
+        len: usize,
+        table: &[f32],
+    ) -> Vec<f32> {
         let [wa, wb] = self.width;
         let plane = wa * wb;
         let ring = self.q * self.m + 1;
         let mut b = vec![vec![1f32; plane]; ring];
         let mut c = vec![vec![[0f32; 3]; plane]; ring];
         let (mut s_here, mut s_next) = (vec![[0f32; 3]; plane], vec![[0f32; 3]; plane]);
-        let mut rows = Rows::new(self, medium, grids, direct);
-        let mut out = vec![0f32; direct.len()];
+        let mut rows = Rows::new(self, medium, layout, grids);
+        let mut out = vec![0f32; len];
         let slot = |t: i64| (t as usize) % ring;
         let (q, m) = (self.q as i64, self.m as i64);
         let mut z = self.dims[2] as i64 - 1;
@@ -308,7 +364,7 @@ impl Sweep {
 struct Rows<'a, T> {
     sweep: &'a Sweep,
     medium: &'a Medium<'a, T>,
-    direct: &'a [f32],
+    layout: &'a Layout<'a, T>,
     g: [usize; 3],
     n: [usize; 3],
     r: DVec3,
@@ -319,12 +375,12 @@ struct Rows<'a, T> {
 }
 
 impl<'a, T: Voxel> Rows<'a, T> {
-    fn new(sweep: &'a Sweep, medium: &'a Medium<'a, T>, grids: &Grids, direct: &'a [f32]) -> Self {
+    fn new(sweep: &'a Sweep, medium: &'a Medium<'a, T>, layout: &'a Layout<'a, T>, grids: &Grids) -> Self {
         let a = sweep.axes[0];
         Rows {
             sweep,
             medium,
-            direct,
+            layout,
             g: grids.g,
             n: grids.n,
             r: grids.r,
@@ -339,7 +395,7 @@ impl<'a, T: Voxel> Rows<'a, T> {
         let [a, ab, ac] = self.sweep.axes;
         let fc = if self.sweep.flip { (self.g[ac] - 1) as f64 - f[2] } else { f[2] };
         // E: the four light-grid rows around (f_y, f_z), blended across, then along x'.
-        let gs = [1, self.g[0], self.g[0] * self.g[1]];
+        let gs = self.layout.ls;
         let (cb, wb) = cell1(self.g[ab], f[1]);
         let (cc, wc) = cell1(self.g[ac], fc);
         let corners = [
@@ -350,7 +406,7 @@ impl<'a, T: Voxel> Rows<'a, T> {
         ];
         self.light.fill([0.0; 3]);
         for &(base, w) in &corners {
-            let Some(src) = self.direct.get(3 * base..) else { continue };
+            let Some(src) = self.layout.light.get(3 * base..) else { continue };
             for (q, d) in self.light.iter_mut().zip(src.chunks_exact(3).step_by(gs[a])) {
                 if let [r, g, bl] = *d {
                     *q = [q[0] + w * r, q[1] + w * g, q[2] + w * bl];
@@ -386,7 +442,7 @@ impl<'a, T: Voxel> Rows<'a, T> {
         if self.medium.box_is_clear(lo, hi) {
             return;
         }
-        let ns = [1, self.n[0], self.n[0] * self.n[1]];
+        let ns = self.layout.ds;
         let (cb, wb) = cell1(self.n[ab], pb);
         let (cc, wc) = cell1(self.n[ac], pc);
         let corners = [
@@ -395,7 +451,7 @@ impl<'a, T: Voxel> Rows<'a, T> {
             (cb * ns[ab] + (cc + 1) * ns[ac], (1.0 - wb) * wc),
             ((cb + 1) * ns[ab] + (cc + 1) * ns[ac], wb * wc),
         ];
-        let data = self.medium.data;
+        let data = self.layout.data;
         self.data.fill(0.0);
         for &(base, w) in &corners {
             let Some(src) = data.get(base..) else { continue };
