@@ -11,8 +11,9 @@
 //! `--light-change` measures instead what a light change costs (issue 5): the light volume at
 //! the default half-resolution grid with L = 16, M = 16, the light toward (1, −1, 1), first
 //! without and then with first-order scattering (R_Ω = 8, K = 16, M_s = 16, the CLI's
-//! `--glp-scatter-radius 8`), median of 3 runs; with `--gather`, also the per-voxel gather
-//! (`glp::scattering_reference`, one run) and the sweep's error against it.
+//! `--glp-scatter-radius 8`) by the sweep on the light grid and on a 2× coarser grid
+//! (`glp::compute_coarse_scattering`), median of 3 runs; with `--gather`, also the per-voxel
+//! gather (`glp::scattering_reference`, one run) and the sweeps' errors against it.
 //!
 //! The volume: the argument, else `../shared/data/ct/bonsai.nii.gz` beside the workspace when it
 //! is there, else the built-in Shepp–Logan phantom at 256³. τ: `--tf FILE`, else
@@ -188,23 +189,26 @@ fn light_change_bench(
         "Light change: light grid {}x{}x{}, L = 16, M = 16, scattering {scattering:?}\n",
         g[0], g[1], g[2]
     );
-    let time =
-        |p: &GlpParams| -> Result<(f64, lumivol_core::illum::IllumVolume), Box<dyn std::error::Error>> {
-            let mut t = vec![];
-            let mut last = None;
-            for _ in 0..3 {
-                let s = Instant::now();
-                last = Some(glp::compute_with_grid(vol, grid, lut, p, &NoProgress)?);
-                t.push(s.elapsed().as_secs_f64() * 1e3);
-            }
-            Ok((median(&mut t), last.ok_or("no run")?))
-        };
-    let (direct_ms, direct_light) = time(&direct)?;
-    let (sweep_ms, swept) = time(&with)?;
+    let time = |p: &GlpParams,
+                coarsen: usize|
+     -> Result<(f64, lumivol_core::illum::IllumVolume), Box<dyn std::error::Error>> {
+        let mut t = vec![];
+        let mut last = None;
+        for _ in 0..3 {
+            let s = Instant::now();
+            last = Some(glp::compute_coarse_scattering(vol, grid, lut, p, coarsen, &NoProgress)?);
+            t.push(s.elapsed().as_secs_f64() * 1e3);
+        }
+        Ok((median(&mut t), last.ok_or("no run")?))
+    };
+    let (direct_ms, direct_light) = time(&direct, 1)?;
+    let (sweep_ms, swept) = time(&with, 1)?;
+    let (coarse_ms, coarse) = time(&with, 2)?;
     println!("| step | ms |");
     println!("|---|---|");
     println!("| direct light (shadows) | {direct_ms:.0} |");
     println!("| direct + scattering by the sweep | {sweep_ms:.0} |");
+    println!("| direct + scattering by the sweep on a 2× coarser grid (`compute_coarse_scattering`) | {coarse_ms:.0} |");
     if gather {
         let s = Instant::now();
         let gathered = glp::scattering_reference(vol, lut, &with, &direct_light)?;
@@ -212,16 +216,18 @@ fn light_change_bench(
         println!(
             "| scattering by the per-voxel gather alone (`scattering_reference`, 1 run) | {gather_ms:.0} |"
         );
-        let mut e: Vec<f32> = swept.data.iter().zip(&gathered.data).map(|(a, b)| (a - b).abs()).collect();
-        let mean = e.iter().map(|&x| x as f64).sum::<f64>() / e.len() as f64;
         let mean_is = gathered.data.iter().zip(&direct_light.data).map(|(a, b)| (a - b) as f64).sum::<f64>()
-            / e.len() as f64;
-        e.sort_by(f32::total_cmp);
-        let p99 = e[((e.len() - 1) as f64 * 0.99) as usize];
-        println!(
-            "\nSweep against the gather: mean abs error {mean:.5}, 99th percentile {p99:.5}, largest {:.5} (mean I_s {mean_is:.3})",
-            e[e.len() - 1]
-        );
+            / gathered.data.len() as f64;
+        println!("\nAgainst the per-voxel gather (mean I_s {mean_is:.3}):\n");
+        println!("| scattering | mean abs error | 99th percentile | largest |");
+        println!("|---|---|---|---|");
+        for (label, v) in [("sweep", &swept), ("sweep, 2× coarser grid", &coarse)] {
+            let mut e: Vec<f32> = v.data.iter().zip(&gathered.data).map(|(a, b)| (a - b).abs()).collect();
+            let mean = e.iter().map(|&x| x as f64).sum::<f64>() / e.len() as f64;
+            e.sort_by(f32::total_cmp);
+            let p99 = e[((e.len() - 1) as f64 * 0.99) as usize];
+            println!("| {label} | {mean:.5} | {p99:.5} | {:.5} |", e[e.len() - 1]);
+        }
     }
     println!("\npeak RSS {:.0} MiB", peak_rss_mib());
     Ok(())

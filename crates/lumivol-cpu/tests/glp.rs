@@ -536,6 +536,39 @@ fn scattering_sweep_matches_the_gather_on_a_real_ct() {
     assert!(mean < 0.01 && p99 < 0.08, "mean {mean}, 99th percentile {p99}");
 }
 
+/// The scattering on a 2× coarser grid ([`glp::compute_coarse_scattering`]) against the
+/// per-voxel gather on the light grid, on the phantom (48³, full-resolution light grid, so the
+/// coarse grid is the half-resolution one) with R_Ω = 8, K = 16, M_s = 16. Measured: mean 0.0092,
+/// 99th percentile 0.054, largest 0.11 (mean `I_s` ≈ 0.5). Tolerance: mean ≤ 0.015, 99th
+/// percentile ≤ 0.1.
+/// Coarsening 1 is the plain pass exactly; 0 and 9 are errors, and so is a gather without
+/// scattering parameters or over a direct light of another grid.
+#[test]
+fn coarse_scattering_stays_close_to_the_gather() {
+    let vol = phantom::shepp_logan(48).unwrap();
+    let l = lut(&vol, &sl_tf());
+    let mut p = params(vec![GlpLight::directional([0.5, -0.3, 0.8])], 4.0, 8, Resolution::Full);
+    p.scattering = Some(GlpScattering { radius: 8.0, ..Default::default() });
+    let direct = compute(&vol, &l, &GlpParams { scattering: None, ..p.clone() });
+    let gathered = scattering_reference(&vol, &l, &p, &direct).unwrap();
+    let grid = lumivol_core::grid::BrickGrid::new(&vol);
+    let coarse = glp::compute_coarse_scattering(&vol, &grid, &l, &p, 2, &NoProgress).unwrap();
+    let (mean, p99, max) = error_stats(&coarse.data, &gathered.data);
+    println!("coarse scattering: error mean {mean:.5} p99 {p99:.5} max {max:.5}");
+    assert!(mean < 0.015 && p99 < 0.1, "mean {mean}, 99th percentile {p99}");
+    let one = glp::compute_coarse_scattering(&vol, &grid, &l, &p, 1, &NoProgress).unwrap();
+    assert_eq!(one.data, compute(&vol, &l, &p).data);
+    // The gather refuses parameters without scattering and a direct light of another grid.
+    let none = GlpParams { scattering: None, ..p.clone() };
+    assert!(matches!(scattering_reference(&vol, &l, &none, &direct), Err(CoreError::InvalidParameter(_))));
+    let other = GlpParams { light_dims: Some([8, 8, 8]), ..p.clone() };
+    assert!(matches!(scattering_reference(&vol, &l, &other, &direct), Err(CoreError::InvalidParameter(_))));
+    for bad in [0, glp::MAX_SCATTER_COARSENING + 1] {
+        let e = glp::compute_coarse_scattering(&vol, &grid, &l, &p, bad, &NoProgress);
+        assert!(matches!(e, Err(CoreError::InvalidParameter(_))), "coarsening {bad}");
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Global + ambient
 // ---------------------------------------------------------------------------------------------

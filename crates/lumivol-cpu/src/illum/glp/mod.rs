@@ -24,9 +24,13 @@
 //! Step 1 takes `M` data samples per light voxel (fewer where the data's fine bricks are
 //! transparent under τ: such a sample is 1 without reconstructing it); step 2 about `D/L`
 //! light-grid look-ups (`D` the distance to where the ray ends), stopping where the light has
-//! fallen below [`lumivol_core::illum::glp::MIN_TRANSMITTANCE`]; step 4 `K·M_s` data and
-//! light-grid samples. Every voxel depends only on its own position, so slices of the light
-//! grid run in parallel and the result is the same for any thread count.
+//! fallen below [`lumivol_core::illum::glp::MIN_TRANSMITTANCE`]; step 4, per direction, one
+//! data and one light-grid sample per lattice point of the sweep (`1/u_z` per light voxel,
+//! 4.5–8 at the default half-resolution grid with R_Ω = 8) where the per-voxel gather takes
+//! `M_s`; on bonsai 256³ (129³ light grid, K = M_s = 16) about 7 s against 26 s, or 2.3 s on a
+//! 2× coarser grid ([`compute_coarse_scattering`]). Every voxel (or direction, in step 4)
+//! depends only on its own position, so slices (directions) run in parallel and the result is
+//! the same for any thread count.
 
 mod ambient;
 pub(crate) mod direct;
@@ -78,6 +82,31 @@ pub fn compute_with_grid(
     params: &GlpParams,
     progress: &dyn Progress,
 ) -> Result<IllumVolume> {
+    compute_coarse_scattering(volume, grid, lut, params, 1, progress)
+}
+
+/// Most coarsening [`compute_coarse_scattering`] accepts.
+pub const MAX_SCATTER_COARSENING: usize = 8;
+
+/// [`compute_with_grid`] with the scattering term (step 4) computed on a light grid `coarsen`
+/// times coarser per axis over the same box and interpolated back trilinearly (the direct light
+/// stays on the light grid): about `coarsen²` times less work for the scattering, at an error
+/// the tests and `glp_bench --light-change --gather` measure. `coarsen = 1` is
+/// [`compute_with_grid`]. Errors as [`compute_with_grid`], and
+/// [`CoreError::InvalidParameter`] for `coarsen` outside `1..=`[`MAX_SCATTER_COARSENING`].
+pub fn compute_coarse_scattering(
+    volume: &Volume,
+    grid: &BrickGrid,
+    lut: &TfLut,
+    params: &GlpParams,
+    coarsen: usize,
+    progress: &dyn Progress,
+) -> Result<IllumVolume> {
+    if !(1..=MAX_SCATTER_COARSENING).contains(&coarsen) {
+        return Err(CoreError::InvalidParameter(format!(
+            "scattering coarsening {coarsen} must be between 1 and {MAX_SCATTER_COARSENING}"
+        )));
+    }
     params.validate()?;
     let grids = Grids::new(volume, params)?;
     let lights: Vec<Light> = params.lights.iter().map(|l| Light::new(&grids, l)).collect();
@@ -85,7 +114,7 @@ pub fn compute_with_grid(
     progress.start("glp", units as u64);
     let r = with_voxels!(volume.data(), v => {
         let medium = Medium::new(volume, v.as_slice(), lut, grid);
-        medium.and_then(|m| run(&m, &grids, &lights, params, progress))
+        medium.and_then(|m| run(&m, &grids, &lights, params, coarsen, progress))
     });
     progress.finish();
     r
@@ -96,6 +125,7 @@ fn run<T: Voxel>(
     grids: &Grids,
     lights: &[Light],
     params: &GlpParams,
+    coarsen: usize,
     progress: &dyn Progress,
 ) -> Result<IllumVolume> {
     let mut rgb = vec![0f32; 3 * grids.light_voxels()];
@@ -104,7 +134,7 @@ fn run<T: Voxel>(
         direct::direct_light(&t_lp, grids, light, &mut rgb, progress)?;
     }
     if let Some(s) = &params.scattering {
-        rgb = sweep::scattering_sweep(medium, grids, s, &rgb, progress)?;
+        rgb = sweep::scattering_sweep(medium, grids, s, &rgb, coarsen, progress)?;
     }
     Ok(IllumVolume { dims: grids.g, channels: 3, data: rgb, geometry: grids.light_geometry })
 }
@@ -114,8 +144,8 @@ fn run<T: Voxel>(
 /// ends (the box's exit or the point light), by the midpoint rule with samples
 /// [`REFERENCE_STEP`] apart (the last one shorter, its opacity corrected to its length):
 /// `L(x) = Σ_lights I_0·c·Π_j (1 − α_j)`. No segments, no light grid between `x` and the
-/// light. With scattering, the same gather as [`compute`] ([`scatter::scattering`]) over this
-/// direct light. Slow: `D/Δ` samples per voxel and light.
+/// light. With scattering, the per-voxel gather of [`scattering_reference`]
+/// ([`scatter::scattering`]) over this direct light. Slow: `D/Δ` samples per voxel and light.
 pub fn reference(volume: &Volume, lut: &TfLut, params: &GlpParams) -> Result<IllumVolume> {
     params.validate()?;
     let grids = Grids::new(volume, params)?;

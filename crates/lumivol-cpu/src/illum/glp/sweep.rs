@@ -24,7 +24,7 @@
 //! Directions run in parallel, each into its own buffer, summed in direction order: the result
 //! is the same for any thread count.
 
-use super::medium::{Grids, Medium};
+use super::medium::{trilinear_grid, Grids, Medium};
 use glam::DVec3;
 use lumivol_core::illum::glp::GlpScattering;
 use lumivol_core::illum::lao::directions;
@@ -34,13 +34,54 @@ use rayon::prelude::*;
 
 /// Step 4 by the sweep: `I_d + I_bias + (1/K)·Σ_k S_k/M_s` per channel, `S_k` the window sums of
 /// direction `k` interpolated at every light voxel (module docs). `direct` holds RGB per light
-/// voxel. Progress: `g_z` units over the `K` directions; a cancellation returns
+/// voxel. With `coarsen > 1` the sums are computed on a light grid `coarsen` times coarser per
+/// axis (over the same box, `I_d` interpolated onto it trilinearly) and interpolated back
+/// trilinearly: about `coarsen²` times less work, an approximation of its own (tests measure
+/// it). Progress: `g_z` units over the `K` directions; a cancellation returns
 /// [`CoreError::Cancelled`].
 pub(crate) fn scattering_sweep<T: Voxel>(
     medium: &Medium<T>,
     grids: &Grids,
     params: &GlpScattering,
     direct: &[f32],
+    coarsen: usize,
+    progress: &dyn Progress,
+) -> Result<Vec<f32>> {
+    let sums = if coarsen <= 1 {
+        window_sums(medium, grids, params, direct, grids.g[2], progress)?
+    } else {
+        let g = grids.g.map(|m| ((m - 1).div_ceil(coarsen) + 1).max(2));
+        let r = DVec3::new(
+            (grids.n[0] - 1) as f64 / (g[0] - 1) as f64,
+            (grids.n[1] - 1) as f64 / (g[1] - 1) as f64,
+            (grids.n[2] - 1) as f64 / (g[2] - 1) as f64,
+        );
+        let coarse = Grids { g, r, ..*grids };
+        let resample = |values: &[f32], from: &Grids, to: &Grids| -> Vec<f32> {
+            let [t0, t1, _] = to.g;
+            let mut out = vec![0f32; 3 * to.light_voxels()];
+            out.par_chunks_mut(3).enumerate().for_each(|(i, px)| {
+                let p = to.light_voxel(i % t0, (i / t0) % t1, i / (t0 * t1));
+                px.copy_from_slice(&trilinear_grid::<3>(values, from.g, p / from.r));
+            });
+            out
+        };
+        let direct_c = resample(direct, grids, &coarse);
+        let sums_c = window_sums(medium, &coarse, params, &direct_c, grids.g[2], progress)?;
+        resample(&sums_c, &coarse, grids)
+    };
+    let norm = 1.0 / (params.directions * params.samples) as f32;
+    let bias = params.bias as f32;
+    Ok(direct.iter().zip(&sums).map(|(d, s)| d + bias + s * norm).collect())
+}
+
+/// `Σ_k S_k` at every voxel of `grids`' light grid (3 channels), `units` progress units.
+fn window_sums<T: Voxel>(
+    medium: &Medium<T>,
+    grids: &Grids,
+    params: &GlpScattering,
+    direct: &[f32],
+    units: usize,
     progress: &dyn Progress,
 ) -> Result<Vec<f32>> {
     let step = params.spacing();
@@ -50,7 +91,6 @@ pub(crate) fn scattering_sweep<T: Voxel>(
         .map(|(d, _)| grids.data_step(DVec3::from_array(d)))
         .collect();
     let k = dirs.len();
-    let units = grids.g[2];
     let sweeps: Vec<Sweep> = dirs.iter().map(|&v| Sweep::new(grids, params, v)).collect();
     // Rows run along y where the plane axis is x: y-fastest copies keep them contiguous.
     let natural = Layout::natural(medium.data, grids.n, direct, grids.g);
@@ -86,9 +126,7 @@ pub(crate) fn scattering_sweep<T: Voxel>(
         let (d0, d1) = (c * chunk, c * chunk + group.len());
         progress.advance((d1 * units / k - d0 * units / k) as u64);
     }
-    let norm = 1.0 / (params.directions * params.samples) as f32;
-    let bias = params.bias as f32;
-    Ok(direct.iter().zip(&acc).map(|(d, s)| d + bias + s * norm).collect())
+    Ok(acc)
 }
 
 /// Where the data and the direct light are read: element strides per axis (x, y, z).
