@@ -311,13 +311,7 @@ impl GlpParams {
     /// The light grid's geometry for data of `dims` with `geometry`: the same origin and axes,
     /// the spacing scaled by `(n − 1)/(m − 1)` so that it covers the data's box.
     pub fn grid_geometry(&self, dims: [usize; 3], geometry: &Geometry) -> Result<Geometry> {
-        let m = self.grid_dims(dims)?;
-        let scale = glam::DVec3::new(
-            (dims[0] - 1) as f64 / (m[0] - 1) as f64,
-            (dims[1] - 1) as f64 / (m[1] - 1) as f64,
-            (dims[2] - 1) as f64 / (m[2] - 1) as f64,
-        );
-        Ok(Geometry { spacing: geometry.spacing * scale, ..*geometry })
+        Ok(super::covering_geometry(dims, self.grid_dims(dims)?, geometry))
     }
 }
 

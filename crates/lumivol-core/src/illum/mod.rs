@@ -152,14 +152,20 @@ impl Resolution {
     /// The illumination grid's geometry for data of `dims` with `geometry`: the same origin and
     /// axes, the spacing scaled by `(n − 1)/(m − 1)`.
     pub fn geometry(self, dims: [usize; 3], geometry: &Geometry) -> Result<Geometry> {
-        let m = self.dims(dims)?;
-        let scale = glam::DVec3::new(
-            (dims[0] - 1) as f64 / (m[0] - 1) as f64,
-            (dims[1] - 1) as f64 / (m[1] - 1) as f64,
-            (dims[2] - 1) as f64 / (m[2] - 1) as f64,
-        );
-        Ok(Geometry { spacing: geometry.spacing * scale, ..*geometry })
+        Ok(covering_geometry(dims, self.dims(dims)?, geometry))
     }
+}
+
+/// The geometry of an `m`-voxel grid covering the world box of data of `dims` with
+/// `geometry` (first and last voxels on the data's): the same origin and axes, the spacing
+/// scaled by `(n − 1)/(m − 1)`. Every dimension must be ≥ 2 (as [`Resolution::dims`] ensures).
+pub fn covering_geometry(dims: [usize; 3], m: [usize; 3], geometry: &Geometry) -> Geometry {
+    let scale = glam::DVec3::new(
+        (dims[0] - 1) as f64 / (m[0] - 1) as f64,
+        (dims[1] - 1) as f64 / (m[1] - 1) as f64,
+        (dims[2] - 1) as f64 / (m[2] - 1) as f64,
+    );
+    Geometry { spacing: geometry.spacing * scale, ..*geometry }
 }
 
 #[cfg(test)]
