@@ -20,17 +20,9 @@ table, writes the pictures to --pictures (PNG) and the raw JSON lines to --json.
 import argparse
 import json
 import os
-import statistics
-import subprocess
 import sys
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
-
-
-def run_json(cmd):
-    out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
-    return json.loads(out.strip().splitlines()[-1])
+from compare_vtk import HERE, ROOT, run_json
 
 
 def main():

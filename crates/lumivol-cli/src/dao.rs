@@ -5,11 +5,11 @@
 use crate::args::{DaoArgs, FalloffArg, IllumDaoArgs};
 use crate::input;
 use anyhow::{Context, Result};
-use lumivol_core::illum::dao::{DaoParams, Falloff};
+use lumivol_core::illum::dao::{CacheKey, DaoParams, Falloff};
 use lumivol_core::illum::{IllumVolume, Resolution};
 use lumivol_core::tf::TfLut;
 use lumivol_core::{Geometry, Volume, VoxelData};
-use lumivol_cpu::illum::dao::{data_checksum, DaoPrecomp};
+use lumivol_cpu::illum::dao::DaoPrecomp;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
@@ -33,13 +33,10 @@ pub fn params(a: &DaoArgs) -> Result<DaoParams> {
     Ok(p)
 }
 
-/// The cache file for `vol` under `p`: `--dao-cache`, else one in the user's cache folder
-/// named by the data's checksum and the preprocessing parameters; `None` with
-/// `--no-dao-cache` or when there is no home folder.
-fn cache_path(a: &DaoArgs, vol: &Volume, p: &DaoParams) -> Option<PathBuf> {
-    if a.no_dao_cache {
-        return None;
-    }
+/// The cache file for the cache key `key`: `--dao-cache`, else one in the user's cache folder
+/// named by the data's checksum and the preprocessing parameters; `None` when there is no
+/// home folder.
+fn cache_path(a: &DaoArgs, key: &CacheKey) -> Option<PathBuf> {
     if let Some(f) = &a.dao_cache {
         return Some(f.clone());
     }
@@ -51,12 +48,12 @@ fn cache_path(a: &DaoArgs, vol: &Volume, p: &DaoParams) -> Option<PathBuf> {
     let name = format!(
         "dao-v{}-{:016x}-r{}-b{}-j{}-m{}-f{:?}.dao",
         lumivol_core::illum::dao::CACHE_VERSION,
-        data_checksum(vol),
-        p.radius,
-        p.bits,
-        p.packed_bins,
-        p.code_words,
-        p.falloff
+        key.data,
+        key.radius,
+        key.bits,
+        key.packed_bins,
+        key.code_words,
+        key.falloff
     );
     Some(dir.join(name))
 }
@@ -66,12 +63,14 @@ fn cache_path(a: &DaoArgs, vol: &Volume, p: &DaoParams) -> Option<PathBuf> {
 pub fn precompute(vol: &Arc<Volume>, a: &DaoArgs) -> Result<(DaoPrecomp, bool, Option<PathBuf>)> {
     let p = params(a)?;
     let bar = crate::progress::Bar::new();
-    match cache_path(a, vol, &p) {
-        Some(path) => {
+    // The key (a pass over every voxel) is computed once, for the file's name and its check.
+    let key = if a.no_dao_cache { None } else { Some(lumivol_cpu::illum::dao::cache_key(vol, &p)?) };
+    match key.as_ref().and_then(|k| cache_path(a, k).map(|path| (k, path))) {
+        Some((key, path)) => {
             let warn = |e: &lumivol_cpu::illum::dao::DaoCacheError| {
                 eprintln!("warning: DAO cache: {e}; computing it again");
             };
-            let (pre, cached) = DaoPrecomp::load_or_compute(&path, vol, &p, &bar, &warn)
+            let (pre, cached) = DaoPrecomp::load_or_compute(&path, vol, &p, key, &bar, &warn)
                 .with_context(|| format!("DAO cache {}", path.display()))?;
             Ok((pre, cached, Some(path)))
         }

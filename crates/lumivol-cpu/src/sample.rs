@@ -48,16 +48,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     /// fractional position inside it.
     #[inline(always)]
     pub fn cell_coords(&self, p: [f32; 3]) -> ([u32; 3], [f32; 3]) {
-        let mut c = [0u32; 3];
-        let mut f = [0f32; 3];
-        for a in 0..3 {
-            // Clamp into [0, n−1]; truncation is the floor there (and needs no libm call).
-            let x = p[a].max(0.0).min(self.max_cell[a] + 1.0);
-            let i = (x as u32).min(self.max_cell[a] as u32);
-            c[a] = i;
-            f[a] = x - i as f32;
-        }
-        (c, f)
+        clamped_cell(p, self.max_cell)
     }
 
     /// Like [`Sampler::cell_coords`] for positions known to lie in the volume up to rounding
@@ -162,6 +153,22 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     }
 }
 
+/// The cell holding `p` clamped into a grid whose largest cell origins are `max_cell`
+/// (n − 2 per axis): its lower corner and the fraction inside it.
+#[inline(always)]
+fn clamped_cell(p: [f32; 3], max_cell: [f32; 3]) -> ([u32; 3], [f32; 3]) {
+    let mut c = [0u32; 3];
+    let mut f = [0f32; 3];
+    for a in 0..3 {
+        // Clamp into [0, n−1]; truncation is the floor there (and needs no libm call).
+        let x = p[a].max(0.0).min(max_cell[a] + 1.0);
+        let i = (x as u32).min(max_cell[a] as u32);
+        c[a] = i;
+        f[a] = x - i as f32;
+    }
+    (c, f)
+}
+
 /// An illumination volume ([`lumivol_core::illum::IllumVolume`]) for sampling: 1, 3 or 4
 /// interleaved f32 channels, trilinear in its own index space (clamped into the volume).
 #[derive(Debug, Clone, Copy)]
@@ -202,16 +209,9 @@ impl<'a> IllumSampler<'a> {
 
     #[inline(always)]
     fn interp<const C: usize>(&self, p: [f32; 3]) -> [f32; C] {
-        let mut c = [0usize; 3];
-        let mut f = [0f32; 3];
-        for a in 0..3 {
-            let x = p[a].max(0.0).min(self.max_cell[a] + 1.0);
-            let i = (x as u32).min(self.max_cell[a] as u32);
-            c[a] = i as usize;
-            f[a] = x - i as f32;
-        }
+        let (c, f) = clamped_cell(p, self.max_cell);
         let (sy, sz) = (self.stride_y, self.stride_z);
-        let base = c[0] + sy * c[1] + sz * c[2];
+        let base = c[0] as usize + sy * c[1] as usize + sz * c[2] as usize;
         let corners = [0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1];
         let mut v = [[0f32; C]; 8];
         for (k, off) in corners.iter().enumerate() {

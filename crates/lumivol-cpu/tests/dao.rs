@@ -355,11 +355,13 @@ fn the_cache_round_trips_misses_on_changes_and_rejects_damage() {
     let params = small(3.0);
     let key = cache_key(&vol, &params).unwrap();
     assert!(DaoPrecomp::load(&path, &key).unwrap().is_none(), "no file: a miss");
-    let (pre, hit) = DaoPrecomp::load_or_compute(&path, &vol, &params, &NoProgress, &no_warning).unwrap();
+    let (pre, hit) =
+        DaoPrecomp::load_or_compute(&path, &vol, &params, &key, &NoProgress, &no_warning).unwrap();
     assert!(!hit);
     let back = DaoPrecomp::load(&path, &key).unwrap().expect("the same key: a hit");
     assert_eq!(back, pre);
-    let (again, hit) = DaoPrecomp::load_or_compute(&path, &vol, &params, &NoProgress, &no_warning).unwrap();
+    let (again, hit) =
+        DaoPrecomp::load_or_compute(&path, &vol, &params, &key, &NoProgress, &no_warning).unwrap();
     assert!(hit && again == pre);
     // β is not in the key.
     assert_eq!(cache_key(&vol, &DaoParams { bleeding: 0.3, ..params }).unwrap(), key);
@@ -404,7 +406,7 @@ fn the_cache_round_trips_misses_on_changes_and_rejects_damage() {
         }
         // load_or_compute warns, computes again and replaces the damaged file.
         let warned = std::cell::Cell::new(0);
-        let (p, hit) = DaoPrecomp::load_or_compute(&path, &vol, &params, &NoProgress, &|e| {
+        let (p, hit) = DaoPrecomp::load_or_compute(&path, &vol, &params, &key, &NoProgress, &|e| {
             assert!(matches!(e, DaoCacheError::Corrupt { .. }), "{name}: {e}");
             warned.set(warned.get() + 1);
         })
@@ -415,7 +417,7 @@ fn the_cache_round_trips_misses_on_changes_and_rejects_damage() {
     // A cache that cannot be written: a warning, and the result all the same.
     let unwritable = dir.join("no-such-folder").join("ct.dao");
     let warned = std::cell::Cell::new(0);
-    let (p, hit) = DaoPrecomp::load_or_compute(&unwritable, &vol, &params, &NoProgress, &|_| {
+    let (p, hit) = DaoPrecomp::load_or_compute(&unwritable, &vol, &params, &key, &NoProgress, &|_| {
         warned.set(warned.get() + 1)
     })
     .unwrap();

@@ -183,8 +183,8 @@ impl DaoPrecomp {
         Ok((p.key == *expected).then_some(p))
     }
 
-    /// The cache of `volume` under `params` at `path` if it is there and matches, else a fresh
-    /// [`super::precompute`] written to `path`. Returns the result and whether it came from the
+    /// The cache of `volume` under `params` (whose key is `key`, [`super::cache_key`]) at `path`
+    /// if it is there and matches, else a fresh [`super::precompute`] written to `path`. Returns the result and whether it came from the
     /// file. A cache that cannot be used (another version, damaged, unreadable) is computed
     /// again and replaced, and a cache that cannot be written leaves the result valid: both
     /// only call `warn` with the reason, since the cache is an optimisation, never a reason to
@@ -193,11 +193,11 @@ impl DaoPrecomp {
         path: &Path,
         volume: &Volume,
         params: &DaoParams,
+        key: &CacheKey,
         progress: &dyn lumivol_core::progress::Progress,
         warn: &dyn Fn(&DaoCacheError),
     ) -> Result<(DaoPrecomp, bool), DaoCacheError> {
-        let key = super::cache_key(volume, params)?;
-        match DaoPrecomp::load(path, &key) {
+        match DaoPrecomp::load(path, key) {
             Ok(Some(mut p)) => {
                 p.set_bleeding(params.bleeding)?;
                 return Ok((p, true));
