@@ -297,9 +297,10 @@ pub struct GlpArgs {
     /// Scattering: directions K.
     #[arg(long, default_value_t = 16)]
     pub glp_scatter_directions: usize,
-    /// Scattering: samples per direction.
-    #[arg(long, default_value_t = 16)]
-    pub glp_scatter_samples: usize,
+    /// Scattering: samples per direction [default: one per light voxel, ⌈(R − 1)/h⌉ for light
+    /// voxels h voxels long].
+    #[arg(long)]
+    pub glp_scatter_samples: Option<usize>,
     /// Global + ambient without the LAO term (I_a = 1: direct light and a constant ambient).
     #[arg(long)]
     pub glp_no_ambient: bool,

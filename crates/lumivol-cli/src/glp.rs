@@ -43,8 +43,10 @@ pub fn light(s: &str) -> Result<GlpLight> {
     Ok(GlpLight { source, color, intensity })
 }
 
-/// The library's parameters from the `--glp-*` flags (checked by [`GlpParams::validate`]).
-pub fn params(a: &GlpArgs) -> Result<GlpParams> {
+/// The library's parameters from the `--glp-*` flags (checked by [`GlpParams::validate`]) for
+/// `vol`: without `--glp-scatter-samples`, the scattering takes one sample per light voxel
+/// ([`GlpScattering::samples_per_light_voxel`]).
+pub fn params(a: &GlpArgs, vol: &Volume) -> Result<GlpParams> {
     let lights = if a.glp_lights.is_empty() {
         GlpParams::default().lights
     } else {
@@ -54,10 +56,10 @@ pub fn params(a: &GlpArgs) -> Result<GlpParams> {
         radius: a.glp_scatter_radius,
         bias: a.glp_scatter_bias,
         directions: a.glp_scatter_directions,
-        samples: a.glp_scatter_samples,
+        samples: a.glp_scatter_samples.unwrap_or(1),
         ..GlpScattering::default()
     });
-    let p = GlpParams {
+    let mut p = GlpParams {
         lights,
         segment_length: a.glp_segment,
         samples: a.glp_samples,
@@ -69,6 +71,12 @@ pub fn params(a: &GlpArgs) -> Result<GlpParams> {
         light_dims: a.glp_size.as_deref().map(|s| triplet::<usize>(s, "--glp-size")).transpose()?,
         scattering,
     };
+    if a.glp_scatter_samples.is_none() && p.scattering.is_some() {
+        let h = p.light_voxel_length(vol.dims(), vol.geometry.spacing.to_array()).context("GLP")?;
+        if let Some(s) = p.scattering.as_mut() {
+            s.samples = s.samples_per_light_voxel(h);
+        }
+    }
     p.validate().context("GLP")?;
     Ok(p)
 }
@@ -93,7 +101,7 @@ pub fn global_ambient(
     glp: &GlpArgs,
     lao: &LaoArgs,
 ) -> Result<(IllumVolume, f64, f64)> {
-    let p = params(glp)?;
+    let p = params(glp, vol)?;
     let t = Instant::now();
     let light = compute(vol, tf, &p, &crate::progress::Bar::new())?;
     let glp_ms = t.elapsed().as_secs_f64() * 1e3;
@@ -117,8 +125,8 @@ pub fn global_ambient(
 /// Runs `lumivol illum glp`.
 pub fn run(a: &IllumGlpArgs) -> Result<()> {
     crate::illum::threads(&a.out)?;
-    let p = params(&a.glp)?;
     let vol = Arc::new(input::load(&a.input)?);
+    let p = params(&a.glp, &vol)?;
     let tf = input::transfer_function(&a.tf, &a.input, &vol)?;
     let t = Instant::now();
     let light = compute(&vol, &tf, &p, &crate::progress::Bar::new())?;
@@ -162,13 +170,29 @@ mod tests {
         let cli = Cli::parse_from(["lumivol", "illum", "glp"]);
         let crate::args::Command::Illum(i) = cli.command else { panic!("not illum") };
         let crate::args::IllumPass::Glp(g) = i.pass else { panic!("not glp") };
-        assert_eq!(params(&g.glp).unwrap(), GlpParams::default());
+        let vol = lumivol_core::phantom::shepp_logan(17).unwrap();
+        assert_eq!(params(&g.glp, &vol).unwrap(), GlpParams::default());
         let cli =
             Cli::parse_from(["lumivol", "illum", "glp", "--glp-scatter-radius", "8", "--glp-size", "9,9,9"]);
         let crate::args::Command::Illum(i) = cli.command else { panic!("not illum") };
         let crate::args::IllumPass::Glp(g) = i.pass else { panic!("not glp") };
-        let p = params(&g.glp).unwrap();
+        let p = params(&g.glp, &vol).unwrap();
         assert_eq!(p.scattering.map(|s| s.radius), Some(8.0));
         assert_eq!(p.light_dims, Some([9, 9, 9]));
+        // One scattering sample per light voxel: 17 voxels on 9 light voxels, h = 2, ⌈7/2⌉ = 4;
+        // an explicit --glp-scatter-samples wins.
+        assert_eq!(p.scattering.map(|s| s.samples), Some(4));
+        let cli = Cli::parse_from([
+            "lumivol",
+            "illum",
+            "glp",
+            "--glp-scatter-radius",
+            "8",
+            "--glp-scatter-samples",
+            "16",
+        ]);
+        let crate::args::Command::Illum(i) = cli.command else { panic!("not illum") };
+        let crate::args::IllumPass::Glp(g) = i.pass else { panic!("not glp") };
+        assert_eq!(params(&g.glp, &vol).unwrap().scattering.map(|s| s.samples), Some(16));
     }
 }

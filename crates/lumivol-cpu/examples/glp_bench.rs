@@ -209,6 +209,14 @@ fn light_change_bench(
     println!("| direct light (shadows) | {direct_ms:.0} |");
     println!("| direct + scattering by the sweep | {sweep_ms:.0} |");
     println!("| direct + scattering by the sweep on a 2× coarser grid (`compute_coarse_scattering`) | {coarse_ms:.0} |");
+    // Fewer scattering samples: M_s such that Δ_s is about a light voxel, and half way.
+    let mut fewer = vec![];
+    for m in [8usize, 4] {
+        let p = GlpParams { scattering: Some(GlpScattering { samples: m, ..scattering }), ..direct.clone() };
+        let (ms, v) = time(&p, 1)?;
+        println!("| direct + scattering by the sweep, M_s = {m} | {ms:.0} |");
+        fewer.push((m, v));
+    }
     if gather {
         let s = Instant::now();
         let gathered = glp::scattering_reference(vol, lut, &with, &direct_light)?;
@@ -221,7 +229,10 @@ fn light_change_bench(
         println!("\nAgainst the per-voxel gather (mean I_s {mean_is:.3}):\n");
         println!("| scattering | mean abs error | 99th percentile | largest |");
         println!("|---|---|---|---|");
-        for (label, v) in [("sweep", &swept), ("sweep, 2× coarser grid", &coarse)] {
+        let labels: Vec<String> = fewer.iter().map(|(m, _)| format!("sweep, M_s = {m}")).collect();
+        let mut rows = vec![("sweep".to_string(), &swept), ("sweep, 2× coarser grid".to_string(), &coarse)];
+        rows.extend(labels.into_iter().zip(fewer.iter().map(|(_, v)| v)));
+        for (label, v) in rows {
             let mut e: Vec<f32> = v.data.iter().zip(&gathered.data).map(|(a, b)| (a - b).abs()).collect();
             let mean = e.iter().map(|&x| x as f64).sum::<f64>() / e.len() as f64;
             e.sort_by(f32::total_cmp);

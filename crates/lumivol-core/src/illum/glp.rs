@@ -190,6 +190,22 @@ impl GlpScattering {
         self.offset + (m as f64 + 0.5) * self.spacing()
     }
 
+    /// The `M_s` that puts the samples about one light voxel apart, `⌈(R_Ω − a)/h⌉`, `h` the
+    /// light voxel's shortest edge in voxels of the smallest spacing
+    /// ([`GlpParams::light_voxel_length`]). Finer sampling than the light grid resolves adds
+    /// little here: the gathered direct light is interpolated from that grid, and the
+    /// attenuation between samples is corrected to `Δ_s` (TECHNIQUES.md §0). It is what
+    /// `lumivol --glp-scatter-samples` defaults to; `glp_bench --light-change --gather`
+    /// measures its error against `M_s = 16`.
+    pub fn samples_per_light_voxel(&self, h: f64) -> usize {
+        let m = ((self.radius - self.offset) / h).ceil();
+        if m.is_finite() {
+            (m as usize).clamp(1, MAX_SAMPLES)
+        } else {
+            1
+        }
+    }
+
     fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(CoreError::InvalidParameter(format!("GLP scattering {m}")));
         if !(1..=MAX_DIRECTIONS).contains(&self.directions) {
@@ -308,6 +324,22 @@ impl GlpParams {
         Ok(self.light_dims.unwrap_or(m))
     }
 
+    /// The shortest edge of a light voxel for data of `dims` with `spacing`, in voxels of the
+    /// smallest spacing (the unit of `R_Ω` and the segment length): `min_i r_i·spacing_i /
+    /// min(spacing)`, `r_i = (n_i − 1)/(m_i − 1)`.
+    pub fn light_voxel_length(&self, dims: [usize; 3], spacing: [f64; 3]) -> Result<f64> {
+        let m = self.grid_dims(dims)?;
+        let unit = spacing.iter().copied().fold(f64::INFINITY, f64::min);
+        let h = (0..3)
+            .map(|i| (dims[i].max(2) - 1) as f64 / (m[i].max(2) - 1) as f64 * spacing[i] / unit)
+            .fold(f64::INFINITY, f64::min);
+        if h.is_finite() && h > 0.0 {
+            Ok(h)
+        } else {
+            Err(CoreError::InvalidParameter(format!("GLP: spacing {spacing:?} must be finite and > 0")))
+        }
+    }
+
     /// The light grid's geometry for data of `dims` with `geometry`: the same origin and axes,
     /// the spacing scaled by `(n − 1)/(m − 1)` so that it covers the data's box.
     pub fn grid_geometry(&self, dims: [usize; 3], geometry: &Geometry) -> Result<Geometry> {
@@ -318,6 +350,22 @@ impl GlpParams {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn samples_per_light_voxel_put_the_samples_a_light_voxel_apart() {
+        let p = GlpParams::default();
+        // Half resolution of 257³: light voxels of exactly 2 voxels; of 256³: 255/128.
+        assert_eq!(p.light_voxel_length([257; 3], [1.0; 3]).unwrap(), 2.0);
+        assert_eq!(p.light_voxel_length([256; 3], [1.0; 3]).unwrap(), 255.0 / 128.0);
+        // Anisotropic: the shortest edge in units of the smallest spacing.
+        assert_eq!(p.light_voxel_length([257, 257, 129], [1.0, 1.0, 4.0]).unwrap(), 2.0);
+        assert!(p.light_voxel_length([257; 3], [0.0, 1.0, 1.0]).is_err());
+        let s = GlpScattering { radius: 8.0, ..Default::default() };
+        assert_eq!(s.samples_per_light_voxel(2.0), 4); // ⌈7/2⌉
+        assert_eq!(s.samples_per_light_voxel(7.0), 1);
+        assert_eq!(s.samples_per_light_voxel(0.001), MAX_SAMPLES);
+        assert_eq!(s.samples_per_light_voxel(f64::NAN), 1);
+    }
 
     #[test]
     fn defaults_validate_and_round_trip() {

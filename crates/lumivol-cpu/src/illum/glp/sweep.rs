@@ -105,28 +105,63 @@ fn window_sums<T: Voxel>(
         light: &light_y,
         ls: [grids.g[1], 1, grids.g[0] * grids.g[1]],
     };
-    let mut acc = vec![0f32; direct.len()];
-    let chunk = rayon::current_num_threads().max(1);
-    for (c, group) in sweeps.chunks(chunk).enumerate() {
-        if progress.cancelled() {
-            return Err(CoreError::Cancelled);
-        }
-        let sums: Vec<Vec<f32>> = group
-            .par_iter()
-            .map(|sw| {
-                let layout = if sw.axes[2] == 0 { &transposed } else { &natural };
-                sw.run(medium, layout, grids, direct.len(), &table)
-            })
-            .collect();
-        for s in &sums {
-            for (a, x) in acc.iter_mut().zip(s) {
-                *a += x;
+    // The directions in GROUPS fixed groups (direction d in group d mod GROUPS), the groups in
+    // parallel, each adding its directions in order into its own sum: the same result for any
+    // thread count.
+    // Each direction adds into a sum in its own layout (there x' is the fastest axis, so the
+    // interpolation writes runs). The directions of a layout go into GROUPS fixed groups (its
+    // i-th direction into group i mod GROUPS), the groups in parallel, each adding its
+    // directions in order: the same result for any thread count.
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let of = |x_plane: bool| sweeps.iter().filter(move |s| (s.axes[2] == 0) == x_plane);
+    let groups: Vec<(bool, usize)> =
+        [false, true].into_iter().flat_map(|x| (0..GROUPS.min(of(x).count())).map(move |g| (x, g))).collect();
+    let sums: Vec<Result<(bool, Vec<f32>)>> = groups
+        .into_par_iter()
+        .map(|(x_plane, g)| {
+            let layout = if x_plane { &transposed } else { &natural };
+            let mut acc = vec![0f32; direct.len()];
+            for sw in of(x_plane).skip(g).step_by(GROUPS) {
+                if progress.cancelled() {
+                    return Err(CoreError::Cancelled);
+                }
+                sw.run(medium, layout, grids, &table, &mut acc);
+                let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                progress.advance(((d + 1) * units / k - d * units / k) as u64);
             }
-        }
-        let (d0, d1) = (c * chunk, c * chunk + group.len());
-        progress.advance((d1 * units / k - d0 * units / k) as u64);
+            Ok((x_plane, acc))
+        })
+        .collect();
+    let mut acc = vec![0f32; direct.len()];
+    let mut acc_y: Option<Vec<f32>> = None;
+    for s in sums {
+        let (x_plane, v) = s?;
+        let into = if x_plane { acc_y.get_or_insert_with(|| vec![0f32; direct.len()]) } else { &mut acc };
+        into.par_iter_mut().zip(&v).for_each(|(a, x)| *a += x);
+    }
+    if let Some(y) = acc_y {
+        add_x_fastest(&y, grids.g, 3, &mut acc);
     }
     Ok(acc)
+}
+
+/// Directions summed apart (and in parallel) by [`window_sums`], per layout: a fixed number,
+/// so that the order of the sums, and the result, do not depend on the thread count.
+const GROUPS: usize = 2;
+
+/// Adds `src` (`c` values per voxel of `n`, y fastest, then x, then z: [`y_fastest`]'s layout)
+/// into `dst` (x fastest).
+fn add_x_fastest(src: &[f32], n: [usize; 3], c: usize, dst: &mut [f32]) {
+    dst.par_chunks_mut(c * n[0] * n[1]).zip(src.par_chunks(c * n[0] * n[1])).for_each(|(d, s)| {
+        for y in 0..n[1] {
+            for x in 0..n[0] {
+                let (di, si) = (c * (x + n[0] * y), c * (y + n[1] * x));
+                if let (Some(dv), Some(sv)) = (d.get_mut(di..di + c), s.get(si..si + c)) {
+                    dv.iter_mut().zip(sv).for_each(|(a, b)| *a += b);
+                }
+            }
+        }
+    });
 }
 
 /// Where the data and the direct light are read: element strides per axis (x, y, z).
@@ -231,15 +266,16 @@ impl Sweep {
         ]
     }
 
-    /// The window sums `S` of this direction interpolated at every light voxel (3 channels).
+    /// Adds the window sums `S` of this direction, interpolated at every light voxel (3
+    /// channels), into `out`.
     fn run<T: Voxel>(
         &self,
         medium: &Medium<T>,
         layout: &Layout<T>,
         grids: &Grids,
-        len: usize,
         table: &[f32],
-    ) -> Vec<f32> {
+        out: &mut [f32],
+    ) {
         let [wa, wb] = self.width;
         let plane = wa * wb;
         let ring = self.q * self.m + 1;
@@ -247,7 +283,6 @@ impl Sweep {
         let mut c = vec![vec![[0f32; 3]; plane]; ring];
         let (mut s_here, mut s_next) = (vec![[0f32; 3]; plane], vec![[0f32; 3]; plane]);
         let mut rows = Rows::new(self, medium, layout, grids);
-        let mut out = vec![0f32; len];
         let slot = |t: i64| (t as usize) % ring;
         let (q, m) = (self.q as i64, self.m as i64);
         let mut z = self.dims[2] as i64 - 1;
@@ -327,16 +362,17 @@ impl Sweep {
                 if (ts.floor() as i64) < t {
                     break;
                 }
-                self.interpolate(z as usize, ts - t as f64, t, &s_here, &s_next, grids, &mut out);
+                self.interpolate(z as usize, ts - t as f64, t, &s_here, &s_next, layout.ls, out);
                 z -= 1;
             }
             std::mem::swap(&mut s_here, &mut s_next);
         }
-        out
     }
 
-    /// Writes slice `z'` (at `t* = t + ft`) of `out` from the window sums of planes `t` and
-    /// `t + 1`: the trilinear interpolation of step 5, its weights constant over the slice.
+    /// Adds into slice `z'` (at `t* = t + ft`) of `out` (light voxels at element `stride` per
+    /// axis: the direction's layout, in which `x'` is the fastest axis) the window sums of planes
+    /// `t` and `t + 1`: the trilinear interpolation of step 5, its weights constant over the
+    /// slice.
     #[allow(clippy::too_many_arguments)]
     fn interpolate(
         &self,
@@ -345,7 +381,7 @@ impl Sweep {
         t: i64,
         s0: &[[f32; 3]],
         s1: &[[f32; 3]],
-        grids: &Grids,
+        stride: [usize; 3],
         out: &mut [f32],
     ) {
         let ts = t as f64 + ft;
@@ -353,8 +389,6 @@ impl Sweep {
         let (fi, fj) = ((-ts * self.u[0] - ci) as f32, (-ts * self.u[1] - cj) as f32);
         let ft = ft as f32;
         let wa = self.width[0] as i64;
-        let [g0, g1, _] = grids.g;
-        let stride = [1, g0, g0 * g1];
         let (sa, sb) = (stride[self.axes[0]], stride[self.axes[1]]);
         let zc = if self.flip { self.dims[2] - 1 - z } else { z };
         let zbase = zc * stride[self.axes[2]];
@@ -373,6 +407,59 @@ impl Sweep {
             (ci as i64 - o[0]) + wa * (cj as i64 - o[1])
         };
         let (k0, k1) = (start(t), start(t + 1));
+        let (nx, ny) = (self.dims[0], self.dims[1]);
+        // The taps of the slice's last voxel; planes are wide enough that they are always in
+        // (the padding), which the fast path checks once per slice.
+        let last = (nx as i64 - 1) + wa * (ny as i64 - 1) + wa + 1;
+        let fits = |k: i64, plane: &[[f32; 3]]| k >= 0 && k + last < plane.len() as i64;
+        if !(fits(k0, s0) && fits(k1, s1)) {
+            return self.interpolate_checked(z, [k0, k1], &w, s0, s1, stride, out);
+        }
+        for y in 0..ny {
+            let (b0, b1) = ((k0 + wa * y as i64) as usize, (k1 + wa * y as i64) as usize);
+            let wu = wa as usize;
+            // The four rows of taps: plane t at rows y and y + 1, plane t + 1 likewise.
+            let rows = [
+                &s0[b0..b0 + nx + 1],
+                &s0[b0 + wu..b0 + wu + nx + 1],
+                &s1[b1..b1 + nx + 1],
+                &s1[b1 + wu..b1 + wu + nx + 1],
+            ];
+            for x in 0..nx {
+                let mut v = [0f32; 3];
+                for (r, pair) in rows.iter().enumerate() {
+                    let (a, b) = (pair[x], pair[x + 1]);
+                    let (wl, wr) = (w[2 * r], w[2 * r + 1]);
+                    for c in 0..3 {
+                        v[c] += wl * a[c] + wr * b[c];
+                    }
+                }
+                let idx = 3 * (x * sa + y * sb + zbase);
+                if let Some(px) = out.get_mut(idx..idx + 3) {
+                    for c in 0..3 {
+                        px[c] += v[c];
+                    }
+                }
+            }
+        }
+    }
+
+    /// [`Self::interpolate`] with every tap checked (taps outside the planes count 0).
+    #[allow(clippy::too_many_arguments)]
+    fn interpolate_checked(
+        &self,
+        z: usize,
+        [k0, k1]: [i64; 2],
+        w: &[f32; 8],
+        s0: &[[f32; 3]],
+        s1: &[[f32; 3]],
+        stride: [usize; 3],
+        out: &mut [f32],
+    ) {
+        let wa = self.width[0] as i64;
+        let (sa, sb) = (stride[self.axes[0]], stride[self.axes[1]]);
+        let zc = if self.flip { self.dims[2] - 1 - z } else { z };
+        let zbase = zc * stride[self.axes[2]];
         for y in 0..self.dims[1] {
             for x in 0..self.dims[0] {
                 let d = x as i64 + wa * y as i64;
@@ -388,7 +475,9 @@ impl Sweep {
                 }
                 let idx = x * sa + y * sb + zbase;
                 if let Some(px) = out.get_mut(3 * idx..3 * idx + 3) {
-                    px.copy_from_slice(&v);
+                    for (o, s) in px.iter_mut().zip(v) {
+                        *o += s;
+                    }
                 }
             }
         }
