@@ -224,14 +224,14 @@ class Suite:
             out = os.path.join(self.work, f"{group}-{key}.png")
             try:
                 r = self.row(scene, key, label, family, args, params, out)
+                r["png"] = out
+                if ref and ref in refs:
+                    c = self.compare(out, refs[ref]["png"])
+                    r["reference"] = ref
+                    r["psnr_db"], r["ssim"], r["rmse"] = c["psnr_db"], c["ssim"], c["rmse"]
             except StepError as e:
                 self.fail(f"{group}/{key}", e)
                 continue
-            r["png"] = out
-            if ref and ref in refs:
-                c = self.compare(out, refs[ref]["png"])
-                r["reference"] = ref
-                r["psnr_db"], r["ssim"], r["rmse"] = c["psnr_db"], c["ssim"], c["rmse"]
             if key.startswith("lao"):
                 r["per_direction_ms"] = r["illum_ms"] / params["K"]
             if key == "vicinity":

@@ -1,11 +1,13 @@
 """The suite's plots (matplotlib, small PNGs): error against time for each technique, time
 against volume size, time against image size."""
+import math
 import os
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.ticker import NullFormatter, ScalarFormatter  # noqa: E402
 
 COLOURS = {"none": "#888888", "Phong": "#1f77b4", "LAO": "#2ca02c", "DAO": "#9467bd", "GLP": "#d62728",
            "vicinity": "#8c564b"}
@@ -22,18 +24,25 @@ def error_time(data, path):
     """PSNR against the reference over precomputation + one camera-only frame."""
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.8), sharey=False)
     for ax, ref in zip(axes, ("ambient", "shadow")):
+        placed = []
         for r in data["rows"]:
             if r.get("reference") != ref or not isinstance(r.get("psnr_db"), (int, float)):
                 continue
             t = (r["precompute_ms"] + r["frame_min_ms"]) / 1e3
             ax.scatter([t], [r["psnr_db"]], color=COLOURS.get(r["family"], "k"), s=30)
-            ax.annotate(r["label"], (t, r["psnr_db"]), fontsize=7, xytext=(4, 2), textcoords="offset points")
+            # Labels of points close together are stacked instead of drawn over each other.
+            near = sum(1 for pt, py in placed if abs(math.log10(t / pt)) < 0.3 and abs(r["psnr_db"] - py) < 2)
+            placed.append((t, r["psnr_db"]))
+            ax.annotate(r["label"], (t, r["psnr_db"]), fontsize=7, xytext=(4, 2 - 9 * near),
+                        textcoords="offset points")
+        ax.margins(x=0.35, y=0.1)
+        ax.set_xscale("log")
+        ax.xaxis.set_minor_formatter(NullFormatter())
         noise = data["references"].get(ref, {}).get("noise", {}).get("estimated_psnr_vs_truth_db")
         if noise:
             ax.axhline(noise, color="k", lw=0.6, ls=":")
-            ax.annotate("reference noise", (ax.get_xlim()[0], noise), fontsize=7, xytext=(2, 2),
-                        textcoords="offset points")
-        ax.set_xscale("log")
+            ax.text(0.02, noise, " the reference's own noise", fontsize=7, va="bottom",
+                    transform=ax.get_yaxis_transform())
         ax.set_xlabel("precomputation + one frame (s)")
         ax.set_ylabel("PSNR against the reference (dB)")
         ax.set_title(f"{data['scene']}: {ref} reference", fontsize=9)
@@ -51,8 +60,12 @@ def volume(data, path):
         if any(r["precompute_ms"] > 1 for r in rows):
             axes[0].plot(ns, [r["precompute_ms"] / 1e3 for r in rows], "o-", color=c, label=label, ms=3)
         axes[1].plot(ns, [r["frame_min_ms"] / 1e3 for r in rows], "o-", color=c, label=label, ms=3)
+    ns = sorted({r["n"] for r in data["rows"]})
     for ax, what in zip(axes, ("precomputation", "camera-only frame")):
         ax.set_xscale("log", base=2)
+        ax.set_xticks(ns)
+        ax.xaxis.set_major_formatter(ScalarFormatter())
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_yscale("log")
         ax.set_xlabel("volume edge N (N³ voxels)")
         ax.set_ylabel(what + " (s)")
@@ -70,6 +83,8 @@ def image(data, path):
                 color=COLOURS.get(fam, "k"), label=label, ms=3)
     ax.set_xscale("log")
     ax.set_yscale("log")
+    ax.xaxis.set_major_formatter(ScalarFormatter())
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("image size (megapixels)")
     ax.set_ylabel("camera-only frame (s)")
     ax.grid(True, which="both", lw=0.3)

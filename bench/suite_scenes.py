@@ -102,7 +102,7 @@ def config(quick):
         "main": file_scene("bonsai", "bonsai 256³ (CT)", os.path.join("ct", "bonsai.nii.gz"), (512, 512), BONSAI_TF),
         "head": file_scene("ct-head", "CT head (CT_pitch)", os.path.join("ct", "CT_pitch.nii.gz"), (512, 512),
                            camera=(0.0, 10.0)),
-        "volumes": [64, 128, 256, 512], "volume_image": (512, 512), "volume_big": 256,
+        "volumes": [64, 128, 256, 512], "volume_image": (512, 512), "volume_big": 128,
         "images": [256, 512, 1024],
         "image_scene": file_scene("bonsai", "bonsai 256³ (CT)", os.path.join("ct", "bonsai.nii.gz"), (0, 0), BONSAI_TF),
         "vtk": {"volume": os.path.join(DATA, "ct", "bonsai.nii.gz"), "size": "512x512", "rounds": 2, "frames": 4},
