@@ -255,6 +255,8 @@ class Suite:
             todo = [("phong", "Phong", ["--shading", "phong"]),
                     ("lao-k16-half", "LAO K = 16, half", ["--shading", "lao"]),
                     ("glp", "GLP global + ambient", ["--shading", "glp", "--glp-light", "dir:" + S.LIGHT])]
+            if n > self.cfg["volume_all"]:
+                todo = todo[2:]
             if n <= self.cfg["volume_big"]:
                 todo += [("dao", "DAO", ["--shading", "dao", "--no-dao-cache"]),
                          ("vicinity", "vicinity (iso)", ["--mode", "iso", "--shading", "vicinity"])]

@@ -148,8 +148,9 @@ def volume_block(data):
                     _pf(_by(rows, "dao", n)), _pf(_by(rows, "vicinity", n)), f"{mem:.0f} MiB"])
     sc = rows[0]["scene"] if rows else {"size": ["?", "?"]}
     return (f"Built-in Shepp–Logan phantom N³ (u8, its preset τ), {sc['size'][0]}×{sc['size'][1]}, step 0.5; "
-            "precomputation / best camera-only frame of 3 (DAO and vicinity only up to "
-            f"{max((r['n'] for r in rows if r['key'] == 'dao'), default='—')}³ to keep the suite in its budget).\n\n"
+            "precomputation / best camera-only frame of 3. To keep the suite in its budget DAO and vicinity run up to "
+            f"{max((r['n'] for r in rows if r['key'] == 'dao'), default='—')}³ (bonsai's 256³ figures are above), and "
+            "at 512³, where generating the phantom alone takes 30 s or more, only global + ambient.\n\n"
             + M.table(["volume", "Phong", "LAO K = 16, half", "GLP global + ambient", "DAO", "vicinity (312)",
                        "peak memory (largest)"], out)
             + "\n\n![time against volume size](docs/img/bench/volume.png)")

@@ -93,7 +93,7 @@ def config(quick):
             "frames": 2, "spp": 4,
             "main": builtin_scene("ao-scene", 40, (96, 96)),
             "head": builtin_scene("shepp-logan", 40, (96, 96)),
-            "volumes": [24, 32, 48], "volume_image": (64, 64), "volume_big": 32,
+            "volumes": [24, 32, 48], "volume_image": (64, 64), "volume_big": 32, "volume_all": 32,
             "images": [48, 96], "image_scene": builtin_scene("ao-scene", 32, (0, 0)),
             "vtk": {"volume": os.path.join(DATA, "sim", "fuel.nii.gz"), "size": "96x96", "rounds": 1, "frames": 1},
         }
@@ -102,7 +102,9 @@ def config(quick):
         "main": file_scene("bonsai", "bonsai 256³ (CT)", os.path.join("ct", "bonsai.nii.gz"), (512, 512), BONSAI_TF),
         "head": file_scene("ct-head", "CT head (CT_pitch)", os.path.join("ct", "CT_pitch.nii.gz"), (512, 512),
                            camera=(0.0, 10.0)),
-        "volumes": [64, 128, 256, 512], "volume_image": (512, 512), "volume_big": 128,
+        # 512³: generating the built-in phantom alone takes 30 s (3 min under load), so only
+        # global + ambient (LAO + light volume + frame) runs there.
+        "volumes": [64, 128, 256, 512], "volume_image": (512, 512), "volume_big": 128, "volume_all": 256,
         "images": [256, 512, 1024],
         "image_scene": file_scene("bonsai", "bonsai 256³ (CT)", os.path.join("ct", "bonsai.nii.gz"), (0, 0), BONSAI_TF),
         "vtk": {"volume": os.path.join(DATA, "ct", "bonsai.nii.gz"), "size": "512x512", "rounds": 2, "frames": 4},
