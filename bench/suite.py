@@ -51,7 +51,7 @@ def log(msg):
 def rel(p):
     """A path as results.json records it: relative to the repository when inside it."""
     p = os.path.abspath(p)
-    return os.path.relpath(p, ROOT) if p.startswith(ROOT + os.sep) else p
+    return os.path.relpath(p, ROOT) if p.startswith(os.path.dirname(ROOT) + os.sep) else p
 
 
 def run(cmd, timeout=1200, env=None):
