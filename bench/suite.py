@@ -203,9 +203,9 @@ class Suite:
         r["dims"] = j.get("dims")
         return r
 
-    def techniques(self, scene, group, with_refs=True, keys=None):
+    def techniques(self, scene, group, with_refs=True, keys=None, spp=None):
         rows, refs = [], {}
-        spp = self.cfg["spp"]
+        spp = spp or self.cfg["spp"]
         todo = [t for t in S.technique_rows(self.quick) if not keys or t[0] in keys]
         if with_refs:
             for kind in sorted({t[4] for t in todo if t[4]}):
@@ -246,7 +246,8 @@ class Suite:
 
     def group_head(self):
         keys = {"phong", "lao-k16-half", "glp"}
-        return self.techniques(self.cfg["head"], "head", keys=keys)
+        spp = self.cfg["head_spp"] if not self.a.spp else self.a.spp
+        return self.techniques(self.cfg["head"], "head", keys=keys, spp=spp)
 
     def group_volume(self):
         rows = []
@@ -367,6 +368,8 @@ def main(argv=None):
     p.add_argument("--write-md", action="store_true", help="with --quick: rewrite BENCHMARKS.md anyway")
     p.add_argument("--no-build", action="store_true", help="use the release binary as it is")
     p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--report-only", action="store_true",
+                   help="run nothing: rewrite BENCHMARKS.md, the plots and the gallery from the results file")
     p.add_argument("--frames", type=int, help="timed frames per row (default 5; --quick 2)")
     p.add_argument("--spp", type=int, help="reference samples per view sample (default 64; --quick 4)")
     p.add_argument("--results", help="results file (default bench/results.json; --quick bench/results-quick.json)")
@@ -378,6 +381,8 @@ def main(argv=None):
     p.add_argument("--benchmarks-md", default=os.path.join(ROOT, "BENCHMARKS.md"))
     a = p.parse_args(argv)
     groups = GROUPS if not a.only else [g.strip() for g in a.only.split(",") if g.strip()]
+    if a.report_only:
+        groups, a.no_build = [], True
     bad = [g for g in groups if g not in GROUPS]
     if bad:
         p.error(f"unknown group(s) {', '.join(bad)}; choose from {', '.join(GROUPS)}")
@@ -409,6 +414,8 @@ def main(argv=None):
     run_info = {"date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
                 "machine": machine(), "git": git_state(), "quick": a.quick, "argv": sys.argv[1:],
                 "frames": su.cfg["frames"], "spp": su.cfg["spp"], "lumivol": rel(su.lumivol)}
+    if a.report_only and "last_run" in results:
+        run_info = results["last_run"]
     results["last_run"] = run_info
     for g in groups:
         tg = time.time()
@@ -424,9 +431,10 @@ def main(argv=None):
         results["groups"][g] = data
         log(f"group {g}: {data['elapsed_s']:.0f} s")
         write_json(results_path, results)
-    run_info["elapsed_s"] = round(time.time() - t0, 1)
-    run_info["load_at_end"] = os.getloadavg()
-    run_info["errors"] = su.errors
+    if not a.report_only:
+        run_info["elapsed_s"] = round(time.time() - t0, 1)
+        run_info["load_at_end"] = os.getloadavg()
+        run_info["errors"] = su.errors
 
     import suite_report as R
     try:

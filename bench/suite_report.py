@@ -54,9 +54,11 @@ def gallery(results, su):
 def run_block(results):
     lr = results["last_run"]
     m, git = lr["machine"], lr["git"]
+    cached = any(ref.get("cached") for g in results["groups"].values() for ref in g.get("references", {}).values())
     lines = [
         f"Last run: {lr['date']}, commit `{git['commit'][:10]}`{' (uncommitted changes)' if git['dirty'] else ''}, "
-        f"`python3 bench/suite.py {' '.join(lr['argv'])}`".rstrip() + f", {lr.get('elapsed_s', 0) / 60:.1f} min.",
+        f"`{' '.join(['python3 bench/suite.py'] + lr['argv'])}`, {lr.get('elapsed_s', 0) / 60:.1f} min"
+        + (" (the reference pictures came from the cache; computing them adds their times below)." if cached else "."),
         f"Machine: {m['cpu']}, {m['cores']} cores, {m['memory_gib']} GiB, {m['os']} (kernel {m['kernel']}), "
         f"{m['rustc']}; load average {m['load_at_start'][0]:.1f} at the start, "
         f"{lr.get('load_at_end', [0])[0]:.1f} at the end (other builds share the machine: timings swing up to 2×).",
@@ -90,14 +92,14 @@ def techniques_block(data):
         est = n.get("estimated_psnr_vs_truth_db")
         notes.append(f"- *ambient* reference: Monte Carlo, ambient light over all directions within R_Ω = 16 (a = 1, "
                      f"no bias, τ's emission), {amb['spp']} spp, {M.fmt_s(amb['render_ms'])}"
-                     f"{' (cached)' if amb.get('cached') else ''}; what LAO and DAO approximate, and Phong's ambient "
+                     f"{' when it was computed (cached since)' if amb.get('cached') else ''}; what LAO and DAO approximate, and Phong's ambient "
                      "stands in for."
                      + (f" Its own noise: an independent {n['spp']}-spp estimate is at {M.fmt_db(n['psnr_db'])} from it, "
                         f"so it is ≈ {est:.1f} dB from the truth: errors near that are noise." if est else ""))
     sh = refs.get("shadow")
     if sh:
         notes.append(f"- *shadow* reference: c·(0.2 + T(x → light)) with exact shadow rays toward ({S.LIGHT}), no "
-                     f"sampling, {M.fmt_s(sh['render_ms'])}{' (cached)' if sh.get('cached') else ''}. The GLP shadow rows "
+                     f"sampling, {M.fmt_s(sh['render_ms'])}{' when it was computed (cached since)' if sh.get('cached') else ''}. The GLP shadow rows "
                      "render the same transport (`--glp-no-ambient`, I_0 = 1/k_d: c·(k_a + k_d·I_0·L)), so their error "
                      "is the light volume's; Phong with the same light shows what local lighting misses.")
     notes.append("- No reference: vicinity shading (an isosurface; the reference composites DVR) and GLP global + "

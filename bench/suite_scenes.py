@@ -90,7 +90,7 @@ def config(quick):
     development machine (measured: see BENCHMARKS.md's suite section)."""
     if quick:
         return {
-            "frames": 2, "spp": 4,
+            "frames": 2, "spp": 4, "head_spp": 4,
             "main": builtin_scene("ao-scene", 40, (96, 96)),
             "head": builtin_scene("shepp-logan", 40, (96, 96)),
             "volumes": [24, 32, 48], "volume_image": (64, 64), "volume_big": 32, "volume_all": 32,
@@ -98,7 +98,10 @@ def config(quick):
             "vtk": {"volume": os.path.join(DATA, "sim", "fuel.nii.gz"), "size": "96x96", "rounds": 1, "frames": 1},
         }
     return {
-        "frames": 5, "spp": 64,
+        # The reference at 512²: bonsai 64 spp took 8.6 min (+ 2.3 min for the 16-spp noise check,
+        # 1.8 min for the shadow reference) under load ≈ 11; the CT head 11.7 min at 64 spp, so
+        # it gets 16 (≈ 3 min).
+        "frames": 5, "spp": 64, "head_spp": 16,
         "main": file_scene("bonsai", "bonsai 256³ (CT)", os.path.join("ct", "bonsai.nii.gz"), (512, 512), BONSAI_TF),
         "head": file_scene("ct-head", "CT head (CT_pitch)", os.path.join("ct", "CT_pitch.nii.gz"), (512, 512),
                            camera=(0.0, 10.0)),
