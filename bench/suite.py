@@ -393,7 +393,7 @@ def main(argv=None):
     if not a.no_plots and not plots:
         su.fail("plots", StepError("matplotlib is missing (see above)"))
     log(f"{'quick' if a.quick else 'full'} suite: groups {', '.join(groups)}; {su.cfg['frames']} frames per row, "
-        f"reference {su.cfg['spp']} spp (cached in {su.cache}); results → {rel(results_path)}")
+        f"reference {su.cfg['spp']} spp, the head {su.cfg['head_spp']} (cached in {su.cache}); results → {rel(results_path)}")
     if not a.no_build:
         try:
             build(a)

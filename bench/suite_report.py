@@ -58,14 +58,20 @@ def run_block(results):
     lines = [
         f"Last run: {lr['date']}, commit `{git['commit'][:10]}`{' (uncommitted changes)' if git['dirty'] else ''}, "
         f"`{' '.join(['python3 bench/suite.py'] + lr['argv'])}`, {lr.get('elapsed_s', 0) / 60:.1f} min"
-        + (" (the reference pictures came from the cache; computing them adds their times below)." if cached else "."),
+        + (" (reference pictures marked \"cached\" below came from the cache; computing them adds their times)."
+           if cached else "."),
         f"Machine: {m['cpu']}, {m['cores']} cores, {m['memory_gib']} GiB, {m['os']} (kernel {m['kernel']}), "
         f"{m['rustc']}; load average {m['load_at_start'][0]:.1f} at the start, "
         f"{lr.get('load_at_end', [0])[0]:.1f} at the end (other builds share the machine: timings swing up to 2×).",
         f"Budget: {lr['frames']} camera-only frames per row (best and median), the reference at {lr['spp']} spp "
+        f"(the CT head's at {results['groups'].get('head', {}).get('spp', '—')}) "
         "(cached by scene, parameters and the reference's source, so reruns skip it). Every group records its own "
         "date, commit and load in `bench/results.json`; groups rerun with `--only` replace theirs there.",
     ]
+    per = [f"{name} {g['run']['date'][:16].replace('T', ' ')} (`{g['run']['git']['commit'][:10]}`, load "
+           f"{g['run']['load'][0]:.1f}, {g.get('elapsed_s', 0):.0f} s)" for name, g in results["groups"].items() if "run" in g]
+    if per:
+        lines.append("Groups, as last run: " + "; ".join(per) + ".")
     if lr.get("errors"):
         lines.append("**Failed steps in the last run:** " + "; ".join(e.splitlines()[0] for e in lr["errors"]))
     return "\n\n".join(lines)
@@ -245,7 +251,7 @@ def gallery_block(results):
                 if ref and ref.get("gallery"):
                     what = f"{ref['spp']} spp" if k == "ref:ambient" else "exact shadows"
                     cells.append((ref["gallery"], f"{data['scene']}: the {k[4:]} reference ({what}, "
-                                                  f"{M.fmt_s(ref['render_ms'])})"))
+                                                  f"{M.fmt_s(ref['render_ms'])}{', cached' if ref.get('cached') else ''})"))
                 continue
             r = rows.get(k)
             if r and r.get("gallery"):
