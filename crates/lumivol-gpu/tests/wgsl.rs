@@ -132,6 +132,7 @@ fn frame_uniforms_match_the_wgsl_struct_member_by_member() {
 
 // ---- The LAO pass (src/illum/lao.wgsl) ----
 
+use lumivol_gpu::illum::glp::{self as gpu_glp, GlpUniforms, GLP_FILES, GLP_WORKGROUP};
 use lumivol_gpu::illum::lao::{self as gpu_lao, LaoUniforms, LAO_FILES, LAO_WORKGROUP};
 
 #[test]
@@ -144,7 +145,10 @@ fn the_lao_shader_validates_and_uses_its_prelude() {
         let path = entry.unwrap().path();
         if path.extension().is_some_and(|e| e == "wgsl") {
             let file = path.file_name().unwrap().to_string_lossy().into_owned();
-            assert!(LAO_FILES.iter().any(|(n, _)| *n == file), "illum/{file} is in no module");
+            assert!(
+                LAO_FILES.iter().chain(&GLP_FILES).any(|(n, _)| *n == file),
+                "illum/{file} is in no module"
+            );
         }
     }
     // Without the prelude it must not compile, and it redefines none of its constants.
@@ -195,6 +199,82 @@ fn lao_uniforms_match_the_wgsl_struct_member_by_member() {
         fine_x,
         fine_y,
         fine_z,
+    );
+    let wgsl: Vec<(&str, usize)> = members
+        .iter()
+        .filter_map(|m| m.name.as_deref().filter(|n| !n.starts_with('_')).map(|n| (n, m.offset as usize)))
+        .collect();
+    assert_eq!(wgsl, rust, "WGSL members (left) and Rust fields (right) differ in name, order or offset");
+}
+
+// ---- The GLP pass (src/illum/glp.wgsl) ----
+
+#[test]
+fn the_glp_shader_validates_and_uses_its_prelude() {
+    let source = gpu_glp::glp_source();
+    let module = validate("illum/glp", &source).unwrap_or_else(|r| panic!("{r}"));
+    // Without the prelude it must not compile, and it redefines none of its constants.
+    let bare: String = GLP_FILES.iter().map(|(_, t)| *t).collect();
+    assert!(naga::front::wgsl::parse_str(&bare).is_err(), "glp.wgsl compiles without the prelude");
+    for line in gpu_glp::prelude().lines().filter(|l| l.starts_with("const ")) {
+        let name = line["const ".len()..].split(':').next().unwrap_or_default();
+        assert!(!bare.contains(&format!("const {name}")), "{name} is defined in WGSL too");
+    }
+    // Three entry points, each with the Rust workgroup size.
+    for name in ["local_integration_main", "direct_light_main", "scattering_main"] {
+        let e = module.entry_points.iter().find(|e| e.name == name).unwrap_or_else(|| panic!("entry {name}"));
+        assert_eq!(e.workgroup_size, GLP_WORKGROUP, "{name}");
+    }
+    // The check can fail: a type error is caught.
+    let broken = source
+        .replace("let d = local * global_attenuation(x);", "let d: u32 = local * global_attenuation(x);");
+    assert_ne!(broken, source);
+    assert!(validate("broken glp", &broken).is_err());
+}
+
+/// `(name, offset)` of the named fields of `GlpUniforms`.
+macro_rules! glp_offsets {
+    ($($f:ident),* $(,)?) => { vec![$((stringify!($f), offset_of!(GlpUniforms, $f))),*] };
+}
+
+#[test]
+fn glp_uniforms_match_the_wgsl_struct_member_by_member() {
+    let module = validate("illum/glp", &gpu_glp::glp_source()).unwrap();
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).unwrap();
+    let (handle, ty) =
+        module.types.iter().find(|(_, t)| t.name.as_deref() == Some("GlpFrame")).expect("struct GlpFrame");
+    let naga::TypeInner::Struct { members, span } = &ty.inner else { panic!("GlpFrame is not a struct") };
+    assert_eq!(*span as usize, size_of::<GlpUniforms>(), "struct size");
+    assert_eq!(layouter[handle].size as usize, size_of::<GlpUniforms>());
+    let rust = glp_offsets!(
+        data_max,
+        grid_scale,
+        light_max,
+        toward,
+        radiance,
+        i2r_x,
+        i2r_y,
+        i2r_z,
+        dims_x,
+        dims_y,
+        z0,
+        slices,
+        kind,
+        samples,
+        raw_round,
+        scatter_directions,
+        scatter_samples,
+        fine_x,
+        fine_y,
+        segment,
+        step,
+        raw_scale,
+        lut_raw_min,
+        lut_scale,
+        lut_top,
+        scatter_bias,
+        scatter_norm,
     );
     let wgsl: Vec<(&str, usize)> = members
         .iter()

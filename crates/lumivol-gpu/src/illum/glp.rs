@@ -1,0 +1,568 @@
+//! Global light propagation on the GPU (Hernell, Ljung, Ynnerman, "Interactive Global Light
+//! Propagation in Direct Volume Rendering using Local Piecewise Integration", VG 2008;
+//! TECHNIQUES.md §5), a compute-shader port of `lumivol_cpu::illum::glp::compute_with_grid`.
+//!
+//! What is computed is specified in [`lumivol_core::illum::glp`]: for every voxel `x` of the
+//! light grid and every light,
+//!
+//! ```text
+//! T_lp(x)  = 1 − α_lp(x) = Π_{n<M} (1 − α(n))                                 (Hernell eq. 3)
+//! α_g(s_0) = 1 − Π_{i=0}^{k} (1 − α_lp(s_i)),   s_i = x + i·L·ω               (eq. 4)
+//! I_d(s_0) = I_0 · (1 − α_g(s_1)) · (1 − α_lp(s_0))                            (eq. 5)
+//! ```
+//!
+//! summed over the lights, plus first-order scattering (the direct light gathered over `R_Ω`
+//! LAO-style, `I_bias` added) when [`GlpParams::scattering`] is set.
+//!
+//! ## How (`glp.wgsl`)
+//! The CPU's steps, with its function names and step comments, one invocation per light voxel:
+//! 1. `local_integration_main`: `T_lp` of one light for every light voxel in parallel (the CPU's
+//!    `direct::local_integration`: `M` trilinear data samples, the midpoint rule with a shorter
+//!    last sample where the ray ends, samples in fine bricks τ leaves transparent read as 1, as
+//!    `Medium::entry` does).
+//! 2. + 3. `direct_light_main`: per light voxel, the chain `Π_{i≥1} T_lp(s_i)` interpolated
+//!    trilinearly in the `T_lp` grid of step 1 (`global_attenuation`, which is why step 1 is
+//!    finished for the whole grid before it starts), times `T_lp(x)` and `I_0·c`, added to the
+//!    RGB light (`direct_light`). Once per light.
+//! 4. `scattering_main` (with scattering): the per-voxel gather of the CPU's
+//!    `scatter::scattering` (its readable specification, `glp::scattering_reference`) over the
+//!    direct light of every light; sample offsets `s_m·v_k` computed in f64 on the CPU.
+//!
+//! ## Differences from the CPU pass
+//! - Positions, distances and ray ends are formed in f32 (the CPU: f64), so a sample a rounding
+//!   error from a τ table boundary may take the neighbouring entry, and a segment ending a
+//!   rounding error below a whole number of steps gets no extra short sample (the CPU's margin
+//!   1e-12 is 1e-5 here).
+//! - The CPU's shortcuts that give the same value exactly (a segment in clear coarse bricks is 1,
+//!   a light-grid cell with all corners 1 is 1) are not taken: the GPU computes those values.
+//! - With scattering the CPU's `compute_with_grid` runs a line sweep that interpolates the
+//!   gather; the GPU runs the gather itself, as `glp::scattering_reference` does.
+//!
+//! ## Device limits
+//! The volume is a 3D texture in its own precision ([`crate::upload`], checked against the
+//! device's texture limits). `T_lp`, the direct light and the scattered light are each one
+//! storage buffer over the whole light grid (a chain may read any `T_lp`, a gather any direct
+//! light): a light grid whose RGB light does not fit one binding is refused with
+//! [`GpuError::VolumeTooLarge`] ([`slab_ranges`]); dispatches are cut into slabs of z-slices
+//! within the device's workgroup limit. Validation and out-of-memory errors are caught by error
+//! scopes and returned as [`GpuError`]s.
+
+pub use super::glp_shader::{glp_source, prelude, slab_ranges, GlpUniforms, GLP_FILES, GLP_WORKGROUP};
+
+use super::glp_shader::{tables, KIND_DIRECTIONAL, KIND_POINT};
+use crate::device::Gpu;
+use crate::error::GpuError;
+use crate::upload::{self, check_volume_fits, TexturePlan, VolumeLimits};
+use glam::{DMat3, DVec3};
+use lumivol_core::grid::BrickGrid;
+use lumivol_core::illum::glp::{GlpLight, GlpParams, LightSource};
+use lumivol_core::illum::lao::directions;
+use lumivol_core::illum::IllumVolume;
+use lumivol_core::progress::Progress;
+use lumivol_core::tf::TfLut;
+use lumivol_core::{CoreError, Geometry, Volume};
+use std::ops::Range;
+use std::sync::Arc;
+
+/// One slab of z-slices: its uniforms and bind group.
+struct Slab {
+    z: Range<usize>,
+    uniforms: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+}
+
+/// The buffers every slab binds.
+struct Buffers {
+    tables: wgpu::Buffer,
+    fine: wgpu::Buffer,
+    t_lp: wgpu::Buffer,
+    rgb: wgpu::Buffer,
+    scattered: wgpu::Buffer,
+    offsets: wgpu::Buffer,
+}
+
+/// The pipelines of the three entry points, in the order they run.
+struct Pipelines {
+    local: wgpu::ComputePipeline,
+    direct: wgpu::ComputePipeline,
+    scatter: wgpu::ComputePipeline,
+}
+
+/// A pass computing the light volume of one volume, τ and set of lights on the GPU.
+///
+/// [`GpuGlpPass::compute`] gives the light volume; [`GpuGlpPass::set_lights`] and
+/// [`GpuGlpPass::set_transfer_function`] change what it depends on without uploading the volume
+/// again (a light change recomputes the light volume only).
+pub struct GpuGlpPass {
+    gpu: Gpu,
+    volume: Arc<Volume>,
+    params: GlpParams,
+    dims: [usize; 3],
+    geometry: Geometry,
+    plan: TexturePlan,
+    /// World vector to data-index vector, and the reference length.
+    w2i: DMat3,
+    h: f64,
+    grid: BrickGrid,
+    /// The uniforms every slab and light shares.
+    base: GlpUniforms,
+    pipelines: Pipelines,
+    buffers: Buffers,
+    slabs: Vec<Slab>,
+    /// Kept alive with the bind groups that read it.
+    _texture: wgpu::Texture,
+}
+
+// A pass can move to a worker thread, as the renderer can.
+const _: fn() = || {
+    fn send<T: Send>() {}
+    send::<GpuGlpPass>();
+};
+
+fn layout_entry(binding: u32, ty: wgpu::BindingType) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry { binding, visibility: wgpu::ShaderStages::COMPUTE, ty, count: None }
+}
+
+fn storage(read_only: bool) -> wgpu::BindingType {
+    wgpu::BindingType::Buffer {
+        ty: wgpu::BufferBindingType::Storage { read_only },
+        has_dynamic_offset: false,
+        min_binding_size: None,
+    }
+}
+
+/// τ's fine occupancy as the CPU's `Medium` classifies it (`BrickGrid::classify`), as u32
+/// words (each u64 word low half first; at least one word).
+fn fine_words(grid: &BrickGrid, lut: &TfLut) -> Vec<u32> {
+    let bits = grid.classify(lut).fine_bits;
+    let mut w: Vec<u32> = bits.iter().flat_map(|&b| [b as u32, (b >> 32) as u32]).collect();
+    if w.is_empty() {
+        w.push(0);
+    }
+    w
+}
+
+fn entry(binding: u32, buf: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+    wgpu::BindGroupEntry { binding, resource: buf.as_entire_binding() }
+}
+
+fn v4(v: DVec3, w: f32) -> [f32; 4] {
+    [v.x as f32, v.y as f32, v.z as f32, w]
+}
+
+impl GpuGlpPass {
+    /// Prepares the pass over `volume` with τ baked into `lut` (as the renderer bakes it,
+    /// [`TfLut::for_volume`]): checks the parameters (before opening anything), opens a headless
+    /// device, uploads the volume. Errors: invalid parameters ([`GlpParams::validate`]), a
+    /// volume with fewer than 2 voxels along an axis, an empty lookup table, a volume or light
+    /// grid beyond the device's limits ([`GpuError::VolumeTooLarge`]), no adapter.
+    pub fn new(volume: Arc<Volume>, lut: &TfLut, params: GlpParams) -> Result<GpuGlpPass, GpuError> {
+        GpuGlpPass::with_slab_limit(volume, lut, params, None)
+    }
+
+    /// [`GpuGlpPass::new`] with dispatches cut into slabs of at most `max_slices` z-slices
+    /// (`None`: as many as the device dispatches at once). The result is the same for any slab
+    /// size.
+    pub fn with_slab_limit(
+        volume: Arc<Volume>,
+        lut: &TfLut,
+        params: GlpParams,
+        max_slices: Option<usize>,
+    ) -> Result<GpuGlpPass, GpuError> {
+        // Step 1: check everything the CPU pass checks, before any GPU work.
+        params.validate()?;
+        let n = volume.dims();
+        let dims = params.grid_dims(n)?;
+        let geometry = params.grid_geometry(n, &volume.geometry)?;
+        let scatter_step = params.scattering.map_or(1.0, |s| s.spacing());
+        let table = tables(lut, params.spacing(), scatter_step)?;
+        let i2w = volume.geometry.index_to_world_linear();
+        let w2i = i2w.inverse();
+        let h = volume.geometry.spacing.min_element();
+        let mut offsets: Vec<[f32; 4]> = Vec::new();
+        if let Some(s) = &params.scattering {
+            for (d, _) in directions(s.directions) {
+                let v = h * (w2i * DVec3::from_array(d));
+                offsets.extend((0..s.samples).map(|m| v4(v * s.sample_distance(m), 0.0)));
+            }
+        }
+        // Step 2: the device, and the limits the volume and the light grid must fit.
+        let gpu = Gpu::open("GpuGlpPass::device")?;
+        let plan = TexturePlan::choose(volume.scalar_type(), volume.raw_range().min, gpu.features);
+        check_volume_fits(n, plan.texel_bytes(), &VolumeLimits::from_device(&gpu.limits))?;
+        let ranges = slab_ranges(n, dims, &gpu.limits, max_slices)?;
+        let binding = gpu.limits.max_storage_buffer_binding_size.min(gpu.limits.max_buffer_size);
+        if (offsets.len() * 16) as u64 > binding {
+            return Err(GpuError::VolumeTooLarge {
+                dims: n,
+                max: gpu.limits.max_texture_dimension_3d,
+                reason: format!("{} scattering sample offsets exceed one buffer binding", offsets.len()),
+            });
+        }
+        let texture = upload::upload_volume(&gpu, &volume, &plan)?;
+        let grid = BrickGrid::new(&volume);
+        let fine = fine_words(&grid, lut);
+        let top = |a: usize| (n[a] - 1) as f32;
+        let scale = |a: usize| ((n[a] - 1) as f64 / (dims[a] - 1) as f64) as f32;
+        let (k, m) = params.scattering.map_or((0, 1), |s| (s.directions, s.samples));
+        let base = GlpUniforms {
+            data_max: [top(0), top(1), top(2), 0.0],
+            grid_scale: [scale(0), scale(1), scale(2), 0.0],
+            light_max: [(dims[0] - 1) as f32, (dims[1] - 1) as f32, (dims[2] - 1) as f32, 0.0],
+            toward: [0.0; 4],
+            radiance: [0.0; 4],
+            i2r_x: v4(i2w.x_axis / h, 0.0),
+            i2r_y: v4(i2w.y_axis / h, 0.0),
+            i2r_z: v4(i2w.z_axis / h, 0.0),
+            dims_x: dims[0] as u32,
+            dims_y: dims[1] as u32,
+            z0: 0,
+            slices: 0,
+            kind: KIND_DIRECTIONAL,
+            samples: params.samples as u32,
+            raw_round: plan.raw_round as u32,
+            scatter_directions: k as u32,
+            scatter_samples: m as u32,
+            fine_x: grid.fine_dims[0] as u32,
+            fine_y: grid.fine_dims[1] as u32,
+            _pad0: 0,
+            segment: params.segment_length as f32,
+            step: params.spacing() as f32,
+            raw_scale: plan.raw_scale,
+            lut_raw_min: lut.raw_min,
+            lut_scale: lut.scale,
+            lut_top: (table.len() - 1) as f32,
+            scatter_bias: params.scattering.map_or(0.0, |s| s.bias as f32),
+            scatter_norm: 1.0 / (k.max(1) * m) as f32,
+        };
+        // Step 3: the pipelines, the buffers, one uniform buffer and bind group per slab.
+        let voxels: u64 = dims.iter().map(|&d| d as u64).product();
+        let (pipelines, buffers, slabs) = gpu.scoped("GpuGlpPass::new", || {
+            let d = &gpu.device;
+            let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("GpuGlpPass::shader"),
+                source: wgpu::ShaderSource::Wgsl(glp_source().into()),
+            });
+            let uniform = wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            };
+            let texture_ty = wgpu::BindingType::Texture {
+                sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                view_dimension: wgpu::TextureViewDimension::D3,
+                multisampled: false,
+            };
+            let layout = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("GpuGlpPass::bind_group_layout"),
+                entries: &[
+                    layout_entry(0, uniform),
+                    layout_entry(1, texture_ty),
+                    layout_entry(2, storage(true)),
+                    layout_entry(3, storage(true)),
+                    layout_entry(4, storage(false)),
+                    layout_entry(5, storage(false)),
+                    layout_entry(6, storage(false)),
+                    layout_entry(7, storage(true)),
+                ],
+            });
+            let pipeline_layout = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("GpuGlpPass::pipeline_layout"),
+                bind_group_layouts: &[Some(&layout)],
+                immediate_size: 0,
+            });
+            let pipeline = |entry: &str| {
+                d.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                    label: Some("GpuGlpPass::pipeline"),
+                    layout: Some(&pipeline_layout),
+                    module: &module,
+                    entry_point: Some(entry),
+                    compilation_options: Default::default(),
+                    cache: None,
+                })
+            };
+            let pipelines = Pipelines {
+                local: pipeline("local_integration_main"),
+                direct: pipeline("direct_light_main"),
+                scatter: pipeline("scattering_main"),
+            };
+            let buffer = |label, size: u64, usage| {
+                d.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some(label),
+                    size: size.max(16),
+                    usage,
+                    mapped_at_creation: false,
+                })
+            };
+            let dst = wgpu::BufferUsages::COPY_DST;
+            let st = wgpu::BufferUsages::STORAGE;
+            let src = wgpu::BufferUsages::COPY_SRC;
+            let scattered_bytes = if params.scattering.is_some() { voxels * 12 } else { 16 };
+            let buffers = Buffers {
+                tables: buffer("GpuGlpPass::tables", (table.len() * 16) as u64, st | dst),
+                fine: buffer("GpuGlpPass::fine_bits", (fine.len() * 4) as u64, st | dst),
+                t_lp: buffer("GpuGlpPass::t_lp", voxels * 4, st),
+                rgb: buffer("GpuGlpPass::rgb", voxels * 12, st | src | dst),
+                scattered: buffer("GpuGlpPass::scattered", scattered_bytes, st | src),
+                offsets: buffer("GpuGlpPass::offsets", (offsets.len() * 16) as u64, st | dst),
+            };
+            let q = &gpu.queue;
+            q.write_buffer(&buffers.tables, 0, bytemuck::cast_slice(&table));
+            q.write_buffer(&buffers.fine, 0, bytemuck::cast_slice(&fine));
+            if !offsets.is_empty() {
+                q.write_buffer(&buffers.offsets, 0, bytemuck::cast_slice(&offsets));
+            }
+            let view = texture.create_view(&wgpu::TextureViewDescriptor {
+                label: Some("GpuGlpPass::volume_view"),
+                ..Default::default()
+            });
+            let slabs: Vec<Slab> = ranges
+                .into_iter()
+                .map(|z| {
+                    let size = std::mem::size_of::<GlpUniforms>() as u64;
+                    let uniforms = buffer("GpuGlpPass::uniforms", size, wgpu::BufferUsages::UNIFORM | dst);
+                    let b = &buffers;
+                    let bind_group = d.create_bind_group(&wgpu::BindGroupDescriptor {
+                        label: Some("GpuGlpPass::bind_group"),
+                        layout: &layout,
+                        entries: &[
+                            entry(0, &uniforms),
+                            wgpu::BindGroupEntry {
+                                binding: 1,
+                                resource: wgpu::BindingResource::TextureView(&view),
+                            },
+                            entry(2, &b.tables),
+                            entry(3, &b.fine),
+                            entry(4, &b.t_lp),
+                            entry(5, &b.rgb),
+                            entry(6, &b.scattered),
+                            entry(7, &b.offsets),
+                        ],
+                    });
+                    Slab { z, uniforms, bind_group }
+                })
+                .collect();
+            (pipelines, buffers, slabs)
+        })?;
+        Ok(GpuGlpPass {
+            gpu,
+            volume,
+            params,
+            dims,
+            geometry,
+            plan,
+            w2i,
+            h,
+            grid,
+            base,
+            pipelines,
+            buffers,
+            slabs,
+            _texture: texture,
+        })
+    }
+
+    /// The adapter: name, backend and device type.
+    pub fn adapter_info(&self) -> String {
+        crate::device::describe(&self.gpu.info)
+    }
+
+    /// True if the adapter is a software rasteriser (lavapipe, llvmpipe, WARP).
+    pub fn is_software(&self) -> bool {
+        self.gpu.info.device_type == wgpu::DeviceType::Cpu
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &GlpParams {
+        &self.params
+    }
+
+    /// The light grid's dimensions.
+    pub fn dims(&self) -> [usize; 3] {
+        self.dims
+    }
+
+    /// The slabs of z-slices each dispatch is cut into.
+    pub fn slabs(&self) -> Vec<Range<usize>> {
+        self.slabs.iter().map(|s| s.z.clone()).collect()
+    }
+
+    /// Bytes the pass holds on the GPU: the volume texture and its buffers.
+    pub fn byte_size(&self) -> usize {
+        let texture = self.volume.dims().iter().product::<usize>() * self.plan.texel_bytes();
+        let b = &self.buffers;
+        let bufs = [&b.tables, &b.fine, &b.t_lp, &b.rgb, &b.scattered, &b.offsets];
+        let sum: u64 = bufs.iter().map(|x| x.size()).sum::<u64>()
+            + self.slabs.iter().map(|s| s.uniforms.size()).sum::<u64>();
+        texture + sum as usize
+    }
+
+    /// Replaces the lights (a light change: the volume and τ stay on the GPU). Errors: the
+    /// lights [`GlpParams::validate`] refuses; the pass keeps its old lights then.
+    pub fn set_lights(&mut self, lights: Vec<GlpLight>) -> Result<(), GpuError> {
+        let p = GlpParams { lights, ..self.params.clone() };
+        p.validate()?;
+        self.params = p;
+        Ok(())
+    }
+
+    /// Replaces τ (baked as for [`GpuGlpPass::new`], with as many entries): the tables and the
+    /// fine occupancy are rewritten; the volume stays on the GPU.
+    pub fn set_transfer_function(&mut self, lut: &TfLut) -> Result<(), GpuError> {
+        let scatter_step = self.params.scattering.map_or(1.0, |s| s.spacing());
+        let table = tables(lut, self.params.spacing(), scatter_step)?;
+        if (table.len() * 16) as u64 != self.buffers.tables.size() {
+            return Err(CoreError::InvalidTransferFunction(format!(
+                "a table of {} entries, the pass was made for {}",
+                table.len(),
+                self.buffers.tables.size() / 16
+            ))
+            .into());
+        }
+        let fine = fine_words(&self.grid, lut);
+        self.gpu.scoped("GpuGlpPass::set_transfer_function", || {
+            self.gpu.queue.write_buffer(&self.buffers.tables, 0, bytemuck::cast_slice(&table));
+            self.gpu.queue.write_buffer(&self.buffers.fine, 0, bytemuck::cast_slice(&fine));
+        })?;
+        self.base.lut_raw_min = lut.raw_min;
+        self.base.lut_scale = lut.scale;
+        Ok(())
+    }
+
+    /// The uniforms of light `light` (as the CPU's `Light::new` prepares it) for slab `z`.
+    fn uniforms(&self, light: &GlpLight, z: &Range<usize>) -> GlpUniforms {
+        let (kind, toward) = match light.source {
+            LightSource::Directional { toward } => {
+                (KIND_DIRECTIONAL, self.h * (self.w2i * DVec3::from_array(toward).normalize()))
+            }
+            LightSource::Point { position } => {
+                (KIND_POINT, self.volume.geometry.world_to_index(DVec3::from_array(position)))
+            }
+        };
+        let c = light.radiance().map(|c| c as f32);
+        GlpUniforms {
+            toward: v4(toward, 0.0),
+            radiance: [c[0], c[1], c[2], 0.0],
+            kind,
+            z0: z.start as u32,
+            slices: z.len() as u32,
+            ..self.base
+        }
+    }
+
+    /// Records one dispatch of `pipeline` per slab and waits for it to finish.
+    fn run(&self, what: &str, pipeline: &wgpu::ComputePipeline, clear: bool) -> Result<(), GpuError> {
+        self.gpu.scoped(what, || {
+            let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("GpuGlpPass::encoder"),
+            });
+            if clear {
+                enc.clear_buffer(&self.buffers.rgb, 0, None);
+            }
+            {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("GpuGlpPass::pass"),
+                    timestamp_writes: None,
+                });
+                pass.set_pipeline(pipeline);
+                for s in &self.slabs {
+                    pass.set_bind_group(0, &s.bind_group, &[]);
+                    let [wx, wy, wz] = GLP_WORKGROUP;
+                    pass.dispatch_workgroups(
+                        (self.dims[0] as u32).div_ceil(wx),
+                        (self.dims[1] as u32).div_ceil(wy),
+                        (s.z.len() as u32).div_ceil(wz),
+                    );
+                }
+            }
+            self.gpu.queue.submit([enc.finish()]);
+        })?;
+        self.gpu
+            .device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| GpuError::DeviceLost(format!("waiting for the GLP dispatch: {e}")))?;
+        self.gpu.check()
+    }
+
+    /// The light volume: RGB light at every light voxel, the direct light of every light summed,
+    /// plus first-order scattering when the parameters have it, read back from the GPU in the
+    /// layout of `lumivol_cpu::illum::glp::compute`. A progress stage `"glp"` with the CPU's
+    /// units (one per light slice and step); a cancellation between steps returns
+    /// [`CoreError::Cancelled`].
+    pub fn compute(&self, progress: &dyn Progress) -> Result<IllumVolume, GpuError> {
+        let g2 = self.dims[2] as u64;
+        let lights = self.params.lights.len() as u64;
+        progress.start("glp", g2 * (2 * lights + self.params.scattering.is_some() as u64));
+        let r = self.steps(progress);
+        progress.finish();
+        r
+    }
+
+    fn steps(&self, progress: &dyn Progress) -> Result<IllumVolume, GpuError> {
+        self.gpu.check()?;
+        let g2 = self.dims[2] as u64;
+        let cancelled =
+            || if progress.cancelled() { Err(GpuError::from(CoreError::Cancelled)) } else { Ok(()) };
+        for (k, light) in self.params.lights.iter().enumerate() {
+            cancelled()?;
+            for s in &self.slabs {
+                let u = self.uniforms(light, &s.z);
+                self.gpu.queue.write_buffer(&s.uniforms, 0, bytemuck::bytes_of(&u));
+            }
+            // Step 1, local piecewise integration, for the whole grid before step 2 chains it.
+            self.run("GpuGlpPass::local_integration", &self.pipelines.local, k == 0)?;
+            progress.advance(g2);
+            cancelled()?;
+            // Steps 2 and 3, global attenuation and the improved direct light.
+            self.run("GpuGlpPass::direct_light", &self.pipelines.direct, false)?;
+            progress.advance(g2);
+        }
+        let out = if self.params.scattering.is_some() {
+            cancelled()?;
+            // Step 4, scattering over the direct light of every light.
+            self.run("GpuGlpPass::scattering", &self.pipelines.scatter, false)?;
+            progress.advance(g2);
+            &self.buffers.scattered
+        } else {
+            &self.buffers.rgb
+        };
+        let data = self.read(out)?;
+        Ok(IllumVolume { dims: self.dims, channels: 3, data, geometry: self.geometry })
+    }
+
+    /// Reads the whole of `buffer` back as f32s.
+    fn read(&self, buffer: &wgpu::Buffer) -> Result<Vec<f32>, GpuError> {
+        let bytes = 12 * self.dims.iter().product::<usize>() as u64;
+        let staging = self.gpu.scoped("GpuGlpPass::readback", || {
+            let staging = self.gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("GpuGlpPass::staging"),
+                size: bytes,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let mut enc = self.gpu.device.create_command_encoder(&Default::default());
+            enc.copy_buffer_to_buffer(buffer, 0, &staging, 0, bytes);
+            self.gpu.queue.submit([enc.finish()]);
+            staging
+        })?;
+        self.gpu.map_read(&staging)?;
+        let mut data = Vec::with_capacity(bytes as usize / 4);
+        let read = staging.slice(..).get_mapped_range().map(|view| {
+            data.extend(view.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])));
+        });
+        staging.unmap();
+        read.map_err(|e| GpuError::Readback(e.to_string()))?;
+        Ok(data)
+    }
+}
+
+/// Computes the light volume on the GPU, as `lumivol_cpu::illum::glp::compute` does on the
+/// CPU (a progress stage `"glp"`): opens a device, uploads the volume, runs the pass.
+pub fn compute(
+    volume: Arc<Volume>,
+    lut: &TfLut,
+    params: &GlpParams,
+    progress: &dyn Progress,
+) -> Result<IllumVolume, GpuError> {
+    GpuGlpPass::new(volume, lut, params.clone())?.compute(progress)
+}
