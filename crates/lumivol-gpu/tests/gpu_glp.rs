@@ -337,8 +337,9 @@ fn scattering_matches_the_cpu_gather() {
 // Slabs, changes, cancellation
 // ---------------------------------------------------------------------------------------------
 
-/// Slabs of 3 slices give the same light bit for bit; a light change and a τ change on one
-/// pass give what a new pass gives, bit for bit.
+/// Slabs of 3 slices give the same light bit for bit, with scattering too (the scattered light
+/// is bound slab by slab); a light change and a τ change on one pass give what a new pass
+/// gives, bit for bit.
 #[test]
 fn slabs_and_changes_give_the_same_light() {
     let test = "slabs_and_changes_give_the_same_light";
@@ -349,6 +350,14 @@ fn slabs_and_changes_give_the_same_light() {
     let mut sliced = GpuGlpPass::with_slab_limit(vol.clone(), &l, p.clone(), Some(3)).unwrap();
     assert_eq!(sliced.slabs().len(), 8);
     assert_eq!(whole.compute(&NoProgress).unwrap().data, sliced.compute(&NoProgress).unwrap().data);
+    let scatter = GlpParams {
+        scattering: Some(GlpScattering { radius: 4.0, bias: 0.0, directions: 4, samples: 3, offset: 1.0 }),
+        ..p.clone()
+    };
+    let whole_s = GpuGlpPass::new(vol.clone(), &l, scatter.clone()).unwrap();
+    let sliced_s = GpuGlpPass::with_slab_limit(vol.clone(), &l, scatter, Some(3)).unwrap();
+    assert!(sliced_s.slabs().len() > 1, "{:?}", sliced_s.slabs());
+    assert_eq!(whole_s.compute(&NoProgress).unwrap().data, sliced_s.compute(&NoProgress).unwrap().data);
     let other = vec![GlpLight::point([0.0, 30.0, 10.0]).with([0.5, 1.0, 0.0], 2.0)];
     sliced.set_lights(other.clone()).unwrap();
     let fresh = gpu(&vol, &l, &GlpParams { lights: other.clone(), ..p.clone() }, test).unwrap();

@@ -20,11 +20,11 @@
 //!    `direct::local_integration`: `M` trilinear data samples, the midpoint rule with a shorter
 //!    last sample where the ray ends, samples in fine bricks τ leaves transparent read as 1, as
 //!    `Medium::entry` does).
-//! 2. + 3. `direct_light_main`: per light voxel, the chain `Π_{i≥1} T_lp(s_i)` interpolated
+//! 2. `direct_light_main` (steps 2 and 3): per light voxel, the chain `Π_{i≥1} T_lp(s_i)` interpolated
 //!    trilinearly in the `T_lp` grid of step 1 (`global_attenuation`, which is why step 1 is
 //!    finished for the whole grid before it starts), times `T_lp(x)` and `I_0·c`, added to the
 //!    RGB light (`direct_light`). Once per light.
-//! 4. `scattering_main` (with scattering): the per-voxel gather of the CPU's
+//! 3. `scattering_main` (step 4, with scattering): the per-voxel gather of the CPU's
 //!    `scatter::scattering` (its readable specification, `glp::scattering_reference`) over the
 //!    direct light of every light; sample offsets `s_m·v_k` computed in f64 on the CPU.
 //!
@@ -40,14 +40,18 @@
 //!
 //! ## Device limits
 //! The volume is a 3D texture in its own precision ([`crate::upload`], checked against the
-//! device's texture limits). `T_lp`, the direct light and the scattered light are each one
-//! storage buffer over the whole light grid (a chain may read any `T_lp`, a gather any direct
-//! light): a light grid whose RGB light does not fit one binding is refused with
-//! [`GpuError::VolumeTooLarge`] ([`slab_ranges`]); dispatches are cut into slabs of z-slices
-//! within the device's workgroup limit. Validation and out-of-memory errors are caught by error
+//! device's texture limits). A chain may read any `T_lp` and a gather any direct light, so
+//! `T_lp` and each channel of the direct light are bound over the whole light grid (the three
+//! channels as planes of one buffer, 4 bytes per light voxel each: a 256³ grid binds 64 MiB
+//! where lavapipe allows 128); a light grid beyond that is refused with
+//! [`GpuError::VolumeTooLarge`] ([`slab_ranges`]). Dispatches are cut into slabs of z-slices
+//! within the device's workgroup limit, and the scattered light, which each voxel only writes,
+//! is bound slab by slab. Validation and out-of-memory errors are caught by error
 //! scopes and returned as [`GpuError`]s.
 
-pub use super::glp_shader::{glp_source, prelude, slab_ranges, GlpUniforms, GLP_FILES, GLP_WORKGROUP};
+pub use super::glp_shader::{
+    glp_source, plane_bytes, prelude, slab_ranges, GlpUniforms, GLP_FILES, GLP_WORKGROUP,
+};
 
 use super::glp_shader::{tables, KIND_DIRECTIONAL, KIND_POINT};
 use crate::device::Gpu;
@@ -76,7 +80,10 @@ struct Buffers {
     tables: wgpu::Buffer,
     fine: wgpu::Buffer,
     t_lp: wgpu::Buffer,
+    /// The direct light: three planes (R, G, B) of `plane` bytes each.
     rgb: wgpu::Buffer,
+    plane: u64,
+    /// The scattered light, RGB interleaved, bound slab by slab.
     scattered: wgpu::Buffer,
     offsets: wgpu::Buffer,
 }
@@ -146,6 +153,17 @@ fn entry(binding: u32, buf: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
     wgpu::BindGroupEntry { binding, resource: buf.as_entire_binding() }
 }
 
+fn part(binding: u32, buf: &wgpu::Buffer, offset: u64, size: u64) -> wgpu::BindGroupEntry<'_> {
+    wgpu::BindGroupEntry {
+        binding,
+        resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+            buffer: buf,
+            offset,
+            size: wgpu::BufferSize::new(size),
+        }),
+    }
+}
+
 fn v4(v: DVec3, w: f32) -> [f32; 4] {
     [v.x as f32, v.y as f32, v.z as f32, w]
 }
@@ -190,7 +208,14 @@ impl GpuGlpPass {
         let gpu = Gpu::open("GpuGlpPass::device")?;
         let plan = TexturePlan::choose(volume.scalar_type(), volume.raw_range().min, gpu.features);
         check_volume_fits(n, plan.texel_bytes(), &VolumeLimits::from_device(&gpu.limits))?;
-        let ranges = slab_ranges(n, dims, &gpu.limits, max_slices)?;
+        let ranges = slab_ranges(n, dims, params.scattering.is_some(), &gpu.limits, max_slices)?;
+        if gpu.limits.max_storage_buffers_per_shader_stage < 8 {
+            return Err(GpuError::VolumeTooLarge {
+                dims: n,
+                max: gpu.limits.max_texture_dimension_3d,
+                reason: "the GLP pass binds 8 storage buffers, the device fewer".into(),
+            });
+        }
         let binding = gpu.limits.max_storage_buffer_binding_size.min(gpu.limits.max_buffer_size);
         if (offsets.len() * 16) as u64 > binding {
             return Err(GpuError::VolumeTooLarge {
@@ -263,7 +288,9 @@ impl GpuGlpPass {
                     layout_entry(4, storage(false)),
                     layout_entry(5, storage(false)),
                     layout_entry(6, storage(false)),
-                    layout_entry(7, storage(true)),
+                    layout_entry(7, storage(false)),
+                    layout_entry(8, storage(false)),
+                    layout_entry(9, storage(true)),
                 ],
             });
             let pipeline_layout = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -298,11 +325,13 @@ impl GpuGlpPass {
             let st = wgpu::BufferUsages::STORAGE;
             let src = wgpu::BufferUsages::COPY_SRC;
             let scattered_bytes = if params.scattering.is_some() { voxels * 12 } else { 16 };
+            let plane = plane_bytes(dims, &gpu.limits);
             let buffers = Buffers {
                 tables: buffer("GpuGlpPass::tables", (table.len() * 16) as u64, st | dst),
                 fine: buffer("GpuGlpPass::fine_bits", (fine.len() * 4) as u64, st | dst),
                 t_lp: buffer("GpuGlpPass::t_lp", voxels * 4, st),
-                rgb: buffer("GpuGlpPass::rgb", voxels * 12, st | src | dst),
+                rgb: buffer("GpuGlpPass::rgb", 3 * plane, st | src | dst),
+                plane,
                 scattered: buffer("GpuGlpPass::scattered", scattered_bytes, st | src),
                 offsets: buffer("GpuGlpPass::offsets", (offsets.len() * 16) as u64, st | dst),
             };
@@ -322,6 +351,14 @@ impl GpuGlpPass {
                     let size = std::mem::size_of::<GlpUniforms>() as u64;
                     let uniforms = buffer("GpuGlpPass::uniforms", size, wgpu::BufferUsages::UNIFORM | dst);
                     let b = &buffers;
+                    let slice = 12 * (dims[0] * dims[1]) as u64;
+                    let scattered_part = |binding, z: &Range<usize>| {
+                        if params.scattering.is_some() {
+                            part(binding, &b.scattered, z.start as u64 * slice, z.len() as u64 * slice)
+                        } else {
+                            entry(binding, &b.scattered)
+                        }
+                    };
                     let bind_group = d.create_bind_group(&wgpu::BindGroupDescriptor {
                         label: Some("GpuGlpPass::bind_group"),
                         layout: &layout,
@@ -334,9 +371,11 @@ impl GpuGlpPass {
                             entry(2, &b.tables),
                             entry(3, &b.fine),
                             entry(4, &b.t_lp),
-                            entry(5, &b.rgb),
-                            entry(6, &b.scattered),
-                            entry(7, &b.offsets),
+                            part(5, &b.rgb, 0, voxels * 4),
+                            part(6, &b.rgb, plane, voxels * 4),
+                            part(7, &b.rgb, 2 * plane, voxels * 4),
+                            scattered_part(8, &z),
+                            entry(9, &b.offsets),
                         ],
                     });
                     Slab { z, uniforms, bind_group }
@@ -517,22 +556,26 @@ impl GpuGlpPass {
             self.run("GpuGlpPass::direct_light", &self.pipelines.direct, false)?;
             progress.advance(g2);
         }
-        let out = if self.params.scattering.is_some() {
+        let voxels = self.dims.iter().product::<usize>();
+        let data = if self.params.scattering.is_some() {
             cancelled()?;
             // Step 4, scattering over the direct light of every light.
             self.run("GpuGlpPass::scattering", &self.pipelines.scatter, false)?;
             progress.advance(g2);
-            &self.buffers.scattered
+            self.read(&self.buffers.scattered, 12 * voxels as u64)?
         } else {
-            &self.buffers.rgb
+            // The three planes, interleaved as the CPU lays the light out.
+            let planes = self.read(&self.buffers.rgb, 3 * self.buffers.plane)?;
+            let stride = (self.buffers.plane / 4) as usize;
+            let (r, rest) = planes.split_at(stride);
+            let (g, b) = rest.split_at(stride);
+            (0..voxels).flat_map(|i| [r[i], g[i], b[i]]).collect()
         };
-        let data = self.read(out)?;
         Ok(IllumVolume { dims: self.dims, channels: 3, data, geometry: self.geometry })
     }
 
-    /// Reads the whole of `buffer` back as f32s.
-    fn read(&self, buffer: &wgpu::Buffer) -> Result<Vec<f32>, GpuError> {
-        let bytes = 12 * self.dims.iter().product::<usize>() as u64;
+    /// Reads the first `bytes` of `buffer` back as f32s.
+    fn read(&self, buffer: &wgpu::Buffer, bytes: u64) -> Result<Vec<f32>, GpuError> {
         let staging = self.gpu.scoped("GpuGlpPass::readback", || {
             let staging = self.gpu.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("GpuGlpPass::staging"),

@@ -70,14 +70,18 @@ struct GlpFrame {
 @group(0) @binding(3) var<storage, read> fine_bits: array<u32>;
 // T_lp = 1 − α_lp of the current light per light voxel, x fastest (the whole grid).
 @group(0) @binding(4) var<storage, read_write> t_lp: array<f32>;
-// The direct light, RGB per light voxel, summed over the lights.
-@group(0) @binding(5) var<storage, read_write> rgb: array<f32>;
-// I_d + I_s per light voxel (RGB), written by scattering_main.
-@group(0) @binding(6) var<storage, read_write> scattered: array<f32>;
+// The direct light summed over the lights, one plane per channel over the whole light grid (x
+// fastest), so that each plane fits one binding.
+@group(0) @binding(5) var<storage, read_write> light_r: array<f32>;
+@group(0) @binding(6) var<storage, read_write> light_g: array<f32>;
+@group(0) @binding(7) var<storage, read_write> light_b: array<f32>;
+// I_d + I_s (RGB per light voxel, interleaved) of this slab's voxels only, written by
+// scattering_main.
+@group(0) @binding(8) var<storage, read_write> scattered: array<f32>;
 // Per scattering direction k and sample m, at k·M_s + m: xyz = s_m·v_k in data index space
 // (v_k the data-index displacement of one reference length along d_k), computed in f64 on the
 // CPU as scatter.rs forms `x + v·s`.
-@group(0) @binding(7) var<storage, read> offsets: array<vec4<f32>>;
+@group(0) @binding(9) var<storage, read> offsets: array<vec4<f32>>;
 
 const BIG: f32 = 3.0e38;
 
@@ -295,9 +299,9 @@ fn direct_light(x: vec3<f32>, at: u32) {
         return;
     }
     let d = local * global_attenuation(x);
-    for (var c = 0u; c < 3u; c++) {
-        rgb[3u * at + c] += glp.radiance[c] * d;
-    }
+    light_r[at] += glp.radiance.x * d;
+    light_g[at] += glp.radiance.y * d;
+    light_b[at] += glp.radiance.z * d;
 }
 
 @compute @workgroup_size(GLP_WORKGROUP_X, GLP_WORKGROUP_Y, GLP_WORKGROUP_Z)
@@ -322,8 +326,8 @@ fn trilinear_grid(p: vec3<f32>) -> vec3<f32> {
             for (var dx = 0u; dx < 2u; dx++) {
                 let wx = select(1.0 - k.f.x, k.f.x, dx == 1u);
                 let w = wx * wy * wz;
-                let i = 3u * (k.c.x + dx + sy * (k.c.y + dy) + sz * (k.c.z + dz));
-                out += w * vec3<f32>(rgb[i], rgb[i + 1u], rgb[i + 2u]);
+                let i = k.c.x + dx + sy * (k.c.y + dy) + sz * (k.c.z + dz);
+                out += w * vec3<f32>(light_r[i], light_g[i], light_b[i]);
             }
         }
     }
@@ -332,8 +336,9 @@ fn trilinear_grid(p: vec3<f32>) -> vec3<f32> {
 
 // Step 4, scattering: I_s(x) = I_bias + (1/K)·Σ_k Σ_{m<M_s} (1/M_s)·I_d(x + s_m·d_k)·
 // Π_{i<m}(1 − α_{k,i}), α τ's opacity corrected to Δ_s (nothing outside the data's box
-// attenuates), I_d interpolated trilinearly in the direct light; the result is I_d + I_s.
-fn scattering(x: vec3<f32>, at: u32) {
+// attenuates), I_d interpolated trilinearly in the direct light; the result is I_d + I_s,
+// written at the slab's own index `local`.
+fn scattering(x: vec3<f32>, at: u32, local: u32) {
     var sum = vec3<f32>(0.0);
     let top = glp.data_max.xyz;
     for (var k = 0u; k < glp.scatter_directions; k++) {
@@ -354,9 +359,11 @@ fn scattering(x: vec3<f32>, at: u32) {
             }
         }
     }
-    for (var c = 0u; c < 3u; c++) {
-        scattered[3u * at + c] = rgb[3u * at + c] + glp.scatter_bias + sum[c] * glp.scatter_norm;
-    }
+    let direct = vec3<f32>(light_r[at], light_g[at], light_b[at]);
+    let out = direct + vec3<f32>(glp.scatter_bias) + sum * glp.scatter_norm;
+    scattered[3u * local] = out.x;
+    scattered[3u * local + 1u] = out.y;
+    scattered[3u * local + 2u] = out.z;
 }
 
 @compute @workgroup_size(GLP_WORKGROUP_X, GLP_WORKGROUP_Y, GLP_WORKGROUP_Z)
@@ -364,5 +371,6 @@ fn scattering_main(@builtin(global_invocation_id) id: vec3<u32>) {
     if outside(id) {
         return;
     }
-    scattering(light_voxel(id), light_index(id));
+    let local = id.x + glp.dims_x * (id.y + glp.dims_y * id.z);
+    scattering(light_voxel(id), light_index(id), local);
 }

@@ -129,15 +129,25 @@ pub(crate) fn tables(lut: &TfLut, step: f64, scatter_step: f64) -> Result<Vec<[f
         .collect())
 }
 
-/// The slabs of whole z-slices of a light grid of `light_dims` that one dispatch covers
-/// (within the workgroups one dispatch may have, and at most `max_slices` slices if given),
-/// after checking that the whole-grid buffers fit one storage binding and one buffer of
-/// `limits`: `T_lp` (4 bytes per light voxel), the direct light (12) and, with scattering, its
-/// result (12). Every light voxel's chain may read any `T_lp`, so that buffer is never cut.
-/// `data_dims` names the volume in the error.
+/// Bytes of one plane (one channel over the whole light grid) of the direct light, padded to
+/// the device's storage offset alignment so that the three planes of one buffer bind apart.
+pub fn plane_bytes(light_dims: [usize; 3], limits: &wgpu::Limits) -> u64 {
+    let voxels = light_dims.iter().map(|&d| d as u64).product::<u64>();
+    (4 * voxels).next_multiple_of(limits.min_storage_buffer_offset_alignment.max(4) as u64)
+}
+
+/// The slabs of whole z-slices of a light grid of `light_dims` that one dispatch covers, after
+/// checking the buffers against `limits`. Every light voxel's chain may read any `T_lp` and the
+/// gather any direct light, so `T_lp` and each plane of the direct light (4 bytes per light
+/// voxel) must fit one storage binding, and the three planes one buffer. The scattered light
+/// (12 bytes per voxel, interleaved, only `with_scattering`) is one buffer bound slab by slab:
+/// a slab's part must fit one binding and start at the storage offset alignment. Slabs stay
+/// within the workgroups one dispatch may have and within `max_slices` slices if given (rounded
+/// up to the alignment's multiple with scattering). `data_dims` names the volume in the error.
 pub fn slab_ranges(
     data_dims: [usize; 3],
     light_dims: [usize; 3],
+    with_scattering: bool,
     limits: &wgpu::Limits,
     max_slices: Option<usize>,
 ) -> Result<Vec<Range<usize>>, GpuError> {
@@ -150,23 +160,50 @@ pub fn slab_ranges(
         max: limits.max_texture_dimension_3d,
         reason,
     };
-    let rgb_bytes = voxels.saturating_mul(12);
-    if rgb_bytes > binding {
+    let grid = format!("its {g0}x{g1}x{g2} light grid");
+    let plane = voxels.saturating_mul(4);
+    if plane > binding || 3 * plane_bytes(light_dims, limits) > limits.max_buffer_size {
         return Err(too_large(format!(
-            "its {g0}x{g1}x{g2} light grid needs {rgb_bytes} bytes of RGB light in one buffer; the device \
-             binds {binding} bytes"
+            "{grid} needs {plane} bytes per channel in one binding and three in one buffer; the device \
+             binds {binding} bytes and allocates {} per buffer",
+            limits.max_buffer_size
         )));
     }
     let across = [g0, g1].iter().zip(GLP_WORKGROUP).all(|(&g, w)| (g as u64).div_ceil(w as u64) <= wg);
     if !across {
         return Err(too_large(format!(
-            "one {g0}x{g1} slice of its light grid needs {}x{} workgroups; the device dispatches {wg} per dimension",
+            "one {g0}x{g1} slice of {grid} needs {}x{} workgroups; the device dispatches {wg} per dimension",
             g0.div_ceil(GLP_WORKGROUP[0] as usize),
             g1.div_ceil(GLP_WORKGROUP[1] as usize)
         )));
     }
-    let per = (wg * GLP_WORKGROUP[2] as u64).min(max_slices.unwrap_or(usize::MAX).max(1) as u64) as usize;
-    Ok((0..g2).step_by(per.max(1)).map(|z| z..(z + per).min(g2)).collect())
+    let mut per = (wg * GLP_WORKGROUP[2] as u64).min(max_slices.unwrap_or(usize::MAX).max(1) as u64);
+    if with_scattering && (per < g2 as u64 || 12 * voxels > binding) {
+        let slice = 12 * (g0 * g1) as u64;
+        let align = limits.min_storage_buffer_offset_alignment.max(1) as u64;
+        // Slices per aligned step: the smallest k with k·slice a multiple of the alignment.
+        let k = align / gcd(align, slice);
+        per = per.min(binding / slice).max(1).next_multiple_of(k);
+        if per * slice > binding || 12 * voxels > limits.max_buffer_size {
+            return Err(too_large(format!(
+                "{grid} with scattering needs {} bytes of scattered light, bound {per} slices ({} bytes) \
+                 at a time; the device binds {binding} bytes and allocates {} per buffer",
+                12 * voxels,
+                per * slice,
+                limits.max_buffer_size
+            )));
+        }
+    }
+    let per = per as usize;
+    Ok((0..g2).step_by(per).map(|z| z..(z + per).min(g2)).collect())
+}
+
+fn gcd(a: u64, b: u64) -> u64 {
+    if b == 0 {
+        a
+    } else {
+        gcd(b, a % b)
+    }
 }
 
 #[cfg(test)]
@@ -176,16 +213,27 @@ mod tests {
     #[test]
     fn slabs_cover_the_grid_and_a_grid_beyond_a_binding_is_refused() {
         let mut l = wgpu::Limits::downlevel_defaults();
-        assert_eq!(slab_ranges([19; 3], [10; 3], &l, None).unwrap(), vec![0..10]);
-        assert_eq!(slab_ranges([19; 3], [10; 3], &l, Some(4)).unwrap(), vec![0..4, 4..8, 8..10]);
+        l.min_storage_buffer_offset_alignment = 256;
+        assert_eq!(slab_ranges([19; 3], [10; 3], false, &l, None).unwrap(), vec![0..10]);
+        assert_eq!(slab_ranges([19; 3], [10; 3], false, &l, Some(4)).unwrap(), vec![0..4, 4..8, 8..10]);
+        // With scattering a slab starts at a multiple of 256 bytes: 1200 bytes a slice, so 16
+        // slices at a time (19200 = 75·256).
+        assert_eq!(
+            slab_ranges([19; 3], [10, 10, 40], true, &l, Some(4)).unwrap(),
+            vec![0..16, 16..32, 32..40]
+        );
         l.max_compute_workgroups_per_dimension = 3;
-        assert_eq!(slab_ranges([19; 3], [10; 3], &l, None).unwrap(), vec![0..3, 3..6, 6..9, 9..10]);
-        l.max_storage_buffer_binding_size = 12 * 1000 - 1;
-        let e = slab_ranges([19; 3], [10; 3], &l, None);
+        assert_eq!(slab_ranges([19; 3], [10; 3], false, &l, None).unwrap(), vec![0..3, 3..6, 6..9, 9..10]);
+        // One channel of the whole grid must fit a binding (4 bytes a voxel).
+        l.max_storage_buffer_binding_size = 4 * 1000 - 1;
+        let e = slab_ranges([19; 3], [10; 3], false, &l, None);
         assert!(matches!(e, Err(GpuError::VolumeTooLarge { .. })), "{e:?}");
-        l.max_storage_buffer_binding_size = 12 * 1000;
-        assert!(slab_ranges([19; 3], [10; 3], &l, None).is_ok());
-        assert!(slab_ranges([19; 3], [40, 10, 10], &l, None).is_err());
+        l.max_storage_buffer_binding_size = 4 * 1000;
+        assert!(slab_ranges([19; 3], [10; 3], false, &l, None).is_ok());
+        // With scattering, 16 slices of 1200 bytes do not fit 4000 bytes: refused.
+        assert!(slab_ranges([19; 3], [10; 3], true, &l, None).is_err());
+        l.max_compute_workgroups_per_dimension = 65535;
+        assert!(slab_ranges([19; 3], [8 * 65536, 1, 2], false, &l, None).is_err());
     }
 
     #[test]
