@@ -303,6 +303,10 @@ pub struct GlpArgs {
     /// Global + ambient without the LAO term (I_a = 1: direct light and a constant ambient).
     #[arg(long)]
     pub glp_no_ambient: bool,
+    /// Where the light pass runs: auto (a hardware GPU when wgpu finds one, else the CPU, which
+    /// beats a software GPU), cpu or gpu (any adapter).
+    #[arg(long, value_enum, default_value = "auto")]
+    pub glp_backend: BackendArg,
 }
 
 /// Dynamic ambient occlusion's parameters (Ropinski et al. 2008).

@@ -2,14 +2,14 @@
 //! pass with a progress bar, the "global + ambient" volume for `--shading glp`, and
 //! `lumivol illum glp`, which writes the light volume as NRRD.
 
-use crate::args::{GlpArgs, IllumGlpArgs, LaoArgs, ResolutionArg};
+use crate::args::{BackendArg, GlpArgs, IllumGlpArgs, LaoArgs, ResolutionArg};
 use crate::input::{self, triplet};
 use anyhow::{bail, Context, Result};
 use lumivol_core::illum::glp::{GlpLight, GlpParams, GlpScattering, LightSource};
 use lumivol_core::illum::{IllumVolume, Resolution};
 use lumivol_core::progress::Progress;
 use lumivol_core::tf::TfLut;
-use lumivol_core::{TransferFunction, Volume};
+use lumivol_core::{CoreError, TransferFunction, Volume};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -73,14 +73,35 @@ pub fn params(a: &GlpArgs) -> Result<GlpParams> {
     Ok(p)
 }
 
-/// The light volume of `vol` under `tf` (baked as the renderer bakes it).
+/// The light volume of `vol` under `tf` (baked as the renderer bakes it), on the backend
+/// `--glp-backend` names: the CPU pass or the GPU pass (the same volume within the GPU tests'
+/// tolerance). `auto` takes a hardware GPU and falls back to the CPU, with a warning, when the
+/// GPU pass fails (a light grid beyond its buffers, say).
 pub fn compute(
-    vol: &Volume,
+    vol: &Arc<Volume>,
     tf: &TransferFunction,
     p: &GlpParams,
+    backend: BackendArg,
     progress: &dyn Progress,
 ) -> Result<IllumVolume> {
     let lut = TfLut::for_volume(tf, vol)?;
+    let gpu = match backend {
+        BackendArg::Cpu => false,
+        BackendArg::Gpu => true,
+        BackendArg::Auto => matches!(lumivol_gpu::probe(), Ok((_, false))),
+    };
+    if gpu {
+        match lumivol_gpu::illum::glp::compute(vol.clone(), &lut, p, progress) {
+            Ok(v) => return Ok(v),
+            Err(e)
+                if backend == BackendArg::Auto
+                    && !matches!(e, lumivol_gpu::GpuError::Core(CoreError::Cancelled)) =>
+            {
+                eprintln!("warning: the GPU GLP pass failed ({e}); computing it on the CPU");
+            }
+            Err(e) => return Err(e).context("GPU GLP"),
+        }
+    }
     Ok(lumivol_cpu::illum::glp::compute(vol, &lut, p, progress)?)
 }
 
@@ -95,7 +116,7 @@ pub fn global_ambient(
 ) -> Result<(IllumVolume, f64, f64)> {
     let p = params(glp)?;
     let t = Instant::now();
-    let light = compute(vol, tf, &p, &crate::progress::Bar::new())?;
+    let light = compute(vol, tf, &p, glp.glp_backend, &crate::progress::Bar::new())?;
     let glp_ms = t.elapsed().as_secs_f64() * 1e3;
     let t = Instant::now();
     let ambient = if glp.glp_no_ambient {
@@ -121,7 +142,7 @@ pub fn run(a: &IllumGlpArgs) -> Result<()> {
     let vol = Arc::new(input::load(&a.input)?);
     let tf = input::transfer_function(&a.tf, &a.input, &vol)?;
     let t = Instant::now();
-    let light = compute(&vol, &tf, &p, &crate::progress::Bar::new())?;
+    let light = compute(&vol, &tf, &p, a.glp.glp_backend, &crate::progress::Bar::new())?;
     let what = format!(
         "light of {} light(s), segments of {} voxels{}",
         p.lights.len(),

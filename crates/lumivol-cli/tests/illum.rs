@@ -281,3 +281,69 @@ fn illum_lao_on_the_gpu_agrees_with_the_cpu() {
     println!("LAO CPU sweep vs GPU pass: mean |Δ| = {mean:.4}");
     assert!(mean < 0.02, "mean difference {mean}");
 }
+
+/// `illum glp --glp-backend gpu` runs the GPU light pass (lavapipe under CI) and gives the
+/// CPU's light volume (the same steps, f32 against f64 positions: mean ≤ 1e-6, largest ≤ 1e-3,
+/// the bounds of gpu_glp.rs), for two coloured lights with shadows on the ao-scene; `render
+/// --shading glp --glp-backend gpu` renders with it.
+#[test]
+fn illum_glp_on_the_gpu_agrees_with_the_cpu() {
+    let dir = tempfile::tempdir().unwrap();
+    let (c, g) = (dir.path().join("c.nrrd"), dir.path().join("g.nrrd"));
+    let base = [
+        "illum",
+        "glp",
+        "--builtin",
+        "ao-scene",
+        "--builtin-size",
+        "24",
+        "--glp-light",
+        "dir:1,-1,1:1,0.5,0.25:2",
+        "--glp-light",
+        "point:0,40,10",
+        "--glp-segment",
+        "4",
+        "--glp-samples",
+        "8",
+    ];
+    let out = lumivol(&[&base[..], &["--glp-backend", "cpu", "--out", c.to_str().unwrap()][..]].concat());
+    assert_success(&out, "illum glp --glp-backend cpu");
+    let out = lumivol(&[&base[..], &["--glp-backend", "gpu", "--out", g.to_str().unwrap()][..]].concat());
+    if !out.status.success() && std::env::var_os("CI").is_none() && text(&out.stderr).contains("adapter") {
+        eprintln!("SKIPPED (no GPU adapter): {}", text(&out.stderr));
+        return;
+    }
+    assert_success(&out, "illum glp --glp-backend gpu");
+    // A vector NRRD (3 channels): the raw little-endian f32s after the header's blank line.
+    let read = |p: &Path| {
+        let bytes = std::fs::read(p).unwrap();
+        let end = bytes.windows(2).position(|w| w == b"\n\n").expect("NRRD header") + 2;
+        let header = std::str::from_utf8(&bytes[..end]).unwrap();
+        assert!(header.contains("encoding: raw") && header.contains("type: float"), "{header}");
+        assert!(!header.contains("endian: big"), "{header}");
+        bytes[end..]
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect::<Vec<f32>>()
+    };
+    let (a, b) = (read(&c), read(&g));
+    assert_eq!(a.len(), b.len());
+    let mean = a.iter().zip(&b).map(|(x, y)| (x - y).abs() as f64).sum::<f64>() / a.len() as f64;
+    let max = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0f32, f32::max);
+    let shadowed = a.iter().filter(|&&x| x < 0.5).count();
+    println!("GLP CPU vs GPU: mean |Δ| = {mean:.2e}, largest {max:.2e}; {shadowed} values below 0.5");
+    assert!(mean <= 1e-6 && max <= 1e-3, "mean {mean}, max {max}");
+    assert!(shadowed > 0, "the scene must cast shadows for the test to mean anything");
+    let png = dir.path().join("g.png");
+    let r = ["render", "--builtin", "ao-scene", "--builtin-size", "24", "--size", "32x32"];
+    let out = lumivol(
+        &[
+            &r[..],
+            &["--shading", "glp", "--glp-backend", "gpu", "--lao-directions", "4", "--out"][..],
+            &[png.to_str().unwrap()][..],
+        ]
+        .concat(),
+    );
+    assert_success(&out, "render --shading glp --glp-backend gpu");
+    assert!(png.exists());
+}
