@@ -33,8 +33,9 @@
 //!   error from a τ table boundary may take the neighbouring entry, and a segment ending a
 //!   rounding error below a whole number of steps gets no extra short sample (the CPU's margin
 //!   1e-12 is 1e-5 here).
-//! - The CPU's shortcuts that give the same value exactly (a segment in clear coarse bricks is 1,
-//!   a light-grid cell with all corners 1 is 1) are not taken: the GPU computes those values.
+//! - The CPU's shortcut for a light-grid cell with all corners 1 (its value is 1) is not taken:
+//!   the GPU interpolates and gets the same 1. The other, a segment whose box lies in coarse
+//!   bricks τ leaves transparent is 1 without sampling (`Medium::box_is_clear`), is ported.
 //! - With scattering the CPU's `compute_with_grid` runs a line sweep that interpolates the
 //!   gather; the GPU runs the gather itself, as `glp::scattering_reference` does.
 //!
@@ -53,7 +54,7 @@ pub use super::glp_shader::{
     glp_source, plane_bytes, prelude, slab_ranges, GlpUniforms, GLP_FILES, GLP_WORKGROUP,
 };
 
-use super::glp_shader::{tables, KIND_DIRECTIONAL, KIND_POINT};
+use super::glp_shader::{occupancy_words, tables, KIND_DIRECTIONAL, KIND_POINT};
 use crate::device::Gpu;
 use crate::error::GpuError;
 use crate::upload::{self, check_volume_fits, TexturePlan, VolumeLimits};
@@ -138,17 +139,6 @@ fn storage(read_only: bool) -> wgpu::BindingType {
     }
 }
 
-/// τ's fine occupancy as the CPU's `Medium` classifies it (`BrickGrid::classify`), as u32
-/// words (each u64 word low half first; at least one word).
-fn fine_words(grid: &BrickGrid, lut: &TfLut) -> Vec<u32> {
-    let bits = grid.classify(lut).fine_bits;
-    let mut w: Vec<u32> = bits.iter().flat_map(|&b| [b as u32, (b >> 32) as u32]).collect();
-    if w.is_empty() {
-        w.push(0);
-    }
-    w
-}
-
 fn entry(binding: u32, buf: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
     wgpu::BindGroupEntry { binding, resource: buf.as_entire_binding() }
 }
@@ -226,7 +216,7 @@ impl GpuGlpPass {
         }
         let texture = upload::upload_volume(&gpu, &volume, &plan)?;
         let grid = BrickGrid::new(&volume);
-        let fine = fine_words(&grid, lut);
+        let (fine, sat_offset) = occupancy_words(&grid, lut);
         let top = |a: usize| (n[a] - 1) as f32;
         let scale = |a: usize| ((n[a] - 1) as f64 / (dims[a] - 1) as f64) as f32;
         let (k, m) = params.scattering.map_or((0, 1), |s| (s.directions, s.samples));
@@ -250,6 +240,10 @@ impl GpuGlpPass {
             scatter_samples: m as u32,
             fine_x: grid.fine_dims[0] as u32,
             fine_y: grid.fine_dims[1] as u32,
+            sat_offset,
+            bricks_x: grid.dims[0] as u32,
+            bricks_y: grid.dims[1] as u32,
+            bricks_z: grid.dims[2] as u32,
             _pad0: 0,
             segment: params.segment_length as f32,
             step: params.spacing() as f32,
@@ -458,7 +452,7 @@ impl GpuGlpPass {
             ))
             .into());
         }
-        let fine = fine_words(&self.grid, lut);
+        let (fine, _) = occupancy_words(&self.grid, lut);
         self.gpu.scoped("GpuGlpPass::set_transfer_function", || {
             self.gpu.queue.write_buffer(&self.buffers.tables, 0, bytemuck::cast_slice(&table));
             self.gpu.queue.write_buffer(&self.buffers.fine, 0, bytemuck::cast_slice(&fine));

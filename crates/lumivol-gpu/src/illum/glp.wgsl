@@ -46,6 +46,11 @@ struct GlpFrame {
     // Fine bricks (BrickGrid::fine_dims) along x and y.
     fine_x: u32,
     fine_y: u32,
+    // Where the coarse bricks' summed-area table starts in `fine_bits`; coarse bricks per axis.
+    sat_offset: u32,
+    bricks_x: u32,
+    bricks_y: u32,
+    bricks_z: u32,
     _pad0: u32,
     // L, Δ = L/M.
     segment: f32,
@@ -66,7 +71,8 @@ struct GlpFrame {
 // Per τ entry: [1 − α_Δ, α_ref, 1 − α_{Δ_s}, 0] (Medium::table for Δ and for Δ_s).
 @group(0) @binding(2) var<storage, read> tables: array<vec4<f32>>;
 // The CPU's Occupancy::fine_bits (u64 words as pairs of u32): a fine brick whose bit is clear
-// holds no value τ gives α > 0, and Medium::entry treats its samples as transparent.
+// holds no value τ gives α > 0, and Medium::entry treats its samples as transparent. From
+// sat_offset on, the summed-area table of the occupied coarse bricks (Medium::occupied_sum).
 @group(0) @binding(3) var<storage, read> fine_bits: array<u32>;
 // T_lp = 1 − α_lp of the current light per light voxel, x fastest (the whole grid).
 @group(0) @binding(4) var<storage, read_write> t_lp: array<f32>;
@@ -161,12 +167,32 @@ fn sample(p: vec3<f32>, len: f32, full: bool) -> f32 {
     return select(pow(1.0 - t.y, len), 0.0, t.y >= 1.0);
 }
 
+// Medium::box_is_clear: true if every trilinear sample in the box spanned by data positions a
+// and b lies in a coarse brick that τ maps to α = 0 (then any transmittance inside it is 1).
+fn box_is_clear(a: vec3<f32>, b: vec3<f32>) -> bool {
+    let top = glp.data_max.xyz - vec3<f32>(1.0);
+    let lo = vec3<u32>(clamp(min(a, b), vec3<f32>(0.0), top)) / GLP_BRICK;
+    let hi = vec3<u32>(clamp(max(a, b), vec3<f32>(0.0), top)) / GLP_BRICK + vec3<u32>(1u);
+    let sx = glp.bricks_x + 1u;
+    let sy = sx * (glp.bricks_y + 1u);
+    let o = glp.sat_offset;
+    let count = i32(fine_bits[o + hi.x + sx * hi.y + sy * hi.z])
+        - i32(fine_bits[o + lo.x + sx * hi.y + sy * hi.z])
+        - i32(fine_bits[o + hi.x + sx * lo.y + sy * hi.z])
+        - i32(fine_bits[o + hi.x + sx * hi.y + sy * lo.z])
+        + i32(fine_bits[o + lo.x + sx * lo.y + sy * hi.z])
+        + i32(fine_bits[o + lo.x + sx * hi.y + sy * lo.z])
+        + i32(fine_bits[o + hi.x + sx * lo.y + sy * lo.z])
+        - i32(fine_bits[o + lo.x + sx * lo.y + sy * lo.z]);
+    return count == 0;
+}
+
 // Medium::transmittance: along x + t·v, t ∈ [0, end], by the midpoint rule with samples Δ
 // apart and a shorter last one for what is left (its opacity corrected to its length), so that
 // a homogeneous medium gives (1 − α_ref)^end exactly.
 fn transmittance(x: vec3<f32>, v: vec3<f32>, end: f32) -> f32 {
     let step = glp.step;
-    if end <= 0.0 {
+    if end <= 0.0 || box_is_clear(x, x + v * end) {
         return 1.0;
     }
     // The CPU's margin is 1e-12 in f64; 1e-5 here keeps an end a rounding below a whole
