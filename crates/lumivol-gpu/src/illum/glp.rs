@@ -54,7 +54,9 @@ pub use super::glp_shader::{
     glp_source, plane_bytes, prelude, slab_ranges, GlpUniforms, GLP_FILES, GLP_WORKGROUP,
 };
 
-use super::glp_shader::{occupancy_words, tables, KIND_DIRECTIONAL, KIND_POINT};
+use super::glp_shader::{
+    entry, layout_entry, occupancy_words, part, storage, tables, KIND_DIRECTIONAL, KIND_POINT,
+};
 use crate::device::Gpu;
 use crate::error::GpuError;
 use crate::upload::{self, check_volume_fits, TexturePlan, VolumeLimits};
@@ -126,33 +128,6 @@ const _: fn() = || {
     fn send<T: Send>() {}
     send::<GpuGlpPass>();
 };
-
-fn layout_entry(binding: u32, ty: wgpu::BindingType) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry { binding, visibility: wgpu::ShaderStages::COMPUTE, ty, count: None }
-}
-
-fn storage(read_only: bool) -> wgpu::BindingType {
-    wgpu::BindingType::Buffer {
-        ty: wgpu::BufferBindingType::Storage { read_only },
-        has_dynamic_offset: false,
-        min_binding_size: None,
-    }
-}
-
-fn entry(binding: u32, buf: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
-    wgpu::BindGroupEntry { binding, resource: buf.as_entire_binding() }
-}
-
-fn part(binding: u32, buf: &wgpu::Buffer, offset: u64, size: u64) -> wgpu::BindGroupEntry<'_> {
-    wgpu::BindGroupEntry {
-        binding,
-        resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-            buffer: buf,
-            offset,
-            size: wgpu::BufferSize::new(size),
-        }),
-    }
-}
 
 fn v4(v: DVec3, w: f32) -> [f32; 4] {
     [v.x as f32, v.y as f32, v.z as f32, w]
