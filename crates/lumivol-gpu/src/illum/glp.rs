@@ -51,12 +51,11 @@
 //! scopes and returned as [`GpuError`]s.
 
 pub use super::glp_shader::{
-    glp_source, plane_bytes, prelude, slab_ranges, GlpUniforms, GLP_FILES, GLP_WORKGROUP,
+    glp_source, plane_bytes, prelude, slab_ranges, GlpUniforms, GLP_FILES, GLP_WORKGROUP, KIND_DIRECTIONAL,
+    KIND_POINT,
 };
 
-use super::glp_shader::{
-    entry, layout_entry, occupancy_words, part, storage, tables, KIND_DIRECTIONAL, KIND_POINT,
-};
+use super::glp_shader::{entry, layout_entry, occupancy_words, part, storage, tables};
 use crate::device::Gpu;
 use crate::error::GpuError;
 use crate::upload::{self, check_volume_fits, TexturePlan, VolumeLimits};
