@@ -16,7 +16,7 @@ use lumivol_core::presets;
 use lumivol_core::progress::{Counter, NoProgress};
 use lumivol_core::render::{Image, Mode, RenderParams, Renderer, Shading};
 use lumivol_core::{CoreError, Geometry, Rescale, Volume, VoxelData};
-use lumivol_cpu::illum::vicinity::{self, sweep_line, sweep_pair, sweep_pair2, Entry, PairEntry};
+use lumivol_cpu::illum::vicinity::{self, sweep_line, sweep_pair, Entry, PairEntry};
 use lumivol_cpu::illum::IllumCache;
 use lumivol_cpu::CpuRenderer;
 use std::sync::atomic::Ordering;
@@ -274,32 +274,6 @@ fn stack_kernels_match_brute_force() {
                 let want = r(brute(&keys, t, false)) + r(brute(&keys, t, true));
                 // Tolerance: exact (small integers in f32).
                 assert_eq!(acc[2 + t * stride], want, "pair n {n} levels {levels} t {t}: {keys:?}");
-            }
-            // Two lines at once (interleaved in the buffer, of other lengths, 0 to 40 voxels,
-            // either first): the same as one at a time.
-            let nb = (n * 7 + levels as usize) % 41;
-            let mut both = vec![i16::MIN; (n.max(nb) + 1) * stride + 2];
-            for t in 0..n {
-                both[2 + t * stride] = keys[t];
-            }
-            for t in 0..nb {
-                both[1 + t * stride] = (rng.next() % levels) as i16 + base;
-            }
-            let line_b = (1, nb, stride);
-            let m = n.max(nb) + 5;
-            let rho: Vec<f32> = (0..2 * m).map(|s| if s < m { s as f32 } else { 1000.0 }).collect();
-            let rho_m1: Vec<f32> = rho.iter().map(|r| r - 1000.0).collect();
-            let mut one = vec![-1f32; both.len()];
-            let (mut mem_a, mut mem_b) =
-                (vec![PairEntry::new(0i16); m + 2], vec![PairEntry::new(0i16); m + 2]);
-            for l in [line, line_b] {
-                sweep_pair(&both, l, i16::MAX, &mut mem_a, &mut one, (&rho, &rho_m1));
-            }
-            for lines in [(line, line_b), (line_b, line)] {
-                let mut two = vec![-1f32; both.len()];
-                let mems = (mem_a.as_mut_slice(), mem_b.as_mut_slice());
-                sweep_pair2(&both, lines, i16::MAX, mems, &mut two, (&rho, &rho_m1));
-                assert_eq!(two, one, "two lines n {n} nb {nb} levels {levels}");
             }
         }
     }

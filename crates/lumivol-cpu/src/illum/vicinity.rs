@@ -27,9 +27,7 @@
 //!    in parallel.
 //! 3. **One stack pass per line.** Each line is swept once toward larger `r`; the stack gives
 //!    every voxel its nearest earlier voxel of larger value (its occluder toward smaller `r`)
-//!    when it is pushed, and its nearest later one (toward larger `r`) when it is popped. The
-//!    lines of a row are swept two at a time, interleaved ([`sweep_pair2`]): each pass is a
-//!    chain of dependent loads and comparisons, and two chains keep the processor busier.
+//!    when it is pushed, and its nearest later one (toward larger `r`) when it is popped.
 //! 4. **Irradiance.** `ρ = min(s·ℓ/R_v, 1)` is read from a table indexed by the step count `s`
 //!    (`ℓ` the step's world length), 1 for a voxel without occluder; the pair's two `ρ` are
 //!    summed per voxel in the row buffer and added to the running sum a slice at a time: one
@@ -369,171 +367,66 @@ pub fn sweep_pair<K: Copy + PartialOrd>(
     top: K,
     mem: &mut [PairEntry<K>],
     acc: &mut [f32],
-    tables: (&[f32], &[f32]),
+    (rho, rho_m1): (&[f32], &[f32]),
 ) {
-    let Some(mut a) = PairSweep::start(keys, line, top, mem, acc, tables) else { return };
-    for t in 0..a.n {
-        // SAFETY: `t < n` of a line `start` accepted, `mem` the stack it started on.
-        unsafe { a.step(t, keys, mem, acc, tables) };
+    let (first, n, stride) = line;
+    let m = rho.len() / 2;
+    if !line_fits(line, keys.len()) || !line_fits(line, acc.len()) || mem.len() < n + 2 {
+        return;
     }
-    a.finish(acc);
-}
-
-/// [`sweep_pair`] on two lines at once, their voxels interleaved: the two stack passes are
-/// independent chains of dependent loads and comparisons, which the processor overlaps. The
-/// result is that of two calls. `mem_b` is the second line's stack.
-#[allow(clippy::too_many_arguments)]
-pub fn sweep_pair2<K: Copy + PartialOrd>(
-    keys: &[K],
-    (line_a, line_b): (Line, Line),
-    top: K,
-    (mem_a, mem_b): (&mut [PairEntry<K>], &mut [PairEntry<K>]),
-    acc: &mut [f32],
-    tables: (&[f32], &[f32]),
-) {
-    let a = PairSweep::start(keys, line_a, top, mem_a, acc, tables);
-    let b = PairSweep::start(keys, line_b, top, mem_b, acc, tables);
-    let (Some(mut a), Some(mut b)) = (a, b) else {
-        // One of them was lone or skipped (already done): sweep the other alone.
-        for (line, mem) in [(line_a, mem_a), (line_b, mem_b)] {
-            if line.1 >= 2 {
-                sweep_pair(keys, line, top, mem, acc, tables);
-            }
+    if n > m || rho_m1.len() < 2 * m || n < 2 {
+        if let (1, Some(a), Some(&sky)) = (n, acc.get_mut(first), rho.get(2 * m - 1)) {
+            // A lone voxel: the open sky on either side.
+            *a = 2.0 * sky;
         }
         return;
-    };
-    let common = a.n.min(b.n);
-    for t in 0..common {
-        // SAFETY: `t` below both lines' lengths, each on its own stack; the lines of a row
-        // hold disjoint voxels of `acc`.
-        unsafe {
-            a.step(t, keys, mem_a, acc, tables);
-            b.step(t, keys, mem_b, acc, tables);
-        }
     }
-    for t in common..a.n {
-        // SAFETY: as in `sweep_pair`.
-        unsafe { a.step(t, keys, mem_a, acc, tables) };
-    }
-    for t in common..b.n {
-        // SAFETY: as in `sweep_pair`.
-        unsafe { b.step(t, keys, mem_b, acc, tables) };
-    }
-    a.finish(acc);
-    b.finish(acc);
-}
-
-/// The running state of [`sweep_pair`]'s pass along one line: the stack's length, its top
-/// (kept in registers), the previous voxel's pending value and where it goes.
-struct PairSweep<K> {
-    first: usize,
-    stride: usize,
-    n: i32,
-    len: usize,
-    top: PairEntry<K>,
-    pending: f32,
-    prev_at: usize,
-    at: usize,
-    d1: f32,
-    sky: f32,
-}
-
-impl<K: Copy + PartialOrd> PairSweep<K> {
-    /// Checks the line against the buffers and starts its pass on `mem`; `None` for a line that
-    /// does not fit (skipped) or has fewer than 2 voxels (done here: a lone voxel sees the open
-    /// sky on either side).
-    #[inline(always)]
-    fn start(
-        keys: &[K],
-        line: Line,
-        top: K,
-        mem: &mut [PairEntry<K>],
-        acc: &mut [f32],
-        (rho, rho_m1): (&[f32], &[f32]),
-    ) -> Option<PairSweep<K>> {
-        let (first, n, stride) = line;
-        let m = rho.len() / 2;
-        if !line_fits(line, keys.len()) || !line_fits(line, acc.len()) || mem.len() < n + 2 {
-            return None;
-        }
-        if n > m || rho_m1.len() < 2 * m || n < 2 {
-            if let (1, Some(a), Some(&sky)) = (n, acc.get_mut(first), rho.get(2 * m - 1)) {
-                *a = 2.0 * sky;
-            }
-            return None;
-        }
-        let m = m as i32;
-        let sentinel = PairEntry { key: top, pos: -m, npg: -m };
-        mem[0] = sentinel;
-        Some(PairSweep {
-            first,
-            stride,
-            n: n as i32,
-            len: 1,
-            top: sentinel,
-            pending: 0.0,
-            prev_at: first,
-            at: first,
-            d1: rho_m1[1],
-            sky: rho[2 * m as usize - 1],
-        })
-    }
-
-    /// Voxel `t` of the line (`t` = 0, 1, … in order).
-    ///
-    /// # Safety
-    /// `t < n`, called in order, on the `mem` and tables [`Self::start`] accepted. Then every
-    /// unchecked access is in bounds: positions `first + t·stride` with `t < n` are in `keys`
-    /// and `acc` (`line_fits`); `mem` holds the sentinel at 0 and at most one entry per voxel
-    /// swept so far, so every index is < n + 2 ≤ mem.len(); table indices are `t − pos` with
-    /// `−m ≤ pos < t < n ≤ m`, so in `[1, 2m)`.
-    #[inline(always)]
-    unsafe fn step(
-        &mut self,
-        t: i32,
-        keys: &[K],
-        mem: &mut [PairEntry<K>],
-        acc: &mut [f32],
-        (rho, rho_m1): (&[f32], &[f32]),
-    ) {
-        let at = self.at;
+    let (n, m) = (n as i32, m as i32);
+    let sentinel = PairEntry { key: top, pos: -m, npg: -m };
+    // SAFETY (every unchecked access below): positions `at = first + t·stride` with `t < n` are
+    // in `keys` and `acc` (`line_fits`); `mem` holds the sentinel at 0 and at most one entry per
+    // voxel swept so far, so every index is < n + 2 ≤ mem.len(); table indices are `t − pos`
+    // with `−m ≤ pos < t < n ≤ m`, so in `[1, 2m)`.
+    mem[0] = sentinel;
+    let mut len = 1usize;
+    let mut top = sentinel;
+    // The value of the previous voxel, stored once the current voxel has decided its pop.
+    let mut pending = 0f32;
+    let mut prev_at = first;
+    let mut at = first;
+    let d1 = rho_m1[1];
+    let sky = rho[2 * m as usize - 1];
+    for t in 0..n {
         let v = unsafe { *keys.get_unchecked(at) };
         // The previous voxel (the top) is popped if its key is smaller: its later occluder is
         // then this voxel, one step away.
-        let pop = self.top.key < v;
-        self.pending += if pop { self.d1 } else { 0.0 };
+        let pop = top.key < v;
+        pending += if pop { d1 } else { 0.0 };
         // For t = 0 this stores into the first voxel, which its own value overwrites below.
-        unsafe { *acc.get_unchecked_mut(self.prev_at) = self.pending };
-        let below = unsafe { *mem.get_unchecked(self.len - 1) };
-        let mut e = if pop { below } else { self.top };
+        unsafe { *acc.get_unchecked_mut(prev_at) = pending };
+        let below = unsafe { *mem.get_unchecked(len - 1) };
+        let mut e = if pop { below } else { top };
         if pop && below.key < v {
             // Two pops or more: the memory stack ends with the sentinel, which stops the loop.
             while e.key < v {
-                let a = unsafe { acc.get_unchecked_mut(self.first + e.pos as usize * self.stride) };
+                let a = unsafe { acc.get_unchecked_mut(first + e.pos as usize * stride) };
                 *a += unsafe { *rho_m1.get_unchecked((t - e.pos) as usize) };
-                self.len -= 1;
-                e = unsafe { *mem.get_unchecked(self.len - 1) };
+                len -= 1;
+                e = unsafe { *mem.get_unchecked(len - 1) };
             }
         }
         // Keep the previous voxel unless it was popped (the store is harmless then: slot `len`
         // is above the memory stack).
-        unsafe { *mem.get_unchecked_mut(self.len) = self.top };
-        self.len += usize::from(!pop);
+        unsafe { *mem.get_unchecked_mut(len) = top };
+        len += usize::from(!pop);
         // The nearest earlier voxel of larger key: `e`, or, if `e`'s key equals v, e's own.
         let npg = if e.key > v { e.pos } else { e.npg };
-        self.top = PairEntry { key: v, pos: t, npg };
-        self.pending = unsafe { *rho.get_unchecked((t - npg) as usize) } + self.sky;
-        self.prev_at = at;
-        self.at = at + self.stride;
+        top = PairEntry { key: v, pos: t, npg };
+        pending = unsafe { *rho.get_unchecked((t - npg) as usize) } + sky;
+        prev_at = at;
+        at += stride;
     }
-
-    /// Stores the last voxel's value.
-    #[inline(always)]
-    fn finish(&self, acc: &mut [f32]) {
-        if let Some(a) = acc.get_mut(self.prev_at) {
-            *a = self.pending;
-        }
-    }
+    unsafe { *acc.get_unchecked_mut(prev_at) = pending };
 }
 
 /// How a row buffer holds a row: voxel `r` of line `a` at `a·lane + (r − r₀)·slice`.
@@ -563,19 +456,17 @@ struct Frame {
     stride: [i64; 2],
 }
 
-/// Per-thread buffers: a row's keys and results, the stacks, and the row's lines.
+/// Per-thread buffers: a row's keys and results, and the stacks.
 struct Scratch<K, A> {
     keys: Vec<K>,
     acc: Vec<A>,
     stacks: Stacks<K>,
-    lines: Vec<Line>,
 }
 
-/// The stacks of the sweeps ([`sweep_pair2`] takes two).
+/// The stacks of the two sweeps.
 struct Stacks<K> {
     stack: Vec<Entry<K>>,
     pair: Vec<PairEntry<K>>,
-    pair_b: Vec<PairEntry<K>>,
 }
 
 impl Frame {
@@ -661,8 +552,8 @@ impl Frame {
         })
     }
 
-    /// Steps 2–4 for every row, rows in parallel: gathers the row's keys, runs `sweep` on its
-    /// lines (all of them, in order, in one call), and hands the results to `store(index, run)`: voxel `index + l` gets
+    /// Steps 2–4 for every row, rows in parallel: gathers the row's keys, runs `sweep` on each
+    /// of its lines, and hands the results to `store(index, run)`: voxel `index + l` gets
     /// `run[l]` (slice-major rows, a slice at a time), or to `store_line` (line-major rows,
     /// a line at a time: voxel `r` of the line at `base + off[r]`).
     fn run<T: Key, A: Copy + Send + Sync>(
@@ -670,7 +561,7 @@ impl Frame {
         data: &[T],
         invert: bool,
         zero: A,
-        sweep: impl Fn(&[T], &[Line], &mut Stacks<T>, &mut [A]) + Sync,
+        sweep: impl Fn(&[T], Line, &mut Stacks<T>, &mut [A]) + Sync,
         out: &Shared<A>,
         combine: impl Fn(&mut A, A) + Sync,
     ) {
@@ -680,9 +571,7 @@ impl Frame {
             stacks: Stacks {
                 stack: vec![Entry::new(T::TOP); self.nr + 2],
                 pair: vec![PairEntry::new(T::TOP); self.nr + 2],
-                pair_b: vec![PairEntry::new(T::TOP); self.nr + 2],
             },
-            lines: Vec::with_capacity(self.ni),
         };
         let slice_major = self.layout.lane == 1;
         (0..self.lines.rows()).into_par_iter().for_each_init(init, |sc, b| {
@@ -706,9 +595,9 @@ impl Frame {
                 }
             }
             // Steps 3–4 on every line of the row.
-            sc.lines.clear();
-            sc.lines.extend(self.row_lines(b).map(|(_, line, _)| line));
-            sweep(&sc.keys, &sc.lines, &mut sc.stacks, &mut sc.acc);
+            for (_, line, _) in self.row_lines(b) {
+                sweep(&sc.keys, line, &mut sc.stacks, &mut sc.acc);
+            }
             // Scatter the results.
             if slice_major {
                 self.slice_runs(b, |n, pos, index| {
@@ -733,15 +622,8 @@ impl Frame {
             data,
             invert,
             0f32,
-            |keys, lines, st, acc| {
-                let t = (tables.rho.as_slice(), tables.rho_m1.as_slice());
-                let mut pairs = lines.chunks_exact(2);
-                for two in &mut pairs {
-                    sweep_pair2(keys, (two[0], two[1]), T::TOP, (&mut st.pair, &mut st.pair_b), acc, t);
-                }
-                for &line in pairs.remainder() {
-                    sweep_pair(keys, line, T::TOP, &mut st.pair, acc, t);
-                }
+            |keys, line, st, acc| {
+                sweep_pair(keys, line, T::TOP, &mut st.pair, acc, (&tables.rho, &tables.rho_m1))
             },
             out,
             |o, v| *o += v,
@@ -757,14 +639,12 @@ impl Frame {
             data,
             invert,
             0u32,
-            |keys, lines, st, acc| {
-                for &line in lines {
-                    let steps = |a: &mut u32, s: u32| *a = if (s as usize) < line.1 { s } else { 0 };
-                    if ascending {
-                        sweep_line::<_, _, true>(keys, line, T::TOP, &mut st.stack, acc, steps);
-                    } else {
-                        sweep_line::<_, _, false>(keys, line, T::TOP, &mut st.stack, acc, steps);
-                    }
+            |keys, line, st, acc| {
+                let steps = |a: &mut u32, s: u32| *a = if (s as usize) < line.1 { s } else { 0 };
+                if ascending {
+                    sweep_line::<_, _, true>(keys, line, T::TOP, &mut st.stack, acc, steps);
+                } else {
+                    sweep_line::<_, _, false>(keys, line, T::TOP, &mut st.stack, acc, steps);
                 }
             },
             out,
