@@ -10,7 +10,7 @@ use lumivol_core::illum::{IllumVolume, Resolution};
 use lumivol_core::tf::TfLut;
 use lumivol_core::{Geometry, Volume, VoxelData};
 use lumivol_cpu::illum::dao::DaoPrecomp;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -36,36 +36,34 @@ pub fn params(a: &DaoArgs) -> Result<DaoParams> {
 /// The cache file for the cache key `key`: `--dao-cache`, else one in the user's cache folder
 /// named by the data's checksum and the preprocessing parameters; `None` when there is no
 /// home folder.
-fn cache_path(a: &DaoArgs, key: &CacheKey) -> Option<PathBuf> {
-    if let Some(f) = &a.dao_cache {
-        return Some(f.clone());
+fn cache_path(file: Option<&Path>, key: &CacheKey) -> Option<PathBuf> {
+    if let Some(f) = file {
+        return Some(f.to_path_buf());
     }
-    let base = std::env::var_os("XDG_CACHE_HOME")
-        .map(PathBuf::from)
-        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))?;
-    let dir = base.join("lumivol");
-    std::fs::create_dir_all(&dir).ok()?;
-    let name = format!(
-        "dao-v{}-{:016x}-r{}-b{}-j{}-m{}-f{:?}.dao",
-        lumivol_core::illum::dao::CACHE_VERSION,
-        key.data,
-        key.radius,
-        key.bits,
-        key.packed_bins,
-        key.code_words,
-        key.falloff
-    );
-    Some(dir.join(name))
+    let dir = lumivol_cpu::illum::dao::default_cache_dir()?;
+    Some(dir.join(lumivol_cpu::illum::dao::cache_file_name(key)))
 }
 
 /// The preprocessing of `vol`: from the cache file when its key matches, else computed (with a
 /// progress bar) and written there. Returns it, whether it came from the file, and the file.
 pub fn precompute(vol: &Arc<Volume>, a: &DaoArgs) -> Result<(DaoPrecomp, bool, Option<PathBuf>)> {
-    let p = params(a)?;
+    precompute_params(vol, &params(a)?, a.dao_cache.as_deref(), a.no_dao_cache)
+}
+
+/// [`precompute`] with parameters `p`, the cache file `file` (else the default one) and
+/// `no_cache` (neither read nor write a cache).
+pub fn precompute_params(
+    vol: &Arc<Volume>,
+    p: &DaoParams,
+    file: Option<&Path>,
+    no_cache: bool,
+) -> Result<(DaoPrecomp, bool, Option<PathBuf>)> {
+    p.validate().context("DAO")?;
+    let p = *p;
     let bar = crate::progress::Bar::new();
     // The key (a pass over every voxel) is computed once, for the file's name and its check.
-    let key = if a.no_dao_cache { None } else { Some(lumivol_cpu::illum::dao::cache_key(vol, &p)?) };
-    match key.as_ref().and_then(|k| cache_path(a, k).map(|path| (k, path))) {
+    let key = if no_cache { None } else { Some(lumivol_cpu::illum::dao::cache_key(vol, &p)?) };
+    match key.as_ref().and_then(|k| cache_path(file, k).map(|path| (k, path))) {
         Some((key, path)) => {
             let warn = |e: &lumivol_cpu::illum::dao::DaoCacheError| {
                 eprintln!("warning: DAO cache: {e}; computing it again");

@@ -23,6 +23,12 @@ pub struct ViewArgs {
     /// adapter, a software one too).
     #[arg(long, value_enum, default_value = "auto")]
     pub backend: crate::args::BackendArg,
+    /// Diagnostics: close the window after N frames (once the view has settled, at most 2N).
+    #[arg(long, value_name = "N", hide = true)]
+    pub frames: Option<u64>,
+    /// Diagnostics, with --frames: write the window's picture (panels and all) as a PNG first.
+    #[arg(long, value_name = "PNG", hide = true, requires = "frames")]
+    pub screenshot: Option<PathBuf>,
 }
 
 /// Runs the viewer until its window is closed.
@@ -40,7 +46,13 @@ pub fn run(a: &ViewArgs) -> Result<()> {
         crate::args::BackendArg::Cpu => BackendChoice::Cpu,
         crate::args::BackendArg::Gpu => BackendChoice::Gpu,
     };
-    let options = lumivol_viewer::ViewerOptions { source: Some(source), backend, ..Default::default() };
+    let options = lumivol_viewer::ViewerOptions {
+        source: Some(source),
+        backend,
+        exit_after_frames: a.frames,
+        screenshot: a.screenshot.clone(),
+        ..Default::default()
+    };
     Ok(lumivol_viewer::run(options)?)
 }
 

@@ -2,14 +2,16 @@
 //! picture as the viewer's renderer showed.
 #![cfg(feature = "viewer")]
 
+use lumivol_core::illum::dao::DaoParams;
+use lumivol_core::illum::glp::{GlpParams, GlpScattering};
 use lumivol_core::illum::lao::LaoParams;
 use lumivol_core::illum::Resolution;
 use lumivol_core::metrics::{compare, Rgb};
 use lumivol_core::render::Light;
 use lumivol_core::scene::Technique;
 use lumivol_viewer::frame::{BackendChoice, FrameRenderer};
+use lumivol_viewer::illum::{DaoCache, Illumination};
 use lumivol_viewer::load::{load_now, Source};
-use lumivol_viewer::refine::Refiner;
 use lumivol_viewer::ViewerState;
 use std::path::Path;
 use std::process::Command;
@@ -28,17 +30,20 @@ fn read_png(path: &Path) -> Rgb {
     Rgb { width: info.width as usize, height: info.height as usize, pixels }
 }
 
-/// The viewer's picture of `state` (LAO refined to the end on the viewer's refiner), on the CPU.
-fn viewer_frame(state: &ViewerState) -> Rgb {
+/// The viewer's picture of `state` (its illumination computed to the end in the viewer's
+/// background threads: LAO refined, GLP light, DAO through the cache folder `dao_cache`), on
+/// the CPU.
+fn viewer_frame(state: &ViewerState, dao_cache: &Path) -> Rgb {
     let vol = state.volume().unwrap().clone();
     let mut f = FrameRenderer::new(vol.clone(), BackendChoice::Cpu).unwrap();
     f.set_transfer_function(state.tf().clone());
-    if let Some(key) = state.lao_key() {
-        let mut r = Refiner::new(Duration::from_millis(50), || {});
-        r.restart(key, vol, state.tf()).unwrap();
-        let u = r.wait_complete(Duration::from_secs(300)).expect("LAO refinement did not complete");
-        assert_eq!(u.done, key.params.directions);
-        f.set_illumination(Some(u.illum));
+    if state.technique().shading().needs_illumination() {
+        let mut il = Illumination::new(Duration::from_millis(50), DaoCache::Dir(dao_cache.into()), || {});
+        let v = il.wait_complete(state, Duration::from_secs(300)).expect("illumination did not complete");
+        if let Some(key) = state.lao_key() {
+            assert_eq!(il.refiner().progress(), (key.params.directions, key.params.directions));
+        }
+        f.set_illumination(Some(v));
     }
     let (img, _) = f.render(&state.frame_camera().unwrap(), &state.render_params()).unwrap();
     // Through 8 bits, as the PNG is.
@@ -63,6 +68,7 @@ fn edited_state(technique: Technique) -> ViewerState {
     s
 }
 
+/// `lumivol render --scene` of the state's scene; its DAO cache folder is `dir/lumivol`.
 fn render_scene(state: &ViewerState, dir: &Path) -> Rgb {
     let scene = dir.join("scene.json");
     std::fs::write(&scene, state.scene().unwrap().to_json_string()).unwrap();
@@ -72,6 +78,7 @@ fn render_scene(state: &ViewerState, dir: &Path) -> Rgb {
         .arg(&scene)
         .arg("--out")
         .arg(&out)
+        .env("XDG_CACHE_HOME", dir)
         .output()
         .unwrap();
     assert!(o.status.success(), "lumivol render --scene failed: {}", String::from_utf8_lossy(&o.stderr));
@@ -93,19 +100,48 @@ fn a_saved_scene_renders_the_viewers_picture_again() {
     let mut phong = edited_state(Technique::Phong);
     phong.set_orthographic(true);
     phong.set_light(Light::Directional { direction: glam::DVec3::new(1.0, -1.0, 1.0) }).unwrap();
-    for (what, s) in [("lao-diffuse", lao), ("phong, orthographic, directional light", phong)] {
-        let want = viewer_frame(&s);
+    let mut glp = edited_state(Technique::GlobalAmbient);
+    glp.set_lao_params(LaoParams { directions: 6, radius: 4.0, samples: 4, ..LaoParams::default() }).unwrap();
+    glp.set_light(ViewerState::light_from_angles(60.0, 35.0).unwrap()).unwrap();
+    glp.set_glp_params(GlpParams {
+        segment_length: 8.0,
+        samples: 8,
+        scattering: Some(GlpScattering {
+            radius: 4.0,
+            directions: 6,
+            samples: 4,
+            ..GlpScattering::default()
+        }),
+        ..glp.glp_params().clone()
+    })
+    .unwrap();
+    let mut dao = edited_state(Technique::Dao);
+    dao.set_dao_params(DaoParams { radius: 4.0, code_words: 64, bleeding: 0.5, ..DaoParams::default() })
+        .unwrap();
+    let cache = dir.path().join("lumivol");
+    std::fs::create_dir_all(&cache).unwrap();
+    for (what, s) in [
+        ("lao-diffuse", lao),
+        ("phong, orthographic, directional light", phong),
+        ("global + ambient with scattering", glp),
+        ("dao", dao),
+    ] {
+        let want = viewer_frame(&s, &cache);
         let got = render_scene(&s, dir.path());
         let c = compare(&got, &want).unwrap();
         eprintln!(
             "{what}: viewer vs render --scene: PSNR {:.1} dB, largest difference {:.4}",
             c.psnr, c.max_abs
         );
-        // Same renderer, same LAO directions in the same order: at most one 8-bit step apart.
+        // Same renderer, same LAO directions in the same order, the same light pass, the same
+        // DAO preprocessing (the CLI reads the viewer's cache file): at most one 8-bit step
+        // apart.
         assert!(c.max_abs <= 1.0 / 255.0 + 1e-6, "{what}: {c:?}");
         // And the picture is not empty.
         assert!(want.pixels.iter().filter(|p| p[0] > 0.1).count() > want.pixels.len() / 10, "{what}: empty");
     }
+    // The CLI found the viewer's DAO cache file and wrote no other.
+    assert_eq!(std::fs::read_dir(&cache).unwrap().count(), 1, "one DAO cache file, shared");
 }
 
 #[test]

@@ -14,14 +14,22 @@
 //!              "orthographic": false}, "zoom": 1, "pan": [0, 0]},
 //!   "render": {"width": 800, "height": 600, "step": 0.5, ...},
 //!   "technique": "lao-diffuse",
-//!   "lao": {"directions": 16, "radius": 16, ...}
+//!   "lao": {"directions": 16, "radius": 16, ...},
+//!   "glp": {"lights": [...], "segment_length": 16, ...},
+//!   "dao": {"radius": 16, "bits": 8, ...}
 //! }
 //! ```
+//!
+//! Versions: 1 had the techniques `none`, `phong`, `lao`, `lao-diffuse` and the `lao` block;
+//! 2 adds `global-ambient` and `dao` with their `glp` and `dao` blocks. Every field added since
+//! version 1 has a default, so a version-1 file reads as it did.
 //!
 //! A relative input path is read relative to the scene file's folder ([`SceneInput::resolve`]).
 
 use crate::camera::{Camera, Orbit, Projection};
 use crate::error::{CoreError, Result};
+use crate::illum::dao::DaoParams;
+use crate::illum::glp::GlpParams;
 use crate::illum::lao::LaoParams;
 use crate::render::{RenderParams, Shading};
 use crate::tf::TransferFunction;
@@ -31,7 +39,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// The scene format's version; a file with a larger one is refused.
-pub const SCENE_VERSION: u32 = 1;
+pub const SCENE_VERSION: u32 = 2;
 
 /// Where the volume comes from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -66,10 +74,9 @@ impl SceneInput {
 
 /// The shading technique, as the viewer's menu names it.
 ///
-/// Hook for the techniques still to land: add `GlobalAmbient` ("global + ambient") and `Dao`
-/// here, with their parameters in [`Scene`], their [`Technique::shading`] and
-/// [`Technique::uses_lao`]-like predicate; the compiler then points at every `match` to extend
-/// (the viewer's menu, its refinement, `lumivol render --scene`).
+/// A technique names the illumination volume it samples: [`Technique::uses_lao`] (the LAO
+/// volume, the ambient term of "global + ambient" too), [`Technique::uses_glp`] (the light
+/// volume), [`Technique::uses_dao`] (the DAO volume).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Technique {
@@ -82,12 +89,25 @@ pub enum Technique {
     Lao,
     /// Local ambient occlusion times diffuse shading.
     LaoDiffuse,
+    /// "Global + ambient" lighting (Hernell et al. 2008 §6): the light volume of global light
+    /// propagation (shadows, optional first-order scattering) plus the LAO ambient term
+    /// (`Shading::Glp`). Since version 2.
+    GlobalAmbient,
+    /// Dynamic ambient occlusion with colour bleeding (Ropinski et al. 2008, `Shading::Dao`).
+    /// Since version 2.
+    Dao,
 }
 
 impl Technique {
     /// Every technique, in menu order.
-    pub const ALL: [Technique; 4] =
-        [Technique::None, Technique::Phong, Technique::Lao, Technique::LaoDiffuse];
+    pub const ALL: [Technique; 6] = [
+        Technique::None,
+        Technique::Phong,
+        Technique::Lao,
+        Technique::LaoDiffuse,
+        Technique::GlobalAmbient,
+        Technique::Dao,
+    ];
 
     /// The ray caster's shading model for this technique.
     pub fn shading(self) -> Shading {
@@ -96,12 +116,25 @@ impl Technique {
             Technique::Phong => Shading::Phong,
             Technique::Lao => Shading::Lao,
             Technique::LaoDiffuse => Shading::LaoDiffuse,
+            Technique::GlobalAmbient => Shading::Glp,
+            Technique::Dao => Shading::Dao,
         }
     }
 
-    /// True if the technique samples a local-ambient-occlusion volume.
+    /// True if the technique samples a local-ambient-occlusion volume ("global + ambient"
+    /// takes it as its ambient term).
     pub fn uses_lao(self) -> bool {
-        matches!(self, Technique::Lao | Technique::LaoDiffuse)
+        matches!(self, Technique::Lao | Technique::LaoDiffuse | Technique::GlobalAmbient)
+    }
+
+    /// True if the technique samples a GLP light volume.
+    pub fn uses_glp(self) -> bool {
+        self == Technique::GlobalAmbient
+    }
+
+    /// True if the technique samples a DAO volume.
+    pub fn uses_dao(self) -> bool {
+        self == Technique::Dao
     }
 
     /// A label for menus.
@@ -111,6 +144,8 @@ impl Technique {
             Technique::Phong => "Phong",
             Technique::Lao => "LAO",
             Technique::LaoDiffuse => "LAO × diffuse",
+            Technique::GlobalAmbient => "global + ambient (GLP)",
+            Technique::Dao => "dynamic AO (DAO)",
         }
     }
 }
@@ -189,7 +224,7 @@ impl ViewCamera {
     }
 }
 
-/// A view to render again: input, τ, camera, render parameters, technique and LAO parameters.
+/// A view to render again: input, τ, camera, render parameters, technique and its parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Scene {
     /// The format's version ([`SCENE_VERSION`]).
@@ -205,9 +240,16 @@ pub struct Scene {
     pub render: RenderParams,
     /// The shading technique.
     pub technique: Technique,
-    /// The LAO parameters (used by the LAO techniques).
+    /// The LAO parameters (used by the LAO techniques and as the ambient term of "global +
+    /// ambient").
     #[serde(default)]
     pub lao: LaoParams,
+    /// The GLP parameters of "global + ambient" (since version 2; the default before).
+    #[serde(default)]
+    pub glp: GlpParams,
+    /// The DAO parameters (since version 2; the default before).
+    #[serde(default)]
+    pub dao: DaoParams,
 }
 
 impl Scene {
@@ -233,12 +275,18 @@ impl Scene {
         Ok(scene)
     }
 
-    /// Checks the camera, the render parameters, the LAO parameters and the input.
+    /// Checks the camera, the render parameters, the technique's parameters and the input.
     pub fn validate(&self) -> Result<()> {
         self.camera.validate()?;
         self.render_params().validate()?;
         if self.technique.uses_lao() {
             self.lao.validate()?;
+        }
+        if self.technique.uses_glp() {
+            self.glp.validate()?;
+        }
+        if self.technique.uses_dao() {
+            self.dao.validate()?;
         }
         if let SceneInput::Builtin { name, size } = &self.input {
             if crate::phantom::Builtin::parse(name).is_none() {
@@ -284,6 +332,8 @@ mod tests {
             render: RenderParams { width: 80, height: 60, ..Default::default() },
             technique: Technique::LaoDiffuse,
             lao: LaoParams { directions: 8, ..Default::default() },
+            glp: GlpParams::default(),
+            dao: DaoParams::default(),
         }
     }
 
@@ -312,6 +362,22 @@ mod tests {
             (Scene { input: SceneInput::Builtin { name: "teapot".into(), size: 32 }, ..s.clone() }, "teapot"),
             (Scene { lao: LaoParams { directions: 0, ..s.lao }, ..s.clone() }, "directions"),
             (Scene { render: RenderParams { step: 0.0, ..s.render }, ..s.clone() }, "step"),
+            (
+                Scene {
+                    technique: Technique::GlobalAmbient,
+                    glp: GlpParams { segment_length: 0.0, ..GlpParams::default() },
+                    ..s.clone()
+                },
+                "segment length",
+            ),
+            (
+                Scene {
+                    technique: Technique::Dao,
+                    dao: DaoParams { radius: 0.5, ..DaoParams::default() },
+                    ..s.clone()
+                },
+                "DAO radius",
+            ),
         ] {
             let e = Scene::from_json_str(&bad.to_json_string()).unwrap_err().to_string();
             assert!(e.contains(what), "{what}: {e}");
@@ -319,6 +385,54 @@ mod tests {
         assert!(Scene::from_json_str("{").is_err());
         let e = Scene::from_json_str(r#"{"version": 1}"#).unwrap_err().to_string();
         assert!(e.contains("scene: missing field"), "{e}");
+    }
+
+    /// GLP and DAO scenes round-trip with their parameters, and take their shading models.
+    #[test]
+    fn glp_and_dao_scenes_round_trip() {
+        use crate::illum::glp::{GlpLight, GlpScattering};
+        let glp = GlpParams {
+            lights: vec![GlpLight::directional([1.0, -1.0, 0.5]).with([1.0, 0.9, 0.8], 1.5)],
+            segment_length: 8.0,
+            samples: 8,
+            resolution: crate::illum::Resolution::Quarter,
+            light_dims: None,
+            scattering: Some(GlpScattering { radius: 6.0, ..GlpScattering::default() }),
+        };
+        let dao = DaoParams { radius: 6.0, bleeding: 0.5, code_words: 64, ..DaoParams::default() };
+        for (t, shading, name) in [
+            (Technique::GlobalAmbient, Shading::Glp, "global-ambient"),
+            (Technique::Dao, Shading::Dao, "dao"),
+        ] {
+            let s = Scene { technique: t, glp: glp.clone(), dao, ..scene() };
+            let text = s.to_json_string();
+            assert!(text.contains(&format!("\"technique\": \"{name}\"")), "{text}");
+            assert!(text.contains("\"version\": 2"), "{text}");
+            let back = Scene::from_json_str(&text).unwrap();
+            assert_eq!(back, s);
+            assert_eq!(back.render_params().shading, shading);
+        }
+    }
+
+    /// A version-1 file (no `glp` or `dao` block) still reads, with the default parameters;
+    /// a version-1 reader's techniques keep their names.
+    #[test]
+    fn version_1_files_still_read() {
+        let s = scene();
+        let mut v: serde_json::Value = serde_json::from_str(&s.to_json_string()).unwrap();
+        let o = v.as_object_mut().unwrap();
+        o.insert("version".into(), 1.into());
+        o.remove("glp");
+        o.remove("dao");
+        let back = Scene::from_json_str(&v.to_string()).unwrap();
+        assert_eq!(back.version, 1);
+        assert_eq!((&back.glp, back.dao), (&GlpParams::default(), DaoParams::default()));
+        assert_eq!(Scene { version: SCENE_VERSION, ..back }, s);
+        let names: Vec<String> = [Technique::None, Technique::Phong, Technique::Lao, Technique::LaoDiffuse]
+            .iter()
+            .map(|t| serde_json::to_string(t).unwrap())
+            .collect();
+        assert_eq!(names, ["\"none\"", "\"phong\"", "\"lao\"", "\"lao-diffuse\""]);
     }
 
     #[test]

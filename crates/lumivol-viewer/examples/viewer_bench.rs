@@ -1,11 +1,12 @@
 //! The viewer's frame time: renderer + texture upload, with the camera moving every frame and,
-//! for the LAO techniques, the LAO volume refining on its background thread meanwhile (as in
-//! the viewer after a τ change).
+//! for the illuminated techniques, their volumes computing on the viewer's background threads
+//! meanwhile (`Illumination`, as in the viewer after a τ change). Afterwards, for GLP, the time
+//! from a light move to its complete volume and, for DAO, from a τ edit to its volume.
 //!
 //! ```sh
 //! cargo run --release -p lumivol-viewer --example viewer_bench -- [INPUT] [--builtin ao-scene]
 //!     [--builtin-size 128] [--size 800x600] [--frames 40] [--backend auto|cpu|gpu]
-//!     [--technique phong|lao|lao-diffuse|none] [--lao-directions 16]
+//!     [--technique phong|lao|lao-diffuse|global-ambient|dao|none] [--lao-directions 16]
 //! ```
 //!
 //! Per frame: `FrameRenderer::render` (the viewer's renderer choice: the GPU on any wgpu
@@ -18,8 +19,8 @@ use eframe::egui_wgpu::{self, wgpu};
 use lumivol_core::illum::lao::LaoParams;
 use lumivol_core::scene::Technique;
 use lumivol_viewer::frame::{BackendChoice, FrameRenderer};
+use lumivol_viewer::illum::{DaoCache, Illumination};
 use lumivol_viewer::load::{load_now, Source};
-use lumivol_viewer::refine::Refiner;
 use lumivol_viewer::ViewerState;
 use std::time::{Duration, Instant};
 
@@ -53,6 +54,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Some("none") => Technique::None,
         Some("lao") => Technique::Lao,
         Some("lao-diffuse") => Technique::LaoDiffuse,
+        Some("global-ambient") | Some("glp") => Technique::GlobalAmbient,
+        Some("dao") => Technique::Dao,
         _ => Technique::Phong,
     };
     let k: usize = arg(&args, "--lao-directions").map_or(Ok(16), |s| s.parse())?;
@@ -66,6 +69,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     state.set_size(w, h)?;
     state.set_technique(technique);
     state.set_lao_params(LaoParams { directions: k, ..LaoParams::default() })?;
+    state.set_light(ViewerState::light_from_angles(30.0, 30.0)?)?;
     let t = Instant::now();
     let mut fr = FrameRenderer::new(l.volume.clone(), backend)?;
     fr.set_transfer_function(state.tf().clone());
@@ -82,36 +86,40 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     let tex = egui::TextureId::Managed(1);
 
-    // Step 3: LAO refining in the background (a τ change just happened).
-    let mut refiner = Refiner::new(Duration::from_millis(100), || {});
+    // Step 3: the illumination in the background (a τ change just happened).
+    let mut il = Illumination::new(Duration::from_millis(100), DaoCache::Default, || {});
     let t_refine = Instant::now();
-    if let Some(key) = state.lao_key() {
-        refiner.restart(key, l.volume.clone(), state.tf())?;
-        // The first estimate (I = 1 + bias) comes at once: the viewer waits for it too.
-        let t = Instant::now();
-        let first = loop {
-            if let Some(u) = refiner.poll() {
-                break u;
-            }
-            if t.elapsed() > Duration::from_secs(60) {
-                return Err("no first LAO estimate within 60 s".into());
-            }
-            std::thread::sleep(Duration::from_millis(1));
-        };
-        fr.set_illumination(Some(first.illum));
+    il.sync(&state)?;
+    // The viewer's first frame waits for a usable volume (the LAO estimate comes at once; GLP
+    // and DAO take their first computation).
+    let t = Instant::now();
+    while !il.usable(&state) {
+        if let Some(v) = il.poll(&state) {
+            fr.set_illumination(Some(v));
+        }
+        il.sync(&state)?;
+        if let Some(e) = il.failure(&state) {
+            return Err(e.into());
+        }
+        if t.elapsed() > Duration::from_secs(600) {
+            return Err("no usable illumination within 600 s".into());
+        }
+        std::thread::sleep(Duration::from_millis(1));
     }
-    let mut lao_complete_ms = None;
+    let first_usable_ms = t.elapsed().as_secs_f64() * 1e3;
+    let mut lao_complete_ms = il.complete(&state).then(|| t_refine.elapsed().as_secs_f64() * 1e3);
 
     // Step 4: frames, the camera orbiting 2° each.
     let (mut render_ms, mut upload_ms, mut frame_ms) = (vec![], vec![], vec![]);
     let mut name = String::new();
     for _ in 0..frames {
         let t0 = Instant::now();
-        if let Some(u) = refiner.poll() {
-            if u.done == u.total {
-                lao_complete_ms.get_or_insert(t_refine.elapsed().as_secs_f64() * 1e3);
-            }
-            fr.set_illumination(Some(u.illum));
+        il.sync(&state)?;
+        if let Some(v) = il.poll(&state) {
+            fr.set_illumination(Some(v));
+        }
+        if il.complete(&state) {
+            lao_complete_ms.get_or_insert(t_refine.elapsed().as_secs_f64() * 1e3);
         }
         state.orbit(2.0, 0.0);
         let cam = state.frame_camera().ok_or("no camera")?;
@@ -128,7 +136,24 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         upload_ms.push((t2 - t1).as_secs_f64() * 1e3);
         frame_ms.push((t2 - t0).as_secs_f64() * 1e3);
     }
-    let (done, total) = refiner.progress();
+    let (done, total) = il.refiner().progress();
+    // Step 5: what a light move (GLP) or a τ edit (DAO) costs until its volume is complete.
+    let mut change_ms = None;
+    if state.technique().uses_glp() || state.technique().uses_dao() {
+        il.wait_complete(&state, Duration::from_secs(600)).ok_or("illumination did not complete")?;
+        if state.technique().uses_glp() {
+            state.set_light(ViewerState::light_from_angles(-60.0, 20.0)?)?;
+        } else {
+            state.edit_tf(|tf| {
+                for p in &mut tf.opacity {
+                    p[1] = (p[1] * 0.5).min(1.0);
+                }
+            })?;
+        }
+        let t = Instant::now();
+        il.wait_complete(&state, Duration::from_secs(600)).ok_or("the change did not complete")?;
+        change_ms = Some(t.elapsed().as_secs_f64() * 1e3);
+    }
     let med = |v: &mut Vec<f64>| {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
@@ -150,7 +175,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "fps": 1e3 / fm,
         "lao_directions_done": done,
         "lao_directions": total,
-        "lao_complete_ms": lao_complete_ms,
+        "illum_first_usable_ms": first_usable_ms,
+        "illum_complete_ms": lao_complete_ms,
+        "light_move_or_tf_edit_ms": change_ms,
     });
     println!("{line}");
     Ok(())

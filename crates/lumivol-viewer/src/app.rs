@@ -3,19 +3,21 @@
 //!
 //! Controls on the image: drag (left button) orbits, drag with the right or middle button or
 //! with Shift pans, the wheel zooms, a double click resets the view. Files dropped on the
-//! window are opened (a `.json` file as a scene).
+//! window are opened (a `.json` file as a scene); *Open…* shows the file browser
+//! ([`crate::browser`]). The left panel is [`crate::controls`]; the illumination volumes are
+//! computed by [`crate::illum::Illumination`].
 
+use crate::browser::{self, FileBrowser, Outcome};
 use crate::frame::{BackendChoice, Frame, RenderWorker, WorkerReport};
+use crate::illum::{DaoCache, Illumination};
 use crate::load::{Loader, Source};
-use crate::refine::Refiner;
 use crate::state::{LaoKey, ViewerState};
 use crate::tf_widget::{self, EditorState};
 use crate::ViewerError;
-use lumivol_core::illum::Resolution;
 use lumivol_core::phantom::Builtin;
-use lumivol_core::render::Light;
-use lumivol_core::scene::Technique;
 use std::path::{Path, PathBuf};
+
+mod diag;
 use std::time::{Duration, Instant};
 
 /// How the viewer starts.
@@ -31,6 +33,13 @@ pub struct ViewerOptions {
     /// take longer are rendered at a lower resolution (at least a quarter along each axis)
     /// and the full-resolution frame follows once the view stands still.
     pub frame_budget: Duration,
+    /// Where the DAO preprocessing is cached.
+    pub dao_cache: DaoCache,
+    /// Diagnostics: close the window after this many frames shown (once settled, or after
+    /// twice as many), writing the window's picture to `screenshot` if set.
+    pub exit_after_frames: Option<u64>,
+    /// Diagnostics: where [`ViewerOptions::exit_after_frames`] writes the window's picture.
+    pub screenshot: Option<PathBuf>,
 }
 
 impl Default for ViewerOptions {
@@ -40,6 +49,9 @@ impl Default for ViewerOptions {
             backend: BackendChoice::Auto,
             refine_budget: Duration::from_millis(100),
             frame_budget: Duration::from_millis(60),
+            dao_cache: DaoCache::Default,
+            exit_after_frames: None,
+            screenshot: None,
         }
     }
 }
@@ -57,7 +69,8 @@ pub struct ViewerApp {
     /// The state the UI edits.
     pub state: ViewerState,
     worker: RenderWorker,
-    refiner: Refiner,
+    illum: Illumination,
+    browser: Option<FileBrowser>,
     loader: Option<Loader>,
     backend: BackendChoice,
     texture: Option<egui::TextureHandle>,
@@ -65,7 +78,6 @@ pub struct ViewerApp {
     last_shown: Option<Instant>,
     frame_interval_ms: f64,
     frames_shown: u64,
-    illum_for: Option<LaoKey>,
     need_frame: bool,
     volume_ready: bool,
     message: String,
@@ -81,6 +93,12 @@ pub struct ViewerApp {
     /// The last frame asked for was at reduced resolution.
     reduced: bool,
     last_change: Instant,
+    /// Render milliseconds of the frames shown (for the diagnostics' report).
+    render_ms: Vec<f64>,
+    exit_after_frames: Option<u64>,
+    screenshot_to: Option<PathBuf>,
+    /// The window screenshot asked for, and what came of it once written.
+    shot: Option<std::sync::Arc<std::sync::Mutex<Option<String>>>>,
 }
 
 impl ViewerApp {
@@ -91,7 +109,10 @@ impl ViewerApp {
         let mut app = ViewerApp {
             state: ViewerState::new(),
             worker: RenderWorker::new(move || c1.request_repaint()),
-            refiner: Refiner::new(options.refine_budget, move || c2.request_repaint()),
+            illum: Illumination::new(options.refine_budget, options.dao_cache.clone(), move || {
+                c2.request_repaint()
+            }),
+            browser: None,
             loader: None,
             backend: options.backend,
             texture: None,
@@ -99,7 +120,6 @@ impl ViewerApp {
             last_shown: None,
             frame_interval_ms: 0.0,
             frames_shown: 0,
-            illum_for: None,
             need_frame: false,
             volume_ready: false,
             message: String::new(),
@@ -117,6 +137,10 @@ impl ViewerApp {
             ms_per_pixel: None,
             reduced: false,
             last_change: Instant::now(),
+            render_ms: vec![],
+            exit_after_frames: options.exit_after_frames,
+            screenshot_to: options.screenshot.clone(),
+            shot: None,
         };
         let source = options.source.unwrap_or(Source::Builtin { name: "shepp-logan".into(), size: 128 });
         if let Source::File(p) = &source {
@@ -144,12 +168,27 @@ impl ViewerApp {
 
     /// LAO directions done and in all (0, 0 when no LAO technique ran).
     pub fn refine_progress(&self) -> (usize, usize) {
-        self.refiner.progress()
+        self.illum.refiner().progress()
     }
 
     /// The key of the LAO volume under refinement.
     pub fn refine_key(&self) -> Option<LaoKey> {
-        self.refiner.key()
+        self.illum.refiner().key()
+    }
+
+    /// The illumination volumes' computations.
+    pub fn illumination(&self) -> &Illumination {
+        &self.illum
+    }
+
+    /// Render milliseconds of every frame shown so far.
+    pub fn render_times(&self) -> &[f64] {
+        &self.render_ms
+    }
+
+    /// The file browser, while it is open.
+    pub fn browser(&mut self) -> Option<&mut FileBrowser> {
+        self.browser.as_mut()
     }
 
     /// Where the image and the transfer-function editor (plot and colour bar) were drawn in
@@ -167,7 +206,8 @@ impl ViewerApp {
     pub fn is_settled(&self) -> bool {
         self.loader.is_none()
             && self.volume_ready
-            && !self.refiner.is_refining()
+            && !self.illum.busy(&self.state)
+            && self.illum.usable(&self.state)
             && !self.worker.busy()
             && !self.need_frame
             && !self.reduced
@@ -205,7 +245,6 @@ impl ViewerApp {
                                 }
                             }
                             self.volume_ready = false;
-                            self.illum_for = None;
                             self.worker.set_volume(l.volume, self.backend);
                             self.message = format!("opened {}", l_name(&self.state));
                         }
@@ -244,18 +283,18 @@ impl ViewerApp {
                     self.renderer_name = f.renderer.clone();
                     self.ms_per_pixel = Some(f.render_ms / (f.image.width * f.image.height).max(1) as f64);
                     self.frames_shown += 1;
+                    self.render_ms.push(f.render_ms);
                     self.last_frame = Some(f);
                 }
                 WorkerReport::Error(e) => self.message = e,
             }
         }
-        if let Some(u) = self.refiner.poll() {
-            self.worker.set_illumination(Some(u.illum));
-            self.illum_for = Some(u.key);
+        if let Some(v) = self.illum.poll(&self.state) {
+            self.worker.set_illumination(Some(v));
             self.need_frame = true;
         }
-        if let Some(f) = self.refiner.failure() {
-            self.message = format!("LAO: {f}");
+        if let Some(f) = self.illum.failure(&self.state) {
+            self.message = f;
         }
     }
 
@@ -266,13 +305,8 @@ impl ViewerApp {
             self.worker.set_transfer_function(self.state.tf().clone());
         }
         self.need_frame |= ch.frame;
-        let key = self.state.lao_key();
-        if let (Some(k), Some(v)) = (key, self.state.volume()) {
-            if self.refiner.key() != Some(k) {
-                if let Err(e) = self.refiner.restart(k, v.clone(), self.state.tf()) {
-                    self.message = format!("LAO: {e}");
-                }
-            }
+        if let Err(e) = self.illum.sync(&self.state) {
+            self.message = e.to_string();
         }
         // After a reduced frame, once the view has stood still for 150 ms, the full one.
         if ch.frame {
@@ -280,8 +314,9 @@ impl ViewerApp {
         } else if self.reduced && self.last_change.elapsed() > Duration::from_millis(150) {
             self.need_frame = true;
         }
-        // A LAO frame waits for the first estimate of its key (published at once).
-        let illum_ok = key.is_none() || self.illum_for == key;
+        // A LAO frame waits for the first estimate of its key (published at once), a GLP frame
+        // for its ambient term, a DAO frame for its volume under τ.
+        let illum_ok = self.illum.usable(&self.state);
         if self.need_frame && self.volume_ready && illum_ok && !self.worker.busy() {
             if let Some(cam) = self.state.frame_camera() {
                 let mut p = self.state.render_params();
@@ -320,11 +355,29 @@ impl ViewerApp {
                 self.message = m;
             }
         });
-        egui::Panel::left("lumivol-controls").default_size(230.0).show(ui, |ui| self.controls(ui));
+        egui::Panel::left("lumivol-controls").default_size(230.0).show(ui, |ui| {
+            if let Some(m) = crate::controls::show(ui, &mut self.state, &mut self.light_angles) {
+                self.message = m;
+            }
+        });
         egui::CentralPanel::no_frame().show(ui, |ui| self.view(ui));
+        if let Some(b) = self.browser.as_mut() {
+            match browser::show(&ctx, b, &mut self.message) {
+                Outcome::Open => {}
+                Outcome::Cancelled => self.browser = None,
+                Outcome::Chosen(src) => {
+                    self.browser = None;
+                    if let Source::File(p) | Source::Scene(p) = &src {
+                        self.paths.open = p.display().to_string();
+                    }
+                    self.open(&ctx, src);
+                }
+            }
+        }
         self.sync();
+        self.diagnostics(&ctx);
         if self.loader.is_some()
-            || self.refiner.is_refining()
+            || self.illum.busy(&self.state)
             || self.worker.busy()
             || self.need_frame
             || self.reduced
@@ -361,7 +414,10 @@ impl ViewerApp {
             .labelled_by(l.id);
             if ui.button("Open").clicked() && !self.paths.open.trim().is_empty() {
                 let p = PathBuf::from(self.paths.open.trim());
-                self.open(&ctx, Source::File(p));
+                self.open(&ctx, browser::source_for(&p));
+            }
+            if ui.button("Open…").clicked() {
+                self.open_browser();
             }
             ui.separator();
             egui::ComboBox::from_label("built-in").selected_text(self.builtin.0.clone()).show_ui(ui, |ui| {
@@ -402,75 +458,18 @@ impl ViewerApp {
         });
     }
 
-    fn controls(&mut self, ui: &mut egui::Ui) {
-        egui::ScrollArea::vertical().show(ui, |ui| {
-            ui.heading("Technique");
-            let mut t = self.state.technique();
-            for opt in Technique::ALL {
-                ui.radio_value(&mut t, opt, opt.label());
-            }
-            self.state.set_technique(t);
-
-            ui.separator();
-            ui.heading("Camera");
-            let mut ortho = self.state.camera().orbit.orthographic;
-            ui.horizontal(|ui| {
-                ui.radio_value(&mut ortho, false, "perspective");
-                ui.radio_value(&mut ortho, true, "orthographic");
-            });
-            self.state.set_orthographic(ortho);
-            if ui.button("Reset view").clicked() {
-                self.state.reset_view();
-            }
-            let mut step = self.state.render_params().step;
-            if ui
-                .add(egui::Slider::new(&mut step, 0.1..=4.0).logarithmic(true).text("step (voxels)"))
-                .changed()
-            {
-                let r = self.state.set_step(step);
-                self.report(r);
-            }
-
-            ui.separator();
-            ui.heading("Light");
-            let mut head = matches!(self.state.render_params().light, Light::Headlight);
-            ui.checkbox(&mut head, "headlight");
-            let (mut az, mut el) = self.light_angles;
-            if !head {
-                ui.add(egui::Slider::new(&mut az, -180.0..=180.0).text("azimuth °"));
-                ui.add(egui::Slider::new(&mut el, -90.0..=90.0).text("elevation °"));
-                if let Some((a, e)) = tf_widget::light_gizmo(ui, az, el) {
-                    (az, el) = (a, e);
-                }
-            }
-            self.light_angles = (az, el);
-            let light = if head { Ok(Light::Headlight) } else { ViewerState::light_from_angles(az, el) };
-            match light {
-                Ok(l) => {
-                    let r = self.state.set_light(l);
-                    self.report(r);
-                }
-                Err(e) => self.message = e.to_string(),
-            }
-
-            ui.separator();
-            ui.heading("Local ambient occlusion");
-            let mut p = *self.state.lao_params();
-            ui.add(egui::Slider::new(&mut p.directions, 1..=256).logarithmic(true).text("K directions"));
-            ui.add(egui::Slider::new(&mut p.radius, 2.0..=64.0).text("R_Ω (voxels)"));
-            ui.add(egui::Slider::new(&mut p.samples, 2..=64).text("M samples"));
-            ui.add(egui::Slider::new(&mut p.bias, 0.0..=1.0).text("bias"));
-            egui::ComboBox::from_label("resolution").selected_text(p.resolution.name()).show_ui(ui, |ui| {
-                for r in [Resolution::Full, Resolution::Half, Resolution::Quarter] {
-                    ui.selectable_value(&mut p.resolution, r, r.name());
-                }
-            });
-            ui.checkbox(&mut p.emission, "emission");
-            if p != *self.state.lao_params() {
-                let r = self.state.set_lao_params(p);
-                self.report(r);
-            }
-        });
+    /// Shows the file browser in the folder of the path field's file, else the working folder.
+    pub fn open_browser(&mut self) {
+        let typed = PathBuf::from(self.paths.open.trim());
+        let dir = if typed.is_dir() {
+            typed
+        } else {
+            typed.parent().filter(|p| p.is_dir()).map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."))
+        };
+        match FileBrowser::new(&dir).or_else(|_| FileBrowser::new(Path::new("."))) {
+            Ok(b) => self.browser = Some(b),
+            Err(e) => self.message = e.to_string(),
+        }
     }
 
     fn report(&mut self, r: lumivol_core::Result<()>) {
@@ -543,13 +542,12 @@ impl ViewerApp {
                     self.frame_interval_ms, f.render_ms, f.image.width, f.image.height, self.renderer_name
                 ));
             }
-            if self.state.technique().uses_lao() {
-                let (k, n) = self.refiner.progress();
+            if let Some(st) = self.illum.status(&self.state) {
                 ui.separator();
-                if k < n {
+                if self.illum.busy(&self.state) {
                     ui.spinner();
                 }
-                ui.label(format!("LAO {k}/{n} directions"));
+                ui.label(st);
             }
             if !self.message.is_empty() {
                 ui.separator();

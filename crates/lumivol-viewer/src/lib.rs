@@ -2,7 +2,9 @@
 //!
 //! The interactive viewer: orbit, zoom and pan a volume, edit its transfer function over the
 //! histogram, switch the shading technique, and watch local ambient occlusion (Hernell,
-//! Ljung, Ynnerman 2007) refine frame by frame after every τ change.
+//! Ljung, Ynnerman 2007) refine frame by frame after every τ change; "global + ambient" light
+//! (Hernell et al. 2008) and dynamic ambient occlusion (Ropinski et al. 2008) are computed in
+//! the background too.
 //!
 //! The state and logic are apart from the window, so they are tested without one:
 //!
@@ -11,13 +13,17 @@
 //! | [`state`] | [`ViewerState`]: volume, τ, camera, render parameters, technique, LAO parameters, and what each change invalidates |
 //! | [`tf_edit`] | τ's point operations (add, move, delete, recolour), the histogram, ParaView export |
 //! | [`refine`] | [`refine::Refiner`]: the LAO pass on a background thread, a few directions per step within a time budget |
+//! | [`job`] | [`job::Job`]: one keyed, cancellable computation at a time on a background thread |
+//! | [`illum`] | [`illum::Illumination`]: the LAO, GLP and DAO volumes, each restarted exactly when its key changes |
+//! | [`browser`] | [`browser::FileBrowser`]: the *Open…* dialog's model (listing, navigation, path field) and window |
 //! | [`frame`] | [`frame::FrameRenderer`] (GPU when wgpu finds an adapter, else CPU, via `Renderer`) and its thread [`frame::RenderWorker`] |
 //! | [`load`] | opening files, built-in volumes and scenes in the background |
 //! | [`app`] | the eframe/egui application ([`app::ViewerApp`]) and [`run`] |
 //!
 //! Data flow of a frame: the UI edits the [`ViewerState`]; its [`state::Changes`] send τ to the
-//! render thread, its [`state::LaoKey`] restarts the refiner when it changes; each refined LAO
-//! volume goes to the render thread (`set_illumination`); the render thread renders the newest
+//! render thread, its keys ([`state::LaoKey`], [`state::GlpKey`], [`state::DaoKey`],
+//! [`state::DaoTfKey`]) restart the [`illum::Illumination`] computations when they change; each
+//! new illumination volume goes to the render thread (`set_illumination`); the render thread renders the newest
 //! request into an `Image`, which the UI uploads as an egui texture (a copy per frame; a
 //! zero-copy path that renders into the texture the UI samples is future work).
 //!
@@ -25,7 +31,11 @@
 #![warn(missing_docs)]
 
 pub mod app;
+pub mod browser;
+mod controls;
 pub mod frame;
+pub mod illum;
+pub mod job;
 pub mod load;
 pub mod refine;
 pub mod state;

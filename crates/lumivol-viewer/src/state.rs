@@ -6,8 +6,20 @@
 //! and τ's generations and the LAO parameters, Hernell et al. 2007's dependencies, see
 //! `lumivol_core::illum::lao::DEPENDS`): the refinement restarts exactly when the key changes,
 //! so a camera move, a step or light change, or a technique switch keeps it, a τ edit does not.
+//!
+//! The other illumination volumes have keys of their own, with the dependencies their papers
+//! give (`lumivol_core::illum::{glp, dao}::DEPENDS`):
+//! - [`GlpKey`] (Hernell et al. 2008's light volume): the volume, τ and the GLP parameters,
+//!   the light among them. A light move changes it and not the [`LaoKey`] of the ambient term;
+//!   a camera move changes neither. The GLP light is the light gizmo's direction
+//!   ([`ViewerState::set_light`] with a directional light moves it).
+//! - [`DaoKey`] (Ropinski et al. 2008's preprocessing: histograms, packing, code book): the
+//!   volume and the preprocessing parameters only, so a τ edit keeps it; [`DaoTfKey`] (the
+//!   cheap per-τ modulation) adds τ and the bleeding β.
 
 use glam::DVec3;
+use lumivol_core::illum::dao::DaoParams;
+use lumivol_core::illum::glp::{GlpParams, LightSource};
 use lumivol_core::illum::lao::LaoParams;
 use lumivol_core::render::{Light, RenderParams};
 use lumivol_core::scene::{Scene, SceneInput, Technique, ViewCamera, SCENE_VERSION};
@@ -51,6 +63,38 @@ pub struct LaoKey {
     pub params: LaoParams,
 }
 
+/// What the GLP light volume was computed from: it is computed again when this changes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GlpKey {
+    /// Generation of the volume.
+    pub volume: u64,
+    /// Generation of τ.
+    pub tf: u64,
+    /// The GLP parameters (the lights among them).
+    pub params: GlpParams,
+}
+
+/// What the DAO preprocessing was computed from: the volume and the parameters but β (which is
+/// applied per τ); a τ edit keeps it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DaoKey {
+    /// Generation of the volume.
+    pub volume: u64,
+    /// The DAO parameters, `bleeding` set to 0 (not part of the preprocessing).
+    pub params: DaoParams,
+}
+
+/// What the DAO volume under τ was modulated from: the preprocessing, τ and β.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DaoTfKey {
+    /// The preprocessing.
+    pub pre: DaoKey,
+    /// Generation of τ.
+    pub tf: u64,
+    /// β, the colour bleeding.
+    pub bleeding: f64,
+}
+
 /// The viewer's state (see the module documentation).
 #[derive(Debug, Clone)]
 pub struct ViewerState {
@@ -63,6 +107,8 @@ pub struct ViewerState {
     render: RenderParams,
     technique: Technique,
     lao: LaoParams,
+    glp: GlpParams,
+    dao: DaoParams,
     volume_gen: u64,
     tf_gen: u64,
     changes: Changes,
@@ -92,6 +138,8 @@ impl ViewerState {
             render: RenderParams { width: 800, height: 600, ..RenderParams::default() },
             technique: Technique::Phong,
             lao: LaoParams::default(),
+            glp: GlpParams::default(),
+            dao: DaoParams::default(),
             volume_gen: 0,
             tf_gen: 0,
             changes: Changes::default(),
@@ -262,11 +310,20 @@ impl ViewerState {
         Ok(())
     }
 
-    /// Sets the light: a headlight, or a direction toward the light (world); the LAO volume is
-    /// kept (it does not depend on the light).
+    /// Sets the light: a headlight, or a direction toward the light (world). A direction also
+    /// moves the first GLP light there (a new [`GlpKey`]); the LAO volume is kept (it does not
+    /// depend on the light), and a headlight leaves the GLP light where it was (a light volume
+    /// that followed the camera would be computed again on every camera move).
     pub fn set_light(&mut self, light: Light) -> Result<()> {
         let p = RenderParams { light, ..self.render };
         p.validate()?;
+        if let Light::Directional { direction } = light {
+            let mut glp = self.glp.clone();
+            if let Some(l) = glp.lights.first_mut() {
+                l.source = LightSource::Directional { toward: direction.to_array() };
+            }
+            self.set_glp_params(glp)?;
+        }
         if p != self.render {
             self.render = p;
             self.touch(Self::FRAME);
@@ -313,6 +370,60 @@ impl ViewerState {
         Ok(())
     }
 
+    /// The GLP parameters of "global + ambient".
+    pub fn glp_params(&self) -> &GlpParams {
+        &self.glp
+    }
+
+    /// Sets the GLP parameters (validated); a change recomputes the light volume (new
+    /// [`GlpKey`]) and keeps the LAO ambient term.
+    pub fn set_glp_params(&mut self, p: GlpParams) -> Result<()> {
+        p.validate()?;
+        if p != self.glp {
+            self.glp = p;
+            self.touch(Self::FRAME);
+        }
+        Ok(())
+    }
+
+    /// The DAO parameters.
+    pub fn dao_params(&self) -> &DaoParams {
+        &self.dao
+    }
+
+    /// Sets the DAO parameters (validated): a change of β only modulates again (new
+    /// [`DaoTfKey`]), a change of any other parameter preprocesses again (new [`DaoKey`]).
+    pub fn set_dao_params(&mut self, p: DaoParams) -> Result<()> {
+        p.validate()?;
+        if p != self.dao {
+            self.dao = p;
+            self.touch(Self::FRAME);
+        }
+        Ok(())
+    }
+
+    /// The key of the GLP light volume the current state needs (`None` unless the technique
+    /// is "global + ambient" and a volume is loaded).
+    pub fn glp_key(&self) -> Option<GlpKey> {
+        (self.technique.uses_glp() && self.volume.is_some()).then(|| GlpKey {
+            volume: self.volume_gen,
+            tf: self.tf_gen,
+            params: self.glp.clone(),
+        })
+    }
+
+    /// The key of the DAO preprocessing the current state needs (`None` unless the technique
+    /// is DAO and a volume is loaded).
+    pub fn dao_key(&self) -> Option<DaoKey> {
+        (self.technique.uses_dao() && self.volume.is_some())
+            .then_some(DaoKey { volume: self.volume_gen, params: DaoParams { bleeding: 0.0, ..self.dao } })
+    }
+
+    /// The key of the DAO volume under the current τ and β (`None` as [`Self::dao_key`]).
+    pub fn dao_tf_key(&self) -> Option<DaoTfKey> {
+        self.dao_key().map(|pre| DaoTfKey { pre, tf: self.tf_gen, bleeding: self.dao.bleeding })
+    }
+
     /// The key of the LAO volume the current state needs, or `None` when the technique uses
     /// none or no volume is loaded.
     pub fn lao_key(&self) -> Option<LaoKey> {
@@ -339,11 +450,14 @@ impl ViewerState {
             render: self.render_params(),
             technique: self.technique,
             lao: self.lao,
+            glp: self.glp.clone(),
+            dao: self.dao,
         })
     }
 
-    /// Takes a scene's τ, camera, render parameters (its image size too), technique and LAO
-    /// parameters; its input is loaded by the caller, before (τ is resolved over the volume).
+    /// Takes a scene's τ, camera, render parameters (its image size too), technique and its
+    /// LAO, GLP and DAO parameters; its input is loaded by the caller, before (τ is resolved
+    /// over the volume).
     pub fn apply_scene(&mut self, scene: &Scene) -> Result<()> {
         scene.validate()?;
         self.set_tf(scene.transfer_function.clone())?;
@@ -351,6 +465,13 @@ impl ViewerState {
         self.set_render_params(scene.render)?;
         self.set_size(scene.render.width, scene.render.height)?;
         self.set_lao_params(scene.lao)?;
+        // A version-1 scene has the default GLP and DAO parameters (validated only when used).
+        if scene.glp.validate().is_ok() {
+            self.set_glp_params(scene.glp.clone())?;
+        }
+        if scene.dao.validate().is_ok() {
+            self.set_dao_params(scene.dao)?;
+        }
         self.set_technique(scene.technique);
         Ok(())
     }

@@ -196,3 +196,107 @@ fn the_scene_records_the_state_and_restores_it() {
     assert_eq!(t.scene().unwrap(), scene);
     assert!(ViewerState::new().scene().is_none(), "no scene before a volume");
 }
+
+/// "Global + ambient": a camera move recomputes nothing, a light move the light volume only
+/// (the LAO ambient kept), a τ edit both; a headlight leaves the GLP light where it was.
+#[test]
+fn glp_keys_follow_the_light_and_tau_not_the_camera() {
+    use lumivol_core::illum::glp::LightSource;
+    let mut s = loaded(Technique::GlobalAmbient);
+    s.set_light(Light::Directional { direction: glam::DVec3::new(0.0, 0.0, 1.0) }).unwrap();
+    let (lao, glp) = (s.lao_key().expect("GLP has an ambient term"), s.glp_key().expect("and a light"));
+    assert_eq!(s.dao_key(), None);
+    s.orbit(20.0, 5.0);
+    s.zoom_by(1.2);
+    s.pan_by(0.1, 0.0);
+    s.set_step(0.3).unwrap();
+    assert_eq!((s.lao_key(), s.glp_key()), (Some(lao), Some(glp.clone())), "a camera move");
+    // A light move: a new light volume, the same ambient term; the GLP light is the gizmo's.
+    let dir = ViewerState::light_from_angles(45.0, 30.0).unwrap();
+    s.set_light(dir).unwrap();
+    let glp2 = s.glp_key().unwrap();
+    assert_ne!(glp2, glp);
+    assert_eq!(s.lao_key(), Some(lao), "a light move must keep the LAO ambient term");
+    let Light::Directional { direction } = dir else { unreachable!() };
+    assert_eq!(glp2.params.lights[0].source, LightSource::Directional { toward: direction.to_array() });
+    s.set_light(Light::Headlight).unwrap();
+    assert_eq!(s.glp_key(), Some(glp2.clone()), "a headlight does not move the light volume");
+    // GLP parameters: the light volume only.
+    let mut p = s.glp_params().clone();
+    p.lights[0].intensity = 2.0;
+    p.segment_length = 8.0;
+    s.set_glp_params(p.clone()).unwrap();
+    let glp3 = s.glp_key().unwrap();
+    assert_ne!(glp3, glp2);
+    assert_eq!(s.lao_key(), Some(lao));
+    // τ: both.
+    s.edit_tf(|tf| tf.opacity[1][1] = 0.5).unwrap();
+    assert_ne!(s.lao_key(), Some(lao));
+    assert_ne!(s.glp_key(), Some(glp3.clone()));
+    // Bad parameters are refused and change nothing.
+    let before = s.glp_key();
+    assert!(s
+        .set_glp_params(lumivol_core::illum::glp::GlpParams { segment_length: 0.0, ..p.clone() })
+        .is_err());
+    assert!(s.set_glp_params(lumivol_core::illum::glp::GlpParams { lights: vec![], ..p }).is_err());
+    assert_eq!(s.glp_key(), before);
+    // Other techniques need no light volume; switching back finds the same key.
+    s.set_technique(Technique::LaoDiffuse);
+    assert_eq!(s.glp_key(), None);
+    s.set_technique(Technique::GlobalAmbient);
+    assert_eq!(s.glp_key(), before);
+}
+
+/// DAO: the preprocessing is kept across τ and β edits (only the modulation follows them);
+/// any other DAO parameter or a new volume preprocesses again.
+#[test]
+fn dao_keys_keep_the_preprocessing_across_tau_edits() {
+    use lumivol_core::illum::dao::DaoParams;
+    let mut s = loaded(Technique::Dao);
+    let (pre, tfk) = (s.dao_key().unwrap(), s.dao_tf_key().unwrap());
+    assert_eq!((s.lao_key(), s.glp_key()), (None, None));
+    s.orbit(10.0, 0.0);
+    s.set_light(Light::Directional { direction: glam::DVec3::X }).unwrap();
+    assert_eq!((s.dao_key(), s.dao_tf_key()), (Some(pre), Some(tfk)), "camera and light");
+    s.edit_tf(|tf| tf.opacity[1][1] = 0.5).unwrap();
+    assert_eq!(s.dao_key(), Some(pre), "a τ edit keeps the DAO preprocessing");
+    let tfk2 = s.dao_tf_key().unwrap();
+    assert_ne!(tfk2, tfk);
+    s.set_dao_params(DaoParams { bleeding: 0.25, ..*s.dao_params() }).unwrap();
+    assert_eq!(s.dao_key(), Some(pre), "β is per τ");
+    assert_ne!(s.dao_tf_key(), Some(tfk2));
+    s.set_dao_params(DaoParams { radius: 8.0, ..*s.dao_params() }).unwrap();
+    assert_ne!(s.dao_key(), Some(pre), "the radius is preprocessing");
+    let before = (s.dao_key(), s.dao_tf_key());
+    assert!(s.set_dao_params(DaoParams { radius: 0.0, ..*s.dao_params() }).is_err());
+    assert!(s.set_dao_params(DaoParams { bleeding: -1.0, ..*s.dao_params() }).is_err());
+    assert_eq!((s.dao_key(), s.dao_tf_key()), before);
+    let vol = Arc::new(Builtin::SheppLogan.generate(16).unwrap());
+    let input = SceneInput::Builtin { name: "shepp-logan".into(), size: 16 };
+    let tf = lumivol_viewer::load::default_tf(&input, &vol);
+    s.set_volume(vol, input, tf).unwrap();
+    assert_ne!(s.dao_key(), before.0, "a new volume");
+}
+
+/// GLP and DAO scenes carry their parameters through the viewer's state.
+#[test]
+fn glp_and_dao_scenes_restore_their_parameters() {
+    use lumivol_core::illum::dao::DaoParams;
+    use lumivol_core::illum::glp::GlpScattering;
+    for t in [Technique::GlobalAmbient, Technique::Dao] {
+        let mut s = loaded(t);
+        s.set_light(ViewerState::light_from_angles(-60.0, 40.0).unwrap()).unwrap();
+        let mut g = s.glp_params().clone();
+        g.scattering = Some(GlpScattering { radius: 5.0, ..GlpScattering::default() });
+        s.set_glp_params(g).unwrap();
+        s.set_dao_params(DaoParams { radius: 5.0, bleeding: 0.5, ..DaoParams::default() }).unwrap();
+        let scene = s.scene().unwrap();
+        let back = lumivol_core::scene::Scene::from_json_str(&scene.to_json_string()).unwrap();
+        let mut u = loaded(Technique::Phong);
+        u.apply_scene(&back).unwrap();
+        assert_eq!(u.scene().unwrap(), scene, "{t:?}");
+        assert_eq!(u.glp_params(), s.glp_params(), "{t:?}");
+        assert_eq!(u.dao_params(), s.dao_params(), "{t:?}");
+        assert_eq!(u.technique(), t);
+    }
+}

@@ -67,6 +67,27 @@ pub fn cache_key(volume: &Volume, params: &DaoParams) -> lumivol_core::Result<Ca
     Ok(CacheKey::new(data_checksum(volume), params))
 }
 
+/// The cache file's name for `key`: the format version, the data checksum and every
+/// preprocessing parameter, so that files of other data or parameters never collide (the CLI
+/// and the viewer name their files this way, in the same folder, and so share them).
+pub fn cache_file_name(key: &CacheKey) -> String {
+    format!(
+        "dao-v{}-{:016x}-r{}-b{}-j{}-m{}-f{:?}.dao",
+        CACHE_VERSION, key.data, key.radius, key.bits, key.packed_bins, key.code_words, key.falloff
+    )
+}
+
+/// The user's cache folder for DAO files: `$XDG_CACHE_HOME/lumivol`, else
+/// `$HOME/.cache/lumivol` (created); `None` without either variable or when it cannot be made.
+pub fn default_cache_dir() -> Option<PathBuf> {
+    let base = std::env::var_os("XDG_CACHE_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))?;
+    let dir = base.join("lumivol");
+    std::fs::create_dir_all(&dir).ok()?;
+    Some(dir)
+}
+
 /// Little-endian writer.
 struct Out(Vec<u8>);
 impl Out {

@@ -24,7 +24,7 @@ pub mod modulate;
 pub mod packing;
 pub mod vq;
 
-pub use cache::{cache_key, data_checksum, DaoCacheError};
+pub use cache::{cache_file_name, cache_key, data_checksum, default_cache_dir, DaoCacheError};
 pub use histogram::{histograms, reference_histogram, Kernel, PackedHistograms};
 pub use lumivol_core::illum::dao::{CacheKey, DaoParams, Falloff, DEPENDS, PRECOMP_DEPENDS};
 pub use packing::Packing;
@@ -187,7 +187,28 @@ impl DaoPrecomp {
 
     /// `I_rgb` of every cluster: `clamp(1 − O_env, 0, 1) + β·E_env`.
     pub fn cluster_light(&self, lut: &TfLut) -> Result<Vec<[f32; 3]>> {
-        Ok(self.cluster_table(lut)?.into_iter().map(|e| modulate::ambient_light(e, self.bleeding)).collect())
+        self.cluster_light_with(lut, self.bleeding)
+    }
+
+    fn cluster_light_with(&self, lut: &TfLut, beta: f32) -> Result<Vec<[f32; 3]>> {
+        Ok(self.cluster_table(lut)?.into_iter().map(|e| modulate::ambient_light(e, beta)).collect())
+    }
+
+    /// [`DaoPrecomp::ambient_volume`] with `β = beta` in place of [`DaoPrecomp::bleeding`]:
+    /// for a front end that shares one preprocessing between threads (β is a per-τ
+    /// parameter). Errors: a β that is not finite and ≥ 0, and those of `ambient_volume`.
+    pub fn ambient_volume_with_bleeding(&self, lut: &TfLut, beta: f64) -> Result<IllumVolume> {
+        if !(beta.is_finite() && beta >= 0.0) {
+            return Err(CoreError::InvalidParameter(format!("DAO colour bleeding β = {beta} must be ≥ 0")));
+        }
+        let mut out = IllumVolume {
+            dims: self.dims,
+            channels: 3,
+            data: Vec::new(),
+            geometry: Resolution::Full.geometry(self.dims, &self.geometry)?,
+        };
+        self.expand_into(self.cluster_light_with(lut, beta as f32)?, &mut out)?;
+        Ok(out)
     }
 
     /// The DAO volume under τ: `I_rgb` per voxel, 3 channels on the data grid
@@ -206,7 +227,11 @@ impl DaoPrecomp {
     /// [`DaoPrecomp::ambient_volume`] into a volume of an earlier τ, reusing its memory (an
     /// interactive front end keeps one: no page faults on a τ change).
     pub fn ambient_volume_into(&self, lut: &TfLut, out: &mut IllumVolume) -> Result<()> {
-        let mut light = self.cluster_light(lut)?;
+        self.expand_into(self.cluster_light(lut)?, out)
+    }
+
+    /// Cluster → voxel of the per-cluster light `light` into `out`.
+    fn expand_into(&self, mut light: Vec<[f32; 3]>, out: &mut IllumVolume) -> Result<()> {
         // A table over every u16, so that the expansion indexes it without a bounds check.
         light.resize(1 << 16, [1.0; 3]);
         let n = self.ids.len() * 3;
