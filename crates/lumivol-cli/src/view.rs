@@ -23,7 +23,8 @@ pub struct ViewArgs {
     /// adapter, a software one too).
     #[arg(long, value_enum, default_value = "auto")]
     pub backend: crate::args::BackendArg,
-    /// Diagnostics: close the window after N frames (once the view has settled, at most 2N).
+    /// Diagnostics: orbit 2° on each of N UI passes, then, once settled, report the frame times
+    /// and close the window.
     #[arg(long, value_name = "N", hide = true)]
     pub frames: Option<u64>,
     /// Diagnostics, with --frames: write the window's picture (panels and all) as a PNG first.

@@ -35,8 +35,9 @@ pub struct ViewerOptions {
     pub frame_budget: Duration,
     /// Where the DAO preprocessing is cached.
     pub dao_cache: DaoCache,
-    /// Diagnostics: close the window after this many frames shown (once settled, or after
-    /// twice as many), writing the window's picture to `screenshot` if set.
+    /// Diagnostics: orbit the camera on this many UI passes, then, once settled, write the
+    /// window's picture to `screenshot` if set, report the frame times and close
+    /// (see `app/diag.rs`).
     pub exit_after_frames: Option<u64>,
     /// Diagnostics: where [`ViewerOptions::exit_after_frames`] writes the window's picture.
     pub screenshot: Option<PathBuf>,
@@ -93,8 +94,13 @@ pub struct ViewerApp {
     /// The last frame asked for was at reduced resolution.
     reduced: bool,
     last_change: Instant,
-    /// Render milliseconds of the frames shown (for the diagnostics' report).
+    /// Render milliseconds of the frames shown, and the intervals between them (for the
+    /// diagnostics' report).
     render_ms: Vec<f64>,
+    intervals_ms: Vec<f64>,
+    /// UI passes so far and when the window opened (for the diagnostics).
+    passes: u64,
+    opened: Instant,
     exit_after_frames: Option<u64>,
     screenshot_to: Option<PathBuf>,
     /// The window screenshot asked for, and what came of it once written.
@@ -138,6 +144,9 @@ impl ViewerApp {
             reduced: false,
             last_change: Instant::now(),
             render_ms: vec![],
+            intervals_ms: vec![],
+            passes: 0,
+            opened: Instant::now(),
             exit_after_frames: options.exit_after_frames,
             screenshot_to: options.screenshot.clone(),
             shot: None,
@@ -243,6 +252,9 @@ impl ViewerApp {
                                 if let Err(e) = self.state.apply_scene(scene) {
                                     self.message = format!("scene: {e}");
                                 }
+                                if let Some(a) = self.state.light_angles() {
+                                    self.light_angles = a;
+                                }
                             }
                             self.volume_ready = false;
                             self.worker.set_volume(l.volume, self.backend);
@@ -278,6 +290,7 @@ impl ViewerApp {
                     let now = Instant::now();
                     if let Some(t) = self.last_shown {
                         self.frame_interval_ms = (now - t).as_secs_f64() * 1e3;
+                        self.intervals_ms.push(self.frame_interval_ms);
                     }
                     self.last_shown = Some(now);
                     self.renderer_name = f.renderer.clone();

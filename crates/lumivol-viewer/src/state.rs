@@ -476,6 +476,24 @@ impl ViewerState {
         Ok(())
     }
 
+    /// The gizmo's azimuth and elevation in degrees of the light the state has (the inverse
+    /// of [`ViewerState::light_from_angles`]): under "global + ambient" the first GLP light's
+    /// direction, else the render light's; `None` for a headlight or a point light (after a
+    /// scene is applied the app takes these, so the gizmo does not move the scene's light).
+    pub fn light_angles(&self) -> Option<(f64, f64)> {
+        let d =
+            match (self.technique.uses_glp(), self.glp.lights.first().map(|l| l.source), self.render.light) {
+                (true, Some(LightSource::Directional { toward }), _) => DVec3::from_array(toward),
+                (false, _, Light::Directional { direction }) => direction,
+                _ => return None,
+            }
+            .normalize_or_zero();
+        if d == DVec3::ZERO {
+            return None;
+        }
+        Some((d.x.atan2(-d.y).to_degrees(), d.z.clamp(-1.0, 1.0).asin().to_degrees()))
+    }
+
     /// A directional light from azimuth and elevation in degrees (VTK's orbit convention, as
     /// the camera: `(sin az·cos el, −cos az·cos el, sin el)`), for the light gizmo.
     pub fn light_from_angles(azimuth: f64, elevation: f64) -> Result<Light> {

@@ -300,3 +300,22 @@ fn glp_and_dao_scenes_restore_their_parameters() {
         assert_eq!(u.technique(), t);
     }
 }
+
+/// The gizmo's angles of a light are the inverse of `light_from_angles`; under GLP they are the
+/// GLP light's.
+#[test]
+fn light_angles_invert_light_from_angles() {
+    let mut s = loaded(Technique::Phong);
+    assert_eq!(s.light_angles(), None, "a headlight has no angles");
+    for (az, el) in [(30.0, 30.0), (-120.0, -20.0), (170.0, 80.0), (0.0, 0.0)] {
+        s.set_light(ViewerState::light_from_angles(az, el).unwrap()).unwrap();
+        let (a, e) = s.light_angles().unwrap();
+        assert!((a - az).abs() < 1e-9 && (e - el).abs() < 1e-9, "({az}, {el}) → ({a}, {e})");
+    }
+    s.set_technique(Technique::GlobalAmbient);
+    let mut g = s.glp_params().clone();
+    g.lights[0].source = lumivol_core::illum::glp::LightSource::Directional { toward: [1.0, -1.0, 0.0] };
+    s.set_glp_params(g).unwrap();
+    let (a, e) = s.light_angles().unwrap();
+    assert!((a - 45.0).abs() < 1e-9 && e.abs() < 1e-9, "({a}, {e})");
+}

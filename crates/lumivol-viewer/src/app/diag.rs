@@ -1,8 +1,9 @@
-//! Diagnostics of the real window (`lumivol view --frames N --screenshot FILE`): after N
-//! frames shown — earlier frames may still be loading or refining, so once the viewer has
-//! settled, or at 2N frames at the latest — the window's own picture (panels, editor, image,
-//! as the integration read it back) is written as a PNG, the frame times go to stderr, and
-//! the window closes.
+//! Diagnostics of the real window (`lumivol view --frames N --screenshot FILE`): once a
+//! volume is shown, the camera orbits 2° on each of N UI passes (as a user dragging; frames
+//! may be rendered at reduced resolution meanwhile), then stands still; once the viewer has
+//! settled (or two minutes after the window opened) the window's own picture (panels, editor, image, as the
+//! integration read it back) is written as a PNG, the frame times go to stderr, and the window
+//! closes.
 
 use super::ViewerApp;
 use std::sync::{Arc, Mutex};
@@ -11,7 +12,16 @@ impl ViewerApp {
     /// Step 4 of a frame, with `exit_after_frames` set: the screenshot, the report, the close.
     pub(super) fn diagnostics(&mut self, ctx: &egui::Context) {
         let Some(n) = self.exit_after_frames else { return };
-        let due = self.frames_shown >= n && (self.is_settled() || self.frames_shown >= 2 * n);
+        if self.frames_shown > 0 {
+            self.passes += 1;
+            if self.passes <= n {
+                self.state.orbit(2.0, 0.0);
+            }
+        }
+        // Settled after the orbit, or (a load or a computation that fails or never ends) two
+        // minutes after the window opened.
+        let late = self.opened.elapsed() > std::time::Duration::from_secs(120);
+        let due = (self.passes > n && self.is_settled()) || late;
         if !due {
             ctx.request_repaint();
             return;
@@ -48,17 +58,21 @@ impl ViewerApp {
     }
 
     fn report_and_close(&mut self, ctx: &egui::Context) {
-        let mut t = self.render_ms.clone();
-        t.sort_by(f64::total_cmp);
-        let median = t.get(t.len() / 2).copied().unwrap_or(f64::NAN);
+        let median = |v: &[f64]| {
+            let mut t = v.to_vec();
+            t.sort_by(f64::total_cmp);
+            t.get(t.len() / 2).copied().unwrap_or(f64::NAN)
+        };
         let size = self.last_frame.as_ref().map(|f| (f.image.width, f.image.height)).unwrap_or_default();
         eprintln!(
-            "viewer: {} frames, last {}×{} on {}, render median {median:.1} ms, last frame interval {:.1} ms{}",
+            "viewer: {} UI passes, {} frames shown, last {}×{} on {}, render median {:.1} ms, interval between frames shown median {:.1} ms{}",
+            self.passes,
             self.frames_shown,
             size.0,
             size.1,
             self.renderer_name,
-            self.frame_interval_ms,
+            median(&self.render_ms),
+            median(&self.intervals_ms),
             if self.message.is_empty() { String::new() } else { format!(", status: {}", self.message) }
         );
         self.exit_after_frames = None;
