@@ -131,10 +131,10 @@ fn dao_a_tau_edit_only_modulates_and_the_cache_is_shared() {
 
     // A τ edit: the modulation only, the preprocessing kept.
     s.edit_tf(|tf| tf.opacity[1][1] = 0.9).unwrap();
-    il.sync(&s).unwrap();
-    il.poll(&s);
-    il.sync(&s).unwrap();
+    // (Checked before the next poll: the modulation takes milliseconds, so a poll may already
+    // bring the new volume.)
     assert!(!il.usable(&s), "the old τ's volume is not shown for the new τ");
+    il.sync(&s).unwrap();
     let v2 = il.wait_complete(&s, WAIT).expect("DAO τ edit did not complete");
     assert_eq!(il.restarts(), restarts(0, 0, 1, 2));
     assert_eq!(max_diff(&v2, &dao(&s, &pre)), 0.0);
