@@ -11,7 +11,7 @@ in docs/img/bench/ and the gallery in docs/img/gallery/.
 
 Groups: techniques (every technique on bonsai at 512²: precomputation, camera-only frame,
 peak memory, PSNR/SSIM against the Monte Carlo reference), head (the CT head for the gallery),
-volume (built-in Shepp–Logan 64³…512³), image (bonsai at 256²…1024²), vtk (VTK's CPU ray
+data (Phong, LAO and GLP shadows on engine, heptane, a CT and an MRI head, no reference), volume (built-in Shepp–Logan 64³…512³), image (bonsai at 256²…1024²), vtk (VTK's CPU ray
 caster, bench/compare_vtk.py), vtk-glp (VTK's volumetric shadows, bench/compare_glp.py).
 
 Needs: cargo, and for the VTK groups and the plots VTK and matplotlib in --vtk-python
@@ -36,7 +36,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import suite_scenes as S  # noqa: E402
 
 ROOT, HERE = S.ROOT, S.HERE
-GROUPS = ["techniques", "head", "volume", "image", "vtk", "vtk-glp"]
+GROUPS = ["techniques", "head", "data", "volume", "image", "vtk", "vtk-glp"]
 VTK_PYTHON = "/var/tmp/vtk-venv/bin/python"
 
 
@@ -201,6 +201,7 @@ class Suite:
         r = {k: scene[k] for k in ("name", "label", "data", "tf", "step", "camera")}
         r["size"] = list(size or scene["size"])
         r["dims"] = j.get("dims")
+        r["type"] = j.get("type")
         return r
 
     def techniques(self, scene, group, with_refs=True, keys=None, spp=None):
@@ -221,7 +222,7 @@ class Suite:
             refs["ambient"]["noise"] = {"spp": nm["spp"], "psnr_db": c["psnr_db"], "ssim": c["ssim"],
                                         "estimated_psnr_vs_truth_db": None if c["psnr_db"] == "inf" else c["psnr_db"] + 6.99}
         for key, label, family, args, ref, params in todo:
-            out = os.path.join(self.work, f"{group}-{key}.png")
+            out = os.path.join(self.work, f"{group}-{scene['name']}-{key}.png")
             try:
                 r = self.row(scene, key, label, family, args, params, out)
                 r["png"] = out
@@ -230,13 +231,13 @@ class Suite:
                     r["reference"] = ref
                     r["psnr_db"], r["ssim"], r["rmse"] = c["psnr_db"], c["ssim"], c["rmse"]
             except StepError as e:
-                self.fail(f"{group}/{key}", e)
+                self.fail(f"{group}/{scene['name']}/{key}", e)
                 continue
             if key.startswith("lao"):
                 r["per_direction_ms"] = r["illum_ms"] / params["K"]
             if key == "vicinity":
                 r["per_direction_ms"] = r["illum_ms"] / params["D"]
-            log(f"{group}: {label}: precompute {r['precompute_ms']:.0f} ms, frame {r['frame_min_ms']:.0f} ms"
+            log(f"{group} ({scene['name']}): {label}: precompute {r['precompute_ms']:.0f} ms, frame {r['frame_min_ms']:.0f} ms"
                 + (f", PSNR {r['psnr_db']:.1f} dB" if isinstance(r.get("psnr_db"), float) else ""))
             rows.append(r)
         return {"scene": scene["label"], "spp": spp, "references": refs, "rows": rows}
@@ -248,6 +249,19 @@ class Suite:
         keys = {"phong", "lao-k16-half", "glp"}
         spp = self.cfg["head_spp"] if not self.a.spp else self.a.spp
         return self.techniques(self.cfg["head"], "head", keys=keys, spp=spp)
+
+    def group_data(self):
+        """The classic volumes (S.CLASSIC) with the τ the CLI picks itself: a few techniques each,
+        timed, no reference (computing one per volume is over the suite's budget)."""
+        rows, scenes = [], []
+        for sc in self.cfg["data"]:
+            if not os.path.exists(sc["input_args"][0]):
+                self.fail(f"data/{sc['name']}", StepError(f"missing {sc['input_args'][0]} (see ../shared/data/SOURCES.md)"))
+                continue
+            got = self.techniques(sc, "data", with_refs=False, keys=set(S.DATA_KEYS))
+            rows += got["rows"]
+            scenes.append(sc["label"])
+        return {"scenes": scenes, "rows": rows}
 
     def group_volume(self):
         rows = []

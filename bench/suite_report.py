@@ -8,9 +8,11 @@ import suite_scenes as S
 
 ROOT = S.ROOT
 SUITE = "## The benchmark suite"
+DATA = "### The classic volumes"
 GALLERY_KEYS = {
     "techniques": ["none", "phong", "lao-k16-half", "dao", "vicinity", "glp", "ref:ambient", "ref:shadow"],
     "head": ["phong", "lao-k16-half", "glp", "ref:ambient"],
+    "data": ["lao-k16-half", "glp-shadow-l16-half"],
 }
 
 
@@ -23,29 +25,35 @@ def _psnr(r):
     return None if v is None else M.fmt_db(v)
 
 
-def gallery(results, su):
-    """Copies each technique's picture and the references into the gallery folder."""
-    os.makedirs(su.gallery_dir, exist_ok=True)
+def gallery_items(results):
+    """(scene name, scene label, key, holder) of each picture the gallery shows, in its order:
+    GALLERY_KEYS of every scene of every group (a group's rows may hold several scenes); the
+    holder is the row, or for a "ref:" key the group's reference of that kind."""
     for g, keys in GALLERY_KEYS.items():
         data = results["groups"].get(g)
         if not data:
             continue
-        name = data["rows"][0]["scene"]["name"] if data.get("rows") else g
-        rows = {r["key"]: r for r in data["rows"]}
-        for k in keys:
-            if k.startswith("ref:"):
-                ref = data["references"].get(k[4:])
-                src, holder = (ref or {}).get("png"), ref
-            else:
-                holder = rows.get(k)
-                src = (holder or {}).get("png")
-            if holder is None:
-                continue
-            dst = os.path.join(su.gallery_dir, f"{name}-{k.replace('ref:', 'reference-')}.png")
-            if src and os.path.exists(src):
-                shutil.copyfile(src, dst)
-            if os.path.exists(dst):
-                holder["gallery"] = os.path.relpath(dst, ROOT)
+        scenes = {}
+        for r in data.get("rows", []):
+            scenes.setdefault(r["scene"]["name"], r["scene"]["label"])
+        for name, label in (scenes.items() or [(g, data.get("scene", g))]):
+            rows = {r["key"]: r for r in data.get("rows", []) if r["scene"]["name"] == name}
+            for k in keys:
+                holder = data.get("references", {}).get(k[4:]) if k.startswith("ref:") else rows.get(k)
+                if holder is not None:
+                    yield name, label, k, holder
+
+
+def gallery(results, su):
+    """Copies each technique's picture and the references into the gallery folder."""
+    os.makedirs(su.gallery_dir, exist_ok=True)
+    for name, _, k, holder in list(gallery_items(results)):
+        src = holder.get("png")
+        dst = os.path.join(su.gallery_dir, f"{name}-{k.replace('ref:', 'reference-')}.png")
+        if src and os.path.exists(src):
+            shutil.copyfile(src, dst)
+        if os.path.exists(dst):
+            holder["gallery"] = os.path.relpath(dst, ROOT)
     for data in results["groups"].values():
         for r in data.get("rows", []):
             r.pop("png", None)
@@ -182,6 +190,32 @@ def image_block(data):
             + "\n\n![time against image size](docs/img/bench/image.png)")
 
 
+def data_block(data):
+    """The classic volumes: one line per volume and technique, no reference."""
+    rows, seen = [], set()
+    cams = {(r["scene"]["camera"]["azimuth"], r["scene"]["camera"]["elevation"]) for r in data["rows"]}
+    for r in data["rows"]:
+        sc = r["scene"]
+        first = sc["name"] not in seen
+        seen.add(sc["name"])
+        what = sc["label"] + (f" (az {sc['camera']['azimuth']}°, el {sc['camera']['elevation']}°)" if len(cams) > 1 else "")
+        dims = "×".join(str(d) for d in sc["dims"]) + f" {sc.get('type')}" if sc.get("dims") else None
+        rows.append([what if first else "", f"`{sc['data']}`" if first else "", dims if first else "", r["label"],
+                     M.fmt_s(r["precompute_ms"]), f"{M.fmt_s(r['frame_min_ms'])} / {M.fmt_s(r['frame_median_ms'])}",
+                     f"{r['peak_rss_mib']:.0f} MiB"])
+    sc = data["rows"][0]["scene"] if data["rows"] else {"size": ["?", "?"], "tf": "auto", "step": 0.5}
+    cam = (f", camera azimuth {next(iter(cams))[0]}°, elevation {next(iter(cams))[1]}°" if len(cams) == 1 else "")
+    head = (f"Files in `../shared/data` (SOURCES.md there), τ `{sc['tf']}` (what `lumivol render` picks without "
+            f"`--tf`: from the histogram), {sc['size'][0]}×{sc['size'][1]}, step {sc['step']}{cam}, CPU, 2 threads; "
+            "the techniques as in the bonsai table (GLP shadows: light toward "
+            f"({S.LIGHT}), no ambient). Precomputation and frame as there; no reference (its Monte Carlo "
+            "render per volume is over the suite's budget).")
+    cmds = "\n".join(f"    {r['cmd']}" for r in data["rows"])
+    return "\n".join([head, "", M.table(["volume", "file", "dims, type", "technique", "precomputation",
+                                          "frame best / median", "peak memory"], rows),
+                      "", "<details><summary>commands</summary>", "", cmds, "", "</details>"])
+
+
 def vtk_block(data):
     raw = data["raw"]
     out = []
@@ -240,26 +274,19 @@ def vtk_glp_block(data):
 
 def gallery_block(results):
     cells = []
-    for g in GALLERY_KEYS:
-        data = results["groups"].get(g)
-        if not data:
+    for _, label, k, h in gallery_items(results):
+        if not h.get("gallery"):
             continue
-        rows = {r["key"]: r for r in data["rows"]}
-        for k in GALLERY_KEYS[g]:
-            if k.startswith("ref:"):
-                ref = data["references"].get(k[4:])
-                if ref and ref.get("gallery"):
-                    what = f"{ref['spp']} spp" if k == "ref:ambient" else "exact shadows"
-                    cells.append((ref["gallery"], f"{data['scene']}: the {k[4:]} reference ({what}, "
-                                                  f"{M.fmt_s(ref['render_ms'])}{', cached' if ref.get('cached') else ''})"))
-                continue
-            r = rows.get(k)
-            if r and r.get("gallery"):
-                err = f", {_psnr(r)} / SSIM {r['ssim']:.3f} vs the {r['reference']} reference" if r.get("psnr_db") else ""
-                cells.append((r["gallery"], f"{data['scene']}: {r['label']} ({M.fmt_s(r['precompute_ms'])} + "
-                                            f"{M.fmt_s(r['frame_min_ms'])}{err})"))
-    lines = ["Each technique on the same view, rendered by the suite's techniques and head groups (commands in the "
-             "techniques table's details, results.json).", "", "| | | | |", "|---|---|---|---|"]
+        if k.startswith("ref:"):
+            what = f"{h['spp']} spp" if k == "ref:ambient" else "exact shadows"
+            cells.append((h["gallery"], f"{label}: the {k[4:]} reference ({what}, "
+                                        f"{M.fmt_s(h['render_ms'])}{', cached' if h.get('cached') else ''})"))
+        else:
+            err = f", {_psnr(h)} / SSIM {h['ssim']:.3f} vs the {h['reference']} reference" if h.get("psnr_db") else ""
+            cells.append((h["gallery"], f"{label}: {h['label']} ({M.fmt_s(h['precompute_ms'])} + "
+                                        f"{M.fmt_s(h['frame_min_ms'])}{err})"))
+    lines = ["Each technique on the same view, rendered by the suite's techniques, head and data groups (commands in "
+             "the tables' details, results.json).", "", "| | | | |", "|---|---|---|---|"]
     for i in range(0, len(cells), 4):
         chunk = cells[i:i + 4] + [("", "")] * (4 - len(cells[i:i + 4]))
         lines.append("| " + " | ".join(f"![{os.path.basename(p)}]({p})" if p else "" for p, c in chunk) + " |")
@@ -288,7 +315,9 @@ def publish(results, su, plots, write_md, md_path):
         blocks.append(("vtk", vtk_block(g["vtk"]), "## Foundation: the CPU ray caster against VTK"))
     if "vtk-glp" in g:
         blocks.append(("vtk-glp", vtk_glp_block(g["vtk-glp"]), "### Against VTK's volumetric shadows"))
-    if "techniques" in g or "head" in g:
+    if "data" in g:
+        blocks.append(("suite-data", data_block(g["data"]), DATA))
+    if any(k in g for k in GALLERY_KEYS):
         blocks.append(("gallery", gallery_block(results), "## Gallery"))
     with open(md_path) as f:
         text = f.read()

@@ -44,6 +44,23 @@ def builtin_scene(name, n, size, preset=None):
 BONSAI_TF = os.path.join(HERE, "tf", "bonsai.json")
 
 
+# The classic volumes beside bonsai and CT_pitch (../shared/data/SOURCES.md), each with the τ the
+# CLI picks without --tf (the `auto` preset, from the histogram): (name, label, file, camera, small).
+CLASSIC = [
+    ("engine", "engine (CT)", os.path.join("ct", "engine.nii.gz"), (30.0, 20.0), False),
+    ("heptane", "heptane (simulation)", os.path.join("sim", "heptane.nii.gz"), (30.0, 20.0), False),
+    ("headsq", "CT head (headsq, quarter)", os.path.join("ct", "headsq_quarter.nhdr"), (210.0, 20.0), True),
+    ("mr-head", "MRI head (HeadMRVolume)", os.path.join("mri", "HeadMRVolume.mhd"), (30.0, 20.0), True),
+]
+# What the data group runs on each: keys of technique_rows (no reference: the budget).
+DATA_KEYS = ["phong", "lao-k16-half", "glp-shadow-l16-half"]
+
+
+def classic_scenes(size, small_only=False):
+    return [file_scene(name, label, rel, size, camera=cam) for name, label, rel, cam, small in CLASSIC
+            if small or not small_only]
+
+
 def technique_rows(quick):
     """(key, label, family, args, reference kind, parameters). Reference kinds: "ambient"
     (I_amb only, headlight: what LAO and DAO approximate), "shadow" (I_bias + exact shadows of
@@ -96,6 +113,7 @@ def config(quick):
             "volumes": [24, 32, 48], "volume_image": (64, 64), "volume_big": 32, "volume_all": 32,
             "images": [48, 96], "image_scene": builtin_scene("ao-scene", 32, (0, 0)),
             "vtk": {"volume": os.path.join(DATA, "sim", "fuel.nii.gz"), "size": "96x96", "rounds": 1, "frames": 1},
+            "data": classic_scenes((96, 96), small_only=True),
         }
     return {
         # The reference at 512²: bonsai 64 spp took 8.6 min (+ 2.3 min for the 16-spp noise check,
@@ -111,6 +129,7 @@ def config(quick):
         "images": [256, 512, 1024],
         "image_scene": file_scene("bonsai", "bonsai 256³ (CT)", os.path.join("ct", "bonsai.nii.gz"), (0, 0), BONSAI_TF),
         "vtk": {"volume": os.path.join(DATA, "ct", "bonsai.nii.gz"), "size": "512x512", "rounds": 2, "frames": 4},
+        "data": classic_scenes((512, 512)),
     }
 
 

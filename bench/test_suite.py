@@ -100,5 +100,32 @@ class Table(unittest.TestCase):
         self.assertEqual(table(["a", "b"], [[1, None]]), "| a | b |\n|---|---|\n| 1 | — |")
 
 
+def _row(scene, key, label=None):
+    return {"key": key, "label": label or key, "scene": {"name": scene, "label": scene.upper(), "data": f"x/{scene}.nii",
+                                                        "dims": [4, 5, 6], "type": "u8", "size": [8, 8], "step": 0.5,
+                                                        "tf": "auto", "camera": {"azimuth": 30, "elevation": 20}},
+            "precompute_ms": 1500.0, "frame_min_ms": 20.0, "frame_median_ms": 30.0, "peak_rss_mib": 12.4, "cmd": "c"}
+
+
+class Report(unittest.TestCase):
+    def test_gallery_items_cover_every_scene_of_a_group(self):
+        import suite_report as R
+        keys = R.GALLERY_KEYS["data"]
+        rows = [_row(sc, k) for sc in ("a", "b") for k in keys + ["phong"]]
+        res = {"groups": {"data": {"rows": rows},
+                          "head": {"scene": "H", "rows": [_row("h", "phong")], "references": {"ambient": {"spp": 4}}}}}
+        got = [(name, label, k) for name, label, k, _ in R.gallery_items(res)]
+        self.assertEqual(got, [("h", "H", "phong"), ("h", "H", "ref:ambient")]
+                         + [(sc, sc.upper(), k) for sc in ("a", "b") for k in keys])
+
+    def test_data_block_names_each_volume_once(self):
+        import suite_report as R
+        out = R.data_block({"rows": [_row("a", "phong"), _row("a", "lao"), _row("b", "phong")]})
+        self.assertEqual(out.count("| A | `x/a.nii` | 4×5×6 u8 | phong |"), 1)
+        self.assertIn("|  |  |  | lao | 1.50 s | 20 ms / 30 ms | 12 MiB |", out)
+        self.assertIn("| B | `x/b.nii` |", out)
+        self.assertIn("camera azimuth 30°, elevation 20°", out)
+
+
 if __name__ == "__main__":
     unittest.main()
