@@ -46,6 +46,9 @@ BONSAI_TF = os.path.join(HERE, "tf", "bonsai.json")
 
 # The classic volumes beside bonsai and CT_pitch (../shared/data/SOURCES.md), each with the τ the
 # CLI picks without --tf (the `auto` preset, from the histogram): (name, label, file, camera, small).
+# headsq's header has no orientation and its slices run from the top of the head down (VTK's
+# Medical1 example looks at it with view-up (0, 0, −1)), so it shows upside down; azimuth 210
+# shows the face three-quarters.
 CLASSIC = [
     ("engine", "engine (CT)", os.path.join("ct", "engine.nii.gz"), (30.0, 20.0), False),
     ("heptane", "heptane (simulation)", os.path.join("sim", "heptane.nii.gz"), (30.0, 20.0), False),
