@@ -314,3 +314,20 @@ fn render_typed<T: Voxel>(
     let stats = RenderStats { rays: (w * h) as u64, samples: samples.into_inner() };
     Ok((Image { width: w, height: h, pixels, depth }, stats))
 }
+
+/// `n` zeros whose memory pages are already written. A sum that is read before its first write
+/// (`+=` into `vec![0.0; n]`) maps the shared zero page on the read and faults again on the
+/// write, and that second fault flushes the TLB of every core the process runs on: measured, a
+/// fifth of the GLP scattering's time and more in a one-shot `lumivol render`. Writing one
+/// element per page first (through `black_box`, so that the store is not dropped as redundant
+/// on zeroed memory) makes each page one ordinary fault.
+pub(crate) fn zeroed_sum<T: Copy + Default>(n: usize) -> Vec<T> {
+    let mut v = vec![T::default(); n];
+    let per_page = (4096 / std::mem::size_of::<T>().max(1)).max(1);
+    for chunk in v.chunks_mut(per_page) {
+        if let Some(x) = chunk.first_mut() {
+            *x = std::hint::black_box(T::default());
+        }
+    }
+    v
+}

@@ -74,7 +74,7 @@ fn compute_typed<T: Key>(
     let dirs = directions(params.directions);
     let (dims, geometry) = (volume.dims(), &volume.geometry);
     let invert = volume.rescale.slope < 0.0;
-    let mut sum = vec![0f32; volume.voxel_count()];
+    let mut sum = crate::zeroed_sum::<f32>(volume.voxel_count());
     // The directions with dominant axis x sweep a copy with x and y exchanged (y fastest): the
     // same digital lines, but their rows are then runs along the fastest axis (step 2).
     let swapped_dims = [dims[1], dims[0], dims[2]];
@@ -97,7 +97,7 @@ fn compute_typed<T: Key>(
         match alt {
             Some(alt) => {
                 let (copy, alt_sum) =
-                    swapped.get_or_insert_with(|| (transpose_xy(data, dims), vec![0f32; data.len()]));
+                    swapped.get_or_insert_with(|| (transpose_xy(data, dims), crate::zeroed_sum::<f32>(data.len())));
                 alt.run_pair(copy, invert, &tables, &Shared::new(alt_sum));
             }
             None => frame.run_pair(data, invert, &tables, &Shared::new(&mut sum)),

@@ -128,7 +128,7 @@ fn run<T: Voxel>(
     coarsen: usize,
     progress: &dyn Progress,
 ) -> Result<IllumVolume> {
-    let mut rgb = vec![0f32; 3 * grids.light_voxels()];
+    let mut rgb = crate::zeroed_sum::<f32>(3 * grids.light_voxels());
     for light in lights {
         let t_lp = direct::local_integration(medium, grids, light, params, progress)?;
         direct::direct_light(&t_lp, grids, light, &mut rgb, progress)?;

@@ -120,7 +120,7 @@ fn window_sums<T: Voxel>(
         .into_par_iter()
         .map(|(x_plane, g)| {
             let layout = if x_plane { &transposed } else { &natural };
-            let mut acc = vec![0f32; direct.len()];
+            let mut acc = crate::zeroed_sum::<f32>(direct.len());
             for sw in of(x_plane).skip(g).step_by(GROUPS) {
                 if progress.cancelled() {
                     return Err(CoreError::Cancelled);
@@ -132,11 +132,11 @@ fn window_sums<T: Voxel>(
             Ok((x_plane, acc))
         })
         .collect();
-    let mut acc = vec![0f32; direct.len()];
+    let mut acc = crate::zeroed_sum::<f32>(direct.len());
     let mut acc_y: Option<Vec<f32>> = None;
     for s in sums {
         let (x_plane, v) = s?;
-        let into = if x_plane { acc_y.get_or_insert_with(|| vec![0f32; direct.len()]) } else { &mut acc };
+        let into = if x_plane { acc_y.get_or_insert_with(|| crate::zeroed_sum::<f32>(direct.len())) } else { &mut acc };
         into.par_iter_mut().zip(&v).for_each(|(a, x)| *a += x);
     }
     if let Some(y) = acc_y {
