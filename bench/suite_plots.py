@@ -22,8 +22,9 @@ def _save(fig, path):
 
 def error_time(data, path):
     """PSNR against the reference over precomputation + one camera-only frame."""
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.8), sharey=False)
-    for ax, ref in zip(axes, ("ambient", "shadow")):
+    refs = [k for k in ("ambient", "shadow", "global") if any(r.get("reference") == k for r in data["rows"])]
+    fig, axes = plt.subplots(1, max(len(refs), 1), figsize=(4.5 * max(len(refs), 1), 3.8), sharey=False, squeeze=False)
+    for ax, ref in zip(axes[0], refs):
         placed = []
         for r in data["rows"]:
             if r.get("reference") != ref or not isinstance(r.get("psnr_db"), (int, float)):

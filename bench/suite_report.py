@@ -10,7 +10,7 @@ ROOT = S.ROOT
 SUITE = "## The benchmark suite"
 DATA = "### The classic volumes"
 GALLERY_KEYS = {
-    "techniques": ["none", "phong", "lao-k16-half", "dao", "vicinity", "glp", "ref:ambient", "ref:shadow"],
+    "techniques": ["none", "phong", "lao-k16-half", "dao", "vicinity", "glp", "ref:ambient", "ref:shadow", "ref:global"],
     "head": ["phong", "lao-k16-half", "glp", "ref:ambient"],
     "data": ["lao-k16-half", "glp-shadow-l16-half"],
 }
@@ -116,8 +116,13 @@ def techniques_block(data):
                      f"sampling, {M.fmt_s(sh['render_ms'])}{' when it was computed (cached since)' if sh.get('cached') else ''}. The GLP shadow rows "
                      "render the same transport (`--glp-no-ambient`, I_0 = 1/k_d: c·(k_a + k_d·I_0·L)), so their error "
                      "is the light volume's; Phong with the same light shows what local lighting misses.")
-    notes.append("- No reference: vicinity shading (an isosurface; the reference composites DVR) and GLP global + "
-                 "ambient (k_a·I_a + k_d·L weighs the ambient term by 0.2, the reference does not).")
+    gl = refs.get("global")
+    if gl:
+        notes.append(f"- *global* reference: c·(0.2·I_amb + T(x → light)), the ambient integral above weighted by "
+                     f"k_a = 0.2 (`--ref-ambient-weight 0.2`) plus exact shadows toward ({S.LIGHT}), {gl['spp']} spp, "
+                     f"{M.fmt_s(gl['render_ms'])}{' when it was computed (cached since)' if gl.get('cached') else ''}. "
+                     "GLP global + ambient with I_0 = 1/k_d renders the same transport: c·(k_a·I_a + k_d·I_0·L).")
+    notes.append("- No reference: vicinity shading (an isosurface; the reference composites DVR).")
     cmds = "\n".join(f"    {r['cmd']}" for r in data["rows"])
     refcmds = "\n".join(f"    {v['cmd']}" for v in refs.values())
     return "\n".join([head, "", t, "", *notes, "", "<details><summary>commands</summary>", "", refcmds, cmds, "",
@@ -278,7 +283,7 @@ def gallery_block(results):
         if not h.get("gallery"):
             continue
         if k.startswith("ref:"):
-            what = f"{h['spp']} spp" if k == "ref:ambient" else "exact shadows"
+            what = "exact shadows" if k == "ref:shadow" else f"{h['spp']} spp"
             cells.append((h["gallery"], f"{label}: the {k[4:]} reference ({what}, "
                                         f"{M.fmt_s(h['render_ms'])}{', cached' if h.get('cached') else ''})"))
         else:

@@ -67,7 +67,8 @@ def classic_scenes(size, small_only=False):
 def technique_rows(quick):
     """(key, label, family, args, reference kind, parameters). Reference kinds: "ambient"
     (I_amb only, headlight: what LAO and DAO approximate), "shadow" (I_bias + exact shadows of
-    LIGHT: what the light volume approximates), None (no matching reference)."""
+    LIGHT: what the light volume approximates), "global" (0.2·I_amb + exact shadows: global + ambient),
+    None (no matching reference)."""
     lao_dirs = [4, 16] if quick else [4, 16, 64]
     rows = [
         ("none", "none (τ colour)", "none", ["--shading", "none"], "ambient", {}),
@@ -92,8 +93,9 @@ def technique_rows(quick):
                      ["--shading", "glp", "--glp-no-ambient", "--glp-light", GLP_SHADOW_LIGHT,
                       "--glp-segment", str(seg), "--glp-samples", str(seg), "--glp-resolution", res], "shadow",
                      {"L": seg, "M": seg, "resolution": res, "I_a": 1, "I_0": round(1 / 0.7, 6), "light": LIGHT}))
-    rows.append(("glp", "GLP global + ambient", "GLP", ["--shading", "glp", "--glp-light", "dir:" + LIGHT], None,
-                 {"L": 16, "M": 16, "resolution": "half", "LAO": "K = 16, R = 16, half", "light": LIGHT}))
+    rows.append(("glp", "GLP global + ambient", "GLP", ["--shading", "glp", "--glp-light", GLP_SHADOW_LIGHT], "global",
+                 {"L": 16, "M": 16, "resolution": "half", "LAO": "K = 16, R = 16, half", "light": LIGHT,
+                  "I_0": round(1 / 0.7, 6)}))
     return rows
 
 
@@ -102,6 +104,11 @@ REFERENCES = {
                 {"R": 16, "a": 1, "bias": 0, "emission": True, "light": "none (ambient only)"}),
     "shadow": (["--light", LIGHT, "--lao-radius", "0", "--lao-offset", "0", "--lao-bias", "0.2"],
                {"R": 0, "bias": 0.2, "light": LIGHT, "note": "deterministic: exact shadow rays, no sampling"}),
+    # Global + ambient renders c·(k_a·I_a + k_d·L); with I_0 = 1/k_d that is c·(0.2·I_a + T), and
+    # the reference with ambient weight k_a integrates the same: c·(0.2·I_amb + T).
+    "global": (["--light", LIGHT, "--lao-radius", "16", "--lao-offset", "1", "--lao-bias", "0",
+                "--ref-ambient-weight", "0.2"],
+               {"R": 16, "a": 1, "bias": 0, "emission": True, "ambient_weight": 0.2, "light": LIGHT}),
 }
 
 

@@ -228,9 +228,18 @@ pub struct RenderArgs {
     /// Monte Carlo samples per view sample for --shading reference.
     #[arg(long, default_value_t = 16)]
     pub spp: u32,
+    /// --shading reference: refine progressively in this many passes of --spp samples each
+    /// (independent seeds, averaged), writing the picture so far after every pass.
+    #[arg(long, default_value_t = 1, value_name = "P")]
+    pub passes: u32,
     /// Seed of --shading reference's random numbers.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// --shading reference: the weight w of its ambient term, L = c·(w·I_amb + Σ I_0·T); 0.2
+    /// (the material's k_a) matches what --shading glp computes with a light of intensity
+    /// 1/0.7 (k_d).
+    #[arg(long, default_value_t = 1.0, value_name = "W")]
+    pub ref_ambient_weight: f64,
     /// The renderer: auto, cpu or gpu.
     #[arg(long, value_enum, default_value = "auto")]
     pub backend: BackendArg,

@@ -243,13 +243,32 @@ fn render_reference(
         bias: a.lao.lao_bias,
         emission: !a.lao.no_emission,
         lights,
+        ambient_weight: a.ref_ambient_weight,
         ..ReferenceParams::default()
     };
     let lut = TfLut::for_volume(tf, vol)?;
     let t = Instant::now();
-    let image = lumivol_cpu::reference::render(vol, &lut, camera, params, &rp, &crate::progress::Bar::new())?;
+    // Progressive: after every pass the picture so far (k·spp samples) replaces the file.
+    let mut written = Ok(());
+    let bar = crate::progress::Bar::new();
+    let image = lumivol_cpu::reference::render_progressive(
+        vol,
+        &lut,
+        camera,
+        params,
+        &rp,
+        a.passes,
+        &bar,
+        |k, img| {
+            written = write_png(&a.out, img);
+            if k < a.passes && written.is_ok() && !a.timings {
+                eprintln!("pass {k}/{}: {} at {} spp", a.passes, a.out.display(), k * a.spp);
+            }
+            written.is_ok()
+        },
+    )?;
+    written?;
     let render_ms = t.elapsed().as_secs_f64() * 1e3;
-    write_png(&a.out, &image)?;
     if a.timings {
         let line = serde_json::json!({
             "input": vol.name,
@@ -257,14 +276,15 @@ fn render_reference(
             "renderer": "reference (cpu, Monte Carlo)",
             "size": [params.width, params.height],
             "step": params.step,
-            "spp": a.spp,
+            "spp": a.spp * a.passes,
+            "passes": a.passes,
             "load_ms": load_ms,
             "render_ms": [render_ms],
             "peak_rss_mib": peak_rss_mib(),
         });
         println!("{line}");
     } else {
-        eprintln!("wrote {} (reference, {} spp, {render_ms:.0} ms)", a.out.display(), a.spp);
+        eprintln!("wrote {} (reference, {} spp, {render_ms:.0} ms)", a.out.display(), a.spp * a.passes);
     }
     Ok(())
 }

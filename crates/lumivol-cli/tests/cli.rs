@@ -517,6 +517,43 @@ fn reference_shading_renders_and_says_what_it_is() {
     let v: serde_json::Value = serde_json::from_str(text(&o.stdout).trim().lines().last().unwrap()).unwrap();
     assert!(v["renderer"].as_str().unwrap().starts_with("reference"));
     assert_eq!(v["spp"], 2);
+    // Progressive: 3 passes of 2 samples are 6 per view sample, and the file holds the last.
+    let args = [
+        "render",
+        "--builtin",
+        "ao-scene",
+        "--builtin-size",
+        "24",
+        "--size",
+        "24x24",
+        "--shading",
+        "reference",
+    ];
+    let o = lumivol(
+        &[
+            &args[..],
+            &[
+                "--spp",
+                "2",
+                "--passes",
+                "3",
+                "--lao-radius",
+                "4",
+                "--timings",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+        ]
+        .concat(),
+    );
+    assert_success(&o, "progressive reference render");
+    let v: serde_json::Value = serde_json::from_str(text(&o.stdout).trim().lines().last().unwrap()).unwrap();
+    assert_eq!((v["spp"].as_u64(), v["passes"].as_u64()), (Some(6), Some(3)));
+    assert!(out.exists());
+    assert_clean_error(
+        &lumivol(&[&args[..], &["--passes", "0", "--out", out.to_str().unwrap()]].concat()),
+        "passes 0",
+    );
     assert_clean_error(
         &lumivol(&[
             "render",

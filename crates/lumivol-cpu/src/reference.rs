@@ -7,7 +7,7 @@
 //! colour of a sample is its τ colour times the light that reaches it:
 //!
 //! ```text
-//! L(x) = c(x) · ( I_amb(x) + Σ_lights I_0 · T(x → light) )
+//! L(x) = c(x) · ( w · I_amb(x) + Σ_lights I_0 · T(x → light) )
 //! I_amb(x) = I_bias + (1/4π) ∫_{S²} ∫_a^{R_Ω} (1 + c_E(s)) / (R_Ω − a) · T(x + a·ω → x + s·ω) ds dω
 //! T(p → q) = exp(−∫_p^q σ(u) du),   σ = −ln(1 − α_ref) per reference length
 //! ```
@@ -50,6 +50,9 @@ pub struct ReferenceParams {
     pub lights: [Option<(DVec3, f64)>; 2],
     /// Step of the transmittance quadrature, in reference lengths.
     pub quad_step: f64,
+    /// `w`, the weight of the ambient term (1): "global + ambient" shading weighs its ambient
+    /// light by the material's `k_a`, which this matches.
+    pub ambient_weight: f64,
 }
 
 impl Default for ReferenceParams {
@@ -63,6 +66,7 @@ impl Default for ReferenceParams {
             emission: true,
             lights: [None, None],
             quad_step: 0.25,
+            ambient_weight: 1.0,
         }
     }
 }
@@ -182,6 +186,12 @@ pub fn render(
 ) -> Result<Image> {
     params.validate()?;
     let finite = rp.quad_step.is_finite() && rp.radius.is_finite() && rp.offset.is_finite();
+    if !(rp.ambient_weight.is_finite() && rp.ambient_weight >= 0.0) {
+        return Err(CoreError::InvalidParameter(format!(
+            "reference: ambient weight {} must be finite and ≥ 0",
+            rp.ambient_weight
+        )));
+    }
     if rp.spp == 0
         || !finite
         || rp.quad_step <= 0.0
@@ -195,6 +205,45 @@ pub fn render(
         )));
     }
     with_voxels!(vol.data(), v => render_typed(v, vol, lut, camera, params, rp, progress))
+}
+
+/// Progressive refinement of [`render`]: `passes` independent estimates of `rp.spp` samples
+/// each (seeds `rp.seed`, `rp.seed + 1`, …), averaged as they come. The picture is linear in
+/// the incident light and a pass's opacity does not depend on its samples, so after `k` passes
+/// the running mean is an estimate at `k·spp` samples per view sample, its error falling like
+/// `1/√(k·spp)`. `on_pass(k, &mean)` sees the mean after every pass (to show or save it) and
+/// returns whether to go on; cancellation is checked within passes. Returns the last mean.
+/// Errors: those of [`render`], and `passes = 0`.
+#[allow(clippy::too_many_arguments)]
+pub fn render_progressive(
+    vol: &Volume,
+    lut: &TfLut,
+    camera: &Camera,
+    params: &RenderParams,
+    rp: &ReferenceParams,
+    passes: u32,
+    progress: &dyn Progress,
+    mut on_pass: impl FnMut(u32, &Image) -> bool,
+) -> Result<Image> {
+    if passes == 0 {
+        return Err(CoreError::InvalidParameter("reference: passes must be ≥ 1".into()));
+    }
+    let mut sum: Option<(Image, Vec<[f64; 4]>)> = None;
+    for k in 1..=passes {
+        let pass = ReferenceParams { seed: rp.seed.wrapping_add(u64::from(k - 1)), ..*rp };
+        let img = render(vol, lut, camera, params, &pass, progress)?;
+        let (mean, acc) = sum.get_or_insert_with(|| (img.clone(), vec![[0.0; 4]; img.pixels.len()]));
+        for ((a, p), m) in acc.iter_mut().zip(&img.pixels).zip(mean.pixels.iter_mut()) {
+            for c in 0..4 {
+                a[c] += p[c] as f64;
+                m[c] = (a[c] / k as f64) as f32;
+            }
+        }
+        if !on_pass(k, mean) {
+            break;
+        }
+    }
+    sum.map(|(mean, _)| mean).ok_or_else(|| CoreError::InvalidParameter("reference: no pass ran".into()))
 }
 
 fn render_typed<T: Voxel>(
@@ -317,7 +366,7 @@ fn trace<T: Voxel>(
     (acc, depth)
 }
 
-/// The Monte Carlo estimate of `I_amb(x) + Σ I_0·T(x → light)`.
+/// The Monte Carlo estimate of `w·I_amb(x) + Σ I_0·T(x → light)`.
 fn incident<T: Voxel>(m: &Medium<T>, x: DVec3, rp: &ReferenceParams, rng: &mut Rng) -> f64 {
     let h = rp.quad_step;
     let mut total = 0.0;
@@ -339,9 +388,9 @@ fn incident<T: Voxel>(m: &Medium<T>, x: DVec3, rp: &ReferenceParams, rng: &mut R
             };
             sum += (1.0 + emit) * m.transmittance(x, omega, rp.offset, s, h, true);
         }
-        total += rp.bias + sum / rp.spp as f64;
+        total += rp.ambient_weight * (rp.bias + sum / rp.spp as f64);
     } else {
-        total += rp.bias;
+        total += rp.ambient_weight * rp.bias;
     }
     total
 }

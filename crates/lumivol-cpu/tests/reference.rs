@@ -149,3 +149,116 @@ fn an_empty_volume_is_the_background_and_seeds_make_it_deterministic() {
         render(&m, &lut, &side_camera(), &params(), &ReferenceParams { spp: 0, ..rp }, &NoProgress).is_err()
     );
 }
+
+/// The ambient weight `w` scales the ambient term alone: with ambient light and a shadowed
+/// directional light, `render(w) − render(0)` is `w·(render(1) − render(0))` (the picture is
+/// linear in the incident light, and the same seed draws the same samples). Tolerance 1e-6
+/// (f32 pixels). A negative or NaN weight is an error.
+#[test]
+fn ambient_weight_scales_the_ambient_term_alone() {
+    let (v, lut) = medium();
+    let at = |w: f64| {
+        let rp = ReferenceParams {
+            spp: 4,
+            radius: 6.0,
+            offset: 1.0,
+            emission: false,
+            lights: [Some((DVec3::Z, 0.7)), None],
+            ambient_weight: w,
+            ..Default::default()
+        };
+        render(&v, &lut, &side_camera(), &params(), &rp, &NoProgress).unwrap()
+    };
+    let (none, one, fifth) = (at(0.0), at(1.0), at(0.2));
+    let mut lit = 0;
+    for ((n, o), f) in none.pixels.iter().zip(&one.pixels).zip(&fifth.pixels) {
+        let want = n[0] + 0.2 * (o[0] - n[0]);
+        assert!((f[0] - want).abs() < 1e-6, "{} vs {want}", f[0]);
+        lit += usize::from(o[0] - n[0] > 1e-3);
+    }
+    assert!(lit > 20, "the ambient term shows in {lit} pixels only");
+    for bad in [-0.1, f64::NAN] {
+        let rp = ReferenceParams { ambient_weight: bad, ..Default::default() };
+        assert!(render(&v, &lut, &side_camera(), &params(), &rp, &NoProgress).is_err());
+    }
+}
+
+/// Progressive refinement: after k passes of s samples the running mean is the average of the
+/// k single-seed pictures (tolerance 1e-6, f32 means of f64 sums), its error against the closed
+/// form falls as the passes add up (16 passes of 4 against 1: about 4× smaller, at least 2.5×),
+/// `on_pass` sees every pass and can stop early, and 0 passes is an error.
+#[test]
+fn progressive_passes_average_to_more_samples() {
+    let (v, lut) = medium();
+    let want = ambient_closed_form(8.0, 1.0);
+    let rp =
+        ReferenceParams { spp: 4, radius: 8.0, offset: 1.0, emission: false, seed: 11, ..Default::default() };
+    let rmse = |img: &lumivol_core::render::Image| {
+        let se: f64 = img.pixels.iter().map(|p| (p[0] as f64 - want).powi(2)).sum();
+        (se / img.pixels.len() as f64).sqrt()
+    };
+    let single = |seed| {
+        render(&v, &lut, &side_camera(), &params(), &ReferenceParams { seed, ..rp }, &NoProgress).unwrap()
+    };
+    let mut seen = vec![];
+    let mean = lumivol_cpu::reference::render_progressive(
+        &v,
+        &lut,
+        &side_camera(),
+        &params(),
+        &rp,
+        3,
+        &NoProgress,
+        |k, m| {
+            seen.push((k, rmse(m)));
+            true
+        },
+    )
+    .unwrap();
+    assert_eq!(seen.iter().map(|s| s.0).collect::<Vec<_>>(), vec![1, 2, 3]);
+    let (a, b, c) = (single(11), single(12), single(13));
+    for (i, m) in mean.pixels.iter().enumerate() {
+        let avg = (a.pixels[i][0] + b.pixels[i][0] + c.pixels[i][0]) / 3.0;
+        assert!((m[0] - avg).abs() < 1e-6, "pixel {i}: {} vs {avg}", m[0]);
+    }
+    let sixteen = lumivol_cpu::reference::render_progressive(
+        &v,
+        &lut,
+        &side_camera(),
+        &params(),
+        &rp,
+        16,
+        &NoProgress,
+        |_, _| true,
+    )
+    .unwrap();
+    let (e1, e16) = (rmse(&a), rmse(&sixteen));
+    assert!(e1 / e16 > 2.5, "16 passes: error {e16:.2e} against one pass's {e1:.2e}");
+    let mut n = 0;
+    lumivol_cpu::reference::render_progressive(
+        &v,
+        &lut,
+        &side_camera(),
+        &params(),
+        &rp,
+        5,
+        &NoProgress,
+        |k, _| {
+            n = k;
+            k < 2
+        },
+    )
+    .unwrap();
+    assert_eq!(n, 2, "on_pass returning false stops the refinement");
+    assert!(lumivol_cpu::reference::render_progressive(
+        &v,
+        &lut,
+        &side_camera(),
+        &params(),
+        &rp,
+        0,
+        &NoProgress,
+        |_, _| true
+    )
+    .is_err());
+}

@@ -96,8 +96,8 @@ fn compute_typed<T: Key>(
         };
         match alt {
             Some(alt) => {
-                let (copy, alt_sum) =
-                    swapped.get_or_insert_with(|| (transpose_xy(data, dims), crate::zeroed_sum::<f32>(data.len())));
+                let (copy, alt_sum) = swapped
+                    .get_or_insert_with(|| (transpose_xy(data, dims), crate::zeroed_sum::<f32>(data.len())));
                 alt.run_pair(copy, invert, &tables, &Shared::new(alt_sum));
             }
             None => frame.run_pair(data, invert, &tables, &Shared::new(&mut sum)),

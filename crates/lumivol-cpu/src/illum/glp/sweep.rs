@@ -136,7 +136,11 @@ fn window_sums<T: Voxel>(
     let mut acc_y: Option<Vec<f32>> = None;
     for s in sums {
         let (x_plane, v) = s?;
-        let into = if x_plane { acc_y.get_or_insert_with(|| crate::zeroed_sum::<f32>(direct.len())) } else { &mut acc };
+        let into = if x_plane {
+            acc_y.get_or_insert_with(|| crate::zeroed_sum::<f32>(direct.len()))
+        } else {
+            &mut acc
+        };
         into.par_iter_mut().zip(&v).for_each(|(a, x)| *a += x);
     }
     if let Some(y) = acc_y {
