@@ -251,22 +251,14 @@ fn render_reference(
     // Progressive: after every pass the picture so far (k·spp samples) replaces the file.
     let mut written = Ok(());
     let bar = crate::progress::Bar::new();
-    let image = lumivol_cpu::reference::render_progressive(
-        vol,
-        &lut,
-        camera,
-        params,
-        &rp,
-        a.passes,
-        &bar,
-        |k, img| {
-            written = write_png(&a.out, img);
-            if k < a.passes && written.is_ok() && !a.timings {
-                eprintln!("pass {k}/{}: {} at {} spp", a.passes, a.out.display(), k * a.spp);
-            }
-            written.is_ok()
-        },
-    )?;
+    // The file already holds the last pass's picture (`on_pass` wrote it).
+    lumivol_cpu::reference::render_progressive(vol, &lut, camera, params, &rp, a.passes, &bar, |k, img| {
+        written = write_png(&a.out, img);
+        if k < a.passes && written.is_ok() && !a.timings {
+            eprintln!("pass {k}/{}: {} at {} spp", a.passes, a.out.display(), k * a.spp);
+        }
+        written.is_ok()
+    })?;
     written?;
     let render_ms = t.elapsed().as_secs_f64() * 1e3;
     if a.timings {
