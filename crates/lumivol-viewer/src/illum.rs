@@ -16,6 +16,7 @@
 use crate::job::{Finished, Job, Work};
 use crate::refine::{Refiner, Update};
 use crate::state::{DaoKey, DaoTfKey, GlpKey, LaoKey, ViewerState};
+use lumivol_core::grid::BrickGrid;
 use lumivol_core::illum::IllumVolume;
 use lumivol_core::progress::Progress;
 use lumivol_core::scene::Technique;
@@ -23,7 +24,7 @@ use lumivol_core::tf::TfLut;
 use lumivol_core::{Result, Volume};
 use lumivol_cpu::illum::dao::DaoPrecomp;
 use std::path::PathBuf;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, Weak};
 use std::time::{Duration, Instant};
 
 /// Where the DAO preprocessing is cached.
@@ -93,8 +94,29 @@ pub struct Illumination {
     dao_tf: Job<DaoTfKey, IllumVolume>,
     dao_tf_last: Option<Finished<DaoTfKey, IllumVolume>>,
     dao_cache: DaoCache,
+    /// The brick grid of the volume the GLP pass last ran on (it depends on the data only),
+    /// kept across light and τ changes.
+    grid: GridCache,
     shown: Option<Shown>,
     warning: Option<String>,
+}
+
+/// A volume's brick grid, built once per volume by the first GLP job that needs it. The volume
+/// is held weakly and compared by address: its allocation lives while the weak reference does,
+/// so the address cannot be taken by another volume.
+type GridCache = Arc<Mutex<Option<(Weak<Volume>, Arc<BrickGrid>)>>>;
+
+/// The brick grid of `v` from `cache`, or built (and kept) when the cache holds another's.
+fn grid_of(cache: &GridCache, v: &Arc<Volume>) -> Arc<BrickGrid> {
+    let mut held = cache.lock().unwrap_or_else(|e| e.into_inner());
+    match &*held {
+        Some((w, g)) if Weak::ptr_eq(w, &Arc::downgrade(v)) => g.clone(),
+        _ => {
+            let g = Arc::new(BrickGrid::new(v));
+            *held = Some((Arc::downgrade(v), g.clone()));
+            g
+        }
+    }
 }
 
 impl Illumination {
@@ -118,6 +140,7 @@ impl Illumination {
             dao_tf: Job::new("lumivol-dao-tf", wake),
             dao_tf_last: None,
             dao_cache,
+            grid: GridCache::default(),
             shown: None,
             warning: None,
         }
@@ -158,9 +181,10 @@ impl Illumination {
         // Step 2: the GLP light volume.
         if let Some(k) = state.glp_key().filter(|k| self.glp.key() != Some(k)) {
             let lut = TfLut::for_volume(state.tf(), &volume)?;
-            let (v, p) = (volume.clone(), k.params.clone());
-            let work: Work<IllumVolume> =
-                Box::new(move |pr: &dyn Progress| lumivol_cpu::illum::glp::compute(&v, &lut, &p, pr));
+            let (v, p, cache) = (volume.clone(), k.params.clone(), self.grid.clone());
+            let work: Work<IllumVolume> = Box::new(move |pr: &dyn Progress| {
+                lumivol_cpu::illum::glp::compute_with_grid(&v, &grid_of(&cache, &v), &lut, &p, pr)
+            });
             self.glp.start(k, work)?;
         }
         // Step 3: the DAO preprocessing, then its modulation under τ and β.
@@ -370,5 +394,25 @@ fn dao_precompute(volume: &Volume, key: &DaoKey, cache: &DaoCache, pr: &dyn Prog
         Ok((p, _)) => Ok(p),
         Err(dao::DaoCacheError::Core(e)) => Err(e),
         Err(e) => Err(lumivol_core::CoreError::InvalidParameter(e.to_string())),
+    }
+}
+
+#[cfg(test)]
+mod grid_tests {
+    use super::*;
+
+    /// The same volume gets the kept grid; another volume (even of the same size) its own,
+    /// which replaces it.
+    #[test]
+    fn the_brick_grid_is_kept_per_volume() {
+        let cache = GridCache::default();
+        let a = Arc::new(lumivol_core::phantom::shepp_logan(24).unwrap());
+        let b = Arc::new(lumivol_core::phantom::shepp_logan(24).unwrap());
+        let ga = grid_of(&cache, &a);
+        assert!(Arc::ptr_eq(&ga, &grid_of(&cache, &a)), "the same volume builds its grid once");
+        let gb = grid_of(&cache, &b);
+        assert!(!Arc::ptr_eq(&ga, &gb), "another volume gets its own grid");
+        assert!(Arc::ptr_eq(&gb, &grid_of(&cache, &b)));
+        assert!(!Arc::ptr_eq(&ga, &grid_of(&cache, &a)), "a is rebuilt after b replaced it");
     }
 }
