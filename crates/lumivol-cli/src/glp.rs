@@ -9,7 +9,7 @@ use lumivol_core::illum::glp::{GlpLight, GlpParams, GlpScattering, LightSource};
 use lumivol_core::illum::{IllumVolume, Resolution};
 use lumivol_core::progress::Progress;
 use lumivol_core::tf::TfLut;
-use lumivol_core::{CoreError, TransferFunction, Volume};
+use lumivol_core::{TransferFunction, Volume};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -93,24 +93,12 @@ pub fn compute(
     progress: &dyn Progress,
 ) -> Result<IllumVolume> {
     let lut = TfLut::for_volume(tf, vol)?;
-    let gpu = match backend {
-        BackendArg::Cpu => false,
-        BackendArg::Gpu => true,
-        BackendArg::Auto => matches!(lumivol_gpu::probe(), Ok((_, false))),
-    };
-    if gpu {
-        match lumivol_gpu::illum::glp::compute(vol.clone(), &lut, p, progress) {
-            Ok(v) => return Ok(v),
-            Err(e)
-                if backend == BackendArg::Auto
-                    && !matches!(e, lumivol_gpu::GpuError::Core(CoreError::Cancelled)) =>
-            {
-                eprintln!("warning: the GPU GLP pass failed ({e}); computing it on the CPU");
-            }
-            Err(e) => return Err(e).context("GPU GLP"),
-        }
-    }
-    Ok(lumivol_cpu::illum::glp::compute(vol, &lut, p, progress)?)
+    crate::illum::on_backend(
+        "GLP",
+        backend,
+        || lumivol_gpu::illum::glp::compute(vol.clone(), &lut, p, progress),
+        || lumivol_cpu::illum::glp::compute(vol, &lut, p, progress),
+    )
 }
 
 /// The 4-channel "global + ambient" volume for `--shading glp`: the light volume beside the

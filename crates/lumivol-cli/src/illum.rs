@@ -44,25 +44,42 @@ pub fn compute_lao(
 ) -> Result<IllumVolume> {
     params.validate().context("LAO")?;
     let lut = TfLut::for_volume(tf, vol)?;
-    let gpu = match backend {
+    on_backend(
+        "LAO",
+        backend,
+        || lumivol_gpu::illum::lao::compute(vol.clone(), &lut, params, progress),
+        || lumivol_cpu::illum::lao::compute(vol.clone(), &lut, params, progress),
+    )
+}
+
+/// Runs an illumination pass on the backend a `--*-backend` flag names: `gpu` the GPU pass,
+/// `cpu` the CPU pass, `auto` the GPU pass on a hardware GPU (a software one is slower than the
+/// CPU), falling back to the CPU with a warning when the GPU pass fails (a volume beyond its
+/// buffers, say) unless it was cancelled.
+pub fn on_backend(
+    name: &str,
+    backend: BackendArg,
+    gpu: impl FnOnce() -> std::result::Result<IllumVolume, lumivol_gpu::GpuError>,
+    cpu: impl FnOnce() -> lumivol_core::Result<IllumVolume>,
+) -> Result<IllumVolume> {
+    let on_gpu = match backend {
         BackendArg::Cpu => false,
         BackendArg::Gpu => true,
         BackendArg::Auto => matches!(lumivol_gpu::probe(), Ok((_, false))),
     };
-    if gpu {
-        match lumivol_gpu::illum::lao::compute(vol.clone(), &lut, params, progress) {
+    if on_gpu {
+        match gpu() {
             Ok(v) => return Ok(v),
-            // auto: a GPU that cannot take the volume leaves the pass to the CPU.
             Err(e)
                 if backend == BackendArg::Auto
                     && !matches!(e, lumivol_gpu::GpuError::Core(CoreError::Cancelled)) =>
             {
-                eprintln!("warning: the GPU LAO pass failed ({e}); computing it on the CPU");
+                eprintln!("warning: the GPU {name} pass failed ({e}); computing it on the CPU");
             }
-            Err(e) => return Err(e).context("GPU LAO"),
+            Err(e) => return Err(e).context(format!("GPU {name}")),
         }
     }
-    Ok(lumivol_cpu::illum::lao::compute(vol.clone(), &lut, params, progress)?)
+    Ok(cpu()?)
 }
 
 /// The library's vicinity parameters from the `--vicinity-*` flags (checked by the pass).
