@@ -145,6 +145,7 @@ class Suite:
         w, h = size or scene["size"]
         cmd = [self.lumivol, "render", *scene["input_args"], "--size", f"{w}x{h}", "--step", str(scene["step"]),
                "--azimuth", str(scene["camera"]["azimuth"]), "--elevation", str(scene["camera"]["elevation"]),
+               *(["--roll", str(scene["camera"]["roll"])] if "roll" in scene["camera"] else []),
                "--backend", "cpu", "--timings", "--repeat", str(frames or self.cfg["frames"]), "--out", out, *args]
         j = run_json(cmd)
         return cmd, j

@@ -26,7 +26,8 @@ def scene(name, label, input_args, tf, size, data=None, camera=(30.0, 20.0)):
         "tf": tf,
         "size": list(size),
         "step": 0.5,
-        "camera": {"azimuth": camera[0], "elevation": camera[1], "fov": 30.0, "distance": "fits the view"},
+        "camera": {"azimuth": camera[0], "elevation": camera[1], "fov": 30.0, "distance": "fits the view",
+                   **({"roll": camera[2]} if len(camera) > 2 and camera[2] else {})},
     }
 
 
@@ -47,12 +48,13 @@ BONSAI_TF = os.path.join(HERE, "tf", "bonsai.json")
 # The classic volumes beside bonsai and CT_pitch (../shared/data/SOURCES.md), each with the τ the
 # CLI picks without --tf (the `auto` preset, from the histogram): (name, label, file, camera, small).
 # headsq's header has no orientation and its slices run from the top of the head down (VTK's
-# Medical1 example looks at it with view-up (0, 0, −1)), so it shows upside down; azimuth 210
-# shows the face three-quarters.
+# Medical1 example looks at it with view-up (0, 0, −1)): `--roll 180` with elevation −20 shows it
+# upright from slightly above; azimuth 210 shows the face three-quarters. The camera is
+# (azimuth, elevation[, roll]).
 CLASSIC = [
     ("engine", "engine (CT)", os.path.join("ct", "engine.nii.gz"), (30.0, 20.0), False),
     ("heptane", "heptane (simulation)", os.path.join("sim", "heptane.nii.gz"), (30.0, 20.0), False),
-    ("headsq", "CT head (headsq, quarter)", os.path.join("ct", "headsq_quarter.nhdr"), (210.0, 20.0), True),
+    ("headsq", "CT head (headsq, quarter)", os.path.join("ct", "headsq_quarter.nhdr"), (210.0, -20.0, 180.0), True),
     ("mr-head", "MRI head (HeadMRVolume)", os.path.join("mri", "HeadMRVolume.mhd"), (30.0, 20.0), True),
 ]
 # What the data group runs on each: keys of technique_rows (no reference: the budget).

@@ -198,6 +198,11 @@ pub struct RenderArgs {
     /// Vertical field of view in degrees.
     #[arg(long, default_value_t = 30.0)]
     pub fov: f64,
+    /// Roll the camera by this many degrees about its view direction (counter-clockwise on
+    /// screen for positive values): 180 shows upright a volume whose +z points down, such as
+    /// a stack of slices from the top of the head down without orientation in its header.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub roll: f64,
     /// Orthographic projection.
     #[arg(long)]
     pub ortho: bool,

@@ -100,9 +100,18 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     if !(a.fov > 0.0 && a.fov < 180.0) {
         bail!("--fov {} must be between 0 and 180 degrees", a.fov);
     }
+    if !a.roll.is_finite() {
+        bail!("--roll {} must be a finite angle in degrees", a.roll);
+    }
     let (lo, hi) = vol.world_bounds();
-    let camera =
+    let mut camera =
         Camera::orbit(&orbit, vol.world_center(), (hi - lo).length() * 0.5, width as f64 / height as f64);
+    if a.roll != 0.0 {
+        // The up vector turned about the forward axis f (into the screen), right-handed: the
+        // camera turns clockwise as the viewer sees it, so the picture turns counter-clockwise.
+        let (_, up, f) = camera.basis();
+        camera.up = glam::DQuat::from_axis_angle(f, a.roll.to_radians()) * up;
+    }
 
     let vol = Arc::new(vol);
     if a.shading == ShadingArg::Reference {

@@ -615,3 +615,62 @@ fn vicinity_shading_is_for_isosurfaces() {
         "odd directions",
     );
 }
+
+/// `--roll` turns the picture about its centre: 180° is the unrolled picture turned half way
+/// (pixel (x, y) at (w−1−x, h−1−y)), 90° a quarter turn counter-clockwise (pixel (x, y) of the
+/// unrolled picture at (y, w−1−x)). Tolerance: mean difference ≤ 1/255 per channel (the rays
+/// of turned pixels are the same up to rounding). A non-finite roll is a clean error.
+#[test]
+fn roll_turns_the_picture() {
+    let dir = tempfile::tempdir().unwrap();
+    let render = |roll: &str| {
+        let out = dir.path().join(format!("roll{roll}.png"));
+        let o = lumivol(&[
+            "render",
+            "--builtin",
+            "ao-scene",
+            "--builtin-size",
+            "32",
+            "--size",
+            "40x40",
+            "--backend",
+            "cpu",
+            "--azimuth",
+            "20",
+            "--elevation",
+            "35",
+            "--roll",
+            roll,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_success(&o, "roll render");
+        decode_png(&out).2
+    };
+    let (flat, half, quarter) = (render("0"), render("180"), render("90"));
+    let n = 40usize;
+    let mean_diff = |img: &[u8], map: &dyn Fn(usize, usize) -> (usize, usize)| {
+        let mut d = 0u64;
+        for y in 0..n {
+            for x in 0..n {
+                let (tx, ty) = map(x, y);
+                for c in 0..4 {
+                    d +=
+                        (flat[4 * (y * n + x) + c] as i64 - img[4 * (ty * n + tx) + c] as i64).unsigned_abs();
+                }
+            }
+        }
+        d as f64 / (n * n * 4) as f64
+    };
+    assert!(mean_diff(&flat, &|x, y| (x, y)) == 0.0);
+    let turned = mean_diff(&half, &|x, y| (n - 1 - x, n - 1 - y));
+    assert!(turned <= 1.0, "180°: mean difference {turned}");
+    let ccw = mean_diff(&quarter, &|x, y| (y, n - 1 - x));
+    let cw = mean_diff(&quarter, &|x, y| (n - 1 - y, x));
+    assert!(ccw <= 1.0 && cw > 4.0 * ccw.max(0.25), "90°: counter-clockwise {ccw}, clockwise {cw}");
+    let out = dir.path().join("bad.png");
+    assert_clean_error(
+        &lumivol(&["render", "--size", "8x8", "--roll", "nan", "--out", out.to_str().unwrap()]),
+        "roll nan",
+    );
+}
