@@ -55,7 +55,8 @@ pub use super::glp_shader::{
     KIND_POINT,
 };
 
-use super::glp_shader::{entry, layout_entry, occupancy_words, part, storage, tables};
+use super::glp_shader::{occupancy_words, tables};
+use super::plumbing::{entry, layout_entry, part, storage};
 use crate::device::Gpu;
 use crate::error::GpuError;
 use crate::upload::{self, check_volume_fits, TexturePlan, VolumeLimits};

@@ -39,11 +39,7 @@ pub const GLP_FILES: [(&str, &str); 1] = [("glp.wgsl", include_str!("glp.wgsl"))
 
 /// The GLP pass's shader module: the prelude, then its files.
 pub fn glp_source() -> String {
-    GLP_FILES.iter().fold(prelude(), |mut s, (name, text)| {
-        s.push_str(&format!("// ---- {name} ----\n"));
-        s.push_str(text);
-        s
-    })
+    super::plumbing::module_source(prelude(), &GLP_FILES)
 }
 
 /// Light kinds in [`GlpUniforms::kind`].
@@ -249,37 +245,6 @@ fn gcd(a: u64, b: u64) -> u64 {
         a
     } else {
         gcd(b, a % b)
-    }
-}
-
-/// A compute-stage bind group layout entry.
-pub(crate) fn layout_entry(binding: u32, ty: wgpu::BindingType) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry { binding, visibility: wgpu::ShaderStages::COMPUTE, ty, count: None }
-}
-
-/// A storage buffer binding type.
-pub(crate) fn storage(read_only: bool) -> wgpu::BindingType {
-    wgpu::BindingType::Buffer {
-        ty: wgpu::BufferBindingType::Storage { read_only },
-        has_dynamic_offset: false,
-        min_binding_size: None,
-    }
-}
-
-/// A whole buffer bound at `binding`.
-pub(crate) fn entry(binding: u32, buf: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
-    wgpu::BindGroupEntry { binding, resource: buf.as_entire_binding() }
-}
-
-/// `size` bytes of `buf` from `offset` bound at `binding`.
-pub(crate) fn part(binding: u32, buf: &wgpu::Buffer, offset: u64, size: u64) -> wgpu::BindGroupEntry<'_> {
-    wgpu::BindGroupEntry {
-        binding,
-        resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-            buffer: buf,
-            offset,
-            size: wgpu::BufferSize::new(size),
-        }),
     }
 }
 

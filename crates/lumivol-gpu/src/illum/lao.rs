@@ -47,6 +47,7 @@
 pub use super::lao_shader::{lao_source, prelude, slab_ranges, LaoUniforms, LAO_FILES, LAO_WORKGROUP};
 
 use super::lao_shader::{inert_bits, tables};
+use super::plumbing::{entry, layout_entry, storage};
 use crate::device::Gpu;
 use crate::error::GpuError;
 use crate::upload::{self, check_volume_fits, TexturePlan, VolumeLimits};
@@ -112,18 +113,6 @@ const _: fn() = || {
     fn send<T: Send>() {}
     send::<GpuLaoPass>();
 };
-
-fn layout_entry(binding: u32, ty: wgpu::BindingType) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry { binding, visibility: wgpu::ShaderStages::COMPUTE, ty, count: None }
-}
-
-fn storage(read_only: bool) -> wgpu::BindingType {
-    wgpu::BindingType::Buffer {
-        ty: wgpu::BufferBindingType::Storage { read_only },
-        has_dynamic_offset: false,
-        min_binding_size: None,
-    }
-}
 
 impl GpuLaoPass {
     /// Prepares the pass over `volume` with τ baked into `lut` (as the renderer bakes it,
@@ -281,15 +270,15 @@ impl GpuLaoPass {
                         label: Some("GpuLaoPass::bind_group"),
                         layout: &layout,
                         entries: &[
-                            wgpu::BindGroupEntry { binding: 0, resource: uniforms.as_entire_binding() },
+                            entry(0, &uniforms),
                             wgpu::BindGroupEntry {
                                 binding: 1,
                                 resource: wgpu::BindingResource::TextureView(&view),
                             },
-                            wgpu::BindGroupEntry { binding: 2, resource: tables.as_entire_binding() },
-                            wgpu::BindGroupEntry { binding: 3, resource: steps.as_entire_binding() },
-                            wgpu::BindGroupEntry { binding: 4, resource: sum.as_entire_binding() },
-                            wgpu::BindGroupEntry { binding: 5, resource: inert.as_entire_binding() },
+                            entry(2, &tables),
+                            entry(3, &steps),
+                            entry(4, &sum),
+                            entry(5, &inert),
                         ],
                     });
                     Slab { z, uniforms, sum, bind_group }

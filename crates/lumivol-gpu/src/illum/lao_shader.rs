@@ -30,11 +30,7 @@ pub const LAO_FILES: [(&str, &str); 1] = [("lao.wgsl", include_str!("lao.wgsl"))
 
 /// The LAO pass's shader module: the prelude, then its files.
 pub fn lao_source() -> String {
-    LAO_FILES.iter().fold(prelude(), |mut s, (name, text)| {
-        s.push_str(&format!("// ---- {name} ----\n"));
-        s.push_str(text);
-        s
-    })
+    super::plumbing::module_source(prelude(), &LAO_FILES)
 }
 
 /// One slab's dispatch parameters. Mirrors `struct LaoFrame` in `illum/lao.wgsl`.

@@ -13,3 +13,4 @@ pub mod glp;
 mod glp_shader;
 pub mod lao;
 mod lao_shader;
+mod plumbing;
