@@ -215,7 +215,7 @@ fn light_change_bench(
         let p = GlpParams { scattering: Some(GlpScattering { samples: m, ..scattering }), ..direct.clone() };
         let (ms, v) = time(&p, 1)?;
         println!("| direct + scattering by the sweep, M_s = {m} | {ms:.0} |");
-        fewer.push((m, v));
+        fewer.push((format!("sweep, M_s = {m}"), v));
     }
     if gather {
         let s = Instant::now();
@@ -229,9 +229,8 @@ fn light_change_bench(
         println!("\nAgainst the per-voxel gather (mean I_s {mean_is:.3}):\n");
         println!("| scattering | mean abs error | 99th percentile | largest |");
         println!("|---|---|---|---|");
-        let labels: Vec<String> = fewer.iter().map(|(m, _)| format!("sweep, M_s = {m}")).collect();
         let mut rows = vec![("sweep".to_string(), &swept), ("sweep, 2× coarser grid".to_string(), &coarse)];
-        rows.extend(labels.into_iter().zip(fewer.iter().map(|(_, v)| v)));
+        rows.extend(fewer.iter().map(|(label, v)| (label.clone(), v)));
         for (label, v) in rows {
             let mut e: Vec<f32> = v.data.iter().zip(&gathered.data).map(|(a, b)| (a - b).abs()).collect();
             let mean = e.iter().map(|&x| x as f64).sum::<f64>() / e.len() as f64;
