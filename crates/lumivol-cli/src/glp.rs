@@ -5,6 +5,7 @@
 use crate::args::{BackendArg, GlpArgs, IllumGlpArgs, LaoArgs, ResolutionArg};
 use crate::input::{self, triplet};
 use anyhow::{bail, Context, Result};
+use lumivol_core::grid::BrickGrid;
 use lumivol_core::illum::glp::{GlpLight, GlpParams, GlpScattering, LightSource};
 use lumivol_core::illum::{IllumVolume, Resolution};
 use lumivol_core::progress::Progress;
@@ -84,12 +85,14 @@ pub fn params(a: &GlpArgs, vol: &Volume) -> Result<GlpParams> {
 /// The light volume of `vol` under `tf` (baked as the renderer bakes it), on the backend
 /// `--glp-backend` names: the CPU pass or the GPU pass (the same volume within the GPU tests'
 /// tolerance). `auto` takes a hardware GPU and falls back to the CPU, with a warning, when the
-/// GPU pass fails (a light grid beyond its buffers, say).
+/// GPU pass fails (a light grid beyond its buffers, say). `grid`: the volume's brick grid when
+/// the caller has one (the CPU renderer's), else the CPU pass builds it.
 pub fn compute(
     vol: &Arc<Volume>,
     tf: &TransferFunction,
     p: &GlpParams,
     backend: BackendArg,
+    grid: Option<&BrickGrid>,
     progress: &dyn Progress,
 ) -> Result<IllumVolume> {
     let lut = TfLut::for_volume(tf, vol)?;
@@ -97,22 +100,26 @@ pub fn compute(
         "GLP",
         backend,
         || lumivol_gpu::illum::glp::compute(vol.clone(), &lut, p, progress),
-        || lumivol_cpu::illum::glp::compute(vol, &lut, p, progress),
+        || match grid {
+            Some(g) => lumivol_cpu::illum::glp::compute_with_grid(vol, g, &lut, p, progress),
+            None => lumivol_cpu::illum::glp::compute(vol, &lut, p, progress),
+        },
     )
 }
 
 /// The 4-channel "global + ambient" volume for `--shading glp`: the light volume beside the
 /// LAO volume of the `--lao-*` flags (or a constant ambient with `--glp-no-ambient`). Returns
-/// it with the milliseconds of the light pass and of the LAO pass.
+/// it with the milliseconds of the light pass and of the LAO pass. `grid` as for [`compute`].
 pub fn global_ambient(
     vol: &Arc<Volume>,
     tf: &TransferFunction,
     glp: &GlpArgs,
     lao: &LaoArgs,
+    grid: Option<&BrickGrid>,
 ) -> Result<(IllumVolume, f64, f64)> {
     let p = params(glp, vol)?;
     let t = Instant::now();
-    let light = compute(vol, tf, &p, glp.glp_backend, &crate::progress::Bar::new())?;
+    let light = compute(vol, tf, &p, glp.glp_backend, grid, &crate::progress::Bar::new())?;
     let glp_ms = t.elapsed().as_secs_f64() * 1e3;
     let t = Instant::now();
     let ambient = if glp.glp_no_ambient {
@@ -138,7 +145,7 @@ pub fn run(a: &IllumGlpArgs) -> Result<()> {
     let p = params(&a.glp, &vol)?;
     let tf = input::transfer_function(&a.tf, &a.input, &vol)?;
     let t = Instant::now();
-    let light = compute(&vol, &tf, &p, a.glp.glp_backend, &crate::progress::Bar::new())?;
+    let light = compute(&vol, &tf, &p, a.glp.glp_backend, None, &crate::progress::Bar::new())?;
     let what = format!(
         "light of {} light(s), segments of {} voxels{}",
         p.lights.len(),

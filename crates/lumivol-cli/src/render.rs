@@ -1,6 +1,7 @@
 //! `lumivol render`: resolve the flags, load, prepare, render, write the PNG.
 
 use crate::args::{ModeArg, RenderArgs, ShadingArg};
+use crate::backend::Backend;
 use crate::input::{self, triplet};
 use anyhow::{bail, Context, Result};
 use glam::DVec3;
@@ -163,7 +164,11 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     }
     let mut glp_ms = None;
     if params.shading == Shading::Glp && params.mode != Mode::Mip {
-        let (v, light_ms, lao_ms) = crate::glp::global_ambient(&vol, &tf, &a.glp, &a.lao)?;
+        let grid = match &backend {
+            Backend::Cpu(r) => Some(r.grid()),
+            Backend::Gpu(_) => None,
+        };
+        let (v, light_ms, lao_ms) = crate::glp::global_ambient(&vol, &tf, &a.glp, &a.lao, grid)?;
         backend.set_illumination(a.backend, &vol, &tf, Arc::new(v), &mut why)?;
         glp_ms = Some(light_ms);
         illum_ms = light_ms + lao_ms;

@@ -64,7 +64,7 @@ fn illumination(scene: &Scene, vol: &Arc<Volume>) -> Result<Option<IllumVolume>>
     if t.uses_glp() {
         // The viewer computes the light volume on the CPU: the same volume, so the same picture.
         let cpu = crate::args::BackendArg::Cpu;
-        let light = crate::glp::compute(vol, tf, &scene.glp, cpu, &crate::progress::Bar::new())?;
+        let light = crate::glp::compute(vol, tf, &scene.glp, cpu, None, &crate::progress::Bar::new())?;
         return Ok(Some(lumivol_cpu::illum::glp::global_ambient(lao.as_ref(), &light)?));
     }
     if t.uses_dao() {

@@ -10,10 +10,10 @@
 //!
 //! `--light-change` measures instead what a light change costs (issue 5): the light volume at
 //! the default half-resolution grid with L = 16, M = 16, the light toward (1, −1, 1), first
-//! without and then with first-order scattering (R_Ω = 8, K = 16, M_s = 16, the CLI's
-//! `--glp-scatter-radius 8`) by the sweep on the light grid and on a 2× coarser grid
-//! (`glp::compute_coarse_scattering`), median of 3 runs; with `--gather`, also the per-voxel
-//! gather (`glp::scattering_reference`, one run) and the sweeps' errors against it.
+//! without and then with first-order scattering (R_Ω = 8, K = 16, the CLI's
+//! `--glp-scatter-radius 8`) by rows with M_s = 16, 8 and 4 (one sample per light voxel, the
+//! CLI's default), median of 3 runs; with `--gather`, also the per-voxel gather with M_s = 16
+//! (`glp::scattering_reference`, one run) and the rows' errors against it.
 //!
 //! The volume: the argument, else `../shared/data/ct/bonsai.nii.gz` beside the workspace when it
 //! is there, else the built-in Shepp–Logan phantom at 256³. τ: `--tf FILE`, else
@@ -173,8 +173,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-/// The cost of a light change (see the module docs): direct light alone, with scattering by the
-/// sweep, and (with `gather`) by the per-voxel gather, with the sweep's error against it.
+/// The cost of a light change (see the module docs): direct light alone, with scattering by
+/// rows, and (with `gather`) by the per-voxel gather, with the rows' error against it.
 fn light_change_bench(
     vol: &Volume,
     grid: &BrickGrid,
@@ -189,54 +189,47 @@ fn light_change_bench(
         "Light change: light grid {}x{}x{}, L = 16, M = 16, scattering {scattering:?}\n",
         g[0], g[1], g[2]
     );
-    let time = |p: &GlpParams,
-                coarsen: usize|
-     -> Result<(f64, lumivol_core::illum::IllumVolume), Box<dyn std::error::Error>> {
-        let mut t = vec![];
-        let mut last = None;
-        for _ in 0..3 {
-            let s = Instant::now();
-            last = Some(glp::compute_coarse_scattering(vol, grid, lut, p, coarsen, &NoProgress)?);
-            t.push(s.elapsed().as_secs_f64() * 1e3);
-        }
-        Ok((median(&mut t), last.ok_or("no run")?))
-    };
-    let (direct_ms, direct_light) = time(&direct, 1)?;
-    let (sweep_ms, swept) = time(&with, 1)?;
-    let (coarse_ms, coarse) = time(&with, 2)?;
+    let time =
+        |p: &GlpParams| -> Result<(f64, lumivol_core::illum::IllumVolume), Box<dyn std::error::Error>> {
+            let mut t = vec![];
+            let mut last = None;
+            for _ in 0..3 {
+                let s = Instant::now();
+                last = Some(glp::compute_with_grid(vol, grid, lut, p, &NoProgress)?);
+                t.push(s.elapsed().as_secs_f64() * 1e3);
+            }
+            Ok((median(&mut t), last.ok_or("no run")?))
+        };
+    let (direct_ms, direct_light) = time(&direct)?;
     println!("| step | ms |");
     println!("|---|---|");
     println!("| direct light (shadows) | {direct_ms:.0} |");
-    println!("| direct + scattering by the sweep | {sweep_ms:.0} |");
-    println!("| direct + scattering by the sweep on a 2× coarser grid (`compute_coarse_scattering`) | {coarse_ms:.0} |");
-    // Fewer scattering samples: M_s such that Δ_s is about a light voxel, and half way.
-    let mut fewer = vec![];
-    for m in [8usize, 4] {
+    // M_s = 16, half way, and one sample per light voxel (the CLI's default, M_s = 4 here).
+    let mut runs = vec![];
+    for m in [16usize, 8, 4] {
         let p = GlpParams { scattering: Some(GlpScattering { samples: m, ..scattering }), ..direct.clone() };
-        let (ms, v) = time(&p, 1)?;
-        println!("| direct + scattering by the sweep, M_s = {m} | {ms:.0} |");
-        fewer.push((format!("sweep, M_s = {m}"), v));
+        let (ms, v) = time(&p)?;
+        println!("| direct + scattering by rows, M_s = {m} | {ms:.0} |");
+        runs.push((m, v));
     }
     if gather {
         let s = Instant::now();
         let gathered = glp::scattering_reference(vol, lut, &with, &direct_light)?;
         let gather_ms = s.elapsed().as_secs_f64() * 1e3;
         println!(
-            "| scattering by the per-voxel gather alone (`scattering_reference`, 1 run) | {gather_ms:.0} |"
+            "| scattering by the per-voxel gather alone, M_s = 16 (`scattering_reference`, 1 run) | {gather_ms:.0} |"
         );
         let mean_is = gathered.data.iter().zip(&direct_light.data).map(|(a, b)| (a - b) as f64).sum::<f64>()
             / gathered.data.len() as f64;
-        println!("\nAgainst the per-voxel gather (mean I_s {mean_is:.3}):\n");
+        println!("\nAgainst the per-voxel gather with M_s = 16 (mean I_s {mean_is:.3}):\n");
         println!("| scattering | mean abs error | 99th percentile | largest |");
         println!("|---|---|---|---|");
-        let mut rows = vec![("sweep".to_string(), &swept), ("sweep, 2× coarser grid".to_string(), &coarse)];
-        rows.extend(fewer.iter().map(|(label, v)| (label.clone(), v)));
-        for (label, v) in rows {
+        for (m, v) in &runs {
             let mut e: Vec<f32> = v.data.iter().zip(&gathered.data).map(|(a, b)| (a - b).abs()).collect();
             let mean = e.iter().map(|&x| x as f64).sum::<f64>() / e.len() as f64;
             e.sort_by(f32::total_cmp);
             let p99 = e[((e.len() - 1) as f64 * 0.99) as usize];
-            println!("| {label} | {mean:.5} | {p99:.5} | {:.5} |", e[e.len() - 1]);
+            println!("| rows, M_s = {m} | {mean:.5} | {p99:.5} | {:.5} |", e[e.len() - 1]);
         }
     }
     println!("\npeak RSS {:.0} MiB", peak_rss_mib());

@@ -61,6 +61,12 @@ pub struct CpuRenderer {
 }
 
 impl CpuRenderer {
+    /// The volume's brick grid (data only), for passes that take one
+    /// ([`illum::glp::compute_with_grid`]) instead of building their own.
+    pub fn grid(&self) -> &BrickGrid {
+        &self.grid
+    }
+
     /// Prepares a renderer: checks the volume can be ray-cast (at least 2 voxels along every
     /// axis) and builds its brick grid.
     pub fn new(volume: Arc<Volume>) -> Result<CpuRenderer> {

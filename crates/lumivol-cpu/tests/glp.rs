@@ -384,8 +384,8 @@ fn interp(values: &[f32], g: [usize; 3], channels: usize, c: usize, p: DVec3) ->
 /// Scattering off gives the direct light alone; [`scattering_reference`] adds exactly the
 /// LAO-style gather of that direct light, `I_bias + (1/K)Σ_k Σ_m (1/M_s)·I_d(s_m)·Π_{i<m}(1 − α_i)`,
 /// evaluated here by brute force (its own trilinear interpolation of the data and of the direct
-/// light, no empty-space skipping). Tolerance 1e-5 (f32 sums of ≤ 40 terms). The pass's sweep
-/// ([`glp::compute`]) is checked against `scattering_reference` below.
+/// light, no empty-space skipping). Tolerance 1e-5 (f32 sums of ≤ 40 terms). The pass's rows
+/// ([`glp::compute`]) are checked against `scattering_reference` below.
 #[test]
 fn scattering_adds_the_gathered_direct_light() {
     let vol = phantom::shepp_logan(24).unwrap();
@@ -449,52 +449,53 @@ fn scattering_adds_the_gathered_direct_light() {
     let darkest = |v: &IllumVolume| v.data.iter().step_by(3).fold(f32::INFINITY, |a, &b| a.min(b));
     println!("darkest light voxel: {} direct, {} with scattering", darkest(&direct), darkest(&with));
     assert!(darkest(&with) >= darkest(&direct) + s.bias as f32);
-    let swept = compute(&vol, &l, &p);
-    assert!(darkest(&swept) >= darkest(&direct) + s.bias as f32);
+    let rows = compute(&vol, &l, &p);
+    assert!(darkest(&rows) >= darkest(&direct) + s.bias as f32);
 }
 
-/// Mean, 99th-percentile and largest error of the scattered light `I_s` of [`glp::compute`]
-/// (the sweep) against [`scattering_reference`] (the per-voxel gather) over the same direct
-/// light, and the mean reference `I_s`.
-fn sweep_error(vol: &Volume, l: &TfLut, p: &GlpParams) -> ((f64, f32, f32), f64) {
+/// Mean, 99th-percentile and largest error of the light of [`glp::compute`] (the scattering by
+/// rows) against [`scattering_reference`] (the per-voxel gather) over the same direct light,
+/// and the mean reference `I_s`.
+fn rows_error(vol: &Volume, l: &TfLut, p: &GlpParams) -> ((f64, f32, f32), f64) {
     let direct = compute(vol, l, &GlpParams { scattering: None, ..p.clone() });
     let gathered = scattering_reference(vol, l, p, &direct).unwrap();
-    let swept = compute(vol, l, p);
+    let rows = compute(vol, l, p);
     let scattered: Vec<f32> = gathered.data.iter().zip(&direct.data).map(|(g, d)| g - d).collect();
     let mean_is = scattered.iter().map(|&x| x as f64).sum::<f64>() / scattered.len() as f64;
-    (error_stats(&swept.data, &gathered.data), mean_is)
+    (error_stats(&rows.data, &gathered.data), mean_is)
 }
 
-/// Where the lattice's lines run through the light voxels and its planes lie on slices (one
-/// axis-aligned direction, `K = 1` is +x, a full-resolution isotropic grid, `Δ_s` = ½, 1 or 2
-/// voxels, the last with two lattice steps per sample), the sweep interpolates nothing: it
-/// equals the per-voxel gather up to f32 rounding of the running sums. Measured: largest error
-/// 1.5e-6. Tolerance 1e-5.
+/// Where every sample lands on a light voxel (one axis-aligned direction, `K = 1` is +x, a
+/// full-resolution isotropic grid, `a + (m + ½)·Δ_s` whole voxels: Δ_s = 1 or 2), the rows
+/// interpolate nothing, neither the light nor the transmittance: they equal the per-voxel
+/// gather up to f32 rounding, the boundary included (clamped light, no attenuation beyond the
+/// box). Measured: 0 (the same sums in the same order). Tolerance 1e-5.
 #[test]
-fn scattering_sweep_is_exact_on_lattice_aligned_lines() {
+fn scattering_rows_are_exact_where_samples_land_on_voxels() {
     let vol = phantom::shepp_logan(24).unwrap();
     let l = lut(&vol, &sl_tf());
     let light = GlpLight::directional([0.5, -0.3, 0.8]).with([1.0, 0.6, 0.3], 1.0);
     assert_eq!(directions(1)[0].0, [1.0, 0.0, 0.0]);
-    for samples in [8, 4, 2] {
-        let s = GlpScattering { radius: 5.0, bias: 0.1, directions: 1, samples, offset: 1.0 };
+    for (offset, samples, radius) in [(0.5, 4, 4.5), (0.0, 3, 6.0), (1.5, 6, 7.5)] {
+        let s = GlpScattering { radius, bias: 0.1, directions: 1, samples, offset };
         let mut p = params(vec![light], 4.0, 8, Resolution::Full);
         p.scattering = Some(s);
-        let ((mean, _, max), _) = sweep_error(&vol, &l, &p);
-        println!("aligned, M_s = {samples}: error mean {mean:e}, largest {max:e}");
-        assert!(max < 1e-5, "M_s = {samples}: largest error {max}");
+        let ((mean, _, max), mean_is) = rows_error(&vol, &l, &p);
+        println!("on voxels, a = {offset}, M_s = {samples}: mean I_s {mean_is:.3}, error mean {mean:e}, largest {max:e}");
+        assert!(mean_is > 0.05, "the case must scatter light to mean anything");
+        assert!(max < 1e-5, "a = {offset}, M_s = {samples}: largest error {max}");
     }
 }
 
-/// The sweep against the per-voxel gather on the Shepp–Logan phantom (40³, half-resolution
+/// The rows against the per-voxel gather on the Shepp–Logan phantom (40³, half-resolution
 /// light grid), for a short and a long radius, several direction counts (all LAO direction
-/// sets' axis cases) and a coloured light. The only approximation is the interpolation between
-/// lines of the lattice (module docs of the sweep); an empty neighbourhood is exact.
-/// Measured (mean / 99th percentile / largest, mean `I_s` ≈ 0.45): 0.0022/0.019/0.056 at
-/// R_Ω = 8, 0.0054/0.042/0.11 at R_Ω = 20 with M_s = 5 (two lattice steps per sample),
-/// 0.0033/0.036/0.085 at R_Ω = 3. Tolerance: mean ≤ 0.01, 99th percentile ≤ 0.06.
+/// sets' axis cases) and a coloured light. The only approximation is the transmittance between
+/// light voxels, interpolated instead of reconstructed from the data (module docs of the rows);
+/// an empty neighbourhood is exact. Measured (mean / 99th percentile / largest, mean `I_s` ≈
+/// 0.45): 0.0022/0.026/0.086 at R_Ω = 8, 0.0050/0.042/0.10 at R_Ω = 20, 0.0013/0.021/0.067 at
+/// R_Ω = 3. Tolerance: mean ≤ 0.01, 99th percentile ≤ 0.06.
 #[test]
-fn scattering_sweep_matches_the_gather_on_a_phantom() {
+fn scattering_rows_match_the_gather_on_a_phantom() {
     let vol = phantom::shepp_logan(40).unwrap();
     let l = lut(&vol, &sl_tf());
     let light = GlpLight::directional([0.5, -0.3, 0.8]).with([1.0, 0.6, 0.3], 1.0);
@@ -505,22 +506,22 @@ fn scattering_sweep_matches_the_gather_on_a_phantom() {
     ] {
         let mut p = params(vec![light], 4.0, 8, Resolution::Half);
         p.scattering = Some(s);
-        let ((mean, p99, max), mean_is) = sweep_error(&vol, &l, &p);
+        let ((mean, p99, max), mean_is) = rows_error(&vol, &l, &p);
         println!("phantom, {s:?}: mean I_s {mean_is:.3}, error mean {mean:.5} p99 {p99:.5} max {max:.5}");
         assert!(mean < 0.01 && p99 < 0.06, "{s:?}: mean {mean}, 99th percentile {p99}");
     }
 }
 
-/// The sweep against the per-voxel gather on a real head CT (CT_pitch, anisotropic, the `auto`
-/// τ) at a 44×62×30 light grid (about 4×4×2 data voxels per light voxel), R_Ω = 8, K = 16,
-/// M_s = 16. Measured: mean 0.0049, 99th percentile 0.052, largest 0.12 (mean `I_s` 0.37), on
-/// edges sharper than the lattice's line spacing. Tolerance: mean ≤ 0.01, 99th percentile
-/// ≤ 0.08.
+/// The rows against the per-voxel gather on a real head CT (CT_pitch, anisotropic, the `auto`
+/// τ) at a coarse 44×62×30 light grid (about 4×4×2 data voxels per light voxel: the
+/// transmittance grid sees a sixteenth of the data), R_Ω = 8, K = 16, M_s = 16. Measured: mean
+/// 0.0041, 99th percentile 0.064, largest 0.36 (mean `I_s` 0.37), on edges sharper than the
+/// light grid. Tolerance: mean ≤ 0.01, 99th percentile ≤ 0.08.
 #[test]
-fn scattering_sweep_matches_the_gather_on_a_real_ct() {
+fn scattering_rows_match_the_gather_on_a_real_ct() {
     let Some(path) = lumivol_io::testdata::shared_file(
         "ct/CT_pitch.nii.gz",
-        "scattering_sweep_matches_the_gather_on_a_real_ct",
+        "scattering_rows_match_the_gather_on_a_real_ct",
     ) else {
         return;
     };
@@ -531,42 +532,23 @@ fn scattering_sweep_matches_the_gather_on_a_real_ct() {
         scattering: Some(GlpScattering { radius: 8.0, ..Default::default() }),
         ..params(vec![GlpLight::directional([0.4, 0.6, 0.7])], 8.0, 8, Resolution::Full)
     };
-    let ((mean, p99, max), mean_is) = sweep_error(&vol, &l, &p);
+    let ((mean, p99, max), mean_is) = rows_error(&vol, &l, &p);
     println!("CT_pitch: mean I_s {mean_is:.3}, error mean {mean:.5} p99 {p99:.5} max {max:.5}");
     assert!(mean < 0.01 && p99 < 0.08, "mean {mean}, 99th percentile {p99}");
 }
 
-/// The scattering on a 2× coarser grid ([`glp::compute_coarse_scattering`]) against the
-/// per-voxel gather on the light grid, on the phantom (48³, full-resolution light grid, so the
-/// coarse grid is the half-resolution one) with R_Ω = 8, K = 16, M_s = 16. Measured: mean 0.0092,
-/// 99th percentile 0.054, largest 0.11 (mean `I_s` ≈ 0.5). Tolerance: mean ≤ 0.015, 99th
-/// percentile ≤ 0.1.
-/// Coarsening 1 is the plain pass exactly; 0 and 9 are errors, and so is a gather without
-/// scattering parameters or over a direct light of another grid.
+/// The gather refuses parameters without scattering and a direct light of another grid.
 #[test]
-fn coarse_scattering_stays_close_to_the_gather() {
-    let vol = phantom::shepp_logan(48).unwrap();
+fn scattering_reference_refuses_bad_input() {
+    let vol = phantom::shepp_logan(16).unwrap();
     let l = lut(&vol, &sl_tf());
     let mut p = params(vec![GlpLight::directional([0.5, -0.3, 0.8])], 4.0, 8, Resolution::Full);
-    p.scattering = Some(GlpScattering { radius: 8.0, ..Default::default() });
+    p.scattering = Some(GlpScattering { radius: 4.0, ..Default::default() });
     let direct = compute(&vol, &l, &GlpParams { scattering: None, ..p.clone() });
-    let gathered = scattering_reference(&vol, &l, &p, &direct).unwrap();
-    let grid = lumivol_core::grid::BrickGrid::new(&vol);
-    let coarse = glp::compute_coarse_scattering(&vol, &grid, &l, &p, 2, &NoProgress).unwrap();
-    let (mean, p99, max) = error_stats(&coarse.data, &gathered.data);
-    println!("coarse scattering: error mean {mean:.5} p99 {p99:.5} max {max:.5}");
-    assert!(mean < 0.015 && p99 < 0.1, "mean {mean}, 99th percentile {p99}");
-    let one = glp::compute_coarse_scattering(&vol, &grid, &l, &p, 1, &NoProgress).unwrap();
-    assert_eq!(one.data, compute(&vol, &l, &p).data);
-    // The gather refuses parameters without scattering and a direct light of another grid.
     let none = GlpParams { scattering: None, ..p.clone() };
     assert!(matches!(scattering_reference(&vol, &l, &none, &direct), Err(CoreError::InvalidParameter(_))));
     let other = GlpParams { light_dims: Some([8, 8, 8]), ..p.clone() };
     assert!(matches!(scattering_reference(&vol, &l, &other, &direct), Err(CoreError::InvalidParameter(_))));
-    for bad in [0, glp::MAX_SCATTER_COARSENING + 1] {
-        let e = glp::compute_coarse_scattering(&vol, &grid, &l, &p, bad, &NoProgress);
-        assert!(matches!(e, Err(CoreError::InvalidParameter(_))), "coarsening {bad}");
-    }
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -307,10 +307,10 @@ fn gpu_matches_cpu_on_a_real_ct() {
 }
 
 /// Scattering: the GPU's gather against the CPU's per-voxel gather (`scattering_reference`)
-/// over the CPU's direct light, and against the CPU pass with its line sweep. Tolerances: mean
+/// over the CPU's direct light, and against the CPU pass with its rows. Tolerances: mean
 /// ≤ 1e-6 and largest ≤ 1e-3 against the gather (the direct light's own GPU−CPU difference,
-/// gathered; measured on lavapipe: mean 5.4e-8, largest 5.6e-5); against the sweep mean ≤ 2e-2
-/// (the sweep's interpolation, which the CPU tests bound; measured 4.1e-3).
+/// gathered; measured on lavapipe: mean 5.4e-8, largest 5.6e-5); against the rows mean ≤ 2e-2
+/// (their interpolated transmittance, which the CPU tests bound; measured 3.1e-3).
 #[test]
 fn scattering_matches_the_cpu_gather() {
     let test = "scattering_matches_the_cpu_gather";
@@ -321,12 +321,12 @@ fn scattering_matches_the_cpu_gather() {
     let Some(g) = gpu(&vol, &l, &p, test) else { return };
     let direct = cpu(&vol, &l, &GlpParams { scattering: None, ..p.clone() });
     let gather = cpu_glp::scattering_reference(&vol, &l, &p, &direct).unwrap();
-    let sweep = cpu(&vol, &l, &p);
+    let rows = cpu(&vol, &l, &p);
     let (mean, max) = diff(&g.data, &gather.data);
-    let (smean, smax) = diff(&g.data, &sweep.data);
+    let (smean, smax) = diff(&g.data, &rows.data);
     let (dmean, _) = diff(&gather.data, &direct.data);
     println!(
-        "scattering: GPU − CPU gather mean {mean:.2e}, largest {max:.2e}; GPU − CPU sweep mean {smean:.2e}, largest {smax:.2e}; scattered light mean {dmean:.3}"
+        "scattering: GPU − CPU gather mean {mean:.2e}, largest {max:.2e}; GPU − CPU rows mean {smean:.2e}, largest {smax:.2e}; scattered light mean {dmean:.3}"
     );
     assert!(mean <= 1e-6 && max <= 1e-3, "mean {mean}, max {max}");
     assert!(smean <= 2e-2);

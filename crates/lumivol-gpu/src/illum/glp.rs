@@ -36,8 +36,9 @@
 //! - The CPU's shortcut for a light-grid cell with all corners 1 (its value is 1) is not taken:
 //!   the GPU interpolates and gets the same 1. The other, a segment whose box lies in coarse
 //!   bricks τ leaves transparent is 1 without sampling (`Medium::box_is_clear`), is ported.
-//! - With scattering the CPU's `compute_with_grid` runs a line sweep that interpolates the
-//!   gather; the GPU runs the gather itself, as `glp::scattering_reference` does.
+//! - With scattering the CPU's `compute_with_grid` gathers a row of light voxels at a time,
+//!   the transmittance between light voxels interpolated; the GPU runs the gather itself, the
+//!   data reconstructed at every sample, as `glp::scattering_reference` does.
 //!
 //! ## Device limits
 //! The volume is a 3D texture in its own precision ([`crate::upload`], checked against the

@@ -187,12 +187,6 @@ impl<'a, T: Voxel> Medium<'a, T> {
         count == 0
     }
 
-    /// `table[τ entry of raw value v]`, for a value reconstructed by the caller.
-    #[inline]
-    pub fn transmittance_of(&self, v: f32, table: &[f32]) -> f32 {
-        table.get(self.lut.index(v)).copied().unwrap_or(1.0)
-    }
-
     /// `1 − α_Δ` per τ entry for samples `step` reference lengths apart.
     pub fn table(&self, step: f64) -> Vec<f32> {
         self.lut.rgba.iter().map(|e| 1.0 - correct_opacity(e[3], step as f32)).collect()

@@ -9,10 +9,10 @@
 //!    grid, `1 − α_g(s_1) = Π_{i≥1} T_lp(s_i)`, each `T_lp(s_i)` interpolated trilinearly.
 //! 3. [`direct::direct_light`]: `I_d = I_0·c·(1 − α_g(s_1))·(1 − α_lp(s_0))`, summed over the
 //!    lights into an RGB volume.
-//! 4. [`sweep::scattering_sweep`] (when enabled): the direct light gathered over the
-//!    neighbourhood `R_Ω` LAO-style with `I_bias`, added to it, by a line sweep per direction;
+//! 4. [`rows::scattering_rows`] (when enabled): the direct light gathered over the
+//!    neighbourhood `R_Ω` LAO-style with `I_bias`, added to it, a row of light voxels at a time;
 //!    [`scattering_reference`] is the same gather per voxel ([`scatter::scattering`]), the
-//!    readable specification the sweep is checked against.
+//!    readable specification the rows are checked against.
 //!
 //! [`reference`] is the independent specification the pass is checked against: per light
 //! voxel, one shadow ray per light marched at full resolution (samples [`REFERENCE_STEP`]
@@ -24,19 +24,18 @@
 //! Step 1 takes `M` data samples per light voxel (fewer where the data's fine bricks are
 //! transparent under τ: such a sample is 1 without reconstructing it); step 2 about `D/L`
 //! light-grid look-ups (`D` the distance to where the ray ends), stopping where the light has
-//! fallen below [`lumivol_core::illum::glp::MIN_TRANSMITTANCE`]; step 4, per direction, one
-//! data and one light-grid sample per lattice point of the sweep (`1/u_z` per light voxel,
-//! 4.5–8 at the default half-resolution grid with R_Ω = 8) where the per-voxel gather takes
-//! `M_s`; on bonsai 256³ (129³ light grid, K = M_s = 16) about 7 s against 26 s, or 2.3 s on a
-//! 2× coarser grid ([`compute_coarse_scattering`]). Every voxel (or direction, in step 4)
-//! depends only on its own position, so slices (directions) run in parallel and the result is
-//! the same for any thread count.
+//! fallen below [`lumivol_core::illum::glp::MIN_TRANSMITTANCE`]; step 4 one data sample per
+//! light voxel (the transmittance grid) and then `K·M_s` interpolations in the light and
+//! transmittance grids, 8 voxels at a time, where the per-voxel gather reconstructs the data
+//! `K·M_s` times; on bonsai 256³ (129³ light grid, K = 16, R_Ω = 8) 0.18 s at M_s = 4 and
+//! 0.35 s at M_s = 16 against 11 s for the gather (2 threads). Every voxel depends only on its
+//! own position, so slices run in parallel and the result is the same for any thread count.
 
 mod ambient;
 pub(crate) mod direct;
 mod medium;
+mod rows;
 pub(crate) mod scatter;
-mod sweep;
 
 pub use ambient::global_ambient;
 pub use lumivol_core::illum::glp::{GlpLight, GlpParams, GlpScattering, LightSource, DEPENDS};
@@ -82,31 +81,6 @@ pub fn compute_with_grid(
     params: &GlpParams,
     progress: &dyn Progress,
 ) -> Result<IllumVolume> {
-    compute_coarse_scattering(volume, grid, lut, params, 1, progress)
-}
-
-/// Most coarsening [`compute_coarse_scattering`] accepts.
-pub const MAX_SCATTER_COARSENING: usize = 8;
-
-/// [`compute_with_grid`] with the scattering term (step 4) computed on a light grid `coarsen`
-/// times coarser per axis over the same box and interpolated back trilinearly (the direct light
-/// stays on the light grid): about `coarsen²` times less work for the scattering, at an error
-/// the tests and `glp_bench --light-change --gather` measure. `coarsen = 1` is
-/// [`compute_with_grid`]. Errors as [`compute_with_grid`], and
-/// [`CoreError::InvalidParameter`] for `coarsen` outside `1..=`[`MAX_SCATTER_COARSENING`].
-pub fn compute_coarse_scattering(
-    volume: &Volume,
-    grid: &BrickGrid,
-    lut: &TfLut,
-    params: &GlpParams,
-    coarsen: usize,
-    progress: &dyn Progress,
-) -> Result<IllumVolume> {
-    if !(1..=MAX_SCATTER_COARSENING).contains(&coarsen) {
-        return Err(CoreError::InvalidParameter(format!(
-            "scattering coarsening {coarsen} must be between 1 and {MAX_SCATTER_COARSENING}"
-        )));
-    }
     params.validate()?;
     let grids = Grids::new(volume, params)?;
     let lights: Vec<Light> = params.lights.iter().map(|l| Light::new(&grids, l)).collect();
@@ -114,7 +88,7 @@ pub fn compute_coarse_scattering(
     progress.start("glp", units as u64);
     let r = with_voxels!(volume.data(), v => {
         let medium = Medium::new(volume, v.as_slice(), lut, grid);
-        medium.and_then(|m| run(&m, &grids, &lights, params, coarsen, progress))
+        medium.and_then(|m| run(&m, &grids, &lights, params, progress))
     });
     progress.finish();
     r
@@ -125,7 +99,6 @@ fn run<T: Voxel>(
     grids: &Grids,
     lights: &[Light],
     params: &GlpParams,
-    coarsen: usize,
     progress: &dyn Progress,
 ) -> Result<IllumVolume> {
     let mut rgb = crate::zeroed_sum::<f32>(3 * grids.light_voxels());
@@ -134,7 +107,7 @@ fn run<T: Voxel>(
         direct::direct_light(&t_lp, grids, light, &mut rgb, progress)?;
     }
     if let Some(s) = &params.scattering {
-        rgb = sweep::scattering_sweep(medium, grids, s, &rgb, coarsen, progress)?;
+        rgb = rows::scattering_rows(medium, grids, s, &rgb, progress)?;
     }
     Ok(IllumVolume { dims: grids.g, channels: 3, data: rgb, geometry: grids.light_geometry })
 }
@@ -184,7 +157,7 @@ pub fn reference(volume: &Volume, lut: &TfLut, params: &GlpParams) -> Result<Ill
 /// The scattering of `params.scattering` gathered per voxel by brute force over the direct light
 /// `direct` (a light volume of `params`'s grid, e.g. [`compute`] without scattering):
 /// `I_d + I_s` exactly as [`lumivol_core::illum::glp`] writes it, `K·M_s` data and light-grid
-/// samples per voxel. The reference [`compute`]'s sweep is tested against; slow.
+/// samples per voxel. The reference [`compute`]'s rows are tested against; slow.
 /// Errors: as [`compute`], [`CoreError::InvalidParameter`] without scattering parameters or for
 /// a `direct` volume of another grid or channel count.
 pub fn scattering_reference(
