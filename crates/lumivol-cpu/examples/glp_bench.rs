@@ -108,7 +108,7 @@ fn upsampled(vol: Volume, f: usize) -> Result<Volume, Box<dyn std::error::Error>
         geometry.spacing.y * (n[1] - 1) as f64 / (m[1] - 1) as f64,
         geometry.spacing.z * (n[2] - 1) as f64 / (m[2] - 1) as f64,
     );
-    Ok(Volume::new(m, VoxelData::U8(out), geometry)?.with_name(&format!("{} ×{f}", vol.name)))
+    Ok(Volume::new(m, VoxelData::U8(out), geometry)?.with_name(format!("{} ×{f}", vol.name)))
 }
 
 fn median(v: &mut [f64]) -> f64 {
