@@ -25,6 +25,7 @@ pub mod phantom;
 pub mod presets;
 pub mod progress;
 pub mod render;
+pub mod resample;
 pub mod scene;
 pub mod tf;
 pub mod volume;

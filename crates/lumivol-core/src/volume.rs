@@ -86,6 +86,11 @@ pub trait Voxel: Copy + Send + Sync + 'static {
     fn to_f64(self) -> f64;
     /// Decodes one voxel from its bytes (`Self::TYPE.size()` of them).
     fn from_bytes(b: &[u8], little_endian: bool) -> Self;
+    /// A raw value in this type: rounded to the nearest integer and saturated for integer
+    /// types.
+    fn from_f64(v: f64) -> Self;
+    /// Voxels of this type as [`VoxelData`].
+    fn into_data(v: Vec<Self>) -> VoxelData;
 }
 
 macro_rules! impl_voxel {
@@ -99,6 +104,14 @@ macro_rules! impl_voxel {
             #[inline(always)]
             fn to_f64(self) -> f64 {
                 self as f64
+            }
+            fn into_data(v: Vec<Self>) -> VoxelData {
+                VoxelData::$st(v)
+            }
+            #[inline(always)]
+            fn from_f64(v: f64) -> Self {
+                let float = matches!(ScalarType::$st, ScalarType::F32 | ScalarType::F64);
+                (if float { v } else { v.round() }) as $t
             }
             #[inline]
             fn from_bytes(b: &[u8], little_endian: bool) -> Self {

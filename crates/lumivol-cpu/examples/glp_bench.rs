@@ -9,7 +9,7 @@
 //! [--sizes 32,64,128,256] [--samples-per-voxel S] [--upsample F] [--light-change [--gather]]`
 //!
 //! `--upsample F` resamples the volume trilinearly to F times its voxels per axis (the same box,
-//! as u8): the seed's 512³ case from bonsai 256³ with F = 2 (no 512³ CT is in ../shared/data).
+//! the same voxel type; `lumivol_core::resample`): the seed's 512³ case from bonsai 256³ with F = 2 (no 512³ CT is in ../shared/data).
 //!
 //! `--light-change` measures instead what a light change costs (issue 5): the light volume at
 //! the default half-resolution grid with L = 16, M = 16, the light toward (1, −1, 1), first
@@ -24,16 +24,14 @@
 //! light toward (0.5, −0.3, 0.8); `M = S·L` samples per segment (S = 1 by default: one sample
 //! per voxel). Times are the median of 3 runs for light grids up to 64³, one run above.
 
-use glam::DVec3;
 use lumivol_core::grid::BrickGrid;
 use lumivol_core::illum::glp::{GlpLight, GlpParams, GlpScattering};
 use lumivol_core::illum::Resolution;
 use lumivol_core::progress::NoProgress;
 use lumivol_core::tf::TfLut;
-use lumivol_core::{phantom, presets, TransferFunction, Volume, VoxelData};
+use lumivol_core::{phantom, presets, TransferFunction, Volume};
 use lumivol_cpu::illum::glp;
 use lumivol_io::memory::peak_rss_mib;
-use rayon::prelude::*;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -69,46 +67,13 @@ fn transfer_function(
     }
 }
 
-/// `vol` resampled trilinearly to `f` times its voxels per axis over the same box, as u8 (values
-/// clamped to 0–255: for u8 volumes such as bonsai).
+/// `vol` resampled trilinearly to `f` times its voxels per axis over the same box.
 fn upsampled(vol: Volume, f: usize) -> Result<Volume, Box<dyn std::error::Error>> {
     if f <= 1 {
         return Ok(vol);
     }
-    let n = vol.dims();
-    let m = n.map(|k| k * f);
-    let at = |x: usize, y: usize, z: usize| vol.data().get_f64(x + n[0] * (y + n[1] * z));
-    let mut out = vec![0u8; m.iter().product()];
-    out.par_chunks_mut(m[0] * m[1]).enumerate().for_each(|(k, slice)| {
-        let pos = |i: usize, a: usize| -> (usize, f64) {
-            let p = i as f64 * (n[a] - 1) as f64 / (m[a] - 1) as f64;
-            let c = (p as usize).min(n[a] - 2);
-            (c, p - c as f64)
-        };
-        let (cz, fz) = pos(k, 2);
-        for j in 0..m[1] {
-            let (cy, fy) = pos(j, 1);
-            for i in 0..m[0] {
-                let (cx, fx) = pos(i, 0);
-                let mut v = 0.0;
-                for (dz, wz) in [(0, 1.0 - fz), (1, fz)] {
-                    for (dy, wy) in [(0, 1.0 - fy), (1, fy)] {
-                        for (dx, wx) in [(0, 1.0 - fx), (1, fx)] {
-                            v += wx * wy * wz * at(cx + dx, cy + dy, cz + dz);
-                        }
-                    }
-                }
-                slice[i + m[0] * j] = v.round().clamp(0.0, 255.0) as u8;
-            }
-        }
-    });
-    let mut geometry = vol.geometry;
-    geometry.spacing = DVec3::new(
-        geometry.spacing.x * (n[0] - 1) as f64 / (m[0] - 1) as f64,
-        geometry.spacing.y * (n[1] - 1) as f64 / (m[1] - 1) as f64,
-        geometry.spacing.z * (n[2] - 1) as f64 / (m[2] - 1) as f64,
-    );
-    Ok(Volume::new(m, VoxelData::U8(out), geometry)?.with_name(format!("{} ×{f}", vol.name)))
+    let v = lumivol_core::resample::resampled(&vol, vol.dims().map(|d| d * f))?;
+    Ok(v.with_name(format!("{} ×{f}", vol.name)))
 }
 
 fn median(v: &mut [f64]) -> f64 {

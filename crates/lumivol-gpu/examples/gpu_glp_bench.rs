@@ -6,11 +6,12 @@
 //! reference, not the same work).
 //!
 //! ```sh
-//! cargo run --release -p lumivol-gpu --example gpu_glp_bench -- [VOLUME] [--tf FILE] [--sizes 32,64,128] [--no-cpu]
+//! cargo run --release -p lumivol-gpu --example gpu_glp_bench -- [VOLUME] [--tf FILE] [--sizes 32,64,128] [--no-cpu] [--upsample F]
 //! ```
 //!
 //! The volume: the argument, else `../shared/data/ct/bonsai.nii.gz` beside the workspace when it
-//! is there, else the built-in Shepp–Logan phantom at 256³. τ: `--tf FILE`, else
+//! is there, else the built-in Shepp–Logan phantom at 256³; `--upsample F` resamples it to F
+//! times its voxels per axis (`lumivol_core::resample`: the seed's 512³ from bonsai with F = 2). τ: `--tf FILE`, else
 //! `bench/tf/bonsai.json` for the bonsai, else the `auto` preset. One white directional light
 //! toward (0.5, −0.3, 0.8), `M = L` (one sample per voxel), as `glp_bench`. Per case: the setup
 //! (device, upload, pipelines; once per pass), the light volume's computation (dispatches,
@@ -83,6 +84,7 @@ fn ms(s: Instant) -> f64 {
 fn main() -> Result<(), Error> {
     let mut args = std::env::args().skip(1);
     let (mut input, mut tf_path, mut sizes, mut with_cpu) = (None, None, SIZES.to_vec(), true);
+    let mut upsample = 1usize;
     while let Some(a) = args.next() {
         match a.as_str() {
             "--tf" => tf_path = Some(PathBuf::from(args.next().ok_or("--tf needs a file")?)),
@@ -91,10 +93,16 @@ fn main() -> Result<(), Error> {
                 sizes = s.split(',').map(|x| x.parse()).collect::<Result<_, _>>()?;
             }
             "--no-cpu" => with_cpu = false,
+            "--upsample" => upsample = args.next().ok_or("--upsample needs a factor")?.parse()?,
             _ => input = Some(PathBuf::from(a)),
         }
     }
-    let vol = Arc::new(load(input)?);
+    let mut vol = load(input)?;
+    if upsample > 1 {
+        let name = format!("{} ×{upsample}", vol.name);
+        vol = lumivol_core::resample::resampled(&vol, vol.dims().map(|d| d * upsample))?.with_name(name);
+    }
+    let vol = Arc::new(vol);
     let tf = transfer_function(tf_path, &vol)?;
     let lut = TfLut::for_volume(&tf, &vol)?;
     let grid = BrickGrid::new(&vol);
