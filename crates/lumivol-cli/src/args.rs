@@ -266,6 +266,12 @@ pub struct RenderArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Also render the same view with this local shading (`none` or `phong`) and write both
+    /// side by side, `--shading` on the left: e.g. `--shading glp --beside phong` compares
+    /// global light with plain gradient shading in one picture. The Phong light is `--light`,
+    /// or, left at `headlight` beside GLP, the direction of the first `--glp-light`.
+    #[arg(long, value_enum)]
+    pub beside: Option<ShadingArg>,
 }
 
 /// Vicinity shading's parameters (Stewart 2003).

@@ -56,6 +56,12 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     if a.repeat == 0 {
         bail!("--repeat must be at least 1");
     }
+    if let Some(b) = a.beside {
+        beside_shading(b)?;
+        if a.shading == ShadingArg::Reference {
+            bail!("--beside does not go with --shading reference");
+        }
+    }
     let t_load = Instant::now();
     let vol = input::load(&a.input)?;
     let load_ms = t_load.elapsed().as_secs_f64() * 1e3;
@@ -196,7 +202,14 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         frames_ms.push(t.elapsed().as_secs_f64() * 1e3);
         image = Some(img);
     }
-    let image = image.context("no frame rendered")?;
+    let mut image = image.context("no frame rendered")?;
+    let mut beside_ms = None;
+    if let Some(b) = a.beside {
+        let t = Instant::now();
+        let other = render_beside(a, b, &vol, &camera, &params, backend.renderer())?;
+        beside_ms = Some(t.elapsed().as_secs_f64() * 1e3);
+        image = side_by_side(&image, &other);
+    }
     write_png(&a.out, &image)?;
     if a.timings {
         let samples = backend.samples();
@@ -217,6 +230,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             "preprocess_ms": preprocess_ms,
             "illum_ms": illum_ms,
             "glp_ms": glp_ms,
+            "beside_ms": beside_ms,
             "dao": dao_stats,
             "render_ms": frames_ms,
             "render_min_ms": best,
@@ -229,9 +243,67 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         println!("{line}");
     } else {
         let why = why.map(|w| format!("; {w}")).unwrap_or_default();
-        eprintln!("wrote {} ({}x{}, {}{why})", a.out.display(), width, height, backend.renderer().name());
+        let (w, h) = (image.width, image.height);
+        eprintln!("wrote {} ({w}x{h}, {}{why})", a.out.display(), backend.renderer().name());
     }
     Ok(())
+}
+
+/// `--beside`: the same view with the local shading `b` (none or Phong), its light `--light`,
+/// or beside GLP under a headlight the first GLP light's direction (toward a point light from
+/// the volume's centre).
+fn render_beside(
+    a: &RenderArgs,
+    b: ShadingArg,
+    vol: &Arc<lumivol_core::Volume>,
+    camera: &Camera,
+    params: &RenderParams,
+    renderer: &mut dyn lumivol_core::render::Renderer,
+) -> Result<Image> {
+    let shading = beside_shading(b)?;
+    let mut light = params.light;
+    if params.shading == Shading::Glp && a.light == "headlight" {
+        let p = crate::glp::params(&a.glp, vol)?;
+        if let Some(l) = p.lights.first() {
+            let toward = match l.source {
+                lumivol_core::illum::glp::LightSource::Directional { toward } => DVec3::from_array(toward),
+                lumivol_core::illum::glp::LightSource::Point { position } => {
+                    DVec3::from_array(position) - vol.world_center()
+                }
+            };
+            if toward.length() > 0.0 {
+                light = Light::Directional { direction: toward };
+            }
+        }
+    }
+    let p = RenderParams { shading, light, ..*params };
+    Ok(renderer.render(camera, &p, &NoProgress)?)
+}
+
+/// The shading `--beside` names: only local ones, which need no illumination pass.
+fn beside_shading(b: ShadingArg) -> Result<Shading> {
+    Ok(match b {
+        ShadingArg::None => Shading::None,
+        ShadingArg::Phong => Shading::Phong,
+        other => bail!("--beside {other:?}: only the local shadings none and phong can be put beside"),
+    })
+}
+
+/// `left` and `right` in one picture, side by side (the taller one's height; the rest
+/// transparent).
+fn side_by_side(left: &Image, right: &Image) -> Image {
+    let (w, h) = (left.width + right.width, left.height.max(right.height));
+    let mut pixels = vec![[0f32; 4]; w * h];
+    let mut depth = vec![f32::INFINITY; w * h];
+    for (img, x0) in [(left, 0), (right, left.width)] {
+        for y in 0..img.height {
+            let src = y * img.width..(y + 1) * img.width;
+            let dst = y * w + x0..y * w + x0 + img.width;
+            pixels[dst.clone()].copy_from_slice(&img.pixels[src.clone()]);
+            depth[dst].copy_from_slice(&img.depth[src]);
+        }
+    }
+    Image { width: w, height: h, pixels, depth }
 }
 
 /// `--shading reference`: the Monte Carlo ground truth on the CPU. Ambient light within

@@ -674,3 +674,38 @@ fn roll_turns_the_picture() {
         "roll nan",
     );
 }
+
+/// `--beside phong` puts the same view with Phong shading right of the `--shading` picture: the
+/// left half equals the `--shading glp` picture alone and the right half the `--shading phong`
+/// picture under the GLP light's direction, byte for byte; a non-local `--beside` is a clean
+/// error before anything is rendered.
+#[test]
+fn beside_puts_plain_shading_next_to_global_light() {
+    let dir = tempfile::tempdir().unwrap();
+    let render = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let mut args = vec!["render", "--builtin", "ao-scene", "--builtin-size", "24", "--size", "32x24"];
+        args.extend_from_slice(&["--backend", "cpu", "--glp-light", "dir:1,-1,1", "--glp-no-ambient"]);
+        args.extend_from_slice(extra);
+        args.extend_from_slice(&["--out", out.to_str().unwrap()]);
+        let o = lumivol(&args);
+        assert_success(&o, name);
+        decode_png(&out)
+    };
+    let (w, h, both) = render("both.png", &["--shading", "glp", "--beside", "phong"]);
+    assert_eq!((w, h), (64, 24));
+    let (_, _, glp) = render("glp.png", &["--shading", "glp"]);
+    let (_, _, phong) = render("phong.png", &["--shading", "phong", "--light", "1,-1,1"]);
+    assert_ne!(glp, phong, "the two shadings must differ for the test to mean anything");
+    for y in 0..24 {
+        let row = &both[4 * 64 * y..4 * 64 * (y + 1)];
+        assert_eq!(&row[..4 * 32], &glp[4 * 32 * y..4 * 32 * (y + 1)], "left, row {y}");
+        assert_eq!(&row[4 * 32..], &phong[4 * 32 * y..4 * 32 * (y + 1)], "right, row {y}");
+    }
+    let out = dir.path().join("bad.png");
+    assert_clean_error(
+        &lumivol(&["render", "--size", "8x8", "--beside", "lao", "--out", out.to_str().unwrap()]),
+        "beside lao",
+    );
+    assert!(!out.exists(), "nothing is rendered before the flag is checked");
+}
