@@ -122,7 +122,9 @@ pub struct ShadeTable {
 impl ShadeTable {
     /// The table for a light toward `to_light` seen from `to_eye` (unit vectors).
     pub fn new(to_light: Vec3, to_eye: Vec3, m: &Material) -> ShadeTable {
+        // Every frame, so in parallel (65 026 codes, ~2 ms on one core).
         let terms = (0..CODES)
+            .into_par_iter()
             .map(|c| {
                 let n = decode(c as u16).unwrap_or(Vec3::ZERO);
                 let (d, s) = terms(n, to_light, to_eye, m);
