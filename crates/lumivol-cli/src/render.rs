@@ -42,6 +42,9 @@ pub use lumivol_io::memory::peak_rss_mib;
 /// Runs the command.
 pub fn run(a: &RenderArgs) -> Result<()> {
     if let Some(scene) = &a.scene {
+        if a.beside.is_some() {
+            bail!("--beside does not go with --scene (the scene names its own shading)");
+        }
         return crate::scene::run(scene, a);
     }
     if let Some(n) = a.threads {
@@ -203,6 +206,8 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         image = Some(img);
     }
     let mut image = image.context("no frame rendered")?;
+    // The frames' samples, before a `--beside` frame replaces the renderer's count.
+    let samples = backend.samples();
     let mut beside_ms = None;
     if let Some(b) = a.beside {
         let t = Instant::now();
@@ -212,7 +217,6 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     }
     write_png(&a.out, &image)?;
     if a.timings {
-        let samples = backend.samples();
         let mut sorted = frames_ms.clone();
         sorted.sort_by(f64::total_cmp);
         let best = sorted[0];
@@ -223,6 +227,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             "renderer": backend.renderer().name(),
             "backend_choice": why,
             "size": [width, height],
+            "picture_size": [image.width, image.height],
             "step": a.step,
             "mode": format!("{:?}", params.mode).to_lowercase(),
             "shading": format!("{:?}", params.shading).to_lowercase(),

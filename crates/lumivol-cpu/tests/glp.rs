@@ -487,6 +487,29 @@ fn scattering_rows_are_exact_where_samples_land_on_voxels() {
     }
 }
 
+/// In a homogeneous medium the transmittance grid is the same everywhere inside, so
+/// interpolating it is exact there, and what is left to differ is the box's edge: samples
+/// beyond a face must not attenuate (the gather's test), also those within the last cell
+/// outside it, where an interpolated transmittance would mix in the edge voxels'. Fractional
+/// sample positions (Δ_s = 1.06 voxels from a = 0.25), the axis directions (K = 6) and an
+/// oblique set (K = 16), a dense medium (α = 0.6 per voxel) so that an edge error shows.
+/// Measured: largest error 2.4e-7. Tolerance 1e-5.
+#[test]
+fn scattering_rows_leave_samples_beyond_the_box_unattenuated() {
+    let vol = volume_f32([14, 12, 10], Geometry::default(), |_, _, _| 1.0);
+    let l = lut(&vol, &tf(&[[0.0, 0.6], [2.0, 0.6]]));
+    let light = GlpLight::directional([0.2, 0.3, 1.0]);
+    for directions in [6, 16] {
+        let s = GlpScattering { radius: 4.5, bias: 0.0, directions, samples: 4, offset: 0.25 };
+        let mut p = params(vec![light], 4.0, 8, Resolution::Full);
+        p.scattering = Some(s);
+        let ((mean, _, max), mean_is) = rows_error(&vol, &l, &p);
+        println!("dense box, K = {directions}: mean I_s {mean_is:.3}, error mean {mean:e}, largest {max:e}");
+        assert!(mean_is > 0.01, "the case must scatter light to mean anything");
+        assert!(max < 1e-5, "K = {directions}: largest error {max}");
+    }
+}
+
 /// The rows against the per-voxel gather on the Shepp–Logan phantom (40³, half-resolution
 /// light grid), for a short and a long radius, several direction counts (all LAO direction
 /// sets' axis cases) and a coloured light. The only approximation is the transmittance between
@@ -515,7 +538,7 @@ fn scattering_rows_match_the_gather_on_a_phantom() {
 /// The rows against the per-voxel gather on a real head CT (CT_pitch, anisotropic, the `auto`
 /// τ) at a coarse 44×62×30 light grid (about 4×4×2 data voxels per light voxel: the
 /// transmittance grid sees a sixteenth of the data), R_Ω = 8, K = 16, M_s = 16. Measured: mean
-/// 0.0041, 99th percentile 0.064, largest 0.36 (mean `I_s` 0.37), on edges sharper than the
+/// 0.0034, 99th percentile 0.058, largest 0.089 (mean `I_s` 0.37), on edges sharper than the
 /// light grid. Tolerance: mean ≤ 0.01, 99th percentile ≤ 0.08.
 #[test]
 fn scattering_rows_match_the_gather_on_a_real_ct() {

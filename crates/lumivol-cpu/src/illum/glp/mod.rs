@@ -27,8 +27,8 @@
 //! fallen below [`lumivol_core::illum::glp::MIN_TRANSMITTANCE`]; step 4 one data sample per
 //! light voxel (the transmittance grid) and then `K·M_s` interpolations in the light and
 //! transmittance grids, 8 voxels at a time, where the per-voxel gather reconstructs the data
-//! `K·M_s` times; on bonsai 256³ (129³ light grid, K = 16, R_Ω = 8) 0.18 s at M_s = 4 and
-//! 0.35 s at M_s = 16 against 11 s for the gather (2 threads). Every voxel depends only on its
+//! `K·M_s` times; on bonsai 256³ (129³ light grid, K = 16, R_Ω = 8) 0.17 s at M_s = 4 and
+//! 0.57 s at M_s = 16 against 11 s for the gather (2 threads). Every voxel depends only on its
 //! own position, so slices run in parallel and the result is the same for any thread count.
 
 mod ambient;

@@ -12,9 +12,9 @@
 //!    leaves it as it is).
 //! 2. **Offsets.** Each `o_{k,m}` split into its cell (integer) and its fractions.
 //! 3. **Rows.** Per row and direction, outwards from the voxel: `S += T·I_d(x + o)`, then
-//!    `T *= B(x + o)`, `I_d` trilinear in the light grid (clamped to its box as the gather
-//!    clamps it), `B` trilinear in the transmittance grid (1 beyond the box: nothing outside
-//!    the data attenuates).
+//!    `T *= B(x + o)` where `x + o` lies in the box (nothing outside the data attenuates, as in
+//!    the gather), `I_d` trilinear in the light grid (clamped to its box as the gather clamps
+//!    it), `B` trilinear in the transmittance grid.
 //!
 //! The one difference from the per-voxel gather: `B` between light voxels is interpolated
 //! instead of reconstructing the data at each sample (tests bound it). Cost per light voxel:
@@ -113,8 +113,8 @@ struct RowSums {
     pad: usize,
     sum: [Vec<f32>; 3],
     t: Vec<f32>,
-    /// `I_d` per channel and `B` blended across y and z, `pad` entries beyond each end of the
-    /// row (`I_d` clamped, `B` = 1 there).
+    /// `I_d` per channel and `B` blended across y and z, with `pad` entries before the row and
+    /// `pad + 1` after it (`I_d` clamped there; `B`'s are read only with weight 0).
     light: [Vec<f32>; 3],
     b: Vec<f32>,
 }
@@ -128,7 +128,8 @@ impl RowSums {
             sum: std::array::from_fn(|_| vec![0.0; g0]),
             t: vec![1.0; g0],
             light: std::array::from_fn(|_| row()),
-            b: row(),
+            // Its padding is only ever read with weight 0 (`inside_range`).
+            b: vec![1f32; g0 + 2 * pad + 1],
         }
     }
 
@@ -146,16 +147,26 @@ impl RowSums {
         for dir in offsets.chunks(samples.max(1)) {
             self.t.fill(1.0);
             for o in dir {
-                self.blend(g, [y, z], o, light, b);
+                let inside = self.blend(g, [y, z], o, light, b);
                 let start = (self.pad as i64 + o.cell[0]) as usize;
-                accumulate(&mut self.sum, &mut self.t, &self.light, &self.b, start, o.frac[0]);
+                let (lo, hi) = if inside { inside_range(g[0], o.cell[0], o.frac[0]) } else { (0, 0) };
+                let rows = Taps { light: &self.light, b: &self.b, start, fx: o.frac[0] };
+                accumulate(&mut self.sum, &mut self.t, &rows, lo, hi);
             }
         }
     }
 
     /// The four rows around `(y, z) + o` blended across y and z into `self.light` and `self.b`,
-    /// with the padding beyond the row's ends.
-    fn blend(&mut self, g: [usize; 3], [y, z]: [usize; 2], o: &Offset, light: &[Vec<f32>; 3], b: &[f32]) {
+    /// with the padding beyond the row's ends. Returns whether the samples' y and z lie in the
+    /// box (else nothing attenuates along this row, and `self.b` is left as it is).
+    fn blend(
+        &mut self,
+        g: [usize; 3],
+        [y, z]: [usize; 2],
+        o: &Offset,
+        light: &[Vec<f32>; 3],
+        b: &[f32],
+    ) -> bool {
         let (g0, pad) = (self.g0, self.pad);
         let (yy, zz) = (y as i64 + o.cell[1], z as i64 + o.cell[2]);
         let [_, fy, fz] = o.frac;
@@ -166,7 +177,6 @@ impl RowSums {
             (yy + 1, zz + 1, fy * fz),
         ];
         let clamp = |v: i64, n: usize| v.clamp(0, n as i64 - 1) as usize;
-        let inside = |v: i64, n: usize| v >= 0 && v < n as i64;
         let row = |cy: usize, cz: usize| g0 * (cy + g[1] * cz);
         let light_rows = corners.map(|(cy, cz, w)| (row(clamp(cy, g[1]), clamp(cz, g[2])), w));
         for (dst, src) in self.light.iter_mut().zip(light) {
@@ -176,25 +186,35 @@ impl RowSums {
             dst[..pad].fill(first);
             dst[pad + g0..].fill(last);
         }
-        // Beyond the box B = 1: a missing row is a row of ones.
-        let mut ones = 0.0;
-        let b_rows = corners.map(|(cy, cz, w)| {
-            if inside(cy, g[1]) && inside(cz, g[2]) {
-                let r = row(cy as usize, cz as usize);
-                (&b[r..r + g0], w)
-            } else {
-                ones += w;
-                (&b[..0], 0.0)
-            }
-        });
-        let dst = &mut self.b[pad..pad + g0];
-        blend4(dst, b_rows);
-        if ones != 0.0 {
-            dst.iter_mut().for_each(|v| *v += ones);
+        // The transmittance only where the sample lies in the box along y and z (the gather's
+        // test); there every corner row with a weight is in the grid.
+        if !(in_box(yy, fy, g[1]) && in_box(zz, fz, g[2])) {
+            return false;
         }
-        self.b[..pad].fill(1.0);
-        self.b[pad + g0..].fill(1.0);
+        let b_rows = corners.map(|(cy, cz, w)| {
+            let r = row(clamp(cy, g[1]), clamp(cz, g[2]));
+            (&b[r..r + g0], w)
+        });
+        blend4(&mut self.b[pad..pad + g0], b_rows);
+        true
     }
+}
+
+/// Whether the position `c + f` (cell `c`, fraction `f` in [0, 1)) lies in `[0, n − 1]`.
+#[inline]
+fn in_box(c: i64, f: f32, n: usize) -> bool {
+    let top = n as i64 - 1;
+    c >= 0 && (c < top || (c == top && f == 0.0))
+}
+
+/// The voxels `x` of a row whose sample `x + c + f` lies in `[0, g0 − 1]` along x, `lo..hi`.
+#[inline]
+fn inside_range(g0: usize, c: i64, f: f32) -> (usize, usize) {
+    let n = g0 as i64;
+    let lo = (-c).clamp(0, n);
+    // The last inside voxel: x + c ≤ g0 − 2, or g0 − 1 with no fraction.
+    let hi = (n - 1 - c + (f == 0.0) as i64).clamp(lo, n);
+    (lo as usize, hi as usize)
 }
 
 /// `dst[x] = Σ_i w_i·rows_i[x]` (a row shorter than `dst`, or empty, counts 0 there), with AVX2
@@ -238,24 +258,26 @@ fn blend4_impl(dst: &mut [f32], rows: [(&[f32], f32); 4]) {
     }
 }
 
-/// One sample along a row: `sum += t·I_d`, `t *= B`, `I_d` and `B` read at `start + x` and
-/// `start + x + 1` of the blended rows with the weights `1 − fx` and `fx`. AVX2 where the CPU
-/// has it.
-fn accumulate(
-    sum: &mut [Vec<f32>; 3],
-    t: &mut [f32],
-    light: &[Vec<f32>; 3],
-    b: &[f32],
+/// The blended rows of one sample offset: `I_d` and `B` at `start + x` and `start + x + 1`,
+/// weighted `1 − fx` and `fx`.
+struct Taps<'a> {
+    light: &'a [Vec<f32>; 3],
+    b: &'a [f32],
     start: usize,
     fx: f32,
-) {
+}
+
+/// One sample along a row: `sum += t·I_d` for every voxel, then `t *= B` for the voxels
+/// `lo..hi` whose sample lies in the box (beyond it nothing attenuates). AVX2 where the CPU has
+/// it.
+fn accumulate(sum: &mut [Vec<f32>; 3], t: &mut [f32], taps: &Taps, lo: usize, hi: usize) {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2 (checked just above).
-        unsafe { accumulate_avx2(sum, t, light, b, start, fx) };
+        unsafe { accumulate_avx2(sum, t, taps, lo, hi) };
         return;
     }
-    accumulate_impl(sum, t, light, b, start, fx);
+    accumulate_impl(sum, t, taps, lo, hi);
 }
 
 /// [`accumulate`] compiled for AVX2.
@@ -264,43 +286,32 @@ fn accumulate(
 /// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn accumulate_avx2(
-    sum: &mut [Vec<f32>; 3],
-    t: &mut [f32],
-    light: &[Vec<f32>; 3],
-    b: &[f32],
-    start: usize,
-    fx: f32,
-) {
-    accumulate_impl(sum, t, light, b, start, fx);
+unsafe fn accumulate_avx2(sum: &mut [Vec<f32>; 3], t: &mut [f32], taps: &Taps, lo: usize, hi: usize) {
+    accumulate_impl(sum, t, taps, lo, hi);
 }
 
 #[inline(always)]
-fn accumulate_impl(
-    sum: &mut [Vec<f32>; 3],
-    t: &mut [f32],
-    light: &[Vec<f32>; 3],
-    b: &[f32],
-    start: usize,
-    fx: f32,
-) {
+fn accumulate_impl(sum: &mut [Vec<f32>; 3], t: &mut [f32], taps: &Taps, lo: usize, hi: usize) {
     let n = t.len();
-    let gx = 1.0 - fx;
-    fn taps(v: &[f32], start: usize, n: usize) -> (&[f32], &[f32]) {
+    let (fx, gx) = (taps.fx, 1.0 - taps.fx);
+    // The padding makes every tap exist (`RowSums::new`).
+    fn pair(v: &[f32], start: usize, n: usize) -> (&[f32], &[f32]) {
+        debug_assert!(start + n < v.len(), "a sample row without its padding");
         (v.get(start..start + n).unwrap_or(&[]), v.get(start + 1..start + n + 1).unwrap_or(&[]))
     }
     let [s0, s1, s2] = sum;
-    let (r0, r1) = taps(&light[0], start, n);
-    let (g0, g1) = taps(&light[1], start, n);
-    let (b0, b1) = taps(&light[2], start, n);
-    let (t0, t1) = taps(b, start, n);
-    let lanes = s0.iter_mut().zip(s1.iter_mut()).zip(s2.iter_mut()).zip(t.iter_mut());
-    let taps = r0.iter().zip(r1).zip(g0.iter().zip(g1)).zip(b0.iter().zip(b1)).zip(t0.iter().zip(t1));
-    for ((((s0, s1), s2), t), ((((r0, r1), (g0, g1)), (b0, b1)), (t0, t1))) in lanes.zip(taps) {
-        let tv = *t;
+    let (r0, r1) = pair(&taps.light[0], taps.start, n);
+    let (g0, g1) = pair(&taps.light[1], taps.start, n);
+    let (b0, b1) = pair(&taps.light[2], taps.start, n);
+    let lanes = s0.iter_mut().zip(s1.iter_mut()).zip(s2.iter_mut()).zip(t.iter());
+    let light = r0.iter().zip(r1).zip(g0.iter().zip(g1)).zip(b0.iter().zip(b1));
+    for ((((s0, s1), s2), &tv), (((r0, r1), (g0, g1)), (b0, b1))) in lanes.zip(light) {
         *s0 += tv * (gx * r0 + fx * r1);
         *s1 += tv * (gx * g0 + fx * g1);
         *s2 += tv * (gx * b0 + fx * b1);
-        *t = tv * (gx * t0 + fx * t1);
+    }
+    let (t0, t1) = pair(taps.b, taps.start, n);
+    for ((tv, a), b) in t[lo..hi].iter_mut().zip(&t0[lo..hi]).zip(&t1[lo..hi]) {
+        *tv *= gx * a + fx * b;
     }
 }
