@@ -122,7 +122,8 @@ def techniques_block(data):
                      f"k_a = 0.2 (`--ref-ambient-weight 0.2`) plus exact shadows toward ({S.LIGHT}), {gl['spp']} spp, "
                      f"{M.fmt_s(gl['render_ms'])}{' when it was computed (cached since)' if gl.get('cached') else ''}. "
                      "GLP global + ambient with I_0 = 1/k_d renders the same transport: c·(k_a·I_a + k_d·I_0·L).")
-    notes.append("- No reference: vicinity shading (an isosurface; the reference composites DVR).")
+    notes.append("- No reference: vicinity shading (an isosurface; the reference composites DVR) and GLP's first-order "
+                 "scattering (the reference has no second bounce of light); their rows give the cost.")
     cmds = "\n".join(f"    {r['cmd']}" for r in data["rows"])
     refcmds = "\n".join(f"    {v['cmd']}" for v in refs.values())
     return "\n".join([head, "", t, "", *notes, "", "<details><summary>commands</summary>", "", refcmds, cmds, "",

@@ -98,6 +98,12 @@ def technique_rows(quick):
     rows.append(("glp", "GLP global + ambient", "GLP", ["--shading", "glp", "--glp-light", GLP_SHADOW_LIGHT], "global",
                  {"L": 16, "M": 16, "resolution": "half", "LAO": "K = 16, R = 16, half", "light": LIGHT,
                   "I_0": round(1 / 0.7, 6)}))
+    # First-order scattering has no Monte Carlo reference here (it would need a second bounce):
+    # its row gives the cost.
+    rows.append(("glp-scatter", "GLP global + ambient + scattering R_Ω = 8", "GLP",
+                 ["--shading", "glp", "--glp-light", GLP_SHADOW_LIGHT, "--glp-scatter-radius", "8"], None,
+                 {"L": 16, "M": 16, "resolution": "half", "LAO": "K = 16, R = 16, half", "light": LIGHT,
+                  "I_0": round(1 / 0.7, 6), "R_Omega": 8, "K": 16, "M_s": "one per light voxel (4)"}))
     return rows
 
 
