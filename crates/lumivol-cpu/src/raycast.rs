@@ -174,7 +174,8 @@ impl Iterator for BrickWalk {
                 1 => ty,
                 _ => tz,
             };
-            let t_out = t_face.min(self.t1);
+            // (Not `f32::min`: neither is NaN, and its NaN handling costs instructions here.)
+            let t_out = if t_face < self.t1 { t_face } else { self.t1 };
             let [cx, cy, cz] = self.cell;
             let idx = (cx * self.stride[0] + cy * self.stride[1] + cz * self.stride[2]) as usize;
             // Advance to the next brick (or end the walk) before yielding this one.
@@ -241,10 +242,27 @@ fn world_gradient<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, p: Vec3) -> Vec3 {
 /// Shades a premultiplied sample at index-space position `p` with the frame's model.
 #[inline(always)]
 fn shade_at<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, p: Vec3, c: [f32; 4], ray: &IndexRay) -> [f32; 4] {
+    shade_in_cell(s, f, p, None, c, ray)
+}
+
+/// [`shade_at`] with `p`'s cell already found (its lower corner's linear index and the
+/// fraction), as the DVR march has it.
+#[inline(always)]
+fn shade_in_cell<T: Voxel>(
+    s: &Sampler<T>,
+    f: &FrameCtx,
+    p: Vec3,
+    cell: Option<(usize, [f32; 3])>,
+    c: [f32; 4],
+    ray: &IndexRay,
+) -> [f32; 4] {
     let (d, sp) = if !f.shading.needs_gradient() {
         (0.0, 0.0)
     } else if let Some((normals, table)) = f.normals {
-        normals.sample_terms(s, table, p.to_array())
+        match cell {
+            Some((base, frac)) => normals.terms_in_cell(s, table, base, frac),
+            None => normals.sample_terms(s, table, p.to_array()),
+        }
     } else {
         terms(world_gradient(s, f, p), f.to_light, ray.to_eye, &f.material)
     };
@@ -294,7 +312,8 @@ fn march_dvr<T: Voxel>(
             if f.skip && !f.occupancy.fine_occupied(f.grid.fine_of_cell(cell)) {
                 continue;
             }
-            let v = s.interpolate(s.linear(cell), frac);
+            let base = s.linear(cell);
+            let v = s.interpolate(base, frac);
             samples += 1;
             let i = f.lut.index(v);
             debug_assert!(i < f.lut_step.len());
@@ -318,7 +337,7 @@ fn march_dvr<T: Voxel>(
             }
             // Step 4: shade from the gradient and the illumination volume.
             if f.shading != Shading::None {
-                c = Vec4::from_array(shade_at(s, f, here, c.to_array(), ray));
+                c = Vec4::from_array(shade_in_cell(s, f, here, Some((base, frac)), c.to_array(), ray));
             }
             // Step 5: composite front to back; stop once nearly opaque.
             acc += c * (1.0 - acc.w);

@@ -11,6 +11,8 @@ pub struct Sampler<'a, T> {
     dims: [usize; 3],
     /// Largest valid cell origin per axis (n − 2), as f32.
     max_cell: [f32; 3],
+    /// The same as integers.
+    max_cell_u: [u32; 3],
     stride_y: usize,
     stride_z: usize,
 }
@@ -26,6 +28,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
             data,
             dims,
             max_cell: dims.map(|d| (d - 2) as f32),
+            max_cell_u: dims.map(|d| (d - 2) as u32),
             stride_y: dims[0],
             stride_z: dims[0] * dims[1],
         })
@@ -76,7 +79,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
         let mut c = [0u32; 3];
         let mut f = [0f32; 3];
         for a in 0..3 {
-            let i = (t[a].max(0) as u32).min(self.max_cell[a] as u32);
+            let i = (t[a].max(0) as u32).min(self.max_cell_u[a]);
             c[a] = i;
             f[a] = p[a] - i as f32;
         }
