@@ -141,6 +141,26 @@ pub struct RayGen {
 }
 
 impl RayGen {
+    /// The (fractional) pixel position `(px, py)` whose ray [`RayGen::ray`]`(px, py)` passes
+    /// through world point `x`, or `None` for a perspective camera when `x` is not in front of
+    /// the eye: the inverse of [`RayGen::ray`], for screen-space bounds.
+    pub fn pixel_of(&self, x: DVec3) -> Option<(f64, f64)> {
+        let v = x - self.eye;
+        let (sx, sy) = if self.ortho {
+            (v.dot(self.right) / self.right.length_squared(), v.dot(self.up) / self.up.length_squared())
+        } else {
+            let z = v.dot(self.forward);
+            if z <= 0.0 {
+                return None;
+            }
+            (
+                v.dot(self.right) / (z * self.right.length_squared()),
+                v.dot(self.up) / (z * self.up.length_squared()),
+            )
+        };
+        Some(((sx + 1.0) * 0.5 * self.w - 0.5, (1.0 - sy) * 0.5 * self.h - 0.5))
+    }
+
     /// The ray through the centre of pixel (`px`, `py`), row 0 at the top.
     #[inline]
     pub fn ray(&self, px: f64, py: f64) -> Ray {
@@ -157,6 +177,31 @@ impl RayGen {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `pixel_of` inverts `ray`: the point at distance 7 along the ray of a pixel maps back to
+    /// that pixel, perspective and orthographic; a point behind the eye has no pixel.
+    #[test]
+    fn pixel_of_inverts_ray() {
+        for orthographic in [false, true] {
+            let o = Orbit {
+                azimuth: 30.0,
+                elevation: 20.0,
+                distance: Some(10.0),
+                orthographic,
+                ..Default::default()
+            };
+            let c = Camera::orbit(&o, DVec3::new(1.0, 2.0, 3.0), 2.0, 1.5);
+            let g = c.rays(60, 40);
+            for (px, py) in [(0.0, 0.0), (59.0, 39.0), (12.5, 30.25)] {
+                let r = g.ray(px, py);
+                let (qx, qy) = g.pixel_of(r.origin + r.dir * 7.0).unwrap();
+                assert!((qx - px).abs() < 1e-9 && (qy - py).abs() < 1e-9, "{px},{py} -> {qx},{qy}");
+            }
+            if !orthographic {
+                assert!(g.pixel_of(c.eye - g.forward).is_none());
+            }
+        }
+    }
 
     #[test]
     fn vtk_orbit_convention() {

@@ -21,14 +21,14 @@ pub mod reference;
 pub mod sample;
 pub mod shading;
 
-use glam::{DMat3, Vec3};
-use lumivol_core::camera::Camera;
+use glam::{DMat3, DVec3, Vec3};
+use lumivol_core::camera::{Camera, RayGen};
 use lumivol_core::grid::{BrickGrid, Occupancy};
 use lumivol_core::illum::IllumVolume;
 use lumivol_core::progress::Progress;
 use lumivol_core::render::{Gradient, Image, Light, Mode, RenderParams, Renderer};
 use lumivol_core::tf::{TfLut, TransferFunction};
-use lumivol_core::{with_voxels, CoreError, Result, Volume, Voxel};
+use lumivol_core::{with_voxels, CoreError, Geometry, Result, Volume, Voxel};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -270,6 +270,12 @@ fn render_typed<T: Voxel>(
     let samples = AtomicU64::new(0);
     let bg = p.background;
     let rays = camera.rays(w, h);
+    // Pixels whose ray cannot meet the box the march clips to get the background without a ray.
+    let box_of_rays = match (p.mode, p.empty_space_skipping) {
+        (Mode::Dvr, true) => ctx.occupied_box,
+        _ => Some((Vec3::ZERO, box_max)),
+    };
+    let screen = screen_rect(&rays, geo, box_of_rays, w, h);
     let results: Vec<Vec<([f32; 4], f32)>> = (0..tiles)
         .into_par_iter()
         .map(|tile| {
@@ -281,6 +287,10 @@ fn render_typed<T: Voxel>(
             let mut n = 0u64;
             for y in ty..(ty + TILE).min(h) {
                 for x in tx..(tx + TILE).min(w) {
+                    if !(screen[0] <= x && x < screen[1] && screen[2] <= y && y < screen[3]) {
+                        out.push(([bg[0] * bg[3], bg[1] * bg[3], bg[2] * bg[3], bg[3]], f32::INFINITY));
+                        continue;
+                    }
                     let r = rays.ray(x as f64, y as f64);
                     let o = (w2i * (r.origin - geo.origin)).as_vec3();
                     let dir = (w2i * r.dir).as_vec3();
@@ -319,6 +329,29 @@ fn render_typed<T: Voxel>(
     }
     let stats = RenderStats { rays: (w * h) as u64, samples: samples.into_inner() };
     Ok((Image { width: w, height: h, pixels, depth }, stats))
+}
+
+/// The pixels `[x0, x1) × [y0, y1)` whose rays may meet the index-space box `b` (`None`: no
+/// ray does): the bounding rectangle of its corners' projections, a pixel wider on every side;
+/// the whole image when a corner lies behind a perspective eye.
+fn screen_rect(rays: &RayGen, geo: &Geometry, b: Option<(Vec3, Vec3)>, w: usize, h: usize) -> [usize; 4] {
+    let Some((lo, hi)) = b else { return [0, 0, 0, 0] };
+    let (mut x0, mut x1, mut y0, mut y1) =
+        (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for c in 0..8 {
+        let pick = |a: usize| if c >> a & 1 == 0 { lo[a] } else { hi[a] } as f64;
+        let Some((px, py)) = rays.pixel_of(geo.index_to_world(DVec3::new(pick(0), pick(1), pick(2)))) else {
+            return [0, w, 0, h];
+        };
+        (x0, x1, y0, y1) = (x0.min(px), x1.max(px), y0.min(py), y1.max(py));
+    }
+    let clamp = |v: f64, n: usize| v.clamp(0.0, n as f64) as usize;
+    [
+        clamp(x0.floor() - 1.0, w),
+        clamp(x1.ceil() + 2.0, w),
+        clamp(y0.floor() - 1.0, h),
+        clamp(y1.ceil() + 2.0, h),
+    ]
 }
 
 /// `n` zeros whose memory pages are already written. A sum that is read before its first write
