@@ -59,11 +59,10 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     if a.repeat == 0 {
         bail!("--repeat must be at least 1");
     }
-    if let Some(b) = a.beside {
-        beside_shading(b)?;
-        if a.shading == ShadingArg::Reference {
-            bail!("--beside does not go with --shading reference");
-        }
+    // Checked before anything is loaded or rendered.
+    let beside = a.beside.map(beside_shading).transpose()?;
+    if beside.is_some() && a.shading == ShadingArg::Reference {
+        bail!("--beside does not go with --shading reference");
     }
     let t_load = Instant::now();
     let vol = input::load(&a.input)?;
@@ -209,7 +208,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     // The frames' samples, before a `--beside` frame replaces the renderer's count.
     let samples = backend.samples();
     let mut beside_ms = None;
-    if let Some(b) = a.beside {
+    if let Some(b) = beside {
         let t = Instant::now();
         let other = render_beside(a, b, &vol, &camera, &params, backend.renderer())?;
         beside_ms = Some(t.elapsed().as_secs_f64() * 1e3);
@@ -254,20 +253,19 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     Ok(())
 }
 
-/// `--beside`: the same view with the local shading `b` (none or Phong), its light `--light`,
+/// `--beside`: the same view with the local shading `shading` (none or Phong), its light `--light`,
 /// or beside GLP under a headlight the first GLP light's direction (toward a point light from
 /// the volume's centre).
 fn render_beside(
     a: &RenderArgs,
-    b: ShadingArg,
+    shading: Shading,
     vol: &Arc<lumivol_core::Volume>,
     camera: &Camera,
     params: &RenderParams,
     renderer: &mut dyn lumivol_core::render::Renderer,
 ) -> Result<Image> {
-    let shading = beside_shading(b)?;
     let mut light = params.light;
-    if params.shading == Shading::Glp && a.light == "headlight" {
+    if params.shading == Shading::Glp && params.light == Light::Headlight {
         let p = crate::glp::params(&a.glp, vol)?;
         if let Some(l) = p.lights.first() {
             let toward = match l.source {

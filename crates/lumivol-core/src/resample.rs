@@ -29,6 +29,17 @@ pub fn resampled(vol: &Volume, dims: [usize; 3]) -> Result<Volume> {
     Ok(Volume::new(dims, data, geometry)?.with_rescale(vol.rescale)?.with_name(vol.name.clone()))
 }
 
+/// `vol` [`resampled`] to `factor` times its voxels per axis, named `"<name> ×factor"`; `vol`
+/// itself for a factor of 1 (or 0). The benchmarks' 512³ from a 256³ CT. Errors as
+/// [`resampled`].
+pub fn upsampled(vol: Volume, factor: usize) -> Result<Volume> {
+    if factor <= 1 {
+        return Ok(vol);
+    }
+    let name = format!("{} ×{factor}", vol.name);
+    Ok(resampled(&vol, vol.dims().map(|d| d * factor))?.with_name(name))
+}
+
 fn resample_typed<T: Voxel>(v: &[T], n: [usize; 3], m: [usize; 3], count: usize) -> VoxelData {
     // Per axis and output index: the input cell and the fraction within it.
     let cells = |a: usize| -> Vec<(usize, f64)> {
@@ -97,5 +108,8 @@ mod tests {
         let r = resampled(&u, [3, 2, 2]).unwrap();
         assert_eq!(r.data(), &VoxelData::U8(vec![0, 2, 3, 0, 2, 3, 0, 2, 3, 0, 2, 3]));
         assert!(resampled(&u, [1, 2, 2]).is_err());
+        let up = upsampled(u.clone().with_name("u"), 2).unwrap();
+        assert_eq!((up.dims(), up.name.as_str()), ([4, 4, 4], "u ×2"));
+        assert_eq!(upsampled(u.clone(), 1).unwrap(), u);
     }
 }

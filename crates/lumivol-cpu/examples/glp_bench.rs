@@ -67,15 +67,6 @@ fn transfer_function(
     }
 }
 
-/// `vol` resampled trilinearly to `f` times its voxels per axis over the same box.
-fn upsampled(vol: Volume, f: usize) -> Result<Volume, Box<dyn std::error::Error>> {
-    if f <= 1 {
-        return Ok(vol);
-    }
-    let v = lumivol_core::resample::resampled(&vol, vol.dims().map(|d| d * f))?;
-    Ok(v.with_name(format!("{} ×{f}", vol.name)))
-}
-
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
@@ -116,7 +107,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             _ => input = Some(PathBuf::from(a)),
         }
     }
-    let vol = upsampled(load(input)?, upsample)?;
+    let vol = lumivol_core::resample::upsampled(load(input)?, upsample)?;
     let tf = transfer_function(tf_path, &vol)?;
     let lut = TfLut::for_volume(&tf, &vol)?;
     let d = vol.dims();

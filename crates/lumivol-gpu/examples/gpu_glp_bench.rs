@@ -97,12 +97,7 @@ fn main() -> Result<(), Error> {
             _ => input = Some(PathBuf::from(a)),
         }
     }
-    let mut vol = load(input)?;
-    if upsample > 1 {
-        let name = format!("{} ×{upsample}", vol.name);
-        vol = lumivol_core::resample::resampled(&vol, vol.dims().map(|d| d * upsample))?.with_name(name);
-    }
-    let vol = Arc::new(vol);
+    let vol = Arc::new(lumivol_core::resample::upsampled(load(input)?, upsample)?);
     let tf = transfer_function(tf_path, &vol)?;
     let lut = TfLut::for_volume(&tf, &vol)?;
     let grid = BrickGrid::new(&vol);

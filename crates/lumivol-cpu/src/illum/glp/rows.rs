@@ -24,9 +24,7 @@
 
 use super::medium::{Grids, Medium};
 use super::slices;
-use glam::DVec3;
 use lumivol_core::illum::glp::GlpScattering;
-use lumivol_core::illum::lao::directions;
 use lumivol_core::progress::Progress;
 use lumivol_core::{Result, Voxel};
 use rayon::prelude::*;
@@ -93,8 +91,7 @@ struct Offset {
 
 fn offsets(grids: &Grids, params: &GlpScattering) -> Vec<Offset> {
     let mut out = Vec::with_capacity(params.directions * params.samples);
-    for (d, _) in directions(params.directions) {
-        let v = grids.data_step(DVec3::from_array(d));
+    for v in super::scatter::data_directions(grids, params) {
         for m in 0..params.samples {
             let o = v * params.sample_distance(m) / grids.r;
             let c = o.floor();

@@ -25,10 +25,7 @@ pub(crate) fn scattering<T: Voxel>(
 ) -> Result<Vec<f32>> {
     let step = params.spacing();
     let table = medium.table(step);
-    let dirs: Vec<DVec3> = directions(params.directions)
-        .into_iter()
-        .map(|(d, _)| grids.data_step(DVec3::from_array(d)))
-        .collect();
+    let dirs = data_directions(grids, params);
     let dist: Vec<f64> = (0..params.samples).map(|m| params.sample_distance(m)).collect();
     let top = DVec3::new((grids.n[0] - 1) as f64, (grids.n[1] - 1) as f64, (grids.n[2] - 1) as f64);
     let inside = |p: DVec3| p.cmpge(DVec3::ZERO).all() && p.cmple(top).all();
@@ -65,4 +62,10 @@ pub(crate) fn scattering<T: Voxel>(
         }
     })?;
     Ok(out)
+}
+
+/// The gather's directions `d_k` (the LAO direction set) as data-index displacements per
+/// reference length: what the per-voxel gather and the rows step along.
+pub(super) fn data_directions(grids: &Grids, params: &GlpScattering) -> Vec<DVec3> {
+    directions(params.directions).into_iter().map(|(d, _)| grids.data_step(DVec3::from_array(d))).collect()
 }
