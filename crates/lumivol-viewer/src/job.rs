@@ -7,9 +7,9 @@
 //! thread runs only the newest queued. [`Job::poll`] returns the result of the current key once
 //! it is there; results of keys started since are dropped.
 
-use lumivol_core::progress::Progress;
+use lumivol_core::progress::{Counter, Progress};
 use lumivol_core::CoreError;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::Ordering;
 use std::sync::mpsc::{self, Receiver, Sender};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -17,13 +17,12 @@ use std::time::{Duration, Instant};
 /// The work of a job: runs on the thread with the job's progress and cancellation.
 pub type Work<T> = Box<dyn FnOnce(&dyn Progress) -> lumivol_core::Result<T> + Send>;
 
-/// Progress of one run: the current stage's label, units done and in all, and the cancel flag.
+/// Progress of one run: the current stage's label beside core's [`Counter`] (units done and in
+/// all, the cancel flag).
 #[derive(Debug, Default)]
 pub struct RunProgress {
     stage: Mutex<String>,
-    done: AtomicU64,
-    total: AtomicU64,
-    cancel: AtomicBool,
+    counter: Counter,
 }
 
 impl Progress for RunProgress {
@@ -31,14 +30,13 @@ impl Progress for RunProgress {
         if let Ok(mut s) = self.stage.lock() {
             *s = label.to_string();
         }
-        self.done.store(0, Ordering::Relaxed);
-        self.total.store(total, Ordering::Relaxed);
+        self.counter.start(label, total);
     }
     fn advance(&self, n: u64) {
-        self.done.fetch_add(n, Ordering::Relaxed);
+        self.counter.advance(n);
     }
     fn cancelled(&self) -> bool {
-        self.cancel.load(Ordering::Relaxed)
+        self.counter.cancelled()
     }
 }
 
@@ -46,8 +44,14 @@ impl RunProgress {
     /// The stage's label and its fraction done (0 before the first stage starts).
     pub fn stage(&self) -> (String, f64) {
         let label = self.stage.lock().map(|s| s.clone()).unwrap_or_default();
-        let (d, t) = (self.done.load(Ordering::Relaxed), self.total.load(Ordering::Relaxed));
+        let c = &self.counter;
+        let (d, t) = (c.done.load(Ordering::Relaxed), c.total.load(Ordering::Relaxed));
         (label, if t == 0 { 0.0 } else { (d as f64 / t as f64).min(1.0) })
+    }
+
+    /// Asks the run to stop.
+    fn cancel(&self) {
+        self.counter.cancel.store(true, Ordering::Relaxed);
     }
 }
 
@@ -101,7 +105,7 @@ impl<K: Clone + PartialEq + Send + 'static, T: Send + Sync + 'static> Job<K, T> 
     /// Cancels the computation under way and starts `work` for `key`.
     pub fn start(&mut self, key: K, work: Work<T>) -> lumivol_core::Result<()> {
         if let Some((_, _, p)) = &self.current {
-            p.cancel.store(true, Ordering::Relaxed);
+            p.cancel();
         }
         self.next_id += 1;
         let progress = Arc::new(RunProgress::default());
@@ -186,7 +190,7 @@ impl<K: Clone + PartialEq + Send + 'static, T: Send + Sync + 'static> Job<K, T> 
 impl<K, T> Drop for Job<K, T> {
     fn drop(&mut self) {
         if let Some((_, _, p)) = &self.current {
-            p.cancel.store(true, Ordering::Relaxed);
+            p.cancel();
         }
         self.tx = None;
         if let Some(t) = self.thread.take() {
