@@ -3,7 +3,7 @@
 use glam::{DMat3, DVec3};
 use lumivol_core::camera::{Camera, Projection};
 use lumivol_core::progress::NoProgress;
-use lumivol_core::render::RenderParams;
+use lumivol_core::render::{Image, RenderParams};
 use lumivol_core::tf::{TfLut, TfSpace, TransferFunction};
 use lumivol_core::{Geometry, Volume, VoxelData};
 use lumivol_cpu::reference::{render, ReferenceParams};
@@ -193,27 +193,31 @@ fn progressive_passes_average_to_more_samples() {
     let want = ambient_closed_form(8.0, 1.0);
     let rp =
         ReferenceParams { spp: 4, radius: 8.0, offset: 1.0, emission: false, seed: 11, ..Default::default() };
-    let rmse = |img: &lumivol_core::render::Image| {
+    let rmse = |img: &Image| {
         let se: f64 = img.pixels.iter().map(|p| (p[0] as f64 - want).powi(2)).sum();
         (se / img.pixels.len() as f64).sqrt()
     };
     let single = |seed| {
         render(&v, &lut, &side_camera(), &params(), &ReferenceParams { seed, ..rp }, &NoProgress).unwrap()
     };
+    // `passes` passes of `rp` on the side view, `on_pass` after each.
+    let progressive = |passes: u32, on_pass: &mut dyn FnMut(u32, &Image) -> bool| {
+        lumivol_cpu::reference::render_progressive(
+            &v,
+            &lut,
+            &side_camera(),
+            &params(),
+            &rp,
+            passes,
+            &NoProgress,
+            on_pass,
+        )
+    };
     let mut seen = vec![];
-    let mean = lumivol_cpu::reference::render_progressive(
-        &v,
-        &lut,
-        &side_camera(),
-        &params(),
-        &rp,
-        3,
-        &NoProgress,
-        |k, m| {
-            seen.push((k, rmse(m)));
-            true
-        },
-    )
+    let mean = progressive(3, &mut |k, m| {
+        seen.push((k, rmse(m)));
+        true
+    })
     .unwrap();
     assert_eq!(seen.iter().map(|s| s.0).collect::<Vec<_>>(), vec![1, 2, 3]);
     let (a, b, c) = (single(11), single(12), single(13));
@@ -221,44 +225,15 @@ fn progressive_passes_average_to_more_samples() {
         let avg = (a.pixels[i][0] + b.pixels[i][0] + c.pixels[i][0]) / 3.0;
         assert!((m[0] - avg).abs() < 1e-6, "pixel {i}: {} vs {avg}", m[0]);
     }
-    let sixteen = lumivol_cpu::reference::render_progressive(
-        &v,
-        &lut,
-        &side_camera(),
-        &params(),
-        &rp,
-        16,
-        &NoProgress,
-        |_, _| true,
-    )
-    .unwrap();
+    let sixteen = progressive(16, &mut |_, _| true).unwrap();
     let (e1, e16) = (rmse(&a), rmse(&sixteen));
     assert!(e1 / e16 > 2.5, "16 passes: error {e16:.2e} against one pass's {e1:.2e}");
     let mut n = 0;
-    lumivol_cpu::reference::render_progressive(
-        &v,
-        &lut,
-        &side_camera(),
-        &params(),
-        &rp,
-        5,
-        &NoProgress,
-        |k, _| {
-            n = k;
-            k < 2
-        },
-    )
+    progressive(5, &mut |k, _| {
+        n = k;
+        k < 2
+    })
     .unwrap();
     assert_eq!(n, 2, "on_pass returning false stops the refinement");
-    assert!(lumivol_cpu::reference::render_progressive(
-        &v,
-        &lut,
-        &side_camera(),
-        &params(),
-        &rp,
-        0,
-        &NoProgress,
-        |_, _| true
-    )
-    .is_err());
+    assert!(progressive(0, &mut |_, _| true).is_err());
 }
