@@ -264,14 +264,9 @@ fn illum_lao_on_the_gpu_agrees_with_the_cpu() {
         "--lao-resolution",
         "full",
     ];
-    let out = lumivol(&[&base[..], &["--lao-backend", "cpu", "--out", c.to_str().unwrap()][..]].concat());
-    assert_success(&out, "illum lao --lao-backend cpu");
-    let out = lumivol(&[&base[..], &["--lao-backend", "gpu", "--out", g.to_str().unwrap()][..]].concat());
-    if !out.status.success() && std::env::var_os("CI").is_none() && text(&out.stderr).contains("adapter") {
-        eprintln!("SKIPPED (no GPU adapter): {}", text(&out.stderr));
+    if !on_cpu_and_gpu(&base, "--lao-backend", &c, &g) {
         return;
     }
-    assert_success(&out, "illum lao --lao-backend gpu");
     let read = |p: &Path| match lumivol_io::load(p, &Default::default()).unwrap().data() {
         lumivol_core::VoxelData::F32(v) => v.clone(),
         _ => panic!("not f32"),
@@ -280,6 +275,21 @@ fn illum_lao_on_the_gpu_agrees_with_the_cpu() {
     let mean = a.iter().zip(&b).map(|(x, y)| (x - y).abs() as f64).sum::<f64>() / a.len() as f64;
     println!("LAO CPU sweep vs GPU pass: mean |Δ| = {mean:.4}");
     assert!(mean < 0.02, "mean difference {mean}");
+}
+
+/// Runs `base` with `flag cpu --out c`, then `flag gpu --out g`; false (with a SKIPPED line)
+/// when the GPU run fails for want of an adapter outside CI.
+fn on_cpu_and_gpu(base: &[&str], flag: &str, c: &Path, g: &Path) -> bool {
+    let what = base[..2].join(" ");
+    let out = lumivol(&[base, &[flag, "cpu", "--out", c.to_str().unwrap()][..]].concat());
+    assert_success(&out, &format!("{what} {flag} cpu"));
+    let out = lumivol(&[base, &[flag, "gpu", "--out", g.to_str().unwrap()][..]].concat());
+    if !out.status.success() && std::env::var_os("CI").is_none() && text(&out.stderr).contains("adapter") {
+        eprintln!("SKIPPED (no GPU adapter): {}", text(&out.stderr));
+        return false;
+    }
+    assert_success(&out, &format!("{what} {flag} gpu"));
+    true
 }
 
 /// `illum glp --glp-backend gpu` runs the GPU light pass (lavapipe under CI) and gives the
@@ -306,14 +316,9 @@ fn illum_glp_on_the_gpu_agrees_with_the_cpu() {
         "--glp-samples",
         "8",
     ];
-    let out = lumivol(&[&base[..], &["--glp-backend", "cpu", "--out", c.to_str().unwrap()][..]].concat());
-    assert_success(&out, "illum glp --glp-backend cpu");
-    let out = lumivol(&[&base[..], &["--glp-backend", "gpu", "--out", g.to_str().unwrap()][..]].concat());
-    if !out.status.success() && std::env::var_os("CI").is_none() && text(&out.stderr).contains("adapter") {
-        eprintln!("SKIPPED (no GPU adapter): {}", text(&out.stderr));
+    if !on_cpu_and_gpu(&base, "--glp-backend", &c, &g) {
         return;
     }
-    assert_success(&out, "illum glp --glp-backend gpu");
     // A vector NRRD (3 channels): the raw little-endian f32s after the header's blank line.
     let read = |p: &Path| {
         let bytes = std::fs::read(p).unwrap();
