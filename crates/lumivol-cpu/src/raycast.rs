@@ -5,11 +5,11 @@
 //! one opacity-corrected τ table serves all samples (a last partial step is corrected exactly).
 
 use crate::normals::{NormalVolume, ShadeTable};
-use crate::sample::{IllumSampler, Sampler};
+use crate::sample::{truncate, IllumSampler, Sampler};
 use crate::shading::{combine, terms};
-use glam::{Mat3, Vec3, Vec4};
+use glam::{Mat3, Vec3, Vec3A, Vec4};
 use lumivol_core::correct_opacity;
-use lumivol_core::grid::{BrickGrid, Occupancy, BRICK};
+use lumivol_core::grid::{BrickGrid, Occupancy, BRICK, FINE};
 use lumivol_core::render::{Material, Mode, Shading};
 use lumivol_core::tf::TfLut;
 use lumivol_core::Voxel;
@@ -23,7 +23,11 @@ pub(crate) struct FrameCtx<'a> {
     pub lut_step: &'a [[f32; 4]],
     /// τ as set (uncorrected α), for partial steps, MIP and iso colours.
     pub lut: &'a TfLut,
+    /// The entry of a raw value in either table.
+    pub lut_index: LutIndex,
     pub grid: &'a BrickGrid,
+    /// The grid's fine level, for the per-sample test.
+    pub fine: FineIndex,
     /// Brick occupancy for the mode (DVR: τ-classified; iso: range holds the iso-value).
     pub occupancy: &'a Occupancy,
     /// Index-space box around the occupied bricks (DVR), `None` when none is occupied.
@@ -52,6 +56,65 @@ pub(crate) struct FrameCtx<'a> {
     pub iso_sign: f32,
     /// Premultiplied colour of the isosurface, `[r, g, b, 1]`.
     pub iso_color: [f32; 4],
+}
+
+/// The fine brick ([`FINE`]³ cells) of a sample position: the position scaled to fine-brick
+/// units and clamped in floats (one SIMD `min` for the three axes), then truncated. It gives
+/// the fine brick of the sample's clamped cell ([`Sampler::cell_coords_inside`]), since
+/// ⌊p / F⌋ = ⌊⌊p⌋ / F⌋ for p ≥ 0.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct FineIndex {
+    /// Largest fine-brick coordinate per axis.
+    max: Vec3A,
+    stride_y: u32,
+    stride_z: u32,
+}
+
+impl FineIndex {
+    pub fn new(grid: &BrickGrid) -> FineIndex {
+        let d = grid.fine_dims;
+        FineIndex {
+            max: Vec3A::new((d[0] - 1) as f32, (d[1] - 1) as f32, (d[2] - 1) as f32),
+            stride_y: d[0] as u32,
+            stride_z: (d[0] * d[1]) as u32,
+        }
+    }
+
+    /// The linear index of the fine brick holding `p` (an index-space sample position). A NaN
+    /// lane lands on the last fine brick (`minps` gives the bound), so the index is always in
+    /// the grid.
+    #[inline(always)]
+    pub fn of(&self, p: Vec3A) -> usize {
+        let q = (p * (1.0 / FINE as f32)).min(self.max);
+        let [x, y, z, _] = truncate(q).map(|v| v as u32);
+        x.wrapping_add(y.wrapping_mul(self.stride_y)).wrapping_add(z.wrapping_mul(self.stride_z)) as usize
+    }
+}
+
+/// [`TfLut::index`] for the march's inner loop: the same entry, clamped in floats before one
+/// truncation instead of after a saturating conversion.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct LutIndex {
+    raw_min: f32,
+    scale: f32,
+    /// The last entry, as a float.
+    last: f32,
+}
+
+impl LutIndex {
+    pub fn new(lut: &TfLut) -> LutIndex {
+        LutIndex { raw_min: lut.raw_min, scale: lut.scale, last: lut.rgba.len().saturating_sub(1) as f32 }
+    }
+
+    /// The entry of raw value `v`, in `[0, last]` (NaN gives 0, as [`TfLut::index`] does).
+    #[inline(always)]
+    pub fn of(&self, v: f32) -> usize {
+        let x = (v - self.raw_min) * self.scale + 0.5;
+        // (`if` selects: maxss/minss, where `f32::clamp` adds NaN handling; NaN > 0 is false.)
+        let x = if x > 0.0 { x } else { 0.0 };
+        let x = if x < self.last { x } else { self.last };
+        truncate(Vec3A::splat(x))[0] as usize
+    }
 }
 
 /// What one ray returns.
@@ -106,13 +169,22 @@ fn ceil_pos(x: f32) -> u32 {
 
 /// The bricks a ray crosses between `t0` and `t1`, front to back, by a 3D DDA (Amanatides &
 /// Woo 1987; pbrt-v4's majorant-grid walk): yields `(brick, t_enter, t_exit)`.
+///
+/// Each step advances every axis whose brick face comes first (several at once where the ray
+/// crosses an edge or a corner, which skips only bricks it would cross over zero length), by
+/// masks rather than branches: which axis comes next is as good as random from brick to brick,
+/// and branching on it cost a branch mispredicted per two bricks (measured by callgrind).
 pub(crate) struct BrickWalk {
-    cell: [i32; 3],
-    dims: [i32; 3],
-    stride: [i32; 3],
-    step: [i32; 3],
-    t_max: [f32; 3],
-    t_delta: [f32; 3],
+    /// The brick's coordinates (small integers, exact in f32) and the grid's size, in lanes.
+    cell: Vec3A,
+    dims: Vec3A,
+    /// Per axis, the brick step (±1, 0 for an axis the ray runs along).
+    step: Vec3A,
+    /// The brick's linear index, and its change for each mask of axes advanced at once.
+    idx: i32,
+    idx_step: [i32; 8],
+    t_max: Vec3A,
+    t_delta: Vec3A,
     t_enter: f32,
     t1: f32,
     done: bool,
@@ -126,9 +198,12 @@ impl BrickWalk {
         let p = ray.o + ray.d * t0;
         let cell = grid.brick_of(p.to_array()).map(|c| c as i32);
         let dims = grid.dims.map(|d| d as i32);
+        let stride = [1, dims[0], dims[0] * dims[1]];
         let mut step = [0i32; 3];
         let mut t_max = [f32::INFINITY; 3];
-        let mut t_delta = [f32::INFINITY; 3];
+        // An axis the ray runs along never reaches a face: t_max stays infinite (and t_delta
+        // 0, so that the masked advance never forms ∞·0).
+        let mut t_delta = [0f32; 3];
         for a in 0..3 {
             if ray.d[a] > 0.0 {
                 step[a] = 1;
@@ -140,8 +215,21 @@ impl BrickWalk {
                 t_delta[a] = -b * ray.inv_d[a];
             }
         }
-        let stride = [1, dims[0], dims[0] * dims[1]];
-        BrickWalk { cell, dims, stride, step, t_max, t_delta, t_enter: t0, t1, done: false }
+        let idx = cell[0] * stride[0] + cell[1] * stride[1] + cell[2] * stride[2];
+        let idx_step =
+            std::array::from_fn(|m| (0..3).filter(|a| m >> a & 1 != 0).map(|a| step[a] * stride[a]).sum());
+        BrickWalk {
+            cell: Vec3A::new(cell[0] as f32, cell[1] as f32, cell[2] as f32),
+            dims: Vec3A::new(dims[0] as f32, dims[1] as f32, dims[2] as f32),
+            step: Vec3A::new(step[0] as f32, step[1] as f32, step[2] as f32),
+            idx,
+            idx_step,
+            t_max: Vec3A::from_array(t_max),
+            t_delta: Vec3A::from_array(t_delta),
+            t_enter: t0,
+            t1,
+            done: false,
+        }
     }
 }
 
@@ -154,56 +242,22 @@ impl Iterator for BrickWalk {
             if self.done {
                 return None;
             }
-            // The axis whose brick face comes first, branching on scalars so the state stays
-            // in registers (indexing the arrays by a variable axis would spill them).
-            let [tx, ty, tz] = self.t_max;
-            let axis = if tx < ty {
-                if tx < tz {
-                    0
-                } else {
-                    2
-                }
-            } else if ty < tz {
-                1
-            } else {
-                2
-            };
+            // The first brick face and the axes that reach it, in SIMD lanes: a comparison
+            // lands in a mask and the advance is masked, where scalar code would branch.
+            let t_face = self.t_max.min_element();
+            let reach = self.t_max.cmpeq(Vec3A::splat(t_face));
             let t_in = self.t_enter;
-            let t_face = match axis {
-                0 => tx,
-                1 => ty,
-                _ => tz,
-            };
             // (Not `f32::min`: neither is NaN, and its NaN handling costs instructions here.)
             let t_out = if t_face < self.t1 { t_face } else { self.t1 };
-            let [cx, cy, cz] = self.cell;
-            let idx = (cx * self.stride[0] + cy * self.stride[1] + cz * self.stride[2]) as usize;
+            let idx = self.idx as usize;
             // Advance to the next brick (or end the walk) before yielding this one.
-            if t_out >= self.t1 {
-                self.done = true;
-            } else {
-                let (c, n) = match axis {
-                    0 => (cx + self.step[0], self.dims[0]),
-                    1 => (cy + self.step[1], self.dims[1]),
-                    _ => (cz + self.step[2], self.dims[2]),
-                };
-                self.done = c < 0 || c >= n;
-                match axis {
-                    0 => {
-                        self.cell[0] = c;
-                        self.t_max[0] = tx + self.t_delta[0];
-                    }
-                    1 => {
-                        self.cell[1] = c;
-                        self.t_max[1] = ty + self.t_delta[1];
-                    }
-                    _ => {
-                        self.cell[2] = c;
-                        self.t_max[2] = tz + self.t_delta[2];
-                    }
-                }
-                self.t_enter = t_out;
-            }
+            // SAFETY: a 3-lane mask has 3 bits; the table has all 8 of their values.
+            self.idx += unsafe { *self.idx_step.get_unchecked(reach.bitmask() as usize & 7) };
+            self.cell += Vec3A::select(reach, self.step, Vec3A::ZERO);
+            self.t_max += Vec3A::select(reach, self.t_delta, Vec3A::ZERO);
+            let outside = (self.cell.cmplt(Vec3A::ZERO) | self.cell.cmpge(self.dims)).any();
+            self.done = (t_out >= self.t1) | outside;
+            self.t_enter = t_out;
             if t_out > t_in {
                 return Some((idx, t_in, t_out));
             }
@@ -218,15 +272,21 @@ pub(crate) fn cast<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay) -> Ra
     let Some((t0, t1)) = ray.clip(f.box_max) else { return none };
     match f.mode {
         Mode::Dvr => {
+            // One loop per way of shading, so that the common ones carry no tests of the others.
+            let march = match (f.shading, f.normals.is_some(), f.illum.is_some()) {
+                (Shading::None, _, _) => march_dvr::<T, SHADE_NONE>,
+                (Shading::Phong, true, false) => march_dvr::<T, SHADE_PHONG_TABLE>,
+                _ => march_dvr::<T, SHADE_ANY>,
+            };
             // Walk only the box around the occupied bricks; samples keep their places on the
             // grid t0 + k·Δt of the whole volume.
             if f.skip {
                 let Some((lo, hi)) = f.occupied_box else { return none };
                 let shifted = IndexRay { o: ray.o - lo, ..*ray };
                 let Some((a, b)) = shifted.clip(hi - lo) else { return none };
-                return march_dvr(s, f, ray, t0, t1, a.max(t0), b.min(t1));
+                return march(s, f, ray, t0, t1, a.max(t0), b.min(t1));
             }
-            march_dvr(s, f, ray, t0, t1, t0, t1)
+            march(s, f, ray, t0, t1, t0, t1)
         }
         Mode::Iso => march_iso(s, f, ray, t0, t1),
         Mode::Mip => march_mip(s, f, ray, t0, t1),
@@ -273,10 +333,18 @@ fn shade_in_cell<T: Voxel>(
     combine(c, f.shading, illum, d, sp, &f.material)
 }
 
+/// [`march_dvr`] without shading.
+const SHADE_NONE: u8 = 0;
+/// [`march_dvr`] with Blinn-Phong from the precomputed normals' table and no illumination
+/// volume.
+const SHADE_PHONG_TABLE: u8 = 1;
+/// [`march_dvr`] with any shading the frame asks for.
+const SHADE_ANY: u8 = 2;
+
 /// Direct volume rendering: front-to-back compositing `C += (1−A)·α·c, A += (1−A)·α`
 /// (TECHNIQUES.md §0), with empty-space skipping and early ray termination.
 /// The ray crosses the volume over `[t0, t1]`; only `[w0, w1]` ⊂ it can hold visible samples.
-fn march_dvr<T: Voxel>(
+fn march_dvr<T: Voxel, const SHADE: u8>(
     s: &Sampler<T>,
     f: &FrameCtx,
     ray: &IndexRay,
@@ -291,7 +359,7 @@ fn march_dvr<T: Voxel>(
     // Samples sit at t0 + k·Δt whatever is skipped, so skipping never moves them; the n_full
     // full steps are followed by one partial step of length t1 − (t0 + n_full·Δt).
     let n_full = ((t1 - t0) / f.dt) as u32;
-    let step = ray.d * f.dt;
+    let step = Vec3A::from(ray.d * f.dt);
     if w1 <= w0 {
         return RayResult { rgba: [0.0; 4], depth, samples };
     }
@@ -303,21 +371,21 @@ fn march_dvr<T: Voxel>(
         let k_start = ceil_pos((t_in - t0) / f.dt);
         let k_end = ceil_pos((t_out - t0) / f.dt).min(n_full + 1);
         // Positions advance incrementally inside a brick, from an exact start at its entry.
-        let mut p = ray.o + ray.d * (t0 + k_start as f32 * f.dt);
+        let mut p = Vec3A::from(ray.o + ray.d * (t0 + k_start as f32 * f.dt));
         for k in k_start..k_end {
             let here = p;
             p += step;
             // Step 2: skip samples in fine bricks τ leaves empty, else reconstruct and classify.
-            let (cell, frac) = s.cell_coords_inside(here.to_array());
-            if f.skip && !f.occupancy.fine_occupied(f.grid.fine_of_cell(cell)) {
+            if f.skip && !f.occupancy.fine_occupied(f.fine.of(here)) {
                 continue;
             }
+            let (cell, frac) = s.cell_coords_inside(here);
             let base = s.linear(cell);
             let v = s.interpolate(base, frac);
             samples += 1;
-            let i = f.lut.index(v);
+            let i = f.lut_index.of(v);
             debug_assert!(i < f.lut_step.len());
-            // SAFETY: `index` clamps into the table, and `lut_step` has the table's length.
+            // SAFETY: `of` clamps into the table, and `lut_step` has the table's length.
             let mut c = Vec4::from_array(unsafe { *f.lut_step.get_unchecked(i) });
             if c.w <= 0.0 {
                 continue;
@@ -336,8 +404,31 @@ fn march_dvr<T: Voxel>(
                 depth = t0 + k as f32 * f.dt;
             }
             // Step 4: shade from the gradient and the illumination volume.
-            if f.shading != Shading::None {
-                c = Vec4::from_array(shade_in_cell(s, f, here, Some((base, frac)), c.to_array(), ray));
+            match SHADE {
+                SHADE_NONE => {}
+                SHADE_PHONG_TABLE => {
+                    if let Some((normals, table)) = f.normals {
+                        let (d, sp) = normals.terms_in_cell(s, table, base, frac);
+                        c = Vec4::from_array(combine(
+                            c.to_array(),
+                            Shading::Phong,
+                            [1.0; 4],
+                            d,
+                            sp,
+                            &f.material,
+                        ));
+                    }
+                }
+                _ => {
+                    c = Vec4::from_array(shade_in_cell(
+                        s,
+                        f,
+                        here.into(),
+                        Some((base, frac)),
+                        c.to_array(),
+                        ray,
+                    ))
+                }
             }
             // Step 5: composite front to back; stop once nearly opaque.
             acc += c * (1.0 - acc.w);
@@ -432,4 +523,111 @@ fn march_mip<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t0: f32, t1
     }
     let e = f.lut.rgba[f.lut.index(sign * best)];
     RayResult { rgba: [e[0] * e[3], e[1] * e[3], e[2] * e[3], e[3]], depth, samples }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use lumivol_core::volume::{Geometry, Volume, VoxelData};
+
+    fn grid(n: usize) -> BrickGrid {
+        let v = Volume::new([n; 3], VoxelData::U8(vec![0; n * n * n]), Geometry::default()).unwrap();
+        BrickGrid::new(&v)
+    }
+
+    fn ray(o: Vec3, d: Vec3) -> IndexRay {
+        let d = d.normalize();
+        IndexRay { o, d, inv_d: d.recip(), to_eye: -d }
+    }
+
+    /// A tiny deterministic generator (the tests need no crate for it).
+    fn lcg(state: &mut u64) -> f32 {
+        *state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (*state >> 40) as f32 / (1u64 << 24) as f32
+    }
+
+    /// The walk's segments tile [t0, t1] without gaps or overlaps, and each one's midpoint lies
+    /// in the brick it names: for random rays, rays along axes and faces, and rays through
+    /// brick edges and corners (where several axes advance at once).
+    #[test]
+    fn brick_walk_tiles_the_ray_with_the_bricks_it_crosses() {
+        let n = 37; // 36 cells: 4.5 bricks per axis, a partial last brick
+        let g = grid(n);
+        let max = Vec3::splat((n - 1) as f32);
+        let mut rays = vec![
+            ray(Vec3::new(-5.0, 3.0, 4.0), Vec3::X),
+            ray(Vec3::new(40.0, 0.0, 36.0), -Vec3::X),
+            ray(Vec3::new(-1.0, -1.0, -1.0), Vec3::ONE),
+            ray(Vec3::new(0.0, 8.0, 16.0), Vec3::new(1.0, 1.0, 0.0)),
+            ray(Vec3::new(36.0, 36.0, 0.5), Vec3::new(-1.0, -1.0, 0.0)),
+        ];
+        let mut st = 7u64;
+        for _ in 0..500 {
+            let o = Vec3::new(lcg(&mut st), lcg(&mut st), lcg(&mut st)) * 60.0 - 12.0;
+            let d = Vec3::new(lcg(&mut st), lcg(&mut st), lcg(&mut st)) * 2.0 - 1.0;
+            if d.length() > 0.1 {
+                rays.push(ray(o, d));
+            }
+        }
+        let mut walked = 0;
+        for r in &rays {
+            let Some((t0, t1)) = r.clip(max) else { continue };
+            let mut t = t0;
+            for (idx, a, b) in BrickWalk::new(&g, r, t0, t1) {
+                assert!((a - t).abs() <= 1e-4 * t1.abs().max(1.0), "gap or overlap at {t}: {a} ({r:?})");
+                assert!(b > a && b <= t1, "{a}..{b} outside ..{t1}");
+                let m = r.o + r.d * (0.5 * (a + b));
+                let want = g.linear(g.brick_of(m.to_array()));
+                assert_eq!(idx, want, "segment {a}..{b} midpoint {m} ({r:?})");
+                t = b;
+                walked += 1;
+            }
+            assert!((t - t1).abs() <= 1e-4 * t1.abs().max(1.0), "walk ended at {t}, not {t1}");
+        }
+        assert!(walked > 500, "{walked} segments");
+    }
+
+    /// The fine index of a position is the fine brick of the sampler's clamped cell there,
+    /// inside the volume, a rounding error outside it, and on its last face; and the LUT
+    /// index is [`TfLut::index`], NaN and out-of-range values included.
+    #[test]
+    fn fast_indices_agree_with_their_definitions() {
+        for n in [36, 37] {
+            let g = grid(n);
+            let data = vec![0u8; n * n * n];
+            let s = Sampler::new(&data, [n; 3]).unwrap();
+            let fine = FineIndex::new(&g);
+            let last = (n - 1) as f32;
+            let mut st = 3u64;
+            let mut ps: Vec<Vec3A> =
+                (0..2000).map(|_| Vec3A::new(lcg(&mut st), lcg(&mut st), lcg(&mut st)) * last).collect();
+            ps.extend([
+                Vec3A::ZERO,
+                Vec3A::splat(last),
+                Vec3A::new(-1e-5, last + 1e-4, 1.9999),
+                Vec3A::splat(2.0),
+            ]);
+            for p in ps {
+                let (cell, _) = s.cell_coords_inside(p);
+                assert_eq!(fine.of(p), g.fine_of_cell(cell), "n {n}, p {p}");
+            }
+            assert!(fine.of(Vec3A::splat(f32::NAN)) < g.fine_dims.iter().product(), "NaN lands in the grid");
+        }
+        let tf = lumivol_core::TransferFunction {
+            name: "test".into(),
+            space: lumivol_core::tf::TfSpace::Value,
+            color: vec![[-1000.0, 0.0, 0.0, 0.0], [3000.0, 1.0, 1.0, 1.0]],
+            opacity: vec![[-1000.0, 0.0], [200.0, 0.0], [3000.0, 1.0]],
+            emission: vec![],
+        };
+        let range = lumivol_core::Range { min: -1000.0, max: 3000.0 };
+        let lut = TfLut::new(&tf, range, lumivol_core::Rescale::default(), range).unwrap();
+        let li = LutIndex::new(&lut);
+        let mut st = 5u64;
+        let mut vs: Vec<f32> = (0..5000).map(|_| lcg(&mut st) * 6000.0 - 1500.0).collect();
+        vs.extend([f32::NAN, f32::INFINITY, f32::NEG_INFINITY, -1000.0, 3000.0, 1e30, -1e30]);
+        for v in vs {
+            assert_eq!(li.of(v), lut.index(v), "raw {v}");
+        }
+    }
 }

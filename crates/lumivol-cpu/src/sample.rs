@@ -1,6 +1,7 @@
 //! Reconstruction: trilinear interpolation of the voxels and central-difference gradients,
 //! in voxel-index space, on the volume's own voxel type.
 
+use glam::Vec3A;
 use lumivol_core::Voxel;
 
 /// A view of a volume's voxels for sampling. Positions are voxel indices (voxel centres at
@@ -11,8 +12,8 @@ pub struct Sampler<'a, T> {
     dims: [usize; 3],
     /// Largest valid cell origin per axis (n − 2), as f32.
     max_cell: [f32; 3],
-    /// The same as integers.
-    max_cell_u: [u32; 3],
+    /// The same in lanes.
+    max_cell_a: Vec3A,
     stride_y: usize,
     stride_z: usize,
 }
@@ -28,7 +29,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
             data,
             dims,
             max_cell: dims.map(|d| (d - 2) as f32),
-            max_cell_u: dims.map(|d| (d - 2) as u32),
+            max_cell_a: Vec3A::from_array(dims.map(|d| (d - 2) as f32)),
             stride_y: dims[0],
             stride_z: dims[0] * dims[1],
         })
@@ -55,35 +56,16 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     }
 
     /// Like [`Sampler::cell_coords`] for positions known to lie in the volume up to rounding
-    /// (the ray caster's samples, clipped to the box): only the integer cell is clamped, so a
-    /// position a rounding error outside extrapolates by that error, never reads outside.
+    /// (the ray caster's samples, clipped to the box): the position is clamped into
+    /// `[0, n−2]` in lanes and truncated, and the fraction is taken from the unclamped
+    /// position, so one a rounding error outside extrapolates by that error, never reads
+    /// outside.
     #[inline(always)]
-    pub fn cell_coords_inside(&self, p: [f32; 3]) -> ([u32; 3], [f32; 3]) {
-        // Truncating all three lanes at once (one SSE2 instruction instead of three saturating
-        // scalar conversions); the positions are ≥ −rounding, so truncation is the floor
-        // except at −0.x, where it gives the cell 0 we want anyway.
-        #[cfg(target_arch = "x86_64")]
-        let t = {
-            use std::arch::x86_64::{_mm_cvttps_epi32, _mm_setr_ps, _mm_storeu_si128};
-            let mut out = [0i32; 4];
-            // SAFETY: SSE2 is part of the x86_64 baseline; the store writes 16 bytes into a
-            // 16-byte array.
-            unsafe {
-                let v = _mm_cvttps_epi32(_mm_setr_ps(p[0], p[1], p[2], 0.0));
-                _mm_storeu_si128(out.as_mut_ptr().cast(), v);
-            }
-            out
-        };
-        #[cfg(not(target_arch = "x86_64"))]
-        let t = [p[0] as i32, p[1] as i32, p[2] as i32, 0];
-        let mut c = [0u32; 3];
-        let mut f = [0f32; 3];
-        for a in 0..3 {
-            let i = (t[a].max(0) as u32).min(self.max_cell_u[a]);
-            c[a] = i;
-            f[a] = p[a] - i as f32;
-        }
-        (c, f)
+    pub fn cell_coords_inside(&self, p: Vec3A) -> ([u32; 3], [f32; 3]) {
+        // One SIMD instruction each (maxps/minps: a NaN lane gives the bound).
+        let c = p.max(Vec3A::ZERO).min(self.max_cell_a);
+        let (t, floor) = truncate_both(c);
+        ([t[0] as u32, t[1] as u32, t[2] as u32], (p - floor).to_array())
     }
 
     /// The linear index of voxel `c`.
@@ -153,6 +135,49 @@ impl<'a, T: Voxel> Sampler<'a, T> {
             g[a] = if h > 0.0 { (self.trilinear(q1) - self.trilinear(q0)) / h } else { 0.0 };
         }
         g
+    }
+}
+
+/// The lanes of `p` truncated toward zero, without saturation (a NaN or an out-of-range lane
+/// gives `i32::MIN`): one SSE2 instruction where `as` takes three saturating scalar
+/// conversions.
+#[inline(always)]
+pub fn truncate(p: Vec3A) -> [i32; 4] {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_cvttps_epi32, _mm_storeu_si128};
+        let mut out = [0i32; 4];
+        // SAFETY: SSE2 is part of the x86_64 baseline; the store writes 16 bytes into a
+        // 16-byte array.
+        unsafe { _mm_storeu_si128(out.as_mut_ptr().cast(), _mm_cvttps_epi32(p.into())) };
+        out
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let f = |v: f32| if v.is_finite() && v.abs() < 2.1e9 { v as i32 } else { i32::MIN };
+        [f(p.x), f(p.y), f(p.z), 0]
+    }
+}
+
+/// [`truncate`] of lanes that are in range, as integers and as floats.
+#[inline(always)]
+fn truncate_both(p: Vec3A) -> ([i32; 4], Vec3A) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_cvtepi32_ps, _mm_cvttps_epi32, _mm_storeu_si128};
+        let mut out = [0i32; 4];
+        // SAFETY: as in `truncate`.
+        let f = unsafe {
+            let t = _mm_cvttps_epi32(p.into());
+            _mm_storeu_si128(out.as_mut_ptr().cast(), t);
+            _mm_cvtepi32_ps(t)
+        };
+        (out, f.into())
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let t = truncate(p);
+        (t, Vec3A::new(t[0] as f32, t[1] as f32, t[2] as f32))
     }
 }
 
