@@ -91,12 +91,24 @@ pub trait Voxel: Copy + Send + Sync + 'static {
     fn from_f64(v: f64) -> Self;
     /// Voxels of this type as [`VoxelData`].
     fn into_data(v: Vec<Self>) -> VoxelData;
+    /// The voxels themselves as bytes when the type is `u8` (a sampler then loads a cell's
+    /// corners two at a time), `None` for every other type.
+    #[inline(always)]
+    fn as_bytes(_v: &[Self]) -> Option<&[u8]> {
+        None
+    }
 }
 
 macro_rules! impl_voxel {
-    ($t:ty, $st:ident) => {
+    ($t:ty, $st:ident $(, $bytes:ident)?) => {
         impl Voxel for $t {
             const TYPE: ScalarType = ScalarType::$st;
+            $(
+                #[inline(always)]
+                fn as_bytes($bytes: &[u8]) -> Option<&[u8]> {
+                    Some($bytes)
+                }
+            )?
             #[inline(always)]
             fn to_f32(self) -> f32 {
                 self as f32
@@ -126,7 +138,7 @@ macro_rules! impl_voxel {
         }
     };
 }
-impl_voxel!(u8, U8);
+impl_voxel!(u8, U8, v);
 impl_voxel!(i8, I8);
 impl_voxel!(u16, U16);
 impl_voxel!(i16, I16);

@@ -115,23 +115,75 @@ impl NormalVolume {
         if base + off[7] >= self.data.len() {
             return (1.0, 0.0);
         }
-        let mut c = [Vec2::ZERO; 8];
-        for (k, o) in off.iter().enumerate() {
-            // SAFETY: `base + o ≤ base + off[7] < self.data.len()` (checked above). A code is
-            // < CODES (`build` writes only `encode`'s codes and 0), and a table always holds
-            // CODES entries (`ShadeTable::new`). Measured: the per-corner bounds checks were 5 %
-            // of a shaded frame's instructions.
-            let code = unsafe { *self.data.get_unchecked(base + o) } as usize;
-            debug_assert!(code < table.terms.len());
-            c[k] = Vec2::from_array(unsafe { *table.terms.get_unchecked(code) });
-        }
-        let x00 = c[0].lerp(c[1], f[0]);
-        let x10 = c[2].lerp(c[3], f[0]);
-        let x01 = c[4].lerp(c[5], f[0]);
-        let x11 = c[6].lerp(c[7], f[0]);
-        let t = x00.lerp(x10, f[1]).lerp(x01.lerp(x11, f[1]), f[2]);
-        (t.x, t.y)
+        // SAFETY: `base + o ≤ base + off[7] < self.data.len()` for every corner (checked
+        // above). A code is < CODES (`build` writes only `encode`'s codes and 0), and a table
+        // always holds CODES entries (`ShadeTable::new`). Measured: the per-corner bounds
+        // checks were 5 % of a shaded frame's instructions.
+        unsafe { corner_terms(&self.data, &table.terms, base, off, f) }
     }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+use corner_terms_portable as corner_terms;
+
+/// The table entries of a cell's 8 corner codes, interpolated trilinearly (glam's lerp,
+/// `a·(1 − t) + b·t`, along x, then y, then z).
+///
+/// # Safety
+/// `base + off[k] < codes.len()` for every k, and every code is `< terms.len()`.
+#[cfg(any(test, not(target_arch = "x86_64")))]
+#[inline(always)]
+unsafe fn corner_terms_portable(
+    codes: &[u16],
+    terms: &[[f32; 2]],
+    base: usize,
+    off: [usize; 8],
+    f: [f32; 3],
+) -> (f32, f32) {
+    let c = off.map(|o| Vec2::from_array(*terms.get_unchecked(*codes.get_unchecked(base + o) as usize)));
+    let x00 = c[0].lerp(c[1], f[0]);
+    let x10 = c[2].lerp(c[3], f[0]);
+    let x01 = c[4].lerp(c[5], f[0]);
+    let x11 = c[6].lerp(c[7], f[0]);
+    let t = x00.lerp(x10, f[1]).lerp(x01.lerp(x11, f[1]), f[2]);
+    (t.x, t.y)
+}
+
+/// `corner_terms_portable` with two corners' `(d, s)` per SIMD register: the same lerps in the same
+/// order, so the result is bitwise the portable one, in half the instructions.
+///
+/// # Safety
+/// `base + off[k] < codes.len()` for every k, and every code is `< terms.len()`.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn corner_terms(
+    codes: &[u16],
+    terms: &[[f32; 2]],
+    base: usize,
+    off: [usize; 8],
+    f: [f32; 3],
+) -> (f32, f32) {
+    use std::arch::x86_64::*;
+    let entry = |k: usize| {
+        let code = *codes.get_unchecked(base + off[k]) as usize;
+        debug_assert!(code < terms.len());
+        terms.get_unchecked(code).as_ptr().cast::<f64>()
+    };
+    // Two corners' (d, s) in one register: lanes (d_a, s_a, d_b, s_b).
+    let pair = |a: usize, b: usize| _mm_castpd_ps(_mm_loadh_pd(_mm_load_sd(entry(a)), entry(b)));
+    let lerp = |a: __m128, b: __m128, t: f32| {
+        _mm_add_ps(_mm_mul_ps(a, _mm_set1_ps(1.0 - t)), _mm_mul_ps(b, _mm_set1_ps(t)))
+    };
+    // Corners x fastest: 0 = (0,0,0), 1 = (1,0,0), 2 = (0,1,0), … 7 = (1,1,1).
+    let x_y0 = lerp(pair(0, 2), pair(1, 3), f[0]); // x00, x10
+    let x_y1 = lerp(pair(4, 6), pair(5, 7), f[0]); // x01, x11
+    let lo = _mm_movelh_ps(x_y0, x_y1); // x00, x01
+    let hi = _mm_movehl_ps(x_y1, x_y0); // x10, x11
+    let y = lerp(lo, hi, f[1]); // y0 (z = 0), y1 (z = 1)
+    let t = lerp(y, _mm_movehl_ps(y, y), f[2]);
+    let mut out = [0f32; 4];
+    _mm_storeu_ps(out.as_mut_ptr(), t);
+    (out[0], out[1])
 }
 
 /// The lighting terms `(d, s)` of [`terms`] for every normal code, for one frame's light,
@@ -177,6 +229,34 @@ mod tests {
         assert!(worst < 1.0, "worst error {worst}°");
         assert_eq!(decode(0), None);
         assert!(encode(Vec3::Z) != 0 && encode(-Vec3::Z) != 0);
+    }
+
+    /// The SIMD corner interpolation is bitwise the portable one.
+    #[test]
+    fn corner_terms_in_lanes_match_the_portable_ones() {
+        let n = 9;
+        let data: Vec<f32> = (0..n * n * n).map(|i| ((i * 37) % 101) as f32).collect();
+        let s = Sampler::new(&data, [n, n, n]).unwrap();
+        let nv = NormalVolume::build(&s, &data, Mat3::IDENTITY);
+        let m = Material { ambient: 0.1, diffuse: 0.7, specular: 0.4, shininess: 16.0 };
+        let table = ShadeTable::new(Vec3::new(0.3, -0.5, 0.8).normalize(), Vec3::Y, &m);
+        let off = s.corner_offsets();
+        let mut checked = 0;
+        for base in 0..(n * n * n - off[7]) {
+            for f in [[0.0, 0.0, 0.0], [0.25, 0.5, 0.75], [0.9, 0.1, 0.33], [1.0, 1.0, 1.0]] {
+                // SAFETY: `base + off[7]` is inside, and the table holds every code.
+                let (a, b) = unsafe {
+                    (
+                        corner_terms(&nv.data, &table.terms, base, off, f),
+                        corner_terms_portable(&nv.data, &table.terms, base, off, f),
+                    )
+                };
+                assert_eq!(a.0.to_bits(), b.0.to_bits(), "d at {base} {f:?}");
+                assert_eq!(a.1.to_bits(), b.1.to_bits(), "s at {base} {f:?}");
+                checked += 1;
+            }
+        }
+        assert!(checked > 2000);
     }
 
     #[test]

@@ -216,8 +216,9 @@ impl BrickWalk {
             }
         }
         let idx = cell[0] * stride[0] + cell[1] * stride[1] + cell[2] * stride[2];
-        let idx_step =
-            std::array::from_fn(|m| (0..3).filter(|a| m >> a & 1 != 0).map(|a| step[a] * stride[a]).sum());
+        // Bit a of the mask is axis a.
+        let [sx, sy, sz] = [0, 1, 2].map(|a| step[a] * stride[a]);
+        let idx_step = [0, sx, sy, sx + sy, sz, sx + sz, sy + sz, sx + sy + sz];
         BrickWalk {
             cell: Vec3A::new(cell[0] as f32, cell[1] as f32, cell[2] as f32),
             dims: Vec3A::new(dims[0] as f32, dims[1] as f32, dims[2] as f32),

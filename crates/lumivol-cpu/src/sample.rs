@@ -101,6 +101,10 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     #[inline(always)]
     pub fn interpolate(&self, base: usize, f: [f32; 3]) -> f32 {
         let (sy, sz) = (self.stride_y, self.stride_z);
+        #[cfg(target_arch = "x86_64")]
+        if let Some(bytes) = T::as_bytes(self.data) {
+            return interpolate_u8(bytes, base, [sy, sz], f);
+        }
         let v000 = self.at(base);
         let v100 = self.at(base + 1);
         let v010 = self.at(base + sy);
@@ -156,6 +160,38 @@ pub fn truncate(p: Vec3A) -> [i32; 4] {
     {
         let f = |v: f32| if v.is_finite() && v.abs() < 2.1e9 { v as i32 } else { i32::MIN };
         [f(p.x), f(p.y), f(p.z), 0]
+    }
+}
+
+/// [`Sampler::interpolate`] on bytes: the cell's 8 corners loaded two at a time (x
+/// neighbours are adjacent bytes) and widened to floats in lanes, then the same lerps in the
+/// same order (x, then y, then z), so the result is bitwise the scalar one.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn interpolate_u8(b: &[u8], base: usize, [sy, sz]: [usize; 2], f: [f32; 3]) -> f32 {
+    use std::arch::x86_64::*;
+    debug_assert!(base + sz + sy + 1 < b.len());
+    // SAFETY: as in `Sampler::at`: the cell's corners (base + sy + sz + 1 the last) lie
+    // inside the volume, so each 2-byte load reads two of its bytes; SSE2 is x86_64's
+    // baseline.
+    unsafe {
+        let pair = |i: usize| u16::from_le_bytes(*b.as_ptr().add(i).cast::<[u8; 2]>()) as i32;
+        let z0 = pair(base) | pair(base + sy) << 16; // v000 v100 v010 v110
+        let z1 = pair(base + sz) | pair(base + sz + sy) << 16; // v001 v101 v011 v111
+        let zero = _mm_setzero_si128();
+        let bytes16 = _mm_unpacklo_epi8(_mm_set_epi32(0, 0, z1, z0), zero);
+        let a = _mm_cvtepi32_ps(_mm_unpacklo_epi16(bytes16, zero));
+        let c = _mm_cvtepi32_ps(_mm_unpackhi_epi16(bytes16, zero));
+        // Lanes (v000, v010, v001, v011) and their x neighbours.
+        let lo = _mm_shuffle_ps::<0b10_00_10_00>(a, c);
+        let hi = _mm_shuffle_ps::<0b11_01_11_01>(a, c);
+        let x = _mm_add_ps(lo, _mm_mul_ps(_mm_set1_ps(f[0]), _mm_sub_ps(hi, lo))); // x00 x10 x01 x11
+        let ylo = _mm_shuffle_ps::<0b10_00_10_00>(x, x); // x00 x01
+        let yhi = _mm_shuffle_ps::<0b11_01_11_01>(x, x); // x10 x11
+        let y = _mm_add_ps(ylo, _mm_mul_ps(_mm_set1_ps(f[1]), _mm_sub_ps(yhi, ylo))); // y0 y1
+        let y0 = _mm_cvtss_f32(y);
+        let y1 = _mm_cvtss_f32(_mm_shuffle_ps::<0b01_01_01_01>(y, y));
+        y0 + f[2] * (y1 - y0)
     }
 }
 
@@ -280,6 +316,25 @@ mod tests {
         // Clamped outside.
         assert!((s.trilinear([-3.0, 0.0, 0.0]) - f(0.0, 0.0, 0.0)).abs() < 1e-5);
         assert!(Sampler::new(&data, [60, 1, 1]).is_none());
+    }
+
+    /// Bytes interpolate bitwise like the same values as floats (the byte path loads the
+    /// corners in lanes).
+    #[test]
+    fn bytes_interpolate_like_floats() {
+        let d = [7, 6, 5];
+        let bytes: Vec<u8> = (0..d[0] * d[1] * d[2]).map(|i| ((i * 73 + 11) % 256) as u8).collect();
+        let floats: Vec<f32> = bytes.iter().map(|&b| b as f32).collect();
+        let (a, b) = (Sampler::new(&bytes, d).unwrap(), Sampler::new(&floats, d).unwrap());
+        let mut st = 1u32;
+        for _ in 0..5000 {
+            let mut r = || {
+                st = st.wrapping_mul(1664525).wrapping_add(1013904223);
+                (st >> 8) as f32 / (1u32 << 24) as f32
+            };
+            let p = [r() * 6.0, r() * 5.0, r() * 4.0];
+            assert_eq!(a.trilinear(p).to_bits(), b.trilinear(p).to_bits(), "{p:?}");
+        }
     }
 
     #[test]
