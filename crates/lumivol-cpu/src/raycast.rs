@@ -7,7 +7,7 @@
 use crate::normals::{NormalVolume, ShadeTable};
 use crate::sample::{truncate, IllumSampler, Sampler};
 use crate::shading::{combine, terms};
-use glam::{Mat3, Vec3, Vec3A, Vec4};
+use glam::{Mat3, Vec3, Vec3A, Vec3Swizzles, Vec4};
 use lumivol_core::correct_opacity;
 use lumivol_core::grid::{BrickGrid, Occupancy, BRICK, FINE};
 use lumivol_core::render::{Material, Mode, Shading};
@@ -245,9 +245,13 @@ impl Iterator for BrickWalk {
                 return None;
             }
             // The first brick face and the axes that reach it, in SIMD lanes: a comparison
-            // lands in a mask and the advance is masked, where scalar code would branch.
-            let t_face = self.t_max.min_element();
-            let reach = self.t_max.cmpeq(Vec3A::splat(t_face));
+            // lands in a mask and the advance is masked, where scalar code would branch. An
+            // axis reaches it when its face comes no later than the other two: comparing with
+            // the lanes rotated keeps the minimum off the path from one t_max to the next
+            // (measured: the walk is bound by that path's latency).
+            let t = self.t_max;
+            let reach = t.cmple(t.yzx()) & t.cmple(t.zxy());
+            let t_face = t.min_element();
             let t_in = self.t_enter;
             // (Not `f32::min`: neither is NaN, and its NaN handling costs instructions here.)
             let t_out = if t_face < self.t1 { t_face } else { self.t1 };
