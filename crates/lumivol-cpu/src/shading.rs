@@ -1,6 +1,6 @@
 //! Local shading: Blinn-Phong from the gradient (TECHNIQUES.md §0, "diffuse surface shading").
 
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 use lumivol_core::render::{Material, Shading};
 
 /// Shades a premultiplied sample `c = [α·r, α·g, α·b, α]` with Blinn-Phong:
@@ -82,7 +82,9 @@ pub fn combine(c: [f32; 4], shading: Shading, illum: [f32; 4], d: f32, s: f32, m
             return [c[0] * k(illum[1]), c[1] * k(illum[2]), c[2] * k(illum[3]), c[3]];
         }
     };
-    [c[0] * k + c[3] * s, c[1] * k + c[3] * s, c[2] * k + c[3] * s, c[3]]
+    // c·k + α·s on the colour, α kept: in lanes (the same products and sums as per channel).
+    let v = Vec4::from_array(c) * k + Vec4::splat(c[3] * s);
+    v.with_w(c[3]).to_array()
 }
 
 /// `x^p` by repeated squaring when `p` is a whole number up to 256 (the usual case), else
