@@ -224,6 +224,8 @@ fn render_typed<T: Voxel>(
     let occupied_box = occupancy
         .bounding_box(grid, box_max.to_array())
         .map(|(lo, hi)| (Vec3::from_array(lo), Vec3::from_array(hi)));
+    let walk =
+        raycast::WalkGrid::new(grid, occupancy, (p.mode == Mode::Mip).then_some(rs.slope.signum() as f32));
     let table;
     let normals = match normals {
         Some(n) if p.shading.needs_gradient() => {
@@ -239,7 +241,7 @@ fn render_typed<T: Voxel>(
         lut_step: &lut_step,
         lut,
         lut_index: raycast::LutIndex::new(lut),
-        grid,
+        walk: &walk,
         fine: raycast::FineIndex::new(grid),
         occupancy,
         occupied_box,

@@ -25,7 +25,8 @@ pub(crate) struct FrameCtx<'a> {
     pub lut: &'a TfLut,
     /// The entry of a raw value in either table.
     pub lut_index: LutIndex,
-    pub grid: &'a BrickGrid,
+    /// The grid as the walk indexes it, with the mode's occupancy.
+    pub walk: &'a WalkGrid,
     /// The grid's fine level, for the per-sample test.
     pub fine: FineIndex,
     /// Brick occupancy for the mode (DVR: τ-classified; iso: range holds the iso-value).
@@ -161,6 +162,61 @@ impl IndexRay {
     }
 }
 
+/// A [`WalkGrid`] brick τ leaves empty.
+pub(crate) const EMPTY: u8 = 0;
+/// A [`WalkGrid`] brick that may hold visible samples.
+pub(crate) const OCCUPIED: u8 = 1;
+/// A [`WalkGrid`] brick outside the grid: the ray has left the volume.
+pub(crate) const BORDER: u8 = 2;
+
+/// The brick grid as [`BrickWalk`] indexes it, with one brick of border on every side: a walk
+/// that rounding carries one face past the grid (the last ulp before t1) lands on a border
+/// brick, where the marches stop, so the walk needs no test of its own for leaving the grid. Built per frame from the grid and
+/// the mode's occupancy (40 000 entries for a 256³ volume).
+pub(crate) struct WalkGrid {
+    /// Bricks of the grid along x, y, z (without the border).
+    dims: [i32; 3],
+    /// Linear-index strides of the padded grid.
+    stride: [i32; 3],
+    /// Per padded brick: [`EMPTY`], [`OCCUPIED`] (may hold visible samples under the mode's
+    /// occupancy: DVR, iso) or [`BORDER`].
+    pub occupied: Vec<u8>,
+    /// Per padded brick: the largest `sign·raw` a sample there can reach (MIP; −∞ on the
+    /// border).
+    pub best: Vec<f32>,
+}
+
+impl WalkGrid {
+    /// The walk grid of `grid` under `occupancy`, with MIP's per-brick bests when `mip_sign`
+    /// is given (the sign of the rescale slope).
+    pub fn new(grid: &BrickGrid, occupancy: &Occupancy, mip_sign: Option<f32>) -> WalkGrid {
+        let d = grid.dims;
+        let p = d.map(|n| n + 2);
+        let mut occupied = vec![BORDER; p[0] * p[1] * p[2]];
+        let mut best = vec![f32::NEG_INFINITY; if mip_sign.is_some() { occupied.len() } else { 0 }];
+        for z in 0..d[2] {
+            for y in 0..d[1] {
+                for x in 0..d[0] {
+                    let (i, j) = (x + d[0] * (y + d[1] * z), x + 1 + p[0] * (y + 1 + p[1] * (z + 1)));
+                    occupied[j] =
+                        if occupancy.coarse.get(i).copied().unwrap_or(true) { OCCUPIED } else { EMPTY };
+                    if let Some(sign) = mip_sign {
+                        let r = grid.ranges[i];
+                        best[j] = if sign > 0.0 { r[1] } else { -r[0] };
+                    }
+                }
+            }
+        }
+        WalkGrid { dims: d.map(|n| n as i32), stride: [1, p[0] as i32, (p[0] * p[1]) as i32], occupied, best }
+    }
+
+    /// The grid brick holding index-space position `p`, clamped into the grid.
+    #[inline(always)]
+    fn brick_of(&self, p: Vec3) -> [i32; 3] {
+        [0, 1, 2].map(|a| ((p[a].max(0.0) as i32) / BRICK as i32).min(self.dims[a] - 1))
+    }
+}
+
 /// `⌈x⌉` for x ≥ 0 without a libm call.
 #[inline(always)]
 fn ceil_pos(x: f32) -> u32 {
@@ -176,12 +232,8 @@ fn ceil_pos(x: f32) -> u32 {
 /// masks rather than branches: which axis comes next is as good as random from brick to brick,
 /// and branching on it cost a branch mispredicted per two bricks (measured by callgrind).
 pub(crate) struct BrickWalk {
-    /// The brick's coordinates (small integers, exact in f32) and the grid's size, in lanes.
-    cell: Vec3A,
-    dims: Vec3A,
-    /// Per axis, the brick step (±1, 0 for an axis the ray runs along).
-    step: Vec3A,
-    /// The brick's linear index, and its change for each mask of axes advanced at once.
+    /// The brick's linear index in the [`WalkGrid`], and its change for each mask of axes
+    /// advanced at once.
     idx: i32,
     idx_step: [i32; 8],
     t_max: Vec3A,
@@ -194,12 +246,11 @@ pub(crate) struct BrickWalk {
 impl BrickWalk {
     /// Starts the walk at `t0`.
     #[inline(always)]
-    pub fn new(grid: &BrickGrid, ray: &IndexRay, t0: f32, t1: f32) -> BrickWalk {
+    pub fn new(grid: &WalkGrid, ray: &IndexRay, t0: f32, t1: f32) -> BrickWalk {
         let b = BRICK as f32;
         let p = ray.o + ray.d * t0;
-        let cell = grid.brick_of(p.to_array()).map(|c| c as i32);
-        let dims = grid.dims.map(|d| d as i32);
-        let stride = [1, dims[0], dims[0] * dims[1]];
+        let cell = grid.brick_of(p);
+        let stride = grid.stride;
         let mut step = [0i32; 3];
         let mut t_max = [f32::INFINITY; 3];
         // An axis the ray runs along never reaches a face: t_max stays infinite (and t_delta
@@ -216,14 +267,12 @@ impl BrickWalk {
                 t_delta[a] = -b * ray.inv_d[a];
             }
         }
-        let idx = cell[0] * stride[0] + cell[1] * stride[1] + cell[2] * stride[2];
+        // Padded coordinates: brick c of the grid is c + 1 in the walk grid.
+        let idx = (0..3).map(|a| (cell[a] + 1) * stride[a]).sum();
         // Bit a of the mask is axis a.
         let [sx, sy, sz] = [0, 1, 2].map(|a| step[a] * stride[a]);
         let idx_step = [0, sx, sy, sx + sy, sz, sx + sz, sy + sz, sx + sy + sz];
         BrickWalk {
-            cell: Vec3A::new(cell[0] as f32, cell[1] as f32, cell[2] as f32),
-            dims: Vec3A::new(dims[0] as f32, dims[1] as f32, dims[2] as f32),
-            step: Vec3A::new(step[0] as f32, step[1] as f32, step[2] as f32),
             idx,
             idx_step,
             t_max: Vec3A::from_array(t_max),
@@ -259,10 +308,10 @@ impl Iterator for BrickWalk {
             // Advance to the next brick (or end the walk) before yielding this one.
             // SAFETY: a 3-lane mask has 3 bits; the table has all 8 of their values.
             self.idx += unsafe { *self.idx_step.get_unchecked(reach.bitmask() as usize & 7) };
-            self.cell += Vec3A::select(reach, self.step, Vec3A::ZERO);
             self.t_max += Vec3A::select(reach, self.t_delta, Vec3A::ZERO);
-            let outside = (self.cell.cmplt(Vec3A::ZERO) | self.cell.cmpge(self.dims)).any();
-            self.done = (t_out >= self.t1) | outside;
+            // The ray's [t0, t1] lies in the grid, so the walk ends by t1; where rounding puts
+            // a face just before t1 it steps once more, onto the walk grid's empty border.
+            self.done = t_out >= self.t1;
             self.t_enter = t_out;
             if t_out > t_in {
                 return Some((idx, t_in, t_out));
@@ -369,10 +418,13 @@ fn march_dvr<T: Voxel, const SHADE: u8>(
     if w1 <= w0 {
         return RayResult { rgba: [0.0; 4], depth, samples };
     }
-    'bricks: for (brick, t_in, t_out) in BrickWalk::new(f.grid, ray, w0, w1) {
-        // Step 1: skip bricks that τ maps to zero opacity.
-        if f.skip && !f.occupancy.coarse[brick] {
-            continue;
+    'bricks: for (brick, t_in, t_out) in BrickWalk::new(f.walk, ray, w0, w1) {
+        // Step 1: skip bricks that τ maps to zero opacity; the border ends the ray.
+        match f.walk.occupied.get(brick) {
+            Some(&OCCUPIED) => {}
+            Some(&EMPTY) if f.skip => continue,
+            Some(&EMPTY) => {}
+            _ => break,
         }
         // (Times 1/Δt rather than over Δt: a division's latency stood at every occupied
         // brick's start. The two ends use the same expression, so bricks still share no sample
@@ -457,10 +509,13 @@ fn march_iso<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t0: f32, t1
     let n = ceil_pos((t1 - t0) / f.dt);
     let mut prev: Option<f32> = None;
     let mut hit: Option<f32> = None;
-    'bricks: for (brick, t_in, t_out) in BrickWalk::new(f.grid, ray, t0, t1) {
+    'bricks: for (brick, t_in, t_out) in BrickWalk::new(f.walk, ray, t0, t1) {
         // Step 1: skip bricks wholly outside the surface (no value at or beyond the iso-value).
-        if f.skip && !f.occupancy.coarse[brick] {
-            continue;
+        match f.walk.occupied.get(brick) {
+            Some(&OCCUPIED) => {}
+            Some(&EMPTY) if f.skip => continue,
+            Some(&EMPTY) => {}
+            _ => break,
         }
         let k_end = ceil_pos((t_out - t0) / f.dt).min(n + 1);
         let k_start = ceil_pos((t_in - t0) / f.dt);
@@ -510,9 +565,12 @@ fn march_mip<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t0: f32, t1
     let mut depth = f32::INFINITY;
     let mut samples = 0u32;
     let n = ceil_pos((t1 - t0) / f.dt);
-    for (brick, t_in, t_out) in BrickWalk::new(f.grid, ray, t0, t1) {
-        let r = f.grid.ranges[brick];
-        let brick_best = if sign > 0.0 { r[1] } else { -r[0] };
+    for (brick, t_in, t_out) in BrickWalk::new(f.walk, ray, t0, t1) {
+        let (Some(&brick_best), Some(&EMPTY | &OCCUPIED)) =
+            (f.walk.best.get(brick), f.walk.occupied.get(brick))
+        else {
+            break;
+        };
         if f.skip && brick_best <= best {
             continue;
         }
@@ -562,6 +620,8 @@ mod tests {
     fn brick_walk_tiles_the_ray_with_the_bricks_it_crosses() {
         let n = 37; // 36 cells: 4.5 bricks per axis, a partial last brick
         let g = grid(n);
+        let all = Occupancy { coarse: vec![true; g.ranges.len()], fine_bits: vec![] };
+        let w = WalkGrid::new(&g, &all, None);
         let max = Vec3::splat((n - 1) as f32);
         let mut rays = vec![
             ray(Vec3::new(-5.0, 3.0, 4.0), Vec3::X),
@@ -582,12 +642,22 @@ mod tests {
         for r in &rays {
             let Some((t0, t1)) = r.clip(max) else { continue };
             let mut t = t0;
-            for (idx, a, b) in BrickWalk::new(&g, r, t0, t1) {
+            for (idx, a, b) in BrickWalk::new(&w, r, t0, t1) {
                 assert!((a - t).abs() <= 1e-4 * t1.abs().max(1.0), "gap or overlap at {t}: {a} ({r:?})");
                 assert!(b > a && b <= t1, "{a}..{b} outside ..{t1}");
                 let m = r.o + r.d * (0.5 * (a + b));
-                let want = g.linear(g.brick_of(m.to_array()));
-                assert_eq!(idx, want, "segment {a}..{b} midpoint {m} ({r:?})");
+                let c = g.brick_of(m.to_array());
+                let pd = g.dims.map(|n| n + 2);
+                let want = c[0] + 1 + pd[0] * (c[1] + 1 + pd[1] * (c[2] + 1));
+                if w.occupied[idx] == BORDER {
+                    // Only the rounding error before t1, at the very end.
+                    assert!(
+                        b == t1 && b - a <= 1e-5 * t1.abs().max(1.0),
+                        "border at {a}..{b} of ..{t1} ({r:?})"
+                    );
+                } else {
+                    assert_eq!(idx, want, "segment {a}..{b} midpoint {m} ({r:?})");
+                }
                 t = b;
                 walked += 1;
             }
