@@ -9,7 +9,8 @@ use lumivol_core::tf::TfLut;
 
 /// The fine brick ([`FINE`]³ cells) of a sample position: the position scaled to fine-brick
 /// units and clamped in floats (one SIMD `min` for the three axes), then truncated. It gives
-/// the fine brick of the sample's clamped cell ([`Sampler::cell_coords_inside`]), since
+/// the fine brick of the sample's clamped cell
+/// ([`Sampler::cell_coords_inside`](crate::sample::Sampler::cell_coords_inside)), since
 /// ⌊p / F⌋ = ⌊⌊p⌋ / F⌋ for p ≥ 0.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct FineIndex {
