@@ -167,10 +167,11 @@ unsafe fn corner_terms(
     let entry = |k: usize| {
         let code = *codes.get_unchecked(base + off[k]) as usize;
         debug_assert!(code < terms.len());
-        terms.get_unchecked(code).as_ptr().cast::<f64>()
+        // An entry's 8 bytes as one f64, read unaligned (`[f32; 2]` is only 4-aligned).
+        terms.get_unchecked(code).as_ptr().cast::<f64>().read_unaligned()
     };
     // Two corners' (d, s) in one register: lanes (d_a, s_a, d_b, s_b).
-    let pair = |a: usize, b: usize| _mm_castpd_ps(_mm_loadh_pd(_mm_load_sd(entry(a)), entry(b)));
+    let pair = |a: usize, b: usize| _mm_castpd_ps(_mm_set_pd(entry(b), entry(a)));
     let lerp = |a: __m128, b: __m128, t: f32| {
         _mm_add_ps(_mm_mul_ps(a, _mm_set1_ps(1.0 - t)), _mm_mul_ps(b, _mm_set1_ps(t)))
     };

@@ -16,6 +16,8 @@ pub struct Sampler<'a, T> {
     max_cell_a: Vec3A,
     stride_y: usize,
     stride_z: usize,
+    /// The voxels as bytes when `T` is `u8` ([`Voxel::as_bytes`], checked to cover them).
+    bytes: Option<&'a [u8]>,
 }
 
 impl<'a, T: Voxel> Sampler<'a, T> {
@@ -32,6 +34,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
             max_cell_a: Vec3A::from_array(dims.map(|d| (d - 2) as f32)),
             stride_y: dims[0],
             stride_z: dims[0] * dims[1],
+            bytes: T::as_bytes(data).filter(|b| b.len() == data.len()),
         })
     }
 
@@ -62,7 +65,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     /// outside.
     #[inline(always)]
     pub fn cell_coords_inside(&self, p: Vec3A) -> ([u32; 3], [f32; 3]) {
-        // One SIMD instruction each (maxps/minps: a NaN lane gives the bound).
+        // One SIMD instruction each (maxps/minps: a NaN lane gives the bound, so cell 0).
         let c = p.max(Vec3A::ZERO).min(self.max_cell_a);
         let (t, floor) = truncate_both(c);
         ([t[0] as u32, t[1] as u32, t[2] as u32], (p - floor).to_array())
@@ -97,12 +100,13 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     }
 
     /// Trilinear interpolation inside the cell whose lower corner has linear index `base`
-    /// (from [`Sampler::cell`]) at fraction `f`.
+    /// (from [`Sampler::cell`] or [`Sampler::cell_coords_inside`]: the reads are unchecked, so
+    /// `base` must be a clamped cell's) at fraction `f`.
     #[inline(always)]
-    pub fn interpolate(&self, base: usize, f: [f32; 3]) -> f32 {
+    pub(crate) fn interpolate(&self, base: usize, f: [f32; 3]) -> f32 {
         let (sy, sz) = (self.stride_y, self.stride_z);
         #[cfg(target_arch = "x86_64")]
-        if let Some(bytes) = T::as_bytes(self.data) {
+        if let Some(bytes) = self.bytes {
             return interpolate_u8(bytes, base, [sy, sz], f);
         }
         let v000 = self.at(base);
@@ -142,11 +146,11 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     }
 }
 
-/// The lanes of `p` truncated toward zero, without saturation (a NaN or an out-of-range lane
-/// gives `i32::MIN`): one SSE2 instruction where `as` takes three saturating scalar
+/// The lanes of `p` truncated toward zero, without saturation (a NaN or a lane outside the
+/// i32 range gives `i32::MIN`): one SSE2 instruction where `as` takes three saturating scalar
 /// conversions.
 #[inline(always)]
-pub fn truncate(p: Vec3A) -> [i32; 4] {
+pub(crate) fn truncate(p: Vec3A) -> [i32; 4] {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{_mm_cvttps_epi32, _mm_storeu_si128};
@@ -158,7 +162,7 @@ pub fn truncate(p: Vec3A) -> [i32; 4] {
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
-        let f = |v: f32| if v.is_finite() && v.abs() < 2.1e9 { v as i32 } else { i32::MIN };
+        let f = |v: f32| if v.is_finite() && v.abs() < 2_147_483_520.0 { v as i32 } else { i32::MIN };
         [f(p.x), f(p.y), f(p.z), 0]
     }
 }

@@ -11,7 +11,9 @@ use lumivol_core::tf::TfLut;
 /// units and clamped in floats (one SIMD `min` for the three axes), then truncated. It gives
 /// the fine brick of the sample's clamped cell
 /// ([`Sampler::cell_coords_inside`](crate::sample::Sampler::cell_coords_inside)), since
-/// ⌊p / F⌋ = ⌊⌊p⌋ / F⌋ for p ≥ 0.
+/// ⌊p / F⌋ = ⌊⌊p⌋ / F⌋ for p ≥ 0, for every position the march produces (inside the volume up
+/// to rounding). Far outside, or for a NaN lane, the two may differ (a NaN lane gives the last
+/// fine brick here, cell 0 there); the index stays in the grid, and only the skip test reads it.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct FineIndex {
     /// Largest fine-brick coordinate per axis.

@@ -36,7 +36,8 @@ pub(crate) struct FrameCtx<'a> {
     pub walk: &'a WalkGrid,
     /// The grid's fine level, for the per-sample test.
     pub fine: FineIndex,
-    /// Brick occupancy for the mode (DVR: τ-classified; iso: range holds the iso-value).
+    /// Brick occupancy for the mode (DVR: τ-classified; iso: range holds the iso-value); the
+    /// march reads its fine level, the walk grid holds the coarse one.
     pub occupancy: &'a Occupancy,
     /// Index-space box around the occupied bricks (DVR), `None` when none is occupied.
     pub occupied_box: Option<(Vec3, Vec3)>,
@@ -216,7 +217,8 @@ fn march_dvr<T: Voxel, const SHADE: u8>(
         return RayResult { rgba: [0.0; 4], depth, samples };
     }
     'bricks: for (brick, t_in, t_out) in BrickWalk::new(f.walk, ray, w0, w1) {
-        // Step 1: skip bricks that τ maps to zero opacity; the border ends the ray.
+        // Step 1: skip bricks that τ maps to zero opacity.
+        // (The walk grid's border ends the ray, as leaving the grid does on the GPU.)
         match f.walk.occupied.get(brick) {
             Some(&OCCUPIED) => {}
             Some(&EMPTY) if f.skip => continue,

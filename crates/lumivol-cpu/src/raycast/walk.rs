@@ -13,8 +13,8 @@ pub(crate) const BORDER: u8 = 2;
 
 /// The brick grid as [`BrickWalk`] indexes it, with one brick of border on every side: a walk
 /// that rounding carries one face past the grid (the last ulp before t1) lands on a border
-/// brick, where the marches stop, so the walk needs no test of its own for leaving the grid. Built per frame from the grid and
-/// the mode's occupancy (40 000 entries for a 256³ volume).
+/// brick, where the marches stop, so the walk needs no test of its own for leaving the grid.
+/// Built per frame from the grid and the mode's occupancy (40 000 entries for a 256³ volume).
 pub(crate) struct WalkGrid {
     /// Bricks of the grid along x, y, z (without the border).
     dims: [i32; 3],
@@ -60,7 +60,8 @@ impl WalkGrid {
 }
 
 /// The bricks a ray crosses between `t0` and `t1`, front to back, by a 3D DDA (Amanatides &
-/// Woo 1987; pbrt-v4's majorant-grid walk): yields `(brick, t_enter, t_exit)`.
+/// Woo 1987; pbrt-v4's majorant-grid walk): yields `(brick, t_enter, t_exit)`, `brick` the
+/// linear index in the [`WalkGrid`] (padded).
 ///
 /// Each step advances every axis whose brick face comes first (several at once where the ray
 /// crosses an edge or a corner, which skips only bricks it would cross over zero length), by
@@ -91,7 +92,12 @@ impl BrickWalk {
         // An axis the ray runs along never reaches a face: t_max stays infinite (and t_delta
         // 0, so that the masked advance never forms ∞·0).
         let mut t_delta = [0f32; 3];
+        // (An axis whose 1/d overflows, d subnormal, counts as one the ray runs along: its
+        // t_max would be 0·∞ = NaN at a face, and no comparison would ever pick an axis.)
         for a in 0..3 {
+            if !ray.inv_d[a].is_finite() {
+                continue;
+            }
             if ray.d[a] > 0.0 {
                 step[a] = 1;
                 t_max[a] = ((cell[a] + 1) as f32 * b - ray.o[a]) * ray.inv_d[a];
@@ -141,12 +147,14 @@ impl Iterator for BrickWalk {
             let t_out = if t_face < self.t1 { t_face } else { self.t1 };
             let idx = self.idx as usize;
             // Advance to the next brick (or end the walk) before yielding this one.
+            let bits = reach.bitmask() as usize & 7;
             // SAFETY: a 3-lane mask has 3 bits; the table has all 8 of their values.
-            self.idx += unsafe { *self.idx_step.get_unchecked(reach.bitmask() as usize & 7) };
+            self.idx += unsafe { *self.idx_step.get_unchecked(bits) };
             self.t_max += Vec3A::select(reach, self.t_delta, Vec3A::ZERO);
             // The ray's [t0, t1] lies in the grid, so the walk ends by t1; where rounding puts
-            // a face just before t1 it steps once more, onto the walk grid's empty border.
-            self.done = t_out >= self.t1;
+            // a face just before t1 it steps once more, onto the walk grid's border (where the
+            // marches stop). A mask of no axis (only a NaN t_max gives one) ends it too.
+            self.done = (t_out >= self.t1) | (bits == 0);
             self.t_enter = t_out;
             if t_out > t_in {
                 return Some((idx, t_in, t_out));
@@ -176,6 +184,8 @@ mod tests {
             ray(Vec3::new(-1.0, -1.0, -1.0), Vec3::ONE),
             ray(Vec3::new(0.0, 8.0, 16.0), Vec3::new(1.0, 1.0, 0.0)),
             ray(Vec3::new(36.0, 36.0, 0.5), Vec3::new(-1.0, -1.0, 0.0)),
+            // A subnormal direction component (1/d overflows) from a brick face: 0·∞ there.
+            ray(Vec3::new(16.0, -3.0, 4.0), Vec3::new(-1e-40, 1.0, 0.3)),
         ];
         let mut st = 7u64;
         for _ in 0..500 {
@@ -189,7 +199,8 @@ mod tests {
         for r in &rays {
             let Some((t0, t1)) = r.clip(max) else { continue };
             let mut t = t0;
-            for (idx, a, b) in BrickWalk::new(&w, r, t0, t1) {
+            // (`take`: a walk that stopped advancing fails here instead of hanging.)
+            for (idx, a, b) in BrickWalk::new(&w, r, t0, t1).take(10_000) {
                 assert!((a - t).abs() <= 1e-4 * t1.abs().max(1.0), "gap or overlap at {t}: {a} ({r:?})");
                 assert!(b > a && b <= t1, "{a}..{b} outside ..{t1}");
                 let m = r.o + r.d * (0.5 * (a + b));
