@@ -141,6 +141,12 @@ pub struct RayGen {
 }
 
 impl RayGen {
+    /// True for an orthographic camera (rays parallel to `forward` from the image plane),
+    /// false for a perspective one (rays from `eye`).
+    pub fn is_orthographic(&self) -> bool {
+        self.ortho
+    }
+
     /// The (fractional) pixel position `(px, py)` whose ray [`RayGen::ray`]`(px, py)` passes
     /// through world point `x`, or `None` for a perspective camera when `x` is not in front of
     /// the eye: the inverse of [`RayGen::ray`], for screen-space bounds.

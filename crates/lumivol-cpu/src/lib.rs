@@ -281,6 +281,11 @@ fn render_typed<T: Voxel>(
         _ => Some((Vec3::ZERO, box_max)),
     };
     let screen = screen_rect(&rays, geo, box_of_rays, w, h);
+    // Where each tile's rays can first meet an occupied brick (DVR with skipping only).
+    let entry = match (p.mode, p.empty_space_skipping) {
+        (Mode::Dvr, true) => tile_entry(&rays, geo, grid, occupancy, box_max, [w, h]),
+        _ => vec![0.0; tiles],
+    };
     let results: Vec<Vec<([f32; 4], f32)>> = (0..tiles)
         .into_par_iter()
         .map(|tile| {
@@ -290,9 +295,11 @@ fn render_typed<T: Voxel>(
             let (tx, ty) = ((tile % tiles_x) * TILE, (tile / tiles_x) * TILE);
             let mut out = Vec::with_capacity(TILE * TILE);
             let mut n = 0u64;
+            let t_floor = entry.get(tile).copied().unwrap_or(0.0);
             for y in ty..(ty + TILE).min(h) {
                 for x in tx..(tx + TILE).min(w) {
-                    if !(screen[0] <= x && x < screen[1] && screen[2] <= y && y < screen[3]) {
+                    let inside = screen[0] <= x && x < screen[1] && screen[2] <= y && y < screen[3];
+                    if !inside || t_floor == f32::INFINITY {
                         out.push(([bg[0] * bg[3], bg[1] * bg[3], bg[2] * bg[3], bg[3]], f32::INFINITY));
                         continue;
                     }
@@ -300,7 +307,7 @@ fn render_typed<T: Voxel>(
                     let o = (w2i * (r.origin - geo.origin)).as_vec3();
                     let dir = (w2i * r.dir).as_vec3();
                     let ray = IndexRay { o, d: dir, inv_d: dir.recip(), to_eye: -r.dir.as_vec3() };
-                    let res = raycast::cast(&sampler, &ctx, &ray);
+                    let res = raycast::cast(&sampler, &ctx, &ray, t_floor);
                     n += res.samples as u64;
                     // Step 3: composite over the background.
                     let c = res.rgba;
@@ -334,6 +341,68 @@ fn render_typed<T: Voxel>(
     }
     let stats = RenderStats { rays: (w * h) as u64, samples: samples.into_inner() };
     Ok((Image { width: w, height: h, pixels, depth }, stats))
+}
+
+/// Per [`TILE`]² tile of a `w`×`h` image, a lower bound on the ray parameter (world units from
+/// the ray's origin) at which any of the tile's rays can enter an occupied brick, ∞ where none
+/// can: for each occupied brick, the tiles its screen rectangle ([`screen_rect`]) covers get
+/// at most the distance from the eye to the brick's bounding sphere (along the view direction
+/// for an orthographic camera). Rays start walking there, past the empty bricks in front of
+/// the data: measured, three quarters of the empty bricks a bonsai frame walked lay before the
+/// ray's first occupied brick. Samples stay on the ray's grid t0 + k·Δt, so the picture is the
+/// same.
+fn tile_entry(
+    rays: &RayGen,
+    geo: &Geometry,
+    grid: &BrickGrid,
+    occupancy: &Occupancy,
+    box_max: Vec3,
+    [w, h]: [usize; 2],
+) -> Vec<f32> {
+    let (tiles_x, tiles_y) = (w.div_ceil(TILE), h.div_ceil(TILE));
+    let lin = geo.index_to_world_linear();
+    let b = lumivol_core::grid::BRICK as f64;
+    // The largest half-diagonal of a brick in world space (the same for every brick).
+    let radius = [[1.0, 1.0, 1.0], [-1.0, 1.0, 1.0], [1.0, -1.0, 1.0], [1.0, 1.0, -1.0]]
+        .iter()
+        .map(|s| (lin * (DVec3::from_array(*s) * (0.5 * b))).length())
+        .fold(0.0, f64::max);
+    let d = grid.dims;
+    let bound = |i: usize| -> Option<([usize; 4], f32)> {
+        let c = [i % d[0], (i / d[0]) % d[1], i / (d[0] * d[1])];
+        let lo = Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32) * b as f32;
+        let hi = (lo + Vec3::splat(b as f32)).min(box_max);
+        let r = screen_rect(rays, geo, Some((lo, hi)), w, h);
+        if r[0] >= r[1] || r[2] >= r[3] {
+            return None;
+        }
+        let centre = geo.index_to_world(((lo + hi) * 0.5).as_dvec3());
+        let dist = if rays.is_orthographic() {
+            (centre - rays.eye).dot(rays.forward)
+        } else {
+            (centre - rays.eye).length()
+        };
+        Some((r, (dist - radius).max(0.0) as f32))
+    };
+    let occupied: Vec<usize> = (0..occupancy.coarse.len()).filter(|&i| occupancy.coarse[i]).collect();
+    occupied
+        .par_chunks(256)
+        .map(|chunk| {
+            let mut t = vec![f32::INFINITY; tiles_x * tiles_y];
+            for (r, tb) in chunk.iter().filter_map(|&i| bound(i)) {
+                for ty in r[2] / TILE..=(r[3] - 1) / TILE {
+                    for tx in r[0] / TILE..=(r[1] - 1) / TILE {
+                        let e = &mut t[tx + tiles_x * ty];
+                        *e = e.min(tb);
+                    }
+                }
+            }
+            t
+        })
+        .reduce(
+            || vec![f32::INFINITY; tiles_x * tiles_y],
+            |a, b| a.iter().zip(&b).map(|(x, y)| x.min(*y)).collect(),
+        )
 }
 
 /// The pixels `[x0, x1) × [y0, y1)` whose rays may meet the index-space box `b` (`None`: no

@@ -118,9 +118,11 @@ fn ceil_pos(x: f32) -> u32 {
     i + ((i as f32) < x) as u32
 }
 
-/// Casts one ray of `mode` through the volume sampled by `s`.
+/// Casts one ray of `mode` through the volume sampled by `s`; a DVR ray with skipping starts
+/// walking at `t_floor`, before which it can meet no occupied brick (samples keep their
+/// places on the grid of the whole volume).
 #[inline(always)]
-pub(crate) fn cast<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay) -> RayResult {
+pub(crate) fn cast<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t_floor: f32) -> RayResult {
     let none = RayResult { rgba: [0.0; 4], depth: f32::INFINITY, samples: 0 };
     let Some((t0, t1)) = ray.clip(f.box_max) else { return none };
     match f.mode {
@@ -137,7 +139,7 @@ pub(crate) fn cast<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay) -> Ra
                 let Some((lo, hi)) = f.occupied_box else { return none };
                 let shifted = IndexRay { o: ray.o - lo, ..*ray };
                 let Some((a, b)) = shifted.clip(hi - lo) else { return none };
-                return march(s, f, ray, t0, t1, a.max(t0), b.min(t1));
+                return march(s, f, ray, t0, t1, a.max(t0).max(t_floor), b.min(t1));
             }
             march(s, f, ray, t0, t1, t0, t1)
         }
