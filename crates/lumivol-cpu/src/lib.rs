@@ -281,9 +281,10 @@ fn render_typed<T: Voxel>(
         _ => Some((Vec3::ZERO, box_max)),
     };
     let screen = screen_rect(&rays, geo, box_of_rays, w, h);
-    // Where each tile's rays can first meet an occupied brick (DVR with skipping only).
+    // Where each tile's rays can first meet an occupied brick (DVR and iso with skipping; MIP
+    // skips by the running maximum instead).
     let entry = match (p.mode, p.empty_space_skipping) {
-        (Mode::Dvr, true) => tile_entry(&rays, geo, grid, occupancy, box_max, [w, h]),
+        (Mode::Dvr | Mode::Iso, true) => tile_entry(&rays, geo, grid, occupancy, box_max, [w, h]),
         _ => vec![0.0; tiles],
     };
     let results: Vec<Vec<([f32; 4], f32)>> = (0..tiles)

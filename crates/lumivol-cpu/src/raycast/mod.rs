@@ -118,8 +118,8 @@ fn ceil_pos(x: f32) -> u32 {
     i + ((i as f32) < x) as u32
 }
 
-/// Casts one ray of `mode` through the volume sampled by `s`; a DVR ray with skipping starts
-/// walking at `t_floor`, before which it can meet no occupied brick (samples keep their
+/// Casts one ray of `mode` through the volume sampled by `s`; a DVR or iso ray with skipping
+/// starts walking at `t_floor`, before which it can meet no occupied brick (samples keep their
 /// places on the grid of the whole volume).
 #[inline(always)]
 pub(crate) fn cast<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t_floor: f32) -> RayResult {
@@ -143,7 +143,7 @@ pub(crate) fn cast<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t_flo
             }
             march(s, f, ray, t0, t1, t0, t1)
         }
-        Mode::Iso => march_iso(s, f, ray, t0, t1),
+        Mode::Iso => march_iso(s, f, ray, t0, t1, t_floor),
         Mode::Mip => march_mip(s, f, ray, t0, t1),
     }
 }
@@ -304,13 +304,23 @@ fn march_dvr<T: Voxel, const SHADE: u8>(
 
 /// Isosurface: the first sample at or beyond the iso-value, refined by bisection between it and
 /// the sample before, shaded with the gradient there.
-fn march_iso<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t0: f32, t1: f32) -> RayResult {
+///
+/// The walk starts at `t_floor` (≥ t0 with skipping; bricks before it hold no part of the
+/// surface), samples keep their places on the grid t0 + k·Δt.
+fn march_iso<T: Voxel>(
+    s: &Sampler<T>,
+    f: &FrameCtx,
+    ray: &IndexRay,
+    t0: f32,
+    t1: f32,
+    t_floor: f32,
+) -> RayResult {
     let inside = |v: f32| (v - f.raw_iso) * f.iso_sign;
     let mut samples = 0u32;
     let n = ceil_pos((t1 - t0) / f.dt);
     let mut prev: Option<f32> = None;
     let mut hit: Option<f32> = None;
-    'bricks: for (brick, t_in, t_out) in BrickWalk::new(f.walk, ray, t0, t1) {
+    'bricks: for (brick, t_in, t_out) in BrickWalk::new(f.walk, ray, t0.max(t_floor).min(t1), t1) {
         // Step 1: skip bricks wholly outside the surface (no value at or beyond the iso-value).
         match f.walk.occupied.get(brick) {
             Some(&OCCUPIED) => {}
