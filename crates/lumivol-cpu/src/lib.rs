@@ -281,11 +281,11 @@ fn render_typed<T: Voxel>(
         _ => Some((Vec3::ZERO, box_max)),
     };
     let screen = screen_rect(&rays, geo, box_of_rays, w, h);
-    // Where each tile's rays can first meet an occupied brick (DVR and iso with skipping; MIP
-    // skips by the running maximum instead).
-    let entry = match (p.mode, p.empty_space_skipping) {
-        (Mode::Dvr | Mode::Iso, true) => tile_entry(&rays, geo, grid, occupancy, box_max, [w, h]),
-        _ => vec![0.0; tiles],
+    // Where each tile's rays can meet an occupied brick (DVR and iso with skipping; MIP skips
+    // by the running maximum instead).
+    let spans = match (p.mode, p.empty_space_skipping) {
+        (Mode::Dvr | Mode::Iso, true) => tile_spans(&rays, geo, grid, occupancy, box_max, [w, h]),
+        _ => vec![[0.0, f32::INFINITY]; tiles],
     };
     let results: Vec<Vec<([f32; 4], f32)>> = (0..tiles)
         .into_par_iter()
@@ -296,11 +296,11 @@ fn render_typed<T: Voxel>(
             let (tx, ty) = ((tile % tiles_x) * TILE, (tile / tiles_x) * TILE);
             let mut out = Vec::with_capacity(TILE * TILE);
             let mut n = 0u64;
-            let t_floor = entry.get(tile).copied().unwrap_or(0.0);
+            let span = spans.get(tile).copied().unwrap_or([0.0, f32::INFINITY]);
             for y in ty..(ty + TILE).min(h) {
                 for x in tx..(tx + TILE).min(w) {
                     let inside = screen[0] <= x && x < screen[1] && screen[2] <= y && y < screen[3];
-                    if !inside || t_floor == f32::INFINITY {
+                    if !inside || span[0] > span[1] {
                         out.push(([bg[0] * bg[3], bg[1] * bg[3], bg[2] * bg[3], bg[3]], f32::INFINITY));
                         continue;
                     }
@@ -308,7 +308,7 @@ fn render_typed<T: Voxel>(
                     let o = (w2i * (r.origin - geo.origin)).as_vec3();
                     let dir = (w2i * r.dir).as_vec3();
                     let ray = IndexRay { o, d: dir, inv_d: dir.recip(), to_eye: -r.dir.as_vec3() };
-                    let res = raycast::cast(&sampler, &ctx, &ray, t_floor);
+                    let res = raycast::cast(&sampler, &ctx, &ray, span);
                     n += res.samples as u64;
                     // Step 3: composite over the background.
                     let c = res.rgba;
@@ -344,22 +344,22 @@ fn render_typed<T: Voxel>(
     Ok((Image { width: w, height: h, pixels, depth }, stats))
 }
 
-/// Per [`TILE`]² tile of a `w`×`h` image, a lower bound on the ray parameter (world units from
-/// the ray's origin) at which any of the tile's rays can enter an occupied brick, ∞ where none
-/// can: for each occupied brick, the tiles its screen rectangle ([`screen_rect`]) covers get
-/// at most the distance from the eye to the brick's bounding sphere (along the view direction
-/// for an orthographic camera). Rays start walking there, past the empty bricks in front of
-/// the data: measured, three quarters of the empty bricks a bonsai frame walked lay before the
-/// ray's first occupied brick. Samples stay on the ray's grid t0 + k·Δt, so the picture is the
-/// same.
-fn tile_entry(
+/// Per [`TILE`]² tile of a `w`×`h` image, bounds `[lo, hi]` on the ray parameter (world units
+/// from the ray's origin) where any of the tile's rays can be inside an occupied brick
+/// (`lo > hi` where none can): for each occupied brick, the tiles its screen rectangle
+/// ([`screen_rect`]) covers get the distances from the eye to the near and far side of the
+/// brick's bounding sphere (along the view direction for an orthographic camera). Rays walk
+/// only that span, not the empty bricks in front of the data and behind it: measured, three
+/// quarters of the empty bricks a bonsai frame walked lay before the ray's first occupied
+/// brick. Samples stay on the ray's grid t0 + k·Δt, so the picture is the same.
+fn tile_spans(
     rays: &RayGen,
     geo: &Geometry,
     grid: &BrickGrid,
     occupancy: &Occupancy,
     box_max: Vec3,
     [w, h]: [usize; 2],
-) -> Vec<f32> {
+) -> Vec<[f32; 2]> {
     let (tiles_x, tiles_y) = (w.div_ceil(TILE), h.div_ceil(TILE));
     let lin = geo.index_to_world_linear();
     let b = lumivol_core::grid::BRICK as f64;
@@ -369,7 +369,7 @@ fn tile_entry(
         .map(|s| (lin * (DVec3::from_array(*s) * (0.5 * b))).length())
         .fold(0.0, f64::max);
     let d = grid.dims;
-    let bound = |i: usize| -> Option<([usize; 4], f32)> {
+    let bound = |i: usize| -> Option<([usize; 4], [f32; 2])> {
         let c = [i % d[0], (i / d[0]) % d[1], i / (d[0] * d[1])];
         let lo = Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32) * b as f32;
         let hi = (lo + Vec3::splat(b as f32)).min(box_max);
@@ -383,26 +383,27 @@ fn tile_entry(
         } else {
             (centre - rays.eye).length()
         };
-        Some((r, (dist - radius).max(0.0) as f32))
+        Some((r, [(dist - radius).max(0.0) as f32, (dist + radius) as f32]))
     };
+    let none = [f32::INFINITY, f32::NEG_INFINITY];
     let occupied: Vec<usize> = (0..occupancy.coarse.len()).filter(|&i| occupancy.coarse[i]).collect();
     occupied
         .par_chunks(256)
         .map(|chunk| {
-            let mut t = vec![f32::INFINITY; tiles_x * tiles_y];
+            let mut t = vec![none; tiles_x * tiles_y];
             for (r, tb) in chunk.iter().filter_map(|&i| bound(i)) {
                 for ty in r[2] / TILE..=(r[3] - 1) / TILE {
                     for tx in r[0] / TILE..=(r[1] - 1) / TILE {
                         let e = &mut t[tx + tiles_x * ty];
-                        *e = e.min(tb);
+                        *e = [e[0].min(tb[0]), e[1].max(tb[1])];
                     }
                 }
             }
             t
         })
         .reduce(
-            || vec![f32::INFINITY; tiles_x * tiles_y],
-            |a, b| a.iter().zip(&b).map(|(x, y)| x.min(*y)).collect(),
+            || vec![none; tiles_x * tiles_y],
+            |a, b| a.iter().zip(&b).map(|(x, y)| [x[0].min(y[0]), x[1].max(y[1])]).collect(),
         )
 }
 

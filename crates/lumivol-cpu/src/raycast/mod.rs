@@ -119,10 +119,10 @@ fn ceil_pos(x: f32) -> u32 {
 }
 
 /// Casts one ray of `mode` through the volume sampled by `s`; a DVR or iso ray with skipping
-/// starts walking at `t_floor`, before which it can meet no occupied brick (samples keep their
-/// places on the grid of the whole volume).
+/// walks only `span`, outside which it can meet no occupied brick (samples keep their places
+/// on the grid of the whole volume).
 #[inline(always)]
-pub(crate) fn cast<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t_floor: f32) -> RayResult {
+pub(crate) fn cast<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, span: [f32; 2]) -> RayResult {
     let none = RayResult { rgba: [0.0; 4], depth: f32::INFINITY, samples: 0 };
     let Some((t0, t1)) = ray.clip(f.box_max) else { return none };
     match f.mode {
@@ -139,11 +139,11 @@ pub(crate) fn cast<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t_flo
                 let Some((lo, hi)) = f.occupied_box else { return none };
                 let shifted = IndexRay { o: ray.o - lo, ..*ray };
                 let Some((a, b)) = shifted.clip(hi - lo) else { return none };
-                return march(s, f, ray, t0, t1, a.max(t0).max(t_floor), b.min(t1));
+                return march(s, f, ray, t0, t1, a.max(t0).max(span[0]), b.min(t1).min(span[1]));
             }
             march(s, f, ray, t0, t1, t0, t1)
         }
-        Mode::Iso => march_iso(s, f, ray, t0, t1, t_floor),
+        Mode::Iso => march_iso(s, f, ray, t0, t1, span),
         Mode::Mip => march_mip(s, f, ray, t0, t1),
     }
 }
@@ -305,22 +305,23 @@ fn march_dvr<T: Voxel, const SHADE: u8>(
 /// Isosurface: the first sample at or beyond the iso-value, refined by bisection between it and
 /// the sample before, shaded with the gradient there.
 ///
-/// The walk starts at `t_floor` (≥ t0 with skipping; bricks before it hold no part of the
-/// surface), samples keep their places on the grid t0 + k·Δt.
+/// The walk covers only `span` (bricks outside it hold no part of the surface); samples keep
+/// their places on the grid t0 + k·Δt.
 fn march_iso<T: Voxel>(
     s: &Sampler<T>,
     f: &FrameCtx,
     ray: &IndexRay,
     t0: f32,
     t1: f32,
-    t_floor: f32,
+    span: [f32; 2],
 ) -> RayResult {
     let inside = |v: f32| (v - f.raw_iso) * f.iso_sign;
     let mut samples = 0u32;
     let n = ceil_pos((t1 - t0) / f.dt);
     let mut prev: Option<f32> = None;
     let mut hit: Option<f32> = None;
-    'bricks: for (brick, t_in, t_out) in BrickWalk::new(f.walk, ray, t0.max(t_floor).min(t1), t1) {
+    'bricks: for (brick, t_in, t_out) in BrickWalk::new(f.walk, ray, t0.max(span[0]).min(t1), t1.min(span[1]))
+    {
         // Step 1: skip bricks wholly outside the surface (no value at or beyond the iso-value).
         match f.walk.occupied.get(brick) {
             Some(&OCCUPIED) => {}
