@@ -247,7 +247,6 @@ fn render_typed<T: Voxel>(
         occupied_box,
         skip: p.empty_space_skipping,
         dt,
-        inv_dt: 1.0 / dt,
         step_vox: p.step as f32,
         box_max,
         grad_to_world: w2i.transpose().as_mat3(),

@@ -42,9 +42,8 @@ pub(crate) struct FrameCtx<'a> {
     /// Index-space box around the occupied bricks (DVR), `None` when none is occupied.
     pub occupied_box: Option<(Vec3, Vec3)>,
     pub skip: bool,
-    /// World step, and its inverse.
+    /// World step.
     pub dt: f32,
-    pub inv_dt: f32,
     /// Step in reference lengths (voxels of the smallest spacing).
     pub step_vox: f32,
     /// Index-space upper corner (n − 1 per axis).
@@ -214,6 +213,7 @@ fn march_dvr<T: Voxel, const SHADE: u8>(
     // Samples sit at t0 + k·Δt whatever is skipped, so skipping never moves them; the n_full
     // full steps are followed by one partial step of length t1 − (t0 + n_full·Δt).
     let n_full = ((t1 - t0) / f.dt) as u32;
+    let inv_dt = 1.0 / f.dt;
     let step = Vec3A::from(ray.d * f.dt);
     if w1 <= w0 {
         return RayResult { rgba: [0.0; 4], depth, samples };
@@ -230,8 +230,8 @@ fn march_dvr<T: Voxel, const SHADE: u8>(
         // (Times 1/Δt rather than over Δt: a division's latency stood at every occupied
         // brick's start. The two ends use the same expression, so bricks still share no sample
         // and miss none.)
-        let k_start = ceil_pos((t_in - t0) * f.inv_dt);
-        let k_end = ceil_pos((t_out - t0) * f.inv_dt).min(n_full + 1);
+        let k_start = ceil_pos((t_in - t0) * inv_dt);
+        let k_end = ceil_pos((t_out - t0) * inv_dt).min(n_full + 1);
         // Positions advance incrementally inside a brick, from an exact start at its entry.
         let mut p = Vec3A::from(ray.o + ray.d * (t0 + k_start as f32 * f.dt));
         for k in k_start..k_end {
