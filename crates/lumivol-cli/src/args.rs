@@ -1,8 +1,47 @@
 //! The flags as the user writes them (no I/O here); `resolve` in the commands turns them into
 //! the library's configuration.
 
-use clap::{Args, Parser, Subcommand, ValueEnum};
+use clap::builder::{PossibleValuesParser, TypedValueParser};
+use clap::{Args, Parser, Subcommand};
+use lumivol_core::illum::dao::Falloff;
+use lumivol_core::illum::Resolution;
+use lumivol_core::render::{Mode, Shading};
+use lumivol_engine::BackendRequest;
 use std::path::PathBuf;
+use std::str::FromStr;
+
+/// A flag's parser over a core type's names (`NAMES`, `FromStr`): `--help` lists them, and a
+/// wrong one is refused with the list.
+macro_rules! names {
+    ($t:ty) => {
+        PossibleValuesParser::new(<$t>::NAMES).try_map(|s| <$t>::from_str(&s))
+    };
+}
+
+/// `--shading`: a shading model of the ray caster, or the Monte Carlo reference renderer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ShadingFlag {
+    /// A shading model ([`Shading`]'s names).
+    Model(Shading),
+    /// `reference`: the Monte Carlo ground truth (its own renderer, on the CPU).
+    Reference,
+}
+
+impl FromStr for ShadingFlag {
+    type Err = lumivol_core::CoreError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "reference" => Ok(ShadingFlag::Reference),
+            s => s.parse().map(ShadingFlag::Model),
+        }
+    }
+}
+
+/// `--shading`'s parser: the shading models' names and `reference`.
+fn shading_flag() -> impl TypedValueParser<Value = ShadingFlag> {
+    PossibleValuesParser::new(Shading::NAMES.iter().copied().chain(["reference"]))
+        .try_map(|s| ShadingFlag::from_str(&s))
+}
 
 /// lumivol: volume rendering with advanced illumination, on the CPU (and GPU).
 #[derive(Debug, Parser)]
@@ -27,7 +66,7 @@ pub enum Command {
     /// Compare an image with a reference: RMSE, PSNR, SSIM, largest difference (one JSON line).
     Compare(CompareArgs),
     /// Open the interactive viewer on a volume, a built-in volume or a saved scene.
-    View(crate::view::ViewArgs),
+    View(ViewArgs),
 }
 
 /// Where the volume comes from.
@@ -74,17 +113,6 @@ pub struct TfArgs {
     pub preset: Option<String>,
 }
 
-/// Resolution of an illumination volume relative to the data.
-#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
-pub enum ResolutionArg {
-    /// One voxel per data voxel.
-    Full,
-    /// Half the voxels along each axis.
-    Half,
-    /// A quarter along each axis.
-    Quarter,
-}
-
 /// Local ambient occlusion (Hernell et al. 2007) parameters; the defaults are the library's.
 #[derive(Debug, Args, Clone)]
 pub struct LaoArgs {
@@ -104,67 +132,15 @@ pub struct LaoArgs {
     #[arg(long, default_value_t = 0.0, value_name = "B")]
     pub lao_bias: f64,
     /// LAO: resolution of the LAO volume.
-    #[arg(long, value_enum, default_value = "half")]
-    pub lao_resolution: ResolutionArg,
+    #[arg(long, value_parser = names!(Resolution), default_value = "half")]
+    pub lao_resolution: Resolution,
     /// LAO: ignore the transfer function's emission (no light from luminous tissue).
     #[arg(long)]
     pub no_emission: bool,
     /// LAO: where the pass runs: auto (a hardware GPU when wgpu finds one, else the CPU's
     /// line sweep, which beats a software GPU by far), cpu or gpu (any adapter).
-    #[arg(long, value_enum, default_value = "auto")]
-    pub lao_backend: BackendArg,
-}
-
-/// Rendering mode.
-#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
-pub enum ModeArg {
-    /// Direct volume rendering.
-    Dvr,
-    /// Isosurface at --iso.
-    Iso,
-    /// Maximum intensity projection.
-    Mip,
-}
-
-/// Shading.
-#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
-pub enum ShadingArg {
-    /// τ's colour only.
-    None,
-    /// Gradient Blinn-Phong.
-    Phong,
-    /// Local ambient occlusion alone (computed first with the --lao-* flags).
-    Lao,
-    /// Local ambient occlusion times diffuse shading.
-    LaoDiffuse,
-    /// Local ambient occlusion as the ambient term of Blinn-Phong.
-    LaoPhong,
-    /// Vicinity shading (Stewart 2003), isosurfaces only: c·V.
-    Vicinity,
-    /// Vicinity shading times diffuse, isosurfaces only.
-    VicinityDiffuse,
-    /// Global + ambient (Hernell et al. 2008): c·(k_a·I_a + k_d·L), L the light volume's
-    /// shadowed (and scattered) light from the --glp-* lights, I_a the LAO volume of the
-    /// --lao-* flags.
-    Glp,
-    /// Dynamic ambient occlusion with colour bleeding (Ropinski et al. 2008): c ⊙ I_rgb, from
-    /// local histograms precomputed once per data set (cached on disk, see --dao-cache) and
-    /// modulated by τ per cluster.
-    Dao,
-    /// The Monte Carlo ground truth: ambient light over all directions within --lao-radius
-    /// (and exact shadows of a --light X,Y,Z), --spp samples per view sample. Slow; CPU only.
-    Reference,
-}
-
-/// Which renderer runs the frame.
-#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
-pub enum BackendArg {
-    /// A hardware GPU when wgpu finds one, else the CPU path (says which it chose).
-    Auto,
-    /// The CPU reference path.
-    Cpu,
-    /// The wgpu path on whatever adapter wgpu finds (a software one too).
-    Gpu,
+    #[arg(long, value_parser = names!(BackendRequest), default_value = "auto")]
+    pub lao_backend: BackendRequest,
 }
 
 /// `lumivol render`.
@@ -209,15 +185,22 @@ pub struct RenderArgs {
     /// Step along the ray in voxels (of the smallest spacing).
     #[arg(long, default_value_t = 0.5)]
     pub step: f64,
-    /// Rendering mode.
-    #[arg(long, value_enum, default_value = "dvr")]
-    pub mode: ModeArg,
+    /// Rendering mode: direct volume rendering, isosurface at --iso, maximum intensity
+    /// projection.
+    #[arg(long, value_parser = names!(Mode), default_value = "dvr")]
+    pub mode: Mode,
     /// Iso-value in data units (e.g. HU) for --mode iso; default: where τ's opacity starts.
     #[arg(long, allow_negative_numbers = true)]
     pub iso: Option<f64>,
-    /// Shading.
-    #[arg(long, value_enum, default_value = "phong")]
-    pub shading: ShadingArg,
+    /// Shading: none (τ's colour), phong (gradient Blinn-Phong), lao / lao-diffuse /
+    /// lao-phong (local ambient occlusion alone, times diffuse, as Phong's ambient: the --lao-*
+    /// flags), vicinity / vicinity-diffuse (isosurfaces only: --vicinity-*), glp (global +
+    /// ambient: the --glp-* lights' shadowed and scattered light, the --lao-* ambient), dao
+    /// (dynamic ambient occlusion with colour bleeding: --dao-*), reference (the Monte Carlo
+    /// ground truth: ambient light within --lao-radius and exact shadows of a --light X,Y,Z,
+    /// --spp samples per view sample; slow, CPU only).
+    #[arg(long, value_parser = shading_flag(), default_value = "phong")]
+    pub shading: ShadingFlag,
     /// Local ambient occlusion, for the lao shadings.
     #[command(flatten)]
     pub lao: LaoArgs,
@@ -245,9 +228,10 @@ pub struct RenderArgs {
     /// 1/0.7 (k_d).
     #[arg(long, default_value_t = 1.0, value_name = "W")]
     pub ref_ambient_weight: f64,
-    /// The renderer: auto, cpu or gpu.
-    #[arg(long, value_enum, default_value = "auto")]
-    pub backend: BackendArg,
+    /// The renderer: auto (a hardware GPU when wgpu finds one, else the CPU: the run's last
+    /// line says which and why), cpu, or gpu (any adapter, a software one too).
+    #[arg(long, value_parser = names!(BackendRequest), default_value = "auto")]
+    pub backend: BackendRequest,
     /// Light: `headlight` or a direction toward the light, X,Y,Z in world (LPS) axes.
     #[arg(long, default_value = "headlight")]
     pub light: String,
@@ -270,8 +254,8 @@ pub struct RenderArgs {
     /// side by side, `--shading` on the left: e.g. `--shading glp --beside phong` compares
     /// global light with plain gradient shading in one picture. The Phong light is `--light`,
     /// or, left at `headlight` beside GLP, the direction of the first `--glp-light`.
-    #[arg(long, value_enum)]
-    pub beside: Option<ShadingArg>,
+    #[arg(long, value_parser = names!(Shading))]
+    pub beside: Option<Shading>,
 }
 
 /// Vicinity shading's parameters (Stewart 2003).
@@ -302,8 +286,8 @@ pub struct GlpArgs {
     #[arg(long, default_value_t = 16, value_name = "M")]
     pub glp_samples: usize,
     /// Resolution of the light volume.
-    #[arg(long, value_enum, default_value = "half")]
-    pub glp_resolution: ResolutionArg,
+    #[arg(long, value_parser = names!(Resolution), default_value = "half")]
+    pub glp_resolution: Resolution,
     /// An explicit light-volume size X,Y,Z (replaces --glp-resolution), e.g. 64,64,64.
     #[arg(long, value_name = "X,Y,Z")]
     pub glp_size: Option<String>,
@@ -326,8 +310,8 @@ pub struct GlpArgs {
     pub glp_no_ambient: bool,
     /// Where the light pass runs: auto (a hardware GPU when wgpu finds one, else the CPU, which
     /// beats a software GPU), cpu or gpu (any adapter).
-    #[arg(long, value_enum, default_value = "auto")]
-    pub glp_backend: BackendArg,
+    #[arg(long, value_parser = names!(BackendRequest), default_value = "auto")]
+    pub glp_backend: BackendRequest,
 }
 
 /// Dynamic ambient occlusion's parameters (Ropinski et al. 2008).
@@ -346,8 +330,8 @@ pub struct DaoArgs {
     #[arg(long, default_value_t = 2048, value_name = "M")]
     pub dao_words: usize,
     /// f_dist, the neighbours' weight by distance.
-    #[arg(long, value_enum, default_value = "constant")]
-    pub dao_falloff: FalloffArg,
+    #[arg(long, value_parser = names!(Falloff), default_value = "constant")]
+    pub dao_falloff: Falloff,
     /// β: colour-bleeding strength (0: grey occlusion only). Not part of the cache key.
     #[arg(long, default_value_t = 1.0)]
     pub dao_bleeding: f64,
@@ -358,17 +342,6 @@ pub struct DaoArgs {
     /// Neither read nor write a cache file.
     #[arg(long)]
     pub no_dao_cache: bool,
-}
-
-/// `f_dist` of the DAO histograms.
-#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
-pub enum FalloffArg {
-    /// Every neighbour counts alike.
-    Constant,
-    /// 1 − d/r.
-    Linear,
-    /// 1/d².
-    InverseSquare,
 }
 
 /// What every `lumivol illum` pass writes and reports.
@@ -509,4 +482,31 @@ pub struct InfoArgs {
     /// Histogram bins to summarise.
     #[arg(long, default_value_t = 32)]
     pub bins: usize,
+}
+
+/// `lumivol view`.
+#[derive(Debug, Args)]
+pub struct ViewArgs {
+    /// Volume file or DICOM directory; without it (and without --scene) a built-in volume.
+    pub input: Option<PathBuf>,
+    /// Open a scene saved by the viewer (its volume, τ, camera and technique).
+    #[arg(long, conflicts_with = "input")]
+    pub scene: Option<PathBuf>,
+    /// Built-in volume when no INPUT is given: shepp-logan, marschner-lobb, ao-scene.
+    #[arg(long, default_value = "shepp-logan")]
+    pub builtin: String,
+    /// Edge length of the built-in volume in voxels.
+    #[arg(long, default_value_t = 128)]
+    pub builtin_size: usize,
+    /// The renderer: auto (a hardware GPU when wgpu finds one, else the CPU), cpu or gpu (any
+    /// adapter, a software one too).
+    #[arg(long, value_parser = names!(BackendRequest), default_value = "auto")]
+    pub backend: BackendRequest,
+    /// Diagnostics: orbit 2° on each of N UI passes, then, once settled, report the frame times
+    /// and close the window.
+    #[arg(long, value_name = "N", hide = true)]
+    pub frames: Option<u64>,
+    /// Diagnostics, with --frames: write the window's picture (panels and all) as a PNG first.
+    #[arg(long, value_name = "PNG", hide = true, requires = "frames")]
+    pub screenshot: Option<PathBuf>,
 }

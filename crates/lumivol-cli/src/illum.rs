@@ -1,126 +1,193 @@
-//! Illumination passes from the command line: their parameters from the flags, the passes with
-//! a progress bar, and `lumivol illum lao|vicinity`, which write the volume as NRRD.
+//! `lumivol illum lao|vicinity|glp|dao`: one illumination pass through the engine's session,
+//! written as NRRD (f32, the data's world geometry; a vector axis first for several channels)
+//! to inspect in other tools.
 
 use crate::args::{
-    BackendArg, IllumLaoArgs, IllumOutArgs, IllumVicinityArgs, LaoArgs, ResolutionArg, VicinityArgs,
+    IllumDaoArgs, IllumGlpArgs, IllumLaoArgs, IllumOutArgs, IllumPass, IllumVicinityArgs, InputArgs, TfArgs,
 };
-use crate::input;
+use crate::flags;
 use anyhow::{Context, Result};
-use lumivol_core::illum::lao::LaoParams;
-use lumivol_core::illum::vicinity::VicinityParams;
 use lumivol_core::illum::{IllumVolume, Resolution};
-use lumivol_core::progress::Progress;
-use lumivol_core::tf::TfLut;
-use lumivol_core::{CoreError, TransferFunction, Volume};
+use lumivol_core::render::{Mode, RenderParams, Shading};
+use lumivol_core::{Geometry, Volume, VoxelData};
+use lumivol_engine::{
+    BackendRequest, DaoCache, IllumParams, PassBackends, PassKind, Session, SessionOptions, View,
+};
 use std::sync::Arc;
 use std::time::Instant;
 
-/// The library's LAO parameters from the `--lao-*` flags (checked by the pass).
-pub fn lao_params(a: &LaoArgs) -> LaoParams {
-    LaoParams {
-        directions: a.lao_directions,
-        radius: a.lao_radius,
-        samples: a.lao_samples,
-        offset: a.lao_offset,
-        bias: a.lao_bias,
-        resolution: match a.lao_resolution {
-            ResolutionArg::Full => Resolution::Full,
-            ResolutionArg::Half => Resolution::Half,
-            ResolutionArg::Quarter => Resolution::Quarter,
-        },
-        emission: !a.no_emission,
+/// Runs `lumivol illum PASS`.
+pub fn run(pass: &IllumPass) -> Result<()> {
+    match pass {
+        IllumPass::Lao(a) => run_lao(a),
+        IllumPass::Vicinity(a) => run_vicinity(a),
+        IllumPass::Glp(a) => run_glp(a),
+        IllumPass::Dao(a) => run_dao(a),
     }
 }
 
-/// Computes the LAO volume of `vol` under `tf` (baked as the renderer bakes it), all K
-/// directions, reporting to `progress`, on the backend `--lao-backend` names (the CPU's
-/// sweep or the GPU pass: the same volume within the GPU tests' tolerance).
-pub fn compute_lao(
-    vol: &Arc<Volume>,
-    tf: &TransferFunction,
-    params: &LaoParams,
-    backend: BackendArg,
-    progress: &dyn Progress,
-) -> Result<IllumVolume> {
-    params.validate().context("LAO")?;
-    let lut = TfLut::for_volume(tf, vol)?;
-    on_backend(
-        "LAO",
-        backend,
-        || lumivol_gpu::illum::lao::compute(vol.clone(), &lut, params, progress),
-        || lumivol_cpu::illum::lao::compute(vol.clone(), &lut, params, progress),
-    )
+/// A session over the volume of `input` with the view of one pass: τ of `tf` (a data-only
+/// pass takes none), `shading` naming the pass, `illum` its parameters.
+struct One {
+    session: Session,
+    view: View,
+    vol: Arc<Volume>,
 }
 
-/// Runs an illumination pass on the backend a `--*-backend` flag names: `gpu` the GPU pass,
-/// `cpu` the CPU pass, `auto` the GPU pass on a hardware GPU (a software one is slower than the
-/// CPU), falling back to the CPU with a warning when the GPU pass fails (a volume beyond its
-/// buffers, say) unless it was cancelled.
-pub fn on_backend(
-    name: &str,
-    backend: BackendArg,
-    gpu: impl FnOnce() -> std::result::Result<IllumVolume, lumivol_gpu::GpuError>,
-    cpu: impl FnOnce() -> lumivol_core::Result<IllumVolume>,
-) -> Result<IllumVolume> {
-    let on_gpu = match backend {
-        BackendArg::Cpu => false,
-        BackendArg::Gpu => true,
-        BackendArg::Auto => matches!(lumivol_gpu::probe(), Ok((_, false))),
-    };
-    if on_gpu {
-        match gpu() {
-            Ok(v) => return Ok(v),
-            Err(e)
-                if backend == BackendArg::Auto
-                    && !matches!(e, lumivol_gpu::GpuError::Core(CoreError::Cancelled)) =>
-            {
-                eprintln!("warning: the GPU {name} pass failed ({e}); computing it on the CPU");
-            }
-            Err(e) => return Err(e).context(format!("GPU {name}")),
+impl One {
+    fn open(
+        input: &InputArgs,
+        tf: Option<&TfArgs>,
+        shading: Shading,
+        mode: Mode,
+        options: SessionOptions,
+        illum: impl FnOnce(&Volume) -> Result<IllumParams>,
+    ) -> Result<One> {
+        let vol = Arc::new(crate::input::load(input)?);
+        let tf = match tf {
+            Some(t) => crate::input::transfer_function(t, input, &vol)?,
+            None => lumivol_core::presets::preset("grey-ramp", &vol.histogram(2)).context("grey-ramp")?,
+        };
+        let params = RenderParams { shading, mode, ..RenderParams::default() };
+        let camera = lumivol_core::scene::ViewCamera::default().camera(&vol, 1.0);
+        let view = View { tf, camera, params, illum: illum(&vol)? };
+        view.validate()?;
+        let session =
+            Session::with_volume(SessionOptions { backend: BackendRequest::Cpu, ..options }, vol.clone())?;
+        Ok(One { session, view, vol })
+    }
+
+    fn pass(&mut self, kind: PassKind) -> Result<IllumVolume> {
+        let (_, v) = self.session.pass(kind, &self.view, &crate::progress::Bar::new())?;
+        for n in self.session.take_notes() {
+            eprintln!("note: {n}");
         }
+        Ok(v.host()?.as_ref().clone())
     }
-    Ok(cpu()?)
 }
 
-/// The library's vicinity parameters from the `--vicinity-*` flags (checked by the pass).
-pub fn vicinity_params(a: &VicinityArgs) -> VicinityParams {
-    VicinityParams { directions: a.vicinity_directions, radius: a.vicinity_radius }
+fn options(lao: BackendRequest, glp: BackendRequest, dao_cache: DaoCache) -> SessionOptions {
+    SessionOptions { backend: BackendRequest::Cpu, passes: PassBackends { lao, glp }, dao_cache }
 }
 
-/// Runs `lumivol illum lao`.
-pub fn run_lao(a: &IllumLaoArgs) -> Result<()> {
+/// `lumivol illum lao`.
+fn run_lao(a: &IllumLaoArgs) -> Result<()> {
     threads(&a.out)?;
-    let params = lao_params(&a.lao);
-    params.validate().context("LAO")?;
-    let vol = Arc::new(input::load(&a.input)?);
-    let tf = input::transfer_function(&a.tf, &a.input, &vol)?;
+    let lao = flags::lao(&a.lao);
+    let o = options(a.lao.lao_backend, BackendRequest::Auto, DaoCache::Off);
+    let mut one = One::open(&a.input, Some(&a.tf), Shading::Lao, Mode::Dvr, o, |_| {
+        Ok(IllumParams { lao, ..IllumParams::default() })
+    })?;
     let t = Instant::now();
-    let lao = compute_lao(&vol, &tf, &params, a.lao.lao_backend, &crate::progress::Bar::new())?;
-    let what = format!("LAO of {} directions", params.directions);
+    let v = one.pass(PassKind::Lao)?;
+    let what = format!("LAO of {} directions", lao.directions);
     let extra = serde_json::json!({
-        "directions": params.directions,
-        "radius": params.radius,
-        "samples": params.samples,
-        "resolution": params.resolution.name(),
+        "directions": lao.directions,
+        "radius": lao.radius,
+        "samples": lao.samples,
+        "resolution": lao.resolution.name(),
     });
-    write_report(&a.out, "lao.nrrd", &vol, &lao, t, &what, extra)
+    write_report(&a.out, "lao.nrrd", &one.vol, &v, t, &what, extra)
 }
 
-/// Runs `lumivol illum vicinity`.
-pub fn run_vicinity(a: &IllumVicinityArgs) -> Result<()> {
+/// `lumivol illum vicinity`.
+fn run_vicinity(a: &IllumVicinityArgs) -> Result<()> {
     threads(&a.out)?;
-    let params = vicinity_params(&a.vicinity);
-    params.validate().context("vicinity")?;
-    let vol = Arc::new(input::load(&a.input)?);
+    let p = flags::vicinity(&a.vicinity);
+    let o = options(BackendRequest::Cpu, BackendRequest::Cpu, DaoCache::Off);
+    let mut one = One::open(&a.input, None, Shading::Vicinity, Mode::Iso, o, |_| {
+        Ok(IllumParams { vicinity: p, ..IllumParams::default() })
+    })?;
     let t = Instant::now();
-    let v = lumivol_cpu::illum::vicinity::compute(&vol, &params, &crate::progress::Bar::new())?;
-    let what = format!("vicinity of {} directions, radius {}", params.directions, params.radius);
-    let extra = serde_json::json!({ "directions": params.directions, "radius": params.radius });
-    write_report(&a.out, "vicinity.nrrd", &vol, &v, t, &what, extra)
+    let v = one.pass(PassKind::Vicinity)?;
+    let what = format!("vicinity of {} directions, radius {}", p.directions, p.radius);
+    let extra = serde_json::json!({ "directions": p.directions, "radius": p.radius });
+    write_report(&a.out, "vicinity.nrrd", &one.vol, &v, t, &what, extra)
+}
+
+/// `lumivol illum glp`.
+fn run_glp(a: &IllumGlpArgs) -> Result<()> {
+    threads(&a.out)?;
+    let o = options(BackendRequest::Auto, a.glp.glp_backend, DaoCache::Off);
+    let mut one = One::open(&a.input, Some(&a.tf), Shading::Glp, Mode::Dvr, o, |vol| {
+        Ok(IllumParams { glp: flags::glp(&a.glp, vol)?, glp_no_ambient: true, ..IllumParams::default() })
+    })?;
+    let t = Instant::now();
+    let light = one.pass(PassKind::GlpLight)?;
+    let p = &one.view.illum.glp;
+    let what = format!(
+        "light of {} light(s), segments of {} voxels{}",
+        p.lights.len(),
+        p.segment_length,
+        if p.scattering.is_some() { ", with scattering" } else { "" }
+    );
+    let extra = serde_json::json!({
+        "lights": p.lights.len(),
+        "segment_length": p.segment_length,
+        "samples": p.samples,
+        "scattering": p.scattering.is_some(),
+    });
+    write_report(&a.out, "glp.nrrd", &one.vol, &light, t, &what, extra)
+}
+
+/// `lumivol illum dao`.
+fn run_dao(a: &IllumDaoArgs) -> Result<()> {
+    threads(&a.out)?;
+    let p = flags::dao(&a.dao);
+    let o = options(BackendRequest::Cpu, BackendRequest::Cpu, flags::dao_cache(&a.dao));
+    let mut one = One::open(&a.input, Some(&a.tf), Shading::Dao, Mode::Dvr, o, |_| {
+        Ok(IllumParams { dao: p, ..IllumParams::default() })
+    })?;
+    let t0 = Instant::now();
+    let pre = one.session.dao_precompute(&one.view, &crate::progress::Bar::new())?;
+    let pre_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let t = Instant::now();
+    let v = if a.env {
+        let lut = one.session.context()?.lut(&one.view.tf)?;
+        env_volume(&pre.precomp, &lut)?
+    } else {
+        one.pass(PassKind::Dao)?
+    };
+    let modulate_ms = t.elapsed().as_secs_f64() * 1e3;
+    if let Some(ids) = &a.ids {
+        let g: Geometry = v.geometry;
+        let ids_vol = Volume::new(pre.precomp.dims(), VoxelData::U16(pre.precomp.ids().to_vec()), g)?;
+        lumivol_io::nrrd::write(ids, &ids_vol, a.out.gzip)?;
+    }
+    let what = format!(
+        "DAO {} of {} clusters, r = {}{}",
+        if a.env { "[E_env, O_env]" } else { "I_rgb" },
+        pre.precomp.clusters(),
+        p.radius,
+        if pre.cached { ", preprocessing from the cache" } else { "" }
+    );
+    let extra = serde_json::json!({
+        "cached": pre.cached,
+        "cache": pre.file.map(|c| c.display().to_string()),
+        "clusters": pre.precomp.clusters(),
+        "precompute_ms": pre_ms,
+        "modulate_ms": modulate_ms,
+    });
+    write_report(&a.out, "dao.nrrd", &one.vol, &v, t0, &what, extra)
+}
+
+/// `[E_r, E_g, E_b, O_env]` per voxel: the per-cluster table expanded through the ids.
+fn env_volume(pre: &lumivol_cpu::illum::dao::DaoPrecomp, lut: &lumivol_core::TfLut) -> Result<IllumVolume> {
+    let table = pre.cluster_table(lut)?;
+    let mut data = Vec::with_capacity(pre.ids().len() * 4);
+    for &id in pre.ids() {
+        data.extend_from_slice(table.get(id as usize).context("DAO: a cluster id outside the code book")?);
+    }
+    Ok(IllumVolume {
+        dims: pre.dims(),
+        channels: 4,
+        data,
+        geometry: Resolution::Full.geometry(pre.dims(), pre.geometry())?,
+    })
 }
 
 /// Sets the worker threads of `--threads`.
-pub(crate) fn threads(a: &IllumOutArgs) -> Result<()> {
+fn threads(a: &IllumOutArgs) -> Result<()> {
     if let Some(n) = a.threads {
         rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("--threads")?;
     }
@@ -129,7 +196,7 @@ pub(crate) fn threads(a: &IllumOutArgs) -> Result<()> {
 
 /// Writes a pass's volume as NRRD (to `--out`, else `default_out`) and reports it: one line on
 /// stderr, or with `--timings` a JSON line holding `extra`'s fields too.
-pub fn write_report(
+fn write_report(
     a: &IllumOutArgs,
     default_out: &str,
     vol: &Volume,
@@ -160,7 +227,7 @@ pub fn write_report(
             "illum_ms": illum_ms,
             "min": lo,
             "max": hi,
-            "peak_rss_mib": crate::render::peak_rss_mib(),
+            "peak_rss_mib": lumivol_io::memory::peak_rss_mib(),
         });
         if let (Some(l), serde_json::Value::Object(e)) = (line.as_object_mut(), extra) {
             l.extend(e);
@@ -177,23 +244,4 @@ pub fn write_report(
         );
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use crate::args::Cli;
-    use clap::Parser;
-
-    /// The flags' defaults are the library's defaults.
-    #[test]
-    fn lao_flag_defaults_are_the_library_defaults() {
-        let cli = Cli::parse_from(["lumivol", "illum", "lao"]);
-        let crate::args::Command::Illum(i) = cli.command else { panic!("not illum") };
-        let crate::args::IllumPass::Lao(a) = i.pass else { panic!("not lao") };
-        assert_eq!(super::lao_params(&a.lao), lumivol_core::illum::lao::LaoParams::default());
-        let cli = Cli::parse_from(["lumivol", "illum", "vicinity"]);
-        let crate::args::Command::Illum(i) = cli.command else { panic!("not illum") };
-        let crate::args::IllumPass::Vicinity(v) = i.pass else { panic!("not vicinity") };
-        assert_eq!(super::vicinity_params(&v.vicinity), super::VicinityParams::default());
-    }
 }

@@ -1,10 +1,8 @@
 //! The `lumivol` command line. Thin: parsing and resolution here, the work in the library crates.
 
 mod args;
-mod backend;
 mod compare;
-mod dao;
-mod glp;
+mod flags;
 mod illum;
 mod info;
 mod input;
@@ -38,12 +36,7 @@ fn main() {
     let result = match cli.command {
         args::Command::Render(a) => render::run(&a),
         args::Command::Info(a) => info::run(&a),
-        args::Command::Illum(a) => match a.pass {
-            args::IllumPass::Lao(l) => illum::run_lao(&l),
-            args::IllumPass::Vicinity(v) => illum::run_vicinity(&v),
-            args::IllumPass::Glp(g) => glp::run(&g),
-            args::IllumPass::Dao(d) => dao::run(&d),
-        },
+        args::Command::Illum(a) => illum::run(&a.pass),
         args::Command::Compare(a) => compare::run(&a.image, &a.reference, a.diff.as_deref(), a.gain),
         args::Command::View(a) => view::run(&a),
         args::Command::Presets => {

@@ -69,12 +69,8 @@ const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', b'\r', b'\n', 0x1a, b'\n
 
 /// Decodes an 8-bit RGBA PNG: (width, height, pixels).
 fn decode_png(path: &Path) -> (u32, u32, Vec<u8>) {
-    let dec = png::Decoder::new(std::fs::File::open(path).unwrap());
-    let mut reader = dec.read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size()];
-    let info = reader.next_frame(&mut buf).unwrap();
-    buf.truncate(info.buffer_size());
-    (info.width, info.height, buf)
+    let (w, h, px) = lumivol_io::png::read_rgba8(path).unwrap();
+    (w as u32, h as u32, px)
 }
 
 /// The default built-in (Shepp–Logan 128³) renders to a real 64×64 PNG that is not one flat

@@ -25,12 +25,7 @@ fn assert_success(out: &Output, what: &str) {
 
 /// The RGBA pixels of a PNG.
 fn pixels(path: &Path) -> Vec<u8> {
-    let dec = png::Decoder::new(std::fs::File::open(path).unwrap());
-    let mut reader = dec.read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size()];
-    let info = reader.next_frame(&mut buf).unwrap();
-    buf.truncate(info.buffer_size());
-    buf
+    lumivol_io::png::read_rgba8(path).unwrap().2
 }
 
 fn timings(out: &Output) -> serde_json::Value {

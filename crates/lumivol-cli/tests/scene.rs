@@ -18,16 +18,9 @@ use std::process::Command;
 use std::time::Duration;
 
 fn read_png(path: &Path) -> Rgb {
-    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
-    let mut r = dec.read_info().unwrap();
-    let mut buf = vec![0; r.output_buffer_size()];
-    let info = r.next_frame(&mut buf).unwrap();
-    assert_eq!(info.color_type, png::ColorType::Rgba);
-    let pixels = buf[..info.buffer_size()]
-        .chunks_exact(4)
-        .map(|p| [p[0], p[1], p[2]].map(|c| c as f32 / 255.0))
-        .collect();
-    Rgb { width: info.width as usize, height: info.height as usize, pixels }
+    let (width, height, bytes) = lumivol_io::png::read_rgba8(path).unwrap();
+    let pixels = bytes.chunks_exact(4).map(|p| [p[0], p[1], p[2]].map(|c| c as f32 / 255.0)).collect();
+    Rgb { width, height, pixels }
 }
 
 /// The viewer's picture of `state` (its illumination computed to the end in the viewer's

@@ -105,7 +105,14 @@ impl Occupancy {
 }
 
 impl BrickGrid {
-    /// Builds the grid of `vol`.
+    /// True if this grid was built for a volume of `dims` voxels (the grid of one volume handed
+    /// to a renderer or pass of another is refused with this).
+    pub fn fits(&self, dims: [usize; 3]) -> bool {
+        let cells = dims.map(|n| n.saturating_sub(1).max(1));
+        self.fine_dims == cells.map(|c| c.div_ceil(FINE)) && self.dims == cells.map(|c| c.div_ceil(BRICK))
+    }
+
+    /// Builds the grid of `vol` (one pass over the voxels).
     pub fn new(vol: &Volume) -> BrickGrid {
         let d = vol.dims();
         let cells = d.map(|n| (n - 1).max(1));

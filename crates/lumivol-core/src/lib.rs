@@ -16,6 +16,8 @@
 //! (transfer-function JSON is parsed from text the caller read).
 #![warn(missing_docs)]
 
+mod names;
+
 pub mod camera;
 pub mod error;
 pub mod grid;

@@ -49,6 +49,28 @@ pub enum Shading {
     Glp,
 }
 
+crate::named_enum!(Mode, "mode", [(Mode::Dvr, "dvr"), (Mode::Iso, "iso"), (Mode::Mip, "mip")]);
+crate::named_enum!(
+    Shading,
+    "shading",
+    [
+        (Shading::None, "none"),
+        (Shading::Phong, "phong"),
+        (Shading::Lao, "lao"),
+        (Shading::LaoDiffuse, "lao-diffuse"),
+        (Shading::LaoPhong, "lao-phong"),
+        (Shading::Vicinity, "vicinity"),
+        (Shading::VicinityDiffuse, "vicinity-diffuse"),
+        (Shading::Dao, "dao"),
+        (Shading::Glp, "glp"),
+    ]
+);
+crate::named_enum!(
+    Gradient,
+    "gradient",
+    [(Gradient::Central, "central"), (Gradient::Precomputed, "precomputed")]
+);
+
 impl Shading {
     /// True if the model needs the gradient.
     pub fn needs_gradient(self) -> bool {

@@ -21,8 +21,10 @@
 //! ```
 //!
 //! Versions: 1 had the techniques `none`, `phong`, `lao`, `lao-diffuse` and the `lao` block;
-//! 2 adds `global-ambient` and `dao` with their `glp` and `dao` blocks. Every field added since
-//! version 1 has a default, so a version-1 file reads as it did.
+//! 2 adds `global-ambient` and `dao` with their `glp` and `dao` blocks; 3 adds `lao-phong`,
+//! `vicinity` and `vicinity-diffuse` with the `vicinity` block, and `glp_ambient` (false: global
+//! light without the LAO ambient term). Every field added since version 1 has a default, so an
+//! older file reads as it did.
 //!
 //! A relative input path is read relative to the scene file's folder ([`SceneInput::resolve`]).
 
@@ -31,6 +33,7 @@ use crate::error::{CoreError, Result};
 use crate::illum::dao::DaoParams;
 use crate::illum::glp::GlpParams;
 use crate::illum::lao::LaoParams;
+use crate::illum::vicinity::VicinityParams;
 use crate::render::{RenderParams, Shading};
 use crate::tf::TransferFunction;
 use crate::volume::Volume;
@@ -39,7 +42,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// The scene format's version; a file with a larger one is refused.
-pub const SCENE_VERSION: u32 = 2;
+pub const SCENE_VERSION: u32 = 3;
 
 /// Where the volume comes from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -72,11 +75,13 @@ impl SceneInput {
     }
 }
 
-/// The shading technique, as the viewer's menu names it.
+/// The shading technique, as the viewer's menu and scene files name it: one per shading model
+/// of the ray caster ([`Technique::shading`], [`Technique::of_shading`]).
 ///
 /// A technique names the illumination volume it samples: [`Technique::uses_lao`] (the LAO
 /// volume, the ambient term of "global + ambient" too), [`Technique::uses_glp`] (the light
-/// volume), [`Technique::uses_dao`] (the DAO volume).
+/// volume), [`Technique::uses_dao`] (the DAO volume), [`Technique::uses_vicinity`] (the
+/// vicinity volume, for isosurfaces).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Technique {
@@ -89,6 +94,12 @@ pub enum Technique {
     Lao,
     /// Local ambient occlusion times diffuse shading.
     LaoDiffuse,
+    /// Local ambient occlusion as the ambient term of Blinn-Phong. Since version 3.
+    LaoPhong,
+    /// Vicinity shading of isosurfaces (Stewart 2003). Since version 3.
+    Vicinity,
+    /// Vicinity shading times diffuse. Since version 3.
+    VicinityDiffuse,
     /// "Global + ambient" lighting (Hernell et al. 2008 §6): the light volume of global light
     /// propagation (shadows, optional first-order scattering) plus the LAO ambient term
     /// (`Shading::Glp`). Since version 2.
@@ -100,11 +111,14 @@ pub enum Technique {
 
 impl Technique {
     /// Every technique, in menu order.
-    pub const ALL: [Technique; 6] = [
+    pub const ALL: [Technique; 9] = [
         Technique::None,
         Technique::Phong,
         Technique::Lao,
         Technique::LaoDiffuse,
+        Technique::LaoPhong,
+        Technique::Vicinity,
+        Technique::VicinityDiffuse,
         Technique::GlobalAmbient,
         Technique::Dao,
     ];
@@ -116,15 +130,31 @@ impl Technique {
             Technique::Phong => Shading::Phong,
             Technique::Lao => Shading::Lao,
             Technique::LaoDiffuse => Shading::LaoDiffuse,
+            Technique::LaoPhong => Shading::LaoPhong,
+            Technique::Vicinity => Shading::Vicinity,
+            Technique::VicinityDiffuse => Shading::VicinityDiffuse,
             Technique::GlobalAmbient => Shading::Glp,
             Technique::Dao => Shading::Dao,
         }
     }
 
+    /// The technique of a shading model (the inverse of [`Technique::shading`]).
+    pub fn of_shading(s: Shading) -> Technique {
+        Technique::ALL.into_iter().find(|t| t.shading() == s).unwrap_or_default()
+    }
+
     /// True if the technique samples a local-ambient-occlusion volume ("global + ambient"
     /// takes it as its ambient term).
     pub fn uses_lao(self) -> bool {
-        matches!(self, Technique::Lao | Technique::LaoDiffuse | Technique::GlobalAmbient)
+        matches!(
+            self,
+            Technique::Lao | Technique::LaoDiffuse | Technique::LaoPhong | Technique::GlobalAmbient
+        )
+    }
+
+    /// True if the technique samples a vicinity volume (isosurfaces only).
+    pub fn uses_vicinity(self) -> bool {
+        matches!(self, Technique::Vicinity | Technique::VicinityDiffuse)
     }
 
     /// True if the technique samples a GLP light volume.
@@ -144,6 +174,9 @@ impl Technique {
             Technique::Phong => "Phong",
             Technique::Lao => "LAO",
             Technique::LaoDiffuse => "LAO × diffuse",
+            Technique::LaoPhong => "LAO as Phong's ambient",
+            Technique::Vicinity => "vicinity (isosurfaces)",
+            Technique::VicinityDiffuse => "vicinity × diffuse (iso)",
             Technique::GlobalAmbient => "global + ambient (GLP)",
             Technique::Dao => "dynamic AO (DAO)",
         }
@@ -250,6 +283,17 @@ pub struct Scene {
     /// The DAO parameters (since version 2; the default before).
     #[serde(default)]
     pub dao: DaoParams,
+    /// The vicinity parameters (since version 3; the default before).
+    #[serde(default)]
+    pub vicinity: VicinityParams,
+    /// "Global + ambient" with the LAO ambient term (true) or a constant ambient of 1 (since
+    /// version 3; true before).
+    #[serde(default = "yes")]
+    pub glp_ambient: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl Scene {
@@ -287,6 +331,9 @@ impl Scene {
         }
         if self.technique.uses_dao() {
             self.dao.validate()?;
+        }
+        if self.technique.uses_vicinity() {
+            self.vicinity.validate()?;
         }
         if let SceneInput::Builtin { name, size } = &self.input {
             if crate::phantom::Builtin::parse(name).is_none() {
@@ -334,6 +381,8 @@ mod tests {
             lao: LaoParams { directions: 8, ..Default::default() },
             glp: GlpParams::default(),
             dao: DaoParams::default(),
+            vicinity: VicinityParams::default(),
+            glp_ambient: true,
         }
     }
 
@@ -407,7 +456,7 @@ mod tests {
             let s = Scene { technique: t, glp: glp.clone(), dao, ..scene() };
             let text = s.to_json_string();
             assert!(text.contains(&format!("\"technique\": \"{name}\"")), "{text}");
-            assert!(text.contains("\"version\": 2"), "{text}");
+            assert!(text.contains(&format!("\"version\": {SCENE_VERSION}")), "{text}");
             let back = Scene::from_json_str(&text).unwrap();
             assert_eq!(back, s);
             assert_eq!(back.render_params().shading, shading);
@@ -424,6 +473,8 @@ mod tests {
         o.insert("version".into(), 1.into());
         o.remove("glp");
         o.remove("dao");
+        o.remove("vicinity");
+        o.remove("glp_ambient");
         let back = Scene::from_json_str(&v.to_string()).unwrap();
         assert_eq!(back.version, 1);
         assert_eq!((&back.glp, back.dao), (&GlpParams::default(), DaoParams::default()));
@@ -433,6 +484,34 @@ mod tests {
             .map(|t| serde_json::to_string(t).unwrap())
             .collect();
         assert_eq!(names, ["\"none\"", "\"phong\"", "\"lao\"", "\"lao-diffuse\""]);
+    }
+
+    /// Every shading model has its technique, and back; scene files spell each as the CLI's
+    /// `--shading` does but "global + ambient", which keeps its version-2 name.
+    #[test]
+    fn every_shading_has_a_technique() {
+        for s in [
+            Shading::None,
+            Shading::Phong,
+            Shading::Lao,
+            Shading::LaoDiffuse,
+            Shading::LaoPhong,
+            Shading::Vicinity,
+            Shading::VicinityDiffuse,
+            Shading::Dao,
+            Shading::Glp,
+        ] {
+            let t = Technique::of_shading(s);
+            assert_eq!(t.shading(), s);
+            let name = serde_json::to_string(&t).unwrap();
+            if s != Shading::Glp {
+                assert_eq!(name, format!("\"{}\"", s.name()));
+            }
+        }
+        assert_eq!(Technique::ALL.len(), Shading::NAMES.len());
+        let e = "gouraud".parse::<Shading>().unwrap_err().to_string();
+        assert!(e.contains("unknown shading \"gouraud\"") && e.contains("lao-phong"), "{e}");
+        assert_eq!("lao-phong".parse::<Shading>().unwrap(), Shading::LaoPhong);
     }
 
     #[test]

@@ -52,7 +52,7 @@ pub struct RenderStats {
 /// The CPU ray caster over one volume.
 pub struct CpuRenderer {
     volume: Arc<Volume>,
-    grid: BrickGrid,
+    grid: Arc<BrickGrid>,
     lut: Option<TfLut>,
     occupancy: Occupancy,
     normals: Option<NormalVolume>,
@@ -70,6 +70,13 @@ impl CpuRenderer {
     /// Prepares a renderer: checks the volume can be ray-cast (at least 2 voxels along every
     /// axis) and builds its brick grid.
     pub fn new(volume: Arc<Volume>) -> Result<CpuRenderer> {
+        let grid = Arc::new(BrickGrid::new(&volume));
+        CpuRenderer::with_grid(volume, grid)
+    }
+
+    /// [`CpuRenderer::new`] with the volume's brick grid built by the caller ([`BrickGrid::new`]
+    /// of this volume: the engine builds it once and shares it with the passes).
+    pub fn with_grid(volume: Arc<Volume>, grid: Arc<BrickGrid>) -> Result<CpuRenderer> {
         let d = volume.dims();
         if d.iter().any(|&n| n < 2) {
             return Err(CoreError::InvalidVolume(format!(
@@ -77,7 +84,12 @@ impl CpuRenderer {
                 d[0], d[1], d[2]
             )));
         }
-        let grid = BrickGrid::new(&volume);
+        if !grid.fits(d) {
+            return Err(CoreError::InvalidParameter(format!(
+                "a brick grid of {:?} bricks does not belong to a volume of {d:?} voxels",
+                grid.dims
+            )));
+        }
         Ok(CpuRenderer {
             volume,
             grid,

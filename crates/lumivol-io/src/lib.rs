@@ -28,6 +28,7 @@ pub mod memory;
 pub mod metaimage;
 pub mod nifti;
 pub mod nrrd;
+pub mod png;
 pub mod raw;
 pub mod slc;
 pub mod testdata;

@@ -27,7 +27,8 @@ pub(crate) fn show(
     egui::ScrollArea::vertical().show(ui, |ui| {
         ui.heading("Technique");
         let mut t = state.technique();
-        for opt in Technique::ALL {
+        // Vicinity shading needs an isosurface mode the viewer does not offer yet.
+        for opt in Technique::ALL.into_iter().filter(|t| !t.uses_vicinity()) {
             ui.radio_value(&mut t, opt, opt.label());
         }
         state.set_technique(t);

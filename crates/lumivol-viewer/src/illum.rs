@@ -251,7 +251,7 @@ impl Illumination {
 
     fn candidate(&self, state: &ViewerState) -> Option<(Shown, Arc<IllumVolume>)> {
         match state.technique() {
-            Technique::Lao | Technique::LaoDiffuse => {
+            Technique::Lao | Technique::LaoDiffuse | Technique::LaoPhong => {
                 let u = self.lao_last.as_ref().filter(|u| Some(u.key) == state.lao_key())?;
                 Some((Shown::Lao { key: u.key, done: u.done }, u.illum.clone()))
             }
@@ -263,7 +263,7 @@ impl Illumination {
                 let d = self.dao_tf_last.as_ref().filter(|d| Some(d.key) == state.dao_tf_key())?;
                 Some((Shown::Dao(d.key), d.value.clone()))
             }
-            Technique::None | Technique::Phong => None,
+            Technique::None | Technique::Phong | Technique::Vicinity | Technique::VicinityDiffuse => None,
         }
     }
 
@@ -272,8 +272,8 @@ impl Illumination {
     pub fn usable(&self, state: &ViewerState) -> bool {
         let shown = self.shown.as_ref();
         match state.technique() {
-            Technique::None | Technique::Phong => true,
-            Technique::Lao | Technique::LaoDiffuse => {
+            Technique::None | Technique::Phong | Technique::Vicinity | Technique::VicinityDiffuse => true,
+            Technique::Lao | Technique::LaoDiffuse | Technique::LaoPhong => {
                 matches!(shown, Some(Shown::Lao { key, .. }) if Some(*key) == state.lao_key())
             }
             Technique::GlobalAmbient => {

@@ -452,6 +452,8 @@ impl ViewerState {
             lao: self.lao,
             glp: self.glp.clone(),
             dao: self.dao,
+            vicinity: Default::default(),
+            glp_ambient: true,
         })
     }
 

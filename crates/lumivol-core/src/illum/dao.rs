@@ -109,6 +109,16 @@ pub enum Falloff {
     InverseSquare,
 }
 
+crate::named_enum!(
+    Falloff,
+    "falloff",
+    [
+        (Falloff::Constant, "constant"),
+        (Falloff::Linear, "linear"),
+        (Falloff::InverseSquare, "inverse-square")
+    ]
+);
+
 impl Falloff {
     /// `f_dist(d)` for a sphere of radius `r`.
     #[inline]

@@ -108,6 +108,12 @@ pub enum Resolution {
     Quarter,
 }
 
+crate::named_enum!(
+    Resolution,
+    "resolution",
+    [(Resolution::Full, "full"), (Resolution::Half, "half"), (Resolution::Quarter, "quarter")]
+);
+
 impl Resolution {
     /// Data voxels per illumination voxel, nominally: 1, 2 or 4.
     pub fn factor(self) -> usize {
@@ -118,23 +124,9 @@ impl Resolution {
         }
     }
 
-    /// The name as the CLI takes it: `full`, `half`, `quarter`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Resolution::Full => "full",
-            Resolution::Half => "half",
-            Resolution::Quarter => "quarter",
-        }
-    }
-
-    /// Parses [`Resolution::name`].
+    /// Parses [`Resolution::name`] (the same as `str::parse`).
     pub fn parse(s: &str) -> Option<Resolution> {
-        match s {
-            "full" => Some(Resolution::Full),
-            "half" => Some(Resolution::Half),
-            "quarter" => Some(Resolution::Quarter),
-            _ => None,
-        }
+        s.parse().ok()
     }
 
     /// The illumination grid's dimensions for data of `dims` (every dimension ≥ 2).

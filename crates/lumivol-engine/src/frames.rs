@@ -1,0 +1,251 @@
+//! The renderer side of the engine: the ray caster the policy chose for a volume, given τ and
+//! the illumination volume lazily (only when they changed since it last rendered), with the
+//! CPU taking a frame over when `auto` chose a GPU that refuses it (an illumination volume
+//! beyond its storage-binding limit, say).
+
+use crate::backend::{self, BackendRequest, Device};
+use crate::context::{TfKey, VolumeContext};
+use crate::pass::Illum;
+use crate::{EngineError, Result};
+use lumivol_core::camera::Camera;
+use lumivol_core::progress::Progress;
+use lumivol_core::render::{Image, Mode, RenderParams, Renderer};
+use lumivol_core::TransferFunction;
+use lumivol_cpu::CpuRenderer;
+use lumivol_gpu::GpuRenderer;
+use std::sync::Arc;
+
+/// A renderer with the τ version and illumination it holds.
+struct Slot<R> {
+    r: R,
+    tf: Option<TfKey>,
+    illum: Option<Illum>,
+}
+
+/// The ray casters of one volume (see the module documentation).
+pub struct Frames {
+    ctx: Arc<VolumeContext>,
+    request: BackendRequest,
+    gpu: Option<Slot<Box<GpuRenderer>>>,
+    cpu: Option<Slot<CpuRenderer>>,
+    reason: Option<String>,
+    tf: Option<(TfKey, TransferFunction)>,
+    illum: Option<Illum>,
+    uploads: u64,
+    last: Device,
+    fallback: bool,
+}
+
+// Frames move to a viewer's render thread.
+const _: fn() = || {
+    fn send<T: Send>() {}
+    send::<Frames>();
+};
+
+impl Frames {
+    /// The renderer `request` asks for over `ctx`'s volume, by the policy: `auto` takes a
+    /// hardware GPU (uploading the volume now) and the CPU when there is none or the GPU cannot
+    /// take the volume; `gpu` fails without an adapter.
+    pub fn open(ctx: &Arc<VolumeContext>, request: BackendRequest) -> Result<Frames> {
+        let choice = backend::choose(request, "the frame", backend::adapter());
+        let mut f = Frames {
+            ctx: ctx.clone(),
+            request,
+            gpu: None,
+            cpu: None,
+            reason: choice.reason,
+            tf: None,
+            illum: None,
+            uploads: 0,
+            last: choice.device,
+            fallback: request == BackendRequest::Auto,
+        };
+        if choice.device == Device::Gpu {
+            match GpuRenderer::new(ctx.volume().clone()) {
+                Ok(g) => f.gpu = Some(Slot { r: Box::new(g), tf: None, illum: None }),
+                Err(e) if request == BackendRequest::Auto => {
+                    f.reason = Some(backend::fallback_reason("the frame", &e));
+                    f.last = Device::Cpu;
+                }
+                Err(e) => return Err(e.into()),
+            }
+        }
+        if f.gpu.is_none() {
+            f.cpu_slot()?;
+        }
+        Ok(f)
+    }
+
+    fn cpu_slot(&mut self) -> Result<&mut Slot<CpuRenderer>> {
+        if self.cpu.is_none() {
+            let r = CpuRenderer::with_grid(self.ctx.volume().clone(), self.ctx.grid().clone())?;
+            self.cpu = Some(Slot { r, tf: None, illum: None });
+        }
+        self.cpu.as_mut().ok_or_else(|| EngineError::Usage("no CPU renderer".into()))
+    }
+
+    /// Lets the CPU draw the frames whose illumination volume the GPU refuses even when the
+    /// GPU was asked for (`gpu`): a viewer keeps showing pictures; by default only `auto`
+    /// falls back and an explicit `gpu` reports the refusal.
+    pub fn set_fallback(&mut self, on: bool) {
+        self.fallback = on || self.request == BackendRequest::Auto;
+    }
+
+    /// Sets τ for the next frames (baked by the renderer when it next renders, if changed).
+    pub fn set_transfer_function(&mut self, tf: &TransferFunction) {
+        let key = TfKey::of(tf);
+        if self.tf.as_ref().map(|t| t.0) != Some(key) {
+            self.tf = Some((key, tf.clone()));
+        }
+    }
+
+    /// Sets (or clears) the illumination volume the next frames sample.
+    pub fn set_illumination(&mut self, illum: Option<Illum>) {
+        self.illum = illum;
+    }
+
+    /// Renders a frame with what was set. A frame that samples an illumination volume the
+    /// GPU refuses is rendered on the CPU when `auto` chose the GPU (the reason says so; see
+    /// [`Frames::set_fallback`]); with an explicit `gpu` the refusal is the error.
+    pub fn render(
+        &mut self,
+        camera: &Camera,
+        params: &RenderParams,
+        progress: &dyn Progress,
+    ) -> Result<Image> {
+        let needs = params.shading.needs_illumination() && params.mode != Mode::Mip;
+        if self.gpu.is_some() {
+            match self.render_gpu(camera, params, needs, progress) {
+                Ok(img) => {
+                    self.last = Device::Gpu;
+                    return Ok(img);
+                }
+                Err(Refusal::Illum(e)) if self.fallback => {
+                    self.reason = Some(format!(
+                        "the CPU drew this frame: the GPU refused the illumination volume ({e})"
+                    ));
+                }
+                Err(Refusal::Illum(e)) | Err(Refusal::Other(e)) => return Err(e),
+            }
+        }
+        self.last = Device::Cpu;
+        let tf = self.tf.clone();
+        let illum = if needs { self.illum.clone() } else { None };
+        let mut uploads = 0;
+        let slot = self.cpu_slot()?;
+        apply_tf(&mut slot.r, &mut slot.tf, tf.as_ref())?;
+        if needs && !same(&slot.illum, &illum) {
+            slot.r.set_illumination(illum.as_ref().map(|i| i.host()).transpose()?)?;
+            slot.illum = illum;
+            uploads += 1;
+        }
+        let img = slot.r.render(camera, params, progress)?;
+        self.uploads += uploads;
+        Ok(img)
+    }
+
+    fn render_gpu(
+        &mut self,
+        camera: &Camera,
+        params: &RenderParams,
+        needs: bool,
+        progress: &dyn Progress,
+    ) -> std::result::Result<Image, Refusal> {
+        let tf = self.tf.clone();
+        let illum = if needs { self.illum.clone() } else { None };
+        let Some(slot) = self.gpu.as_mut() else {
+            return Err(Refusal::Other(EngineError::Usage("no GPU renderer".into())));
+        };
+        apply_tf(slot.r.as_mut(), &mut slot.tf, tf.as_ref()).map_err(Refusal::Other)?;
+        if needs && !same(&slot.illum, &illum) {
+            let host = illum.as_ref().map(|i| i.host()).transpose().map_err(Refusal::Other)?;
+            slot.r.set_illumination(host).map_err(|e| Refusal::Illum(e.into()))?;
+            slot.illum = illum;
+            self.uploads += 1;
+        }
+        slot.r.render(camera, params, progress).map_err(|e| Refusal::Other(e.into()))
+    }
+
+    /// The renderer that drew the last frame, e.g. `"cpu (2 threads)"` or the adapter.
+    pub fn name(&self) -> String {
+        match (self.last, &self.gpu, &self.cpu) {
+            (Device::Gpu, Some(g), _) => g.r.name(),
+            (_, _, Some(c)) => c.r.name(),
+            (_, Some(g), None) => g.r.name(),
+            (_, None, None) => "none".into(),
+        }
+    }
+
+    /// Where the last frame was drawn.
+    pub fn device(&self) -> Device {
+        self.last
+    }
+
+    /// Why `auto` chose what it chose (or took the CPU for a frame), if it did.
+    pub fn reason(&self) -> Option<&str> {
+        self.reason.as_deref()
+    }
+
+    /// Reconstructed samples of the last CPU frame.
+    pub fn samples(&self) -> Option<u64> {
+        match self.last {
+            Device::Cpu => self.cpu.as_ref().map(|c| c.r.last_stats().samples),
+            Device::Gpu => None,
+        }
+    }
+
+    /// Fraction of bricks τ leaves non-empty.
+    pub fn occupied_fraction(&self) -> f64 {
+        match (&self.gpu, &self.cpu, self.last) {
+            (Some(g), _, Device::Gpu) => g.r.occupied_fraction(),
+            (_, Some(c), _) => c.r.occupied_fraction(),
+            _ => 0.0,
+        }
+    }
+
+    /// Illumination volumes handed to a renderer so far.
+    pub fn illum_uploads(&self) -> u64 {
+        self.uploads
+    }
+
+    /// The CPU renderer, prepared for `params` (its normal volume built), for timings that
+    /// leave preprocessing out of the first frame. Nothing for a GPU.
+    pub fn prepare(&mut self, params: &RenderParams) -> Result<()> {
+        if self.gpu.is_none() {
+            self.cpu_slot()?.r.prepare(params);
+        }
+        Ok(())
+    }
+}
+
+/// Why the GPU did not render a frame.
+enum Refusal {
+    /// It refused the illumination volume.
+    Illum(EngineError),
+    /// Anything else.
+    Other(EngineError),
+}
+
+fn same(a: &Option<Illum>, b: &Option<Illum>) -> bool {
+    match (a, b) {
+        (Some(a), Some(b)) => a.same(b),
+        (None, None) => true,
+        _ => false,
+    }
+}
+
+fn apply_tf(
+    r: &mut dyn Renderer,
+    held: &mut Option<TfKey>,
+    tf: Option<&(TfKey, TransferFunction)>,
+) -> Result<()> {
+    match tf {
+        Some((key, tf)) if *held != Some(*key) => {
+            r.set_transfer_function(tf)?;
+            *held = Some(*key);
+            Ok(())
+        }
+        Some(_) => Ok(()),
+        None => Err(EngineError::Usage("no transfer function set".into())),
+    }
+}

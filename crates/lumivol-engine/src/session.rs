@@ -1,0 +1,321 @@
+//! The session: the one front door of the engine. It owns the volume's context, the renderer
+//! the policy chose, the passes' results in their keyed cache, and the DAO preprocessing;
+//! [`Session::render`] computes what the view's shading samples (or finds it in the cache),
+//! hands it to the renderer and renders. The CLI, the Python package and scene files render
+//! through it; the viewer drives the same pieces (context, passes, frames) from its threads.
+
+use crate::backend::{BackendRequest, Device};
+use crate::cache::{Counters, IllumCache};
+use crate::context::{hash_of, TfKey, VolumeContext};
+use crate::frames::Frames;
+use crate::pass::{Illum, PassKey, PassKind};
+use crate::passes::dao::{DaoCache, DaoModulation, Precomputed};
+use crate::passes::{self, PassBackends};
+use crate::view::View;
+use crate::{EngineError, Result};
+use lumivol_core::illum::dao::DaoParams;
+use lumivol_core::progress::Progress;
+use lumivol_core::render::Image;
+use lumivol_core::Volume;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// How a session runs its work.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct SessionOptions {
+    /// Where frames are rendered.
+    pub backend: BackendRequest,
+    /// Where the LAO and GLP passes run.
+    pub passes: PassBackends,
+    /// Where DAO's preprocessing is cached.
+    pub dao_cache: DaoCache,
+}
+
+/// One pass of the last [`Session::prepare`]: what it was, how long it took, whether it came
+/// from the cache, and where it ran.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PassRun {
+    /// The pass.
+    pub kind: PassKind,
+    /// Milliseconds (≈ 0 from the cache).
+    pub ms: f64,
+    /// True if the result was kept from before (or, for DAO's preprocessing, read from its
+    /// cache file).
+    pub cached: bool,
+    /// Where it ran.
+    pub device: Device,
+}
+
+/// The engine's session (see the module documentation).
+pub struct Session {
+    options: SessionOptions,
+    ctx: Option<Arc<VolumeContext>>,
+    frames: Option<Frames>,
+    cache: IllumCache,
+    combined: Option<((PassKey, Option<PassKey>), Illum)>,
+    dao: Option<(PassKey, Precomputed)>,
+    counters: Counters,
+    runs: Vec<PassRun>,
+    notes: Vec<String>,
+}
+
+impl Session {
+    /// A session without a volume yet.
+    pub fn new(options: SessionOptions) -> Session {
+        Session {
+            options,
+            ctx: None,
+            frames: None,
+            cache: IllumCache::default(),
+            combined: None,
+            dao: None,
+            counters: Counters::default(),
+            runs: Vec::new(),
+            notes: Vec::new(),
+        }
+    }
+
+    /// A session over `volume` (see [`Session::open`]).
+    pub fn with_volume(options: SessionOptions, volume: Arc<Volume>) -> Result<Session> {
+        let mut s = Session::new(options);
+        s.open(volume)?;
+        Ok(s)
+    }
+
+    /// Makes `volume` the session's: a new context (brick grid and τ tables built on first
+    /// use), the renderer the policy chooses (uploading it to a GPU), every kept result
+    /// dropped.
+    pub fn open(&mut self, volume: Arc<Volume>) -> Result<()> {
+        let ctx = VolumeContext::new(volume);
+        self.frames = None;
+        self.frames = Some(Frames::open(&ctx, self.options.backend)?);
+        self.ctx = Some(ctx);
+        self.cache.clear();
+        self.combined = None;
+        self.dao = None;
+        Ok(())
+    }
+
+    /// The volume's context.
+    pub fn context(&self) -> Result<&Arc<VolumeContext>> {
+        self.ctx.as_ref().ok_or_else(|| EngineError::Usage("no volume opened".into()))
+    }
+
+    /// The volume.
+    pub fn volume(&self) -> Result<&Arc<Volume>> {
+        Ok(self.context()?.volume())
+    }
+
+    fn frames(&mut self) -> Result<&mut Frames> {
+        self.frames.as_mut().ok_or_else(|| EngineError::Usage("no volume opened".into()))
+    }
+
+    /// The options.
+    pub fn options(&self) -> &SessionOptions {
+        &self.options
+    }
+
+    /// Computes (or finds kept) every illumination volume `view` samples, and hands the
+    /// result and τ to the renderer. [`Session::runs`] then says what ran.
+    pub fn prepare(&mut self, view: &View, progress: &dyn Progress) -> Result<()> {
+        view.validate()?;
+        self.runs.clear();
+        let illum = self.illumination(view, progress)?;
+        let frames = self.frames()?;
+        frames.set_transfer_function(&view.tf);
+        frames.set_illumination(illum);
+        Ok(())
+    }
+
+    /// Renders `view`: [`Session::prepare`], then the frame. A camera move between two calls
+    /// recomputes nothing.
+    pub fn render(&mut self, view: &View, progress: &dyn Progress) -> Result<Image> {
+        self.prepare(view, progress)?;
+        let before = self.frames()?.illum_uploads();
+        let img = self.frames()?.render(&view.camera, &view.params, progress)?;
+        let after = self.frames()?.illum_uploads();
+        self.counters.illum_uploads += after - before;
+        Ok(img)
+    }
+
+    /// The illumination volume `view`'s shading samples (`None` for the local shadings and
+    /// MIP), from the cache or computed.
+    pub fn illumination(&mut self, view: &View, progress: &dyn Progress) -> Result<Option<Illum>> {
+        let kinds = view.passes();
+        match kinds.first() {
+            None => Ok(None),
+            Some(PassKind::GlpLight) => {
+                let (light_key, light) = self.pass(PassKind::GlpLight, view, progress)?;
+                let ambient = match kinds.get(1) {
+                    Some(PassKind::Lao) => Some(self.pass(PassKind::Lao, view, progress)?),
+                    _ => None,
+                };
+                let key = (light_key, ambient.as_ref().map(|a| a.0));
+                if let Some((k, v)) = &self.combined {
+                    if *k == key {
+                        return Ok(Some(v.clone()));
+                    }
+                }
+                let v = passes::glp::global_ambient(ambient.as_ref().map(|a| &a.1), &light)?;
+                self.counters.glp_combine += 1;
+                self.combined = Some((key, v.clone()));
+                Ok(Some(v))
+            }
+            Some(PassKind::DaoPrecompute) => Ok(Some(self.pass(PassKind::Dao, view, progress)?.1)),
+            Some(&k) => Ok(Some(self.pass(k, view, progress)?.1)),
+        }
+    }
+
+    /// The key of pass `kind` for `view`.
+    pub fn key(&self, kind: PassKind, view: &View) -> Result<PassKey> {
+        let ctx = self.context()?;
+        let p = &view.illum;
+        let (params, light) = match kind {
+            PassKind::Lao => (hash_of(&p.lao), 0),
+            PassKind::GlpLight => {
+                let without = lumivol_core::illum::glp::GlpParams { lights: vec![], ..p.glp.clone() };
+                (hash_of(&without), hash_of(&p.glp.lights))
+            }
+            PassKind::DaoPrecompute => (hash_of(&DaoParams { bleeding: 0.0, ..p.dao }), 0),
+            PassKind::Dao => (hash_of(&p.dao), 0),
+            PassKind::Vicinity => (hash_of(&p.vicinity), 0),
+        };
+        Ok(PassKey::new(kind, ctx, TfKey::of(&view.tf), light, params))
+    }
+
+    /// The result of pass `kind` for `view` with its key: kept, or computed now (on the backend
+    /// the options and the policy name; DAO's modulation after its preprocessing).
+    pub fn pass(&mut self, kind: PassKind, view: &View, progress: &dyn Progress) -> Result<(PassKey, Illum)> {
+        let key = self.key(kind, view)?;
+        if let Some(v) = self.cache.get(&key) {
+            self.runs.push(PassRun { kind, ms: 0.0, cached: true, device: Device::Cpu });
+            return Ok((key, v));
+        }
+        let ctx = self.context()?.clone();
+        let t = Instant::now();
+        let lut = ctx.lut(&view.tf)?;
+        let (mut pass, reason) = match kind {
+            PassKind::Dao | PassKind::DaoPrecompute => {
+                let pre = self.dao_precompute(view, progress)?;
+                let p: Box<dyn crate::pass::IllumPass> =
+                    Box::new(DaoModulation::new(pre.precomp, &lut, view.illum.dao.bleeding));
+                (p, None)
+            }
+            _ => {
+                let request = match kind {
+                    PassKind::Lao => self.options.passes.lao,
+                    PassKind::GlpLight => self.options.passes.glp,
+                    _ => BackendRequest::Cpu,
+                };
+                passes::make(kind, &ctx, &lut, &view.illum, request)?
+            }
+        };
+        if let Some(r) = reason {
+            self.note(r);
+        }
+        let device = pass.device();
+        let v = pass.run(progress)?;
+        self.counters.count(pass.kind());
+        self.cache.insert(key, v.clone());
+        self.runs.push(PassRun {
+            kind: pass.kind(),
+            ms: t.elapsed().as_secs_f64() * 1e3,
+            cached: false,
+            device,
+        });
+        Ok((key, v))
+    }
+
+    /// DAO's preprocessing for `view` (β aside): kept, or read from its cache file, or
+    /// computed.
+    pub fn dao_precompute(&mut self, view: &View, progress: &dyn Progress) -> Result<Precomputed> {
+        let key = self.key(PassKind::DaoPrecompute, view)?;
+        if let Some((k, p)) = &self.dao {
+            if *k == key {
+                self.runs.push(PassRun {
+                    kind: PassKind::DaoPrecompute,
+                    ms: 0.0,
+                    cached: true,
+                    device: Device::Cpu,
+                });
+                return Ok(p.clone());
+            }
+        }
+        let ctx = self.context()?.clone();
+        let t = Instant::now();
+        let mut warnings = Vec::new();
+        let pre =
+            passes::dao::precompute(&ctx, &view.illum.dao, &self.options.dao_cache, progress, &mut |w| {
+                warnings.push(w)
+            })?;
+        for w in warnings {
+            self.note(w);
+        }
+        self.counters.count(PassKind::DaoPrecompute);
+        self.runs.push(PassRun {
+            kind: PassKind::DaoPrecompute,
+            ms: t.elapsed().as_secs_f64() * 1e3,
+            cached: pre.cached,
+            device: Device::Cpu,
+        });
+        self.dao = Some((key, pre.clone()));
+        Ok(pre)
+    }
+
+    fn note(&mut self, n: String) {
+        if !self.notes.contains(&n) {
+            self.notes.push(n);
+        }
+    }
+
+    /// The passes of the last [`Session::prepare`] (or [`Session::pass`]), in order.
+    pub fn runs(&self) -> &[PassRun] {
+        &self.runs
+    }
+
+    /// What ran since the session began.
+    pub fn counters(&self) -> Counters {
+        let mut c = self.counters;
+        c.lut_bakes = self.ctx.as_ref().map_or(0, |x| x.lut_bakes());
+        c
+    }
+
+    /// Notes for the user gathered so far (where `auto` put a pass and why, a DAO cache that
+    /// could not be used), each once; taking them empties the list.
+    pub fn take_notes(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.notes)
+    }
+
+    /// The renderer that drew the last frame.
+    pub fn renderer_name(&self) -> String {
+        self.frames.as_ref().map_or_else(|| "none".into(), |f| f.name())
+    }
+
+    /// Why `auto` chose the renderer it chose, if it did.
+    pub fn backend_reason(&self) -> Option<String> {
+        self.frames.as_ref().and_then(|f| f.reason().map(String::from))
+    }
+
+    /// Where the last frame was drawn.
+    pub fn device(&self) -> Option<Device> {
+        self.frames.as_ref().map(|f| f.device())
+    }
+
+    /// Samples the last CPU frame reconstructed.
+    pub fn samples(&self) -> Option<u64> {
+        self.frames.as_ref().and_then(|f| f.samples())
+    }
+
+    /// Fraction of bricks τ leaves non-empty.
+    pub fn occupied_fraction(&self) -> f64 {
+        self.frames.as_ref().map_or(0.0, |f| f.occupied_fraction())
+    }
+
+    /// Builds what the first frame would otherwise build (the CPU's normal volume), so a
+    /// frame's time is its ray casting alone.
+    pub fn prepare_renderer(&mut self, view: &View) -> Result<()> {
+        let f = self.frames()?;
+        f.set_transfer_function(&view.tf);
+        f.prepare(&view.params)
+    }
+}

@@ -1,0 +1,81 @@
+//! What a frame is made of besides the volume: τ, the camera, the render parameters (whose
+//! shading names the technique) and every technique's parameters; checked once, here.
+
+use crate::pass::PassKind;
+use crate::passes::IllumParams;
+use crate::{EngineError, Result};
+use lumivol_core::camera::Camera;
+use lumivol_core::render::{Mode, RenderParams, Shading};
+use lumivol_core::scene::Scene;
+use lumivol_core::{TransferFunction, Volume};
+
+/// A frame's request (see the module documentation).
+#[derive(Debug, Clone, PartialEq)]
+pub struct View {
+    /// τ.
+    pub tf: TransferFunction,
+    /// The camera.
+    pub camera: Camera,
+    /// Image size, mode, step, shading, light, material…
+    pub params: RenderParams,
+    /// The techniques' parameters (only those the shading uses matter).
+    pub illum: IllumParams,
+}
+
+impl View {
+    /// The view a scene describes, for its volume `volume`.
+    pub fn from_scene(scene: &Scene, volume: &Volume) -> View {
+        let params = scene.render_params();
+        View {
+            tf: scene.transfer_function.clone(),
+            camera: scene.camera.camera(volume, params.width as f64 / params.height as f64),
+            params,
+            illum: IllumParams {
+                lao: scene.lao,
+                glp: scene.glp.clone(),
+                glp_no_ambient: !scene.glp_ambient,
+                dao: scene.dao,
+                vicinity: scene.vicinity,
+            },
+        }
+    }
+
+    /// The passes the shading samples, in the order they run: none in MIP mode (which samples
+    /// no illumination), LAO for the LAO shadings, GLP's light volume and (unless
+    /// `glp_no_ambient`) LAO for "global + ambient", DAO's preprocessing then its modulation,
+    /// vicinity shading.
+    pub fn passes(&self) -> Vec<PassKind> {
+        if self.params.mode == Mode::Mip {
+            return vec![];
+        }
+        match self.params.shading {
+            Shading::None | Shading::Phong => vec![],
+            Shading::Lao | Shading::LaoDiffuse | Shading::LaoPhong => vec![PassKind::Lao],
+            Shading::Glp if self.illum.glp_no_ambient => vec![PassKind::GlpLight],
+            Shading::Glp => vec![PassKind::GlpLight, PassKind::Lao],
+            Shading::Dao => vec![PassKind::DaoPrecompute, PassKind::Dao],
+            Shading::Vicinity | Shading::VicinityDiffuse => vec![PassKind::Vicinity],
+        }
+    }
+
+    /// Checks everything once: the render parameters, τ, and the parameters of each pass the
+    /// shading needs; vicinity shading only shades isosurfaces.
+    pub fn validate(&self) -> Result<()> {
+        self.params.validate()?;
+        self.tf.clone().validated()?;
+        let p = &self.illum;
+        for kind in self.passes() {
+            match kind {
+                PassKind::Lao => p.lao.validate()?,
+                PassKind::GlpLight => p.glp.validate()?,
+                PassKind::DaoPrecompute | PassKind::Dao => p.dao.validate()?,
+                PassKind::Vicinity => p.vicinity.validate()?,
+            }
+        }
+        let vicinity = matches!(self.params.shading, Shading::Vicinity | Shading::VicinityDiffuse);
+        if vicinity && self.params.mode != Mode::Iso {
+            return Err(EngineError::Usage("vicinity shading is for isosurfaces: use --mode iso".into()));
+        }
+        Ok(())
+    }
+}
