@@ -1,6 +1,7 @@
 //! `lumivol compare a.png b.png`: RMSE, PSNR, SSIM and the largest difference of an image
 //! against a reference, and optionally a difference image.
 
+use crate::out::outln;
 use anyhow::Result;
 use lumivol_core::metrics;
 use std::path::Path;
@@ -14,7 +15,7 @@ pub fn run(image: &Path, reference: &Path, diff: Option<&Path>, gain: f32) -> Re
         lumivol_io::png::write_rgb(d, &metrics::difference(&a, &b, gain)?)?;
     }
     let psnr = if c.psnr.is_finite() { serde_json::json!(c.psnr) } else { serde_json::json!("inf") };
-    println!(
+    outln!(
         "{}",
         serde_json::json!({
             "image": image.display().to_string(),

@@ -6,6 +6,7 @@ use crate::args::{
     IllumDaoArgs, IllumGlpArgs, IllumLaoArgs, IllumOutArgs, IllumPass, IllumVicinityArgs, InputArgs, TfArgs,
 };
 use crate::flags;
+use crate::out::outln;
 use anyhow::{Context, Result};
 use lumivol_core::illum::{IllumVolume, Resolution};
 use lumivol_core::render::{Mode, RenderParams, Shading};
@@ -232,7 +233,7 @@ fn write_report(
         if let (Some(l), serde_json::Value::Object(e)) = (line.as_object_mut(), extra) {
             l.extend(e);
         }
-        println!("{line}");
+        outln!("{line}");
     } else {
         eprintln!(
             "wrote {} ({}x{}x{}x{} f32, {what}, values in {lo:.4}..{hi:.4}, {illum_ms:.0} ms)",

@@ -6,6 +6,7 @@ mod flags;
 mod illum;
 mod info;
 mod input;
+mod out;
 mod progress;
 mod render;
 mod scene;

@@ -3,6 +3,7 @@
 
 use crate::args::{RenderArgs, ShadingFlag};
 use crate::flags;
+use crate::out::outln;
 use anyhow::{Context, Result};
 use glam::DVec3;
 use lumivol_core::illum::glp::LightSource;
@@ -114,7 +115,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             "occupied_bricks": session.occupied_fraction(),
             "peak_rss_mib": peak_rss_mib(),
         });
-        println!("{line}");
+        outln!("{line}");
     } else {
         for n in notes.iter().skip(1) {
             eprintln!("note: {n}");
@@ -225,7 +226,7 @@ fn render_reference(
             "render_ms": [render_ms],
             "peak_rss_mib": peak_rss_mib(),
         });
-        println!("{line}");
+        outln!("{line}");
     } else {
         eprintln!("wrote {} (reference, {} spp, {render_ms:.0} ms)", a.out.display(), a.spp * a.passes);
     }

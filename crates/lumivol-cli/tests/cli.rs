@@ -466,7 +466,7 @@ fn compare_gives_metrics_and_a_difference_image() {
     assert_success(&diff, "compare different");
     let v: serde_json::Value = serde_json::from_str(text(&diff.stdout).trim()).unwrap();
     assert!(v["rmse"].as_f64().unwrap() > 0.0 && v["psnr_db"].as_f64().unwrap().is_finite());
-    assert_eq!(decode_png(&d).0, 48);
+    assert_eq!(lumivol_io::png::read_rgb(&d).unwrap().width, 48);
     // Bad input: a missing file and images of different sizes give one clean error line.
     assert_clean_error(&lumivol(&["compare", a.to_str().unwrap(), "/nonexistent.png"]), "compare missing");
     let small = dir.path().join("s.png");
@@ -704,4 +704,36 @@ fn beside_puts_plain_shading_next_to_global_light() {
         "beside lao",
     );
     assert!(!out.exists(), "nothing is rendered before the flag is checked");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Pipes
+// ---------------------------------------------------------------------------------------------
+
+/// `lumivol info … | head -1`, `presets` and `--help` into a reader that closes after the
+/// first bytes: the program ends quietly (exit 0, nothing on stderr), as Unix tools do, not
+/// with "failed printing to stdout: Broken pipe" and a panic.
+#[test]
+fn a_reader_that_closes_early_ends_the_program_quietly() {
+    use std::io::Read;
+    use std::process::Stdio;
+    for args in [
+        &["info", "--builtin", "ao-scene", "--builtin-size", "16", "--bins", "4000"][..],
+        &["presets"][..],
+        &["render", "--help"][..],
+    ] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_lumivol"))
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut first = [0u8; 1];
+        child.stdout.take().unwrap().read_exact(&mut first).unwrap();
+        // The pipe's read end is closed here; the program writes on into it.
+        let out = child.wait_with_output().unwrap();
+        let stderr = text(&out.stderr);
+        assert!(!stderr.contains("panicked"), "{args:?}: panicked:\n{stderr}");
+        assert!(out.status.code().is_some_and(|c| c == 0), "{args:?}: {:?}\n{stderr}", out.status);
+    }
 }

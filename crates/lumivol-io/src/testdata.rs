@@ -23,11 +23,17 @@ pub fn shared_data_dir() -> Option<PathBuf> {
 }
 
 /// A file in the shared data directory, or `None` after printing a loud skip message naming
-/// `test`.
+/// `test`. Under CI (`CI` set, as `.ci/run` sets it) a missing file fails the test instead: CI
+/// has the data beside the clone, so a skip there would hide a broken path. (For tests and
+/// benchmarks only: this is the one place the library panics.)
 pub fn shared_file(rel: &str, test: &str) -> Option<PathBuf> {
     match shared_data_dir().map(|d| d.join(rel)) {
         Some(p) if p.exists() => Some(p),
         _ => {
+            assert!(
+                std::env::var_os("CI").is_none(),
+                "{test}: shared data file {rel} not found under CI (../shared/data beside the clone, or LUMIVOL_DATA)"
+            );
             eprintln!("SKIPPED {test}: shared data file {rel} not found (set LUMIVOL_DATA or put ../shared/data beside the repository)");
             None
         }

@@ -1,0 +1,122 @@
+//! The engine on the GPU (lavapipe under CI, where a missing adapter fails instead of
+//! skipping): the same invalidation as on the CPU, the passes on the GPU when asked, and the
+//! GPU session's picture close to the CPU session's.
+
+use lumivol_core::camera::{Camera, Orbit};
+use lumivol_core::illum::lao::LaoParams;
+use lumivol_core::illum::Resolution;
+use lumivol_core::phantom::Builtin;
+use lumivol_core::progress::NoProgress;
+use lumivol_core::render::{Mode, RenderParams, Shading};
+use lumivol_core::{TransferFunction, Volume};
+use lumivol_engine::{
+    BackendRequest, DaoCache, Device, IllumParams, PassBackends, Session, SessionOptions, View,
+};
+use std::sync::Arc;
+
+fn volume() -> Arc<Volume> {
+    Arc::new(Builtin::parse("ao-scene").unwrap().generate(24).unwrap())
+}
+
+fn view(vol: &Volume, shading: Shading, azimuth: f64) -> View {
+    let tf = TransferFunction::from_json_str(
+        r#"{"name": "t", "space": "normalized", "color": [[0, 1, 0.8, 0.6], [1, 1, 1, 1]],
+            "opacity": [[0, 0], [0.2, 0], [1, 0.6]], "emission": []}"#,
+    )
+    .unwrap();
+    let (lo, hi) = vol.world_bounds();
+    let camera = Camera::orbit(
+        &Orbit { azimuth, ..Orbit::default() },
+        vol.world_center(),
+        (hi - lo).length() * 0.5,
+        1.0,
+    );
+    let lao = LaoParams {
+        directions: 4,
+        radius: 6.0,
+        samples: 6,
+        resolution: Resolution::Half,
+        ..LaoParams::default()
+    };
+    let mut illum = IllumParams { lao, ..IllumParams::default() };
+    illum.glp.samples = 8;
+    illum.glp.segment_length = 8.0;
+    View {
+        tf,
+        camera,
+        params: RenderParams { width: 32, height: 32, shading, mode: Mode::Dvr, ..RenderParams::default() },
+        illum,
+    }
+}
+
+/// A session on `backend` with the passes on `passes`, or `None` (SKIPPED) without an adapter
+/// outside CI.
+fn session(
+    vol: &Arc<Volume>,
+    backend: BackendRequest,
+    passes: BackendRequest,
+    test: &str,
+) -> Option<Session> {
+    let options = SessionOptions {
+        backend,
+        passes: PassBackends { lao: passes, glp: passes },
+        dao_cache: DaoCache::Off,
+    };
+    match Session::with_volume(options, vol.clone()) {
+        Ok(s) => Some(s),
+        Err(e) if e.to_string().contains("no GPU adapter") => {
+            assert!(std::env::var_os("CI").is_none(), "{test}: no GPU adapter under CI ({e})");
+            eprintln!("SKIPPED (no GPU adapter) {test}: {e}");
+            None
+        }
+        Err(e) => panic!("{test}: {e}"),
+    }
+}
+
+/// On the GPU, with the passes on the GPU: a camera move runs no pass and uploads nothing
+/// again; a light change reruns the light volume only.
+#[test]
+fn gpu_sessions_invalidate_as_cpu_ones_do() {
+    let vol = volume();
+    let Some(mut s) = session(&vol, BackendRequest::Gpu, BackendRequest::Gpu, "gpu invalidation") else {
+        return;
+    };
+    let mut v = view(&vol, Shading::Glp, 30.0);
+    s.render(&v, &NoProgress).unwrap();
+    assert_eq!(s.device(), Some(Device::Gpu));
+    assert!(s.runs().iter().all(|r| r.device == Device::Gpu && !r.cached), "{:?}", s.runs());
+    let a = s.counters();
+    assert_eq!((a.lao, a.glp_light, a.illum_uploads), (1, 1, 1));
+    v.camera = view(&vol, Shading::Glp, 120.0).camera;
+    s.render(&v, &NoProgress).unwrap();
+    assert_eq!(s.counters(), a);
+    v.illum.glp.lights = vec![lumivol_core::illum::glp::GlpLight::directional([1.0, 0.0, 0.0])];
+    s.render(&v, &NoProgress).unwrap();
+    let b = s.counters();
+    assert_eq!((b.lao, b.glp_light, b.illum_uploads), (1, 2, 2));
+}
+
+/// The GPU session's LAO × diffuse picture against the CPU session's: the same LAO volume
+/// (computed on the CPU for both), drawn by the two ray casters (their agreement is
+/// lumivol-gpu's cpu_vs_gpu tests' business; here the bound only catches the engine handing
+/// the GPU the wrong τ or volume: measured 40.4 dB on this scene, gradient shading differing).
+#[test]
+fn gpu_and_cpu_sessions_draw_the_same_scene() {
+    let vol = volume();
+    let Some(mut g) = session(&vol, BackendRequest::Gpu, BackendRequest::Cpu, "gpu vs cpu session") else {
+        return;
+    };
+    let mut c = session(&vol, BackendRequest::Cpu, BackendRequest::Cpu, "cpu session").unwrap();
+    for shading in [Shading::None, Shading::Lao, Shading::LaoDiffuse] {
+        let v = view(&vol, shading, 30.0);
+        let (a, b) = (c.render(&v, &NoProgress).unwrap(), g.render(&v, &NoProgress).unwrap());
+        let rgb = |i: &lumivol_core::render::Image| lumivol_core::metrics::Rgb {
+            width: i.width,
+            height: i.height,
+            pixels: i.pixels.iter().map(|p| [p[0], p[1], p[2]]).collect(),
+        };
+        let psnr = lumivol_core::metrics::compare(&rgb(&b), &rgb(&a)).unwrap().psnr;
+        println!("{shading:?}: GPU vs CPU session {psnr:.1} dB");
+        assert!(psnr >= 35.0, "{shading:?}: {psnr:.1} dB");
+    }
+}
