@@ -26,10 +26,19 @@ pub(crate) fn describe(info: &wgpu::AdapterInfo) -> String {
     format!("{} ({:?}, {:?})", info.name, info.backend, info.device_type)
 }
 
+/// A headless instance over the platform's primary backends (`wgpu::Backends::PRIMARY`: Vulkan
+/// on Linux and Windows, Metal on macOS, DX12 on Windows; never GL), or those `WGPU_BACKEND`
+/// names; the other options from the environment too (`WGPU_DEBUG`, `WGPU_VALIDATION`, …).
+fn instance() -> wgpu::Instance {
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+    desc.backends = wgpu::Backends::PRIMARY;
+    wgpu::Instance::new(desc.with_env())
+}
+
 /// The adapter wgpu would choose, without opening a device or uploading anything: its
 /// description and whether it is a software rasteriser.
 pub fn probe() -> Result<(String, bool), GpuError> {
-    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+    let instance = instance();
     let adapter = pollster::block_on(wgpu::util::initialize_adapter_from_env_or_default(&instance, None))
         .map_err(|e| GpuError::NoAdapter(e.to_string()))?;
     let info = adapter.get_info();
@@ -42,7 +51,7 @@ impl Gpu {
     /// adapter's own limits and, where it has them, 16-bit normalised textures and timestamp
     /// queries.
     pub fn open(label: &str) -> Result<Gpu, GpuError> {
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let instance = instance();
         let adapter = pollster::block_on(wgpu::util::initialize_adapter_from_env_or_default(&instance, None))
             .map_err(|e| GpuError::NoAdapter(e.to_string()))?;
         let info = adapter.get_info();
