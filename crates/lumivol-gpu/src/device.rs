@@ -6,6 +6,8 @@
 //! stored instead of panicking, and a lost device is remembered and reported on the next call.
 
 use crate::error::GpuError;
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
 /// A device and its queue, with what the adapter said about itself.
@@ -19,6 +21,13 @@ pub(crate) struct Gpu {
     lost: Arc<Mutex<Option<String>>>,
     /// The first error no scope caught (should never happen; kept rather than panicking).
     uncaptured: Arc<Mutex<Option<String>>>,
+    /// Bytes of every buffer mapped for reading ([`Gpu::map_read`]).
+    read_back: AtomicU64,
+    /// Volume textures uploaded ([`crate::upload::upload_volume`]).
+    uploads: AtomicU64,
+    /// Compute pipelines made once per device, by name, with their bind group layout
+    /// ([`Gpu::cached_pipeline`]).
+    pipelines: Mutex<HashMap<&'static str, (wgpu::BindGroupLayout, wgpu::ComputePipeline)>>,
 }
 
 /// `"name (backend, device type)"`.
@@ -79,7 +88,18 @@ impl Gpu {
                 g.get_or_insert_with(|| e.to_string());
             }
         }));
-        Ok(Gpu { device, queue, info, limits, features, lost, uncaptured })
+        Ok(Gpu {
+            device,
+            queue,
+            info,
+            limits,
+            features,
+            lost,
+            uncaptured,
+            read_back: AtomicU64::new(0),
+            uploads: AtomicU64::new(0),
+            pipelines: Mutex::new(HashMap::new()),
+        })
     }
 
     /// Fails if the device was lost or an error escaped every scope.
@@ -112,8 +132,44 @@ impl Gpu {
         Ok(out)
     }
 
-    /// Maps `buffer` (MAP_READ) and waits for it; the caller reads and unmaps it.
+    /// Total bytes of the buffers mapped for reading so far.
+    pub fn bytes_read_back(&self) -> u64 {
+        self.read_back.load(Ordering::Relaxed)
+    }
+
+    /// Volume textures uploaded so far.
+    pub fn volume_uploads(&self) -> u64 {
+        self.uploads.load(Ordering::Relaxed)
+    }
+
+    /// Counts one volume texture upload.
+    pub fn count_volume_upload(&self) {
+        self.uploads.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// The compute pipeline named `name` and its bind group layout (group 0), made by `make`
+    /// (inside an error scope) the first time this device asks for it, then shared.
+    pub fn cached_pipeline(
+        &self,
+        name: &'static str,
+        make: impl FnOnce(&wgpu::Device) -> (wgpu::BindGroupLayout, wgpu::ComputePipeline),
+    ) -> Result<(wgpu::BindGroupLayout, wgpu::ComputePipeline), GpuError> {
+        let poisoned = || GpuError::Validation {
+            what: name.into(),
+            message: "the pipeline cache's lock was poisoned by a panic".into(),
+        };
+        if let Some(p) = self.pipelines.lock().map_err(|_| poisoned())?.get(name) {
+            return Ok(p.clone());
+        }
+        let made = self.scoped(name, || make(&self.device))?;
+        self.pipelines.lock().map_err(|_| poisoned())?.insert(name, made.clone());
+        Ok(made)
+    }
+
+    /// Maps `buffer` (MAP_READ) and waits for it, counting its size in
+    /// [`Gpu::bytes_read_back`]; the caller reads and unmaps it.
     pub fn map_read(&self, buffer: &wgpu::Buffer) -> Result<(), GpuError> {
+        self.read_back.fetch_add(buffer.size(), Ordering::Relaxed);
         let (tx, rx) = std::sync::mpsc::channel();
         buffer.slice(..).map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);

@@ -11,14 +11,18 @@
 //! ## Data flow
 //!
 //! ```text
-//! GpuRenderer::new(volume)      adapter + device (headless, no surface), brick grid
-//!                               (lumivol-core), volume → 3D texture in its own precision
-//!                               (upload.rs), brick value ranges, uniform/τ/occupancy
-//!                               buffers, compute pipeline (raycast.rs)
+//! GpuContext::open()            adapter + device (headless, no surface), once per session,
+//!                               shared by the renderer and every pass (context.rs)
+//! GpuVolume::upload(ctx, v, g)  volume → 3D texture in its own precision (upload.rs), the
+//!                               caller's brick grid (lumivol-core), brick value ranges: once
+//! GpuRenderer::with_volume      uniform/τ/occupancy buffers, compute pipeline (raycast.rs);
+//!                               GpuRenderer::new(volume) opens a context and uploads itself
 //! set_transfer_function(τ)      TfLut + classify → τ table and occupancy bits re-uploaded
 //! render(camera, params)        uniforms written, one compute dispatch per band of rows
 //!                               (8×8 pixels per workgroup, one invocation per pixel),
 //!                               colour + depth storage buffers read back → Image
+//! set_illumination_on_gpu(i)    binds a GpuIllum an illumination pass left on the device
+//!                               (illum::lao, illum::glp, illum::global_ambient_on_gpu)
 //! ```
 //!
 //! ## What invalidates what
@@ -28,6 +32,7 @@
 //! | volume | everything: make a new renderer |
 //! | τ | the τ table, the occupancy bits and their bounding box |
 //! | illumination volume (`set_illumination`) | its storage buffer (and the bind group when its size changes) |
+//! | illumination volume on the device (`set_illumination_on_gpu`) | the bind group only (its buffer is bound as it is) |
 //! | step | the step-corrected half of the τ table |
 //! | iso-value (iso mode), DVR ↔ iso | the occupancy bits |
 //! | image size, band limit | the output buffers |
@@ -39,9 +44,10 @@
 //!   differences of the trilinear reconstruction as `Central` does: the GPU computes gradients
 //!   on the fly and keeps no normal volume.
 //! - The illumination shadings (LAO, vicinity, DAO, global + ambient) sample the
-//!   [`IllumVolume`] given to [`Renderer::set_illumination`] from a storage buffer, with the
-//!   CPU's trilinear interpolation (`IllumSampler`); a volume larger than the device's
-//!   storage-binding limit is refused with an error that suggests a lower resolution.
+//!   [`IllumVolume`] given to [`Renderer::set_illumination`] (or the [`GpuIllum`] given to
+//!   [`GpuRenderer::set_illumination_on_gpu`]) from a storage buffer, with the CPU's trilinear
+//!   interpolation (`IllumSampler`); a volume larger than the device's storage-binding limit
+//!   is refused with an error that suggests a lower resolution.
 //! - Ray directions are formed per pixel in f32 on the GPU (the CPU uses f64 and rounds), so
 //!   sample positions differ by float rounding. Where that flips a discrete decision a pixel
 //!   differs more: above all where a ray enters the box on a plateau of the data, whose
@@ -56,6 +62,7 @@
 //! format or a terminal: it takes a [`Volume`] and gives an [`Image`].
 #![warn(missing_docs)]
 
+mod context;
 mod device;
 pub mod error;
 pub mod illum;
@@ -63,13 +70,14 @@ pub mod raycast;
 pub mod uniforms;
 pub mod upload;
 
+pub use context::{GpuContext, GpuIllum, GpuVolume};
 pub use device::probe;
 pub use error::GpuError;
 pub use upload::{check_volume_fits, TexturePlan, VolumeLimits};
 
 use device::Gpu;
 use lumivol_core::camera::{Camera, Projection};
-use lumivol_core::grid::{BrickGrid, Occupancy};
+use lumivol_core::grid::Occupancy;
 use lumivol_core::illum::IllumVolume;
 use lumivol_core::progress::Progress;
 use lumivol_core::render::{Image, Light, Mode, RenderParams, Renderer, Shading};
@@ -90,20 +98,18 @@ enum OccupancyKey {
 
 /// The wgpu ray caster over one volume.
 pub struct GpuRenderer {
-    gpu: Gpu,
-    volume: Arc<Volume>,
-    grid: BrickGrid,
-    plan: TexturePlan,
+    gpu: Arc<Gpu>,
+    /// The volume's texture, plan, brick grid and brick ranges (shared with the passes).
+    gv: Arc<GpuVolume>,
     rc: Raycaster,
     uniforms: wgpu::Buffer,
     lut_buffer: wgpu::Buffer,
     occupancy_buffer: wgpu::Buffer,
-    /// Kept alive with the bind group that reads them.
-    _volume_texture: wgpu::Texture,
-    volume_view: wgpu::TextureView,
-    brick_ranges: wgpu::Buffer,
-    /// The illumination volume's values (one dummy value when there is none).
+    /// The illumination volume's values the scene binds: uploaded by `set_illumination`, the
+    /// buffer of `resident_illum` when one is set, one dummy value when there is none.
     illum_buffer: wgpu::Buffer,
+    /// The device-resident illumination volume bound, kept alive while bound.
+    resident_illum: Option<Arc<GpuIllum>>,
     /// The illumination volume's dimensions and channels, if one is set.
     illum: Option<([usize; 3], usize)>,
     scene: wgpu::BindGroup,
@@ -141,28 +147,27 @@ fn pack_bits(occ: &Occupancy, fine_word_offset: usize, words: usize) -> Vec<u32>
 }
 
 impl GpuRenderer {
-    /// Opens a headless GPU device and uploads the volume: fails with
-    /// [`GpuError::NoAdapter`] without a GPU (or software Vulkan), and with
-    /// [`GpuError::VolumeTooLarge`] when the volume breaks the device's limits.
+    /// Opens a headless GPU device of its own and uploads the volume (with a brick grid of its
+    /// own): fails with [`GpuError::NoAdapter`] without a GPU (or software Vulkan), and with
+    /// [`GpuError::VolumeTooLarge`] when the volume breaks the device's limits. To share the
+    /// device and the volume with the illumination passes use [`GpuRenderer::with_volume`].
     pub fn new(volume: Arc<Volume>) -> Result<GpuRenderer, GpuError> {
-        let d = volume.dims();
-        if d.iter().any(|&n| n < 2) {
-            return Err(CoreError::InvalidVolume(format!(
-                "{}x{}x{} cannot be ray-cast: every dimension needs at least 2 voxels",
-                d[0], d[1], d[2]
-            ))
-            .into());
-        }
-        let gpu = Gpu::open("GpuRenderer::device")?;
-        let raw_range = volume.raw_range();
-        let plan = TexturePlan::choose(volume.scalar_type(), raw_range.min, gpu.features);
-        check_volume_fits(d, plan.texel_bytes(), &VolumeLimits::from_device(&gpu.limits))?;
-        let grid = BrickGrid::new(&volume);
+        let (ctx, gv) = context::open_with(volume)?;
+        GpuRenderer::with_volume(&ctx, gv)
+    }
+
+    /// The ray caster over a volume already uploaded through `ctx`: opens no device and
+    /// uploads no voxels (only its own τ, occupancy and uniform buffers and its pipelines).
+    /// Fails when `volume` was uploaded through another context.
+    pub fn with_volume(ctx: &GpuContext, volume: Arc<GpuVolume>) -> Result<GpuRenderer, GpuError> {
+        let gpu = ctx.gpu.clone();
+        context::same_device(&gpu, &volume.gpu, "the volume")?;
+        let gv = volume;
+        let grid = gv.grid().clone();
         let rc = Raycaster::new(&gpu)?;
-        let texture = upload::upload_volume(&gpu, &volume, &plan)?;
         let coarse_words = grid.ranges.len().div_ceil(32);
         let words = coarse_words + grid.fine_ranges.len().div_ceil(32);
-        let (uniforms, lut_buffer, occupancy_buffer, brick_ranges, view, illum_buffer) =
+        let (uniforms, lut_buffer, occupancy_buffer, illum_buffer) =
             gpu.scoped("GpuRenderer::scene", || {
                 let dev = &gpu.device;
                 let buffer = |label, size: usize, usage| {
@@ -181,34 +186,24 @@ impl GpuRenderer {
                 );
                 let lut = buffer("GpuRenderer::lut", 2 * TF_LUT_SIZE * 16, storage);
                 let occ = buffer("GpuRenderer::occupancy", words * 4, storage);
-                let ranges = buffer("GpuRenderer::brick_ranges", grid.ranges.len() * 8, storage);
-                gpu.queue.write_buffer(&ranges, 0, bytemuck::cast_slice(&grid.ranges));
-                let view = texture.create_view(&wgpu::TextureViewDescriptor {
-                    label: Some("GpuRenderer::volume_view"),
-                    ..Default::default()
-                });
                 let illum = buffer("GpuRenderer::illum", 16, storage);
-                (uniforms, lut, occ, ranges, view, illum)
+                (uniforms, lut, occ, illum)
             })?;
         let scene = scene_bind_group(
             &gpu,
             &rc,
-            [&uniforms, &lut_buffer, &brick_ranges, &occupancy_buffer, &illum_buffer],
-            &view,
+            [&uniforms, &lut_buffer, &gv.brick_ranges, &occupancy_buffer, &illum_buffer],
+            &gv.view,
         )?;
         Ok(GpuRenderer {
             gpu,
-            volume,
-            grid,
-            plan,
+            gv,
             rc,
             uniforms,
             lut_buffer,
             occupancy_buffer,
-            _volume_texture: texture,
-            volume_view: view,
-            brick_ranges,
             illum_buffer,
+            resident_illum: None,
             illum: None,
             scene,
             fine_word_offset: coarse_words as u32,
@@ -221,6 +216,16 @@ impl GpuRenderer {
             band_rows_limit: None,
             last_gpu_ms: None,
         })
+    }
+
+    /// The context (device) the renderer runs on.
+    pub fn context(&self) -> GpuContext {
+        GpuContext { gpu: self.gpu.clone() }
+    }
+
+    /// The volume as uploaded (texture, brick grid).
+    pub fn gpu_volume(&self) -> &Arc<GpuVolume> {
+        &self.gv
     }
 
     /// The adapter: name, backend and device type, e.g. `"llvmpipe (LLVM 15.0.6, 256 bits)
@@ -236,12 +241,12 @@ impl GpuRenderer {
 
     /// The volume.
     pub fn volume(&self) -> &Arc<Volume> {
-        &self.volume
+        self.gv.volume()
     }
 
     /// How the voxels are stored on the GPU.
     pub fn texture_plan(&self) -> TexturePlan {
-        self.plan
+        self.gv.plan
     }
 
     /// The device's limits that a volume must fit.
@@ -275,7 +280,7 @@ impl GpuRenderer {
         let occ = match key {
             OccupancyKey::Dvr => &self.dvr_occupancy,
             OccupancyKey::Iso(_) => {
-                iso = self.grid.classify_iso(raw_iso, rs_sign(self.volume.rescale.slope));
+                iso = self.gv.grid().classify_iso(raw_iso, rs_sign(self.gv.volume().rescale.slope));
                 &iso
             }
         };
@@ -322,7 +327,7 @@ impl GpuRenderer {
             .as_ref()
             .ok_or_else(|| CoreError::InvalidParameter("no transfer function set before rendering".into()))?;
         // Step 1: per-mode tables and brick occupancy (as the CPU's render_typed).
-        let rs = self.volume.rescale;
+        let rs = self.gv.volume().rescale;
         let raw_iso = ((p.iso - rs.intercept) / rs.slope) as f32;
         let ic = lut.rgba[lut.index(raw_iso)];
         let (lut_raw_min, lut_scale) = (lut.raw_min, lut.scale);
@@ -389,29 +394,15 @@ impl GpuRenderer {
         let values: &[f32] = match illum {
             Some(i) => {
                 i.validate()?;
-                let bytes = i.byte_size() as u64;
-                let max =
-                    self.gpu.limits.max_storage_buffer_binding_size.min(self.gpu.limits.max_buffer_size);
-                if bytes > max {
-                    return Err(CoreError::InvalidParameter(format!(
-                        "illumination volume {}x{}x{} with {} channels needs {} MiB; this GPU binds at most {} MiB \
-                         (use a lower illumination resolution)",
-                        i.dims[0],
-                        i.dims[1],
-                        i.dims[2],
-                        i.channels,
-                        bytes >> 20,
-                        max >> 20
-                    ))
-                    .into());
-                }
+                context::check_illum_binding(i.dims, i.channels, &self.gpu.limits)?;
                 &i.data
             }
             None => &[0.0; 4],
         };
         let size = std::mem::size_of_val(values) as u64;
-        if self.illum_buffer.size() != size {
-            self.illum_buffer = self.gpu.scoped("GpuRenderer::illum buffer", || {
+        // A resident volume's buffer is never written: it gets a buffer of its own back.
+        if self.resident_illum.take().is_some() || self.illum_buffer.size() != size {
+            let buffer = self.gpu.scoped("GpuRenderer::illum buffer", || {
                 self.gpu.device.create_buffer(&wgpu::BufferDescriptor {
                     label: Some("GpuRenderer::illum"),
                     size,
@@ -419,18 +410,7 @@ impl GpuRenderer {
                     mapped_at_creation: false,
                 })
             })?;
-            self.scene = scene_bind_group(
-                &self.gpu,
-                &self.rc,
-                [
-                    &self.uniforms,
-                    &self.lut_buffer,
-                    &self.brick_ranges,
-                    &self.occupancy_buffer,
-                    &self.illum_buffer,
-                ],
-                &self.volume_view,
-            )?;
+            self.bind_illumination(buffer)?;
         }
         self.gpu.scoped("GpuRenderer::illum upload", || {
             self.gpu.queue.write_buffer(&self.illum_buffer, 0, bytemuck::cast_slice(values));
@@ -439,9 +419,45 @@ impl GpuRenderer {
         Ok(())
     }
 
+    /// Samples an illumination volume where it lies on the device (or frees it, `None`): its
+    /// buffer is bound as it is, nothing is read back or uploaded, and it is kept alive while
+    /// bound. Refused as [`GpuRenderer::set_illumination_gpu`] refuses (a layout the shadings
+    /// do not sample, beyond the storage-binding limit), and when it was made on another
+    /// context.
+    pub fn set_illumination_on_gpu(&mut self, illum: Option<Arc<GpuIllum>>) -> Result<(), GpuError> {
+        let Some(i) = illum else {
+            return self.set_illumination_gpu(None);
+        };
+        context::same_device(&self.gpu, &i.gpu, "the illumination volume")?;
+        if ![1, 3, 4].contains(&i.channels()) {
+            return Err(CoreError::InvalidParameter(format!(
+                "an illumination volume has 1, 3 or 4 channels, not {}",
+                i.channels()
+            ))
+            .into());
+        }
+        context::check_illum_binding(i.dims(), i.channels(), &self.gpu.limits)?;
+        self.bind_illumination(i.buffer.clone())?;
+        self.illum = Some((i.dims(), i.channels()));
+        self.resident_illum = Some(i);
+        Ok(())
+    }
+
+    /// Makes `buffer` the illumination the scene bind group binds.
+    fn bind_illumination(&mut self, buffer: wgpu::Buffer) -> Result<(), GpuError> {
+        self.scene = scene_bind_group(
+            &self.gpu,
+            &self.rc,
+            [&self.uniforms, &self.lut_buffer, &self.gv.brick_ranges, &self.occupancy_buffer, &buffer],
+            &self.gv.view,
+        )?;
+        self.illum_buffer = buffer;
+        Ok(())
+    }
+
     /// Index-space upper corner of the volume's box, `n − 1` per axis.
     fn box_max(&self) -> [f32; 3] {
-        self.volume.dims().map(|n| (n - 1) as f32)
+        self.gv.volume().dims().map(|n| (n - 1) as f32)
     }
 
     /// The uniforms of a frame (rows 0..height).
@@ -454,7 +470,8 @@ impl GpuRenderer {
         lut_raw_min: f32,
         lut_scale: f32,
     ) -> FrameUniforms {
-        let geo = &self.volume.geometry;
+        let geo = &self.gv.volume().geometry;
+        let grid = self.gv.grid();
         let w2i = geo.index_to_world_linear().inverse();
         let g2w = w2i.transpose();
         let rays = camera.rays(p.width, p.height);
@@ -490,7 +507,7 @@ impl GpuRenderer {
             occupied_hi: [hi[0], hi[1], hi[2], 0.0],
             illum_scale: match self.illum {
                 Some((m, _)) => {
-                    let n = self.volume.dims();
+                    let n = self.gv.volume().dims();
                     let s = |a: usize| (m[a] - 1) as f32 / (n[a] - 1) as f32;
                     [s(0), s(1), s(2), 0.0]
                 }
@@ -506,20 +523,20 @@ impl GpuRenderer {
             rows: p.height as u32,
             skip: p.empty_space_skipping as u32,
             ortho: matches!(camera.projection, Projection::Orthographic { .. }) as u32,
-            grid_x: self.grid.dims[0] as u32,
-            grid_y: self.grid.dims[1] as u32,
-            grid_z: self.grid.dims[2] as u32,
+            grid_x: grid.dims[0] as u32,
+            grid_y: grid.dims[1] as u32,
+            grid_z: grid.dims[2] as u32,
             fine_word_offset: self.fine_word_offset,
-            fine_x: self.grid.fine_dims[0] as u32,
-            fine_y: self.grid.fine_dims[1] as u32,
-            fine_z: self.grid.fine_dims[2] as u32,
-            raw_round: self.plan.raw_round as u32,
+            fine_x: grid.fine_dims[0] as u32,
+            fine_y: grid.fine_dims[1] as u32,
+            fine_z: grid.fine_dims[2] as u32,
+            raw_round: self.gv.plan.raw_round as u32,
             dt: (p.step * geo.spacing.min_element()) as f32,
             step_vox: p.step as f32,
             ert: p.ert_threshold,
             raw_iso,
-            iso_sign: rs_sign(self.volume.rescale.slope),
-            raw_scale: self.plan.raw_scale,
+            iso_sign: rs_sign(self.gv.volume().rescale.slope),
+            raw_scale: self.gv.plan.raw_scale,
             lut_raw_min,
             lut_scale,
             _pad: [0; 2],
@@ -574,9 +591,9 @@ impl Renderer for GpuRenderer {
     }
 
     fn set_transfer_function(&mut self, tf: &TransferFunction) -> Result<()> {
-        let lut = TfLut::for_volume(tf, &self.volume)?;
-        self.dvr_occupancy = self.grid.classify(&lut);
-        self.occupied_box = self.dvr_occupancy.bounding_box(&self.grid, self.box_max());
+        let lut = TfLut::for_volume(tf, self.gv.volume())?;
+        self.dvr_occupancy = self.gv.grid().classify(&lut);
+        self.occupied_box = self.dvr_occupancy.bounding_box(self.gv.grid(), self.box_max());
         self.gpu
             .scoped("GpuRenderer::lut upload", || {
                 self.gpu.queue.write_buffer(&self.lut_buffer, 0, bytemuck::cast_slice(&lut.rgba));

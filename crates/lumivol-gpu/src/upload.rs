@@ -125,7 +125,8 @@ fn texels<T: Voxel + bytemuck::Pod>(v: &[T], plan: &TexturePlan) -> Vec<u8> {
 /// Most bytes converted and written in one `write_texture` call.
 const SLAB_BYTES: usize = 64 << 20;
 
-/// Creates the volume texture and uploads the voxels, slab by slab.
+/// Creates the volume texture and uploads the voxels, slab by slab (counted in the device's
+/// [`crate::GpuContext::volume_uploads`]).
 pub(crate) fn upload_volume(
     gpu: &crate::device::Gpu,
     vol: &Volume,
@@ -134,9 +135,9 @@ pub(crate) fn upload_volume(
     let d = vol.dims();
     let size = wgpu::Extent3d { width: d[0] as u32, height: d[1] as u32, depth_or_array_layers: d[2] as u32 };
     let texture = gpu
-        .scoped("GpuRenderer::volume_texture", || {
+        .scoped("GpuVolume::texture", || {
             gpu.device.create_texture(&wgpu::TextureDescriptor {
-                label: Some("GpuRenderer::volume_texture"),
+                label: Some("GpuVolume::texture"),
                 size,
                 mip_level_count: 1,
                 sample_count: 1,
@@ -154,12 +155,13 @@ pub(crate) fn upload_volume(
             },
             e => e,
         })?;
+    gpu.count_volume_upload();
     let slice = d[0] * d[1];
     let slices_per_slab = (SLAB_BYTES / (slice * plan.texel_bytes())).clamp(1, d[2]);
     for z0 in (0..d[2]).step_by(slices_per_slab) {
         let z1 = (z0 + slices_per_slab).min(d[2]);
         let bytes = with_voxels!(vol.data(), v => texels(&v[z0 * slice..z1 * slice], plan));
-        gpu.scoped("GpuRenderer::volume_texture upload", || {
+        gpu.scoped("GpuVolume::texture upload", || {
             gpu.queue.write_texture(
                 wgpu::TexelCopyTextureInfo {
                     texture: &texture,

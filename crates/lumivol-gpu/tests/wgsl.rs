@@ -145,8 +145,10 @@ fn the_lao_shader_validates_and_uses_its_prelude() {
         let path = entry.unwrap().path();
         if path.extension().is_some_and(|e| e == "wgsl") {
             let file = path.file_name().unwrap().to_string_lossy().into_owned();
+            let resident = resident::sources();
             assert!(
-                LAO_FILES.iter().chain(&GLP_FILES).any(|(n, _)| *n == file),
+                LAO_FILES.iter().chain(&GLP_FILES).any(|(n, _)| *n == file)
+                    || resident.iter().any(|m| m.files.iter().any(|(n, _)| *n == file)),
                 "illum/{file} is in no module"
             );
         }
@@ -285,4 +287,92 @@ fn glp_uniforms_match_the_wgsl_struct_member_by_member() {
         .filter_map(|m| m.name.as_deref().filter(|n| !n.starts_with('_')).map(|n| (n, m.offset as usize)))
         .collect();
     assert_eq!(wgsl, rust, "WGSL members (left) and Rust fields (right) differ in name, order or offset");
+}
+
+// ---- The shaders that keep illumination volumes on the device (src/illum/resident.rs) ----
+
+use lumivol_gpu::illum::resident::{
+    self, AmbientUniforms, EstimateUniforms, InterleaveUniforms, RESIDENT_WORKGROUP,
+};
+
+#[test]
+fn the_resident_shaders_validate_and_use_their_prelude() {
+    for resident::ResidentModule { name, entry, files, source } in resident::sources() {
+        let module = validate(name, &source).unwrap_or_else(|r| panic!("{r}"));
+        // Without the prelude it must not compile, and it redefines none of its constants.
+        let bare: String = files.iter().map(|(_, t)| *t).collect();
+        assert!(naga::front::wgsl::parse_str(&bare).is_err(), "{name} compiles without the prelude");
+        for line in resident::prelude().lines().filter(|l| l.starts_with("const ")) {
+            let c = line["const ".len()..].split(':').next().unwrap_or_default();
+            assert!(!bare.contains(&format!("const {c}")), "{c} is defined in {name} too");
+        }
+        let e =
+            module.entry_points.iter().find(|e| e.name == entry).unwrap_or_else(|| panic!("{name}: {entry}"));
+        assert_eq!(e.workgroup_size, RESIDENT_WORKGROUP, "{name}");
+    }
+    // The check can fail: a type error is caught.
+    let source = resident::sources().into_iter().find(|m| m.name == "ambient").unwrap().source;
+    let broken = source.replace("let w = wx * wy * wz;", "let w: u32 = wx * wy * wz;");
+    assert_ne!(broken, source);
+    assert!(validate("broken ambient", &broken).is_err());
+}
+
+/// Checks that the WGSL struct `wgsl_name` of module `module` has the size `size` and the
+/// named members at `rust` offsets.
+fn check_struct(module: &str, wgsl_name: &str, size: usize, rust: Vec<(&str, usize)>) {
+    let source = resident::sources().into_iter().find(|m| m.name == module).unwrap().source;
+    let module = validate(module, &source).unwrap();
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).unwrap();
+    let (handle, ty) =
+        module.types.iter().find(|(_, t)| t.name.as_deref() == Some(wgsl_name)).expect(wgsl_name);
+    let naga::TypeInner::Struct { members, span } = &ty.inner else { panic!("{wgsl_name} is not a struct") };
+    assert_eq!(*span as usize, size, "{wgsl_name} size");
+    assert_eq!(layouter[handle].size as usize, size);
+    let wgsl: Vec<(&str, usize)> = members
+        .iter()
+        .filter_map(|m| m.name.as_deref().filter(|n| !n.starts_with('_')).map(|n| (n, m.offset as usize)))
+        .collect();
+    assert_eq!(wgsl, rust, "{wgsl_name}: WGSL members (left) and Rust fields (right) differ");
+}
+
+#[test]
+fn resident_uniforms_match_the_wgsl_structs_member_by_member() {
+    check_struct(
+        "lao_estimate",
+        "EstimateFrame",
+        size_of::<EstimateUniforms>(),
+        vec![
+            ("dims", offset_of!(EstimateUniforms, dims)),
+            ("offset", offset_of!(EstimateUniforms, offset)),
+            ("scale", offset_of!(EstimateUniforms, scale)),
+        ],
+    );
+    check_struct(
+        "glp_interleave",
+        "InterleaveFrame",
+        size_of::<InterleaveUniforms>(),
+        vec![("dims", offset_of!(InterleaveUniforms, dims))],
+    );
+    macro_rules! amb {
+        ($($f:ident),* $(,)?) => { vec![$((stringify!($f), offset_of!(AmbientUniforms, $f))),*] };
+    }
+    check_struct(
+        "ambient",
+        "AmbientFrame",
+        size_of::<AmbientUniforms>(),
+        amb!(
+            to_ambient_x,
+            to_ambient_y,
+            to_ambient_z,
+            to_ambient_o,
+            dims_x,
+            dims_y,
+            dims_z,
+            mode,
+            ambient_x,
+            ambient_y,
+            ambient_z
+        ),
+    );
 }

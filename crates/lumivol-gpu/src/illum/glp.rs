@@ -58,9 +58,10 @@ pub use super::glp_shader::{
 
 use super::glp_shader::{occupancy_words, tables};
 use super::plumbing::{entry, layout_entry, part, storage};
+use super::resident::{self, InterleaveUniforms};
+use crate::context::{same_device, GpuContext, GpuIllum, GpuVolume};
 use crate::device::Gpu;
 use crate::error::GpuError;
-use crate::upload::{self, check_volume_fits, TexturePlan, VolumeLimits};
 use glam::{DMat3, DVec3};
 use lumivol_core::grid::BrickGrid;
 use lumivol_core::illum::glp::{GlpLight, GlpParams, LightSource};
@@ -105,23 +106,21 @@ struct Pipelines {
 /// [`GpuGlpPass::set_transfer_function`] change what it depends on without uploading the volume
 /// again (a light change recomputes the light volume only).
 pub struct GpuGlpPass {
-    gpu: Gpu,
-    volume: Arc<Volume>,
+    gpu: Arc<Gpu>,
+    /// The volume's texture (shared with the renderer and the other passes) and brick grid.
+    gv: Arc<GpuVolume>,
     params: GlpParams,
     dims: [usize; 3],
     geometry: Geometry,
-    plan: TexturePlan,
     /// World vector to data-index vector, and the reference length.
     w2i: DMat3,
     h: f64,
-    grid: BrickGrid,
+    grid: Arc<BrickGrid>,
     /// The uniforms every slab and light shares.
     base: GlpUniforms,
     pipelines: Pipelines,
     buffers: Buffers,
     slabs: Vec<Slab>,
-    /// Kept alive with the bind groups that read it.
-    _texture: wgpu::Texture,
 }
 
 // A pass can move to a worker thread, as the renderer can.
@@ -132,6 +131,41 @@ const _: fn() = || {
 
 fn v4(v: DVec3, w: f32) -> [f32; 4] {
     [v.x as f32, v.y as f32, v.z as f32, w]
+}
+
+/// What step 1 of making a pass derives from its inputs, checked before any GPU work.
+struct Checked {
+    params: GlpParams,
+    dims: [usize; 3],
+    geometry: Geometry,
+    table: Vec<[f32; 4]>,
+    i2w: DMat3,
+    w2i: DMat3,
+    h: f64,
+    offsets: Vec<[f32; 4]>,
+}
+
+impl Checked {
+    /// Step 1: check everything the CPU pass checks, before any GPU work.
+    fn new(volume: &Volume, lut: &TfLut, params: GlpParams) -> Result<Checked, GpuError> {
+        params.validate()?;
+        let n = volume.dims();
+        let dims = params.grid_dims(n)?;
+        let geometry = params.grid_geometry(n, &volume.geometry)?;
+        let scatter_step = params.scattering.map_or(1.0, |s| s.spacing());
+        let table = tables(lut, params.spacing(), scatter_step)?;
+        let i2w = volume.geometry.index_to_world_linear();
+        let w2i = i2w.inverse();
+        let h = volume.geometry.spacing.min_element();
+        let mut offsets: Vec<[f32; 4]> = Vec::new();
+        if let Some(s) = &params.scattering {
+            for (d, _) in directions(s.directions) {
+                let v = h * (w2i * DVec3::from_array(d));
+                offsets.extend((0..s.samples).map(|m| v4(v * s.sample_distance(m), 0.0)));
+            }
+        }
+        Ok(Checked { params, dims, geometry, table, i2w, w2i, h, offsets })
+    }
 }
 
 impl GpuGlpPass {
@@ -153,27 +187,37 @@ impl GpuGlpPass {
         params: GlpParams,
         max_slices: Option<usize>,
     ) -> Result<GpuGlpPass, GpuError> {
-        // Step 1: check everything the CPU pass checks, before any GPU work.
-        params.validate()?;
-        let n = volume.dims();
-        let dims = params.grid_dims(n)?;
-        let geometry = params.grid_geometry(n, &volume.geometry)?;
-        let scatter_step = params.scattering.map_or(1.0, |s| s.spacing());
-        let table = tables(lut, params.spacing(), scatter_step)?;
-        let i2w = volume.geometry.index_to_world_linear();
-        let w2i = i2w.inverse();
-        let h = volume.geometry.spacing.min_element();
-        let mut offsets: Vec<[f32; 4]> = Vec::new();
-        if let Some(s) = &params.scattering {
-            for (d, _) in directions(s.directions) {
-                let v = h * (w2i * DVec3::from_array(d));
-                offsets.extend((0..s.samples).map(|m| v4(v * s.sample_distance(m), 0.0)));
-            }
-        }
-        // Step 2: the device, and the limits the volume and the light grid must fit.
-        let gpu = Gpu::open("GpuGlpPass::device")?;
-        let plan = TexturePlan::choose(volume.scalar_type(), volume.raw_range().min, gpu.features);
-        check_volume_fits(n, plan.texel_bytes(), &VolumeLimits::from_device(&gpu.limits))?;
+        let checked = Checked::new(&volume, lut, params)?;
+        let (ctx, gv) = crate::context::open_with(volume)?;
+        GpuGlpPass::build(&ctx, gv, lut, checked, max_slices)
+    }
+
+    /// The pass over a volume already uploaded through `ctx` (its texture and brick grid are
+    /// shared: no device is opened, no voxel uploaded). Errors as [`GpuGlpPass::new`], and a
+    /// volume uploaded through another context.
+    pub fn with_volume(
+        ctx: &GpuContext,
+        volume: Arc<GpuVolume>,
+        lut: &TfLut,
+        params: GlpParams,
+    ) -> Result<GpuGlpPass, GpuError> {
+        let checked = Checked::new(volume.volume(), lut, params)?;
+        GpuGlpPass::build(ctx, volume, lut, checked, None)
+    }
+
+    fn build(
+        ctx: &GpuContext,
+        gv: Arc<GpuVolume>,
+        lut: &TfLut,
+        checked: Checked,
+        max_slices: Option<usize>,
+    ) -> Result<GpuGlpPass, GpuError> {
+        let Checked { params, dims, geometry, table, i2w, w2i, h, offsets } = checked;
+        let gpu = ctx.gpu.clone();
+        same_device(&gpu, &gv.gpu, "the volume")?;
+        // Step 2: the limits the light grid must fit (the volume's were checked on upload).
+        let n = gv.volume().dims();
+        let plan = gv.texture_plan();
         let ranges = slab_ranges(n, dims, params.scattering.is_some(), &gpu.limits, max_slices)?;
         if gpu.limits.max_storage_buffers_per_shader_stage < 8 {
             return Err(GpuError::VolumeTooLarge {
@@ -190,8 +234,7 @@ impl GpuGlpPass {
                 reason: format!("{} scattering sample offsets exceed one buffer binding", offsets.len()),
             });
         }
-        let texture = upload::upload_volume(&gpu, &volume, &plan)?;
-        let grid = BrickGrid::new(&volume);
+        let grid = gv.grid().clone();
         let (fine, sat_offset) = occupancy_words(&grid, lut);
         let top = |a: usize| (n[a] - 1) as f32;
         let scale = |a: usize| ((n[a] - 1) as f64 / (dims[a] - 1) as f64) as f32;
@@ -311,10 +354,7 @@ impl GpuGlpPass {
             if !offsets.is_empty() {
                 q.write_buffer(&buffers.offsets, 0, bytemuck::cast_slice(&offsets));
             }
-            let view = texture.create_view(&wgpu::TextureViewDescriptor {
-                label: Some("GpuGlpPass::volume_view"),
-                ..Default::default()
-            });
+            let view = &gv.view;
             let slabs: Vec<Slab> = ranges
                 .into_iter()
                 .map(|z| {
@@ -336,7 +376,7 @@ impl GpuGlpPass {
                             entry(0, &uniforms),
                             wgpu::BindGroupEntry {
                                 binding: 1,
-                                resource: wgpu::BindingResource::TextureView(&view),
+                                resource: wgpu::BindingResource::TextureView(view),
                             },
                             entry(2, &b.tables),
                             entry(3, &b.fine),
@@ -353,22 +393,7 @@ impl GpuGlpPass {
                 .collect();
             (pipelines, buffers, slabs)
         })?;
-        Ok(GpuGlpPass {
-            gpu,
-            volume,
-            params,
-            dims,
-            geometry,
-            plan,
-            w2i,
-            h,
-            grid,
-            base,
-            pipelines,
-            buffers,
-            slabs,
-            _texture: texture,
-        })
+        Ok(GpuGlpPass { gpu, gv, params, dims, geometry, w2i, h, grid, base, pipelines, buffers, slabs })
     }
 
     /// The adapter: name, backend and device type.
@@ -379,6 +404,11 @@ impl GpuGlpPass {
     /// True if the adapter is a software rasteriser (lavapipe, llvmpipe, WARP).
     pub fn is_software(&self) -> bool {
         self.gpu.info.device_type == wgpu::DeviceType::Cpu
+    }
+
+    /// The context (device) the pass runs on.
+    pub fn context(&self) -> GpuContext {
+        GpuContext { gpu: self.gpu.clone() }
     }
 
     /// The parameters.
@@ -396,9 +426,10 @@ impl GpuGlpPass {
         self.slabs.iter().map(|s| s.z.clone()).collect()
     }
 
-    /// Bytes the pass holds on the GPU: the volume texture and its buffers.
+    /// Bytes the pass uses on the GPU: the volume texture (shared with whatever else was built
+    /// on its [`GpuVolume`]) and its buffers.
     pub fn byte_size(&self) -> usize {
-        let texture = self.volume.dims().iter().product::<usize>() * self.plan.texel_bytes();
+        let texture = self.gv.texture_bytes();
         let b = &self.buffers;
         let bufs = [&b.tables, &b.fine, &b.t_lp, &b.rgb, &b.scattered, &b.offsets];
         let sum: u64 = bufs.iter().map(|x| x.size()).sum::<u64>()
@@ -445,7 +476,7 @@ impl GpuGlpPass {
                 (KIND_DIRECTIONAL, self.h * (self.w2i * DVec3::from_array(toward).normalize()))
             }
             LightSource::Point { position } => {
-                (KIND_POINT, self.volume.geometry.world_to_index(DVec3::from_array(position)))
+                (KIND_POINT, self.gv.volume().geometry.world_to_index(DVec3::from_array(position)))
             }
         };
         let c = light.radiance().map(|c| c as f32);
@@ -499,6 +530,60 @@ impl GpuGlpPass {
     /// units (one per light slice and step); a cancellation between steps returns
     /// [`CoreError::Cancelled`].
     pub fn compute(&self, progress: &dyn Progress) -> Result<IllumVolume, GpuError> {
+        self.staged(progress)?;
+        let voxels = self.dims.iter().product::<usize>();
+        let data = if self.params.scattering.is_some() {
+            self.read(&self.buffers.scattered, 12 * voxels as u64)?
+        } else {
+            // The three planes, interleaved as the CPU lays the light out.
+            let planes = self.read(&self.buffers.rgb, 3 * self.buffers.plane)?;
+            let stride = (self.buffers.plane / 4) as usize;
+            let (r, rest) = planes.split_at(stride);
+            let (g, b) = rest.split_at(stride);
+            (0..voxels).flat_map(|i| [r[i], g[i], b[i]]).collect()
+        };
+        Ok(IllumVolume { dims: self.dims, channels: 3, data, geometry: self.geometry })
+    }
+
+    /// The light volume of [`GpuGlpPass::compute`] (the same values, the same progress and
+    /// cancellation), left on the device: the scattered light copied, or the three planes of
+    /// the direct light interleaved by `glp_interleave.wgsl`. Nothing is read back. A new
+    /// volume each call. Refused when the light grid's RGB does not fit one storage binding
+    /// (the ray caster binds it whole; use [`GpuGlpPass::compute`] or a smaller light grid).
+    pub fn compute_on_gpu(&self, progress: &dyn Progress) -> Result<Arc<GpuIllum>, GpuError> {
+        let out = GpuIllum::alloc(&self.gpu, self.dims, 3, self.geometry, "GpuIllum::glp")?;
+        self.staged(progress)?;
+        let voxels = self.dims.iter().product::<usize>() as u64;
+        if self.params.scattering.is_some() {
+            self.gpu.scoped("GpuGlpPass::compute_on_gpu", || {
+                let mut enc = self.gpu.device.create_command_encoder(&Default::default());
+                enc.copy_buffer_to_buffer(&self.buffers.scattered, 0, &out.buffer, 0, 12 * voxels);
+                self.gpu.queue.submit([enc.finish()]);
+            })?;
+        } else {
+            let d = self.dims;
+            let u = InterleaveUniforms { dims: [d[0] as u32, d[1] as u32, d[2] as u32, 0] };
+            let plane = |c: u64| {
+                wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                    buffer: &self.buffers.rgb,
+                    offset: c * self.buffers.plane,
+                    size: wgpu::BufferSize::new(4 * voxels),
+                })
+            };
+            resident::dispatch(
+                &self.gpu,
+                "glp_interleave",
+                d,
+                bytemuck::bytes_of(&u),
+                &[plane(0), plane(1), plane(2), out.buffer.as_entire_binding()],
+                |_| {},
+            )?;
+        }
+        Ok(Arc::new(out))
+    }
+
+    /// Runs the steps inside the progress stage `"glp"`.
+    fn staged(&self, progress: &dyn Progress) -> Result<(), GpuError> {
         let g2 = self.dims[2] as u64;
         let lights = self.params.lights.len() as u64;
         progress.start("glp", g2 * (2 * lights + self.params.scattering.is_some() as u64));
@@ -507,7 +592,7 @@ impl GpuGlpPass {
         r
     }
 
-    fn steps(&self, progress: &dyn Progress) -> Result<IllumVolume, GpuError> {
+    fn steps(&self, progress: &dyn Progress) -> Result<(), GpuError> {
         self.gpu.check()?;
         let g2 = self.dims[2] as u64;
         let cancelled =
@@ -526,46 +611,18 @@ impl GpuGlpPass {
             self.run("GpuGlpPass::direct_light", &self.pipelines.direct, false)?;
             progress.advance(g2);
         }
-        let voxels = self.dims.iter().product::<usize>();
-        let data = if self.params.scattering.is_some() {
+        if self.params.scattering.is_some() {
             cancelled()?;
             // Step 4, scattering over the direct light of every light.
             self.run("GpuGlpPass::scattering", &self.pipelines.scatter, false)?;
             progress.advance(g2);
-            self.read(&self.buffers.scattered, 12 * voxels as u64)?
-        } else {
-            // The three planes, interleaved as the CPU lays the light out.
-            let planes = self.read(&self.buffers.rgb, 3 * self.buffers.plane)?;
-            let stride = (self.buffers.plane / 4) as usize;
-            let (r, rest) = planes.split_at(stride);
-            let (g, b) = rest.split_at(stride);
-            (0..voxels).flat_map(|i| [r[i], g[i], b[i]]).collect()
-        };
-        Ok(IllumVolume { dims: self.dims, channels: 3, data, geometry: self.geometry })
+        }
+        Ok(())
     }
 
     /// Reads the first `bytes` of `buffer` back as f32s.
     fn read(&self, buffer: &wgpu::Buffer, bytes: u64) -> Result<Vec<f32>, GpuError> {
-        let staging = self.gpu.scoped("GpuGlpPass::readback", || {
-            let staging = self.gpu.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("GpuGlpPass::staging"),
-                size: bytes,
-                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
-            let mut enc = self.gpu.device.create_command_encoder(&Default::default());
-            enc.copy_buffer_to_buffer(buffer, 0, &staging, 0, bytes);
-            self.gpu.queue.submit([enc.finish()]);
-            staging
-        })?;
-        self.gpu.map_read(&staging)?;
-        let mut data = Vec::with_capacity(bytes as usize / 4);
-        let read = staging.slice(..).get_mapped_range().map(|view| {
-            data.extend(view.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])));
-        });
-        staging.unmap();
-        read.map_err(|e| GpuError::Readback(e.to_string()))?;
-        Ok(data)
+        crate::context::read_f32(&self.gpu, buffer, bytes, "GpuGlpPass::readback")
     }
 }
 

@@ -48,9 +48,11 @@ pub use super::lao_shader::{lao_source, prelude, slab_ranges, LaoUniforms, LAO_F
 
 use super::lao_shader::{inert_bits, tables};
 use super::plumbing::{entry, layout_entry, storage};
+use super::resident::{self, EstimateUniforms};
+use crate::context::{same_device, GpuContext, GpuIllum, GpuVolume};
 use crate::device::Gpu;
 use crate::error::GpuError;
-use crate::upload::{self, check_volume_fits, TexturePlan, VolumeLimits};
+use crate::upload::VolumeLimits;
 use glam::DVec3;
 use lumivol_core::grid::BrickGrid;
 use lumivol_core::illum::lao::{directions, LaoParams};
@@ -81,29 +83,27 @@ struct Slab {
 /// `I = I_bias + (1/k_done)·Σ_{k done} w_k I_k(x)` ([`GpuLaoPass::volume`]); after all `K` it is
 /// the full LAO volume. Directions are taken in the order of [`directions`], as on the CPU.
 pub struct GpuLaoPass {
-    gpu: Gpu,
-    volume: Arc<Volume>,
+    gpu: Arc<Gpu>,
+    /// The volume's texture (shared with the renderer and the other passes) and brick grid.
+    gv: Arc<GpuVolume>,
     params: LaoParams,
     dirs: Vec<([f64; 3], f64)>,
     /// Per direction, the data-index displacement of one reference length along it.
     data_steps: Vec<DVec3>,
     dims: [usize; 3],
     geometry: Geometry,
-    plan: TexturePlan,
     /// The uniforms every slab and batch shares.
     base: LaoUniforms,
     pipeline: wgpu::ComputePipeline,
     tables: wgpu::Buffer,
     steps: wgpu::Buffer,
     /// The brick grid whose fine bricks `inert` flags.
-    grid: BrickGrid,
+    grid: Arc<BrickGrid>,
     /// [`inert_bits`] for the current τ, and whether the buffer holds them (else zeros).
     inert_words: Vec<u32>,
     skipping: bool,
     inert: wgpu::Buffer,
     slabs: Vec<Slab>,
-    /// Kept alive with the bind groups that read it.
-    _texture: wgpu::Texture,
     max_batch: usize,
     done: usize,
 }
@@ -113,6 +113,46 @@ const _: fn() = || {
     fn send<T: Send>() {}
     send::<GpuLaoPass>();
 };
+
+/// What step 1 of making a pass derives from its inputs, checked before any GPU work.
+struct Checked {
+    params: LaoParams,
+    dirs: Vec<([f64; 3], f64)>,
+    table: Vec<[f32; 2]>,
+    dims: [usize; 3],
+    geometry: Geometry,
+    data_steps: Vec<DVec3>,
+}
+
+impl Checked {
+    /// Step 1: check everything the CPU pass checks, before any GPU work.
+    fn new(
+        volume: &Volume,
+        lut: &TfLut,
+        mut params: LaoParams,
+        dirs: Vec<([f64; 3], f64)>,
+    ) -> Result<Checked, GpuError> {
+        params.directions = dirs.len();
+        params.validate()?;
+        for (d, w) in &dirs {
+            let len = DVec3::from_array(*d).length();
+            if !(len.is_finite() && (len - 1.0).abs() < 1e-6 && w.is_finite() && *w >= 0.0) {
+                return Err(CoreError::InvalidParameter(format!(
+                    "LAO direction {d:?} with weight {w} must be a unit vector with a finite weight ≥ 0"
+                ))
+                .into());
+            }
+        }
+        let table = tables(lut, params.spacing(), params.emission)?;
+        let n = volume.dims();
+        let dims = params.resolution.dims(n)?;
+        let geometry = params.resolution.geometry(n, &volume.geometry)?;
+        let w2i = volume.geometry.index_to_world_linear().inverse();
+        let h = volume.geometry.spacing.min_element();
+        let data_steps = dirs.iter().map(|(d, _)| h * (w2i * DVec3::from_array(*d))).collect();
+        Ok(Checked { params, dirs, table, dims, geometry, data_steps })
+    }
+}
 
 impl GpuLaoPass {
     /// Prepares the pass over `volume` with τ baked into `lut` (as the renderer bakes it,
@@ -141,36 +181,45 @@ impl GpuLaoPass {
     pub fn with_slab_limit(
         volume: Arc<Volume>,
         lut: &TfLut,
-        mut params: LaoParams,
+        params: LaoParams,
         dirs: Vec<([f64; 3], f64)>,
         max_slices: Option<usize>,
     ) -> Result<GpuLaoPass, GpuError> {
-        // Step 1: check everything the CPU pass checks, before any GPU work.
-        params.directions = dirs.len();
-        params.validate()?;
-        for (d, w) in &dirs {
-            let len = DVec3::from_array(*d).length();
-            if !(len.is_finite() && (len - 1.0).abs() < 1e-6 && w.is_finite() && *w >= 0.0) {
-                return Err(CoreError::InvalidParameter(format!(
-                    "LAO direction {d:?} with weight {w} must be a unit vector with a finite weight ≥ 0"
-                ))
-                .into());
-            }
-        }
-        let table = tables(lut, params.spacing(), params.emission)?;
-        let n = volume.dims();
-        let dims = params.resolution.dims(n)?;
-        let geometry = params.resolution.geometry(n, &volume.geometry)?;
-        let w2i = volume.geometry.index_to_world_linear().inverse();
-        let h = volume.geometry.spacing.min_element();
-        let data_steps = dirs.iter().map(|(d, _)| h * (w2i * DVec3::from_array(*d))).collect();
-        // Step 2: the device, and the limits the volume and the sum must fit.
-        let gpu = Gpu::open("GpuLaoPass::device")?;
-        let plan = TexturePlan::choose(volume.scalar_type(), volume.raw_range().min, gpu.features);
-        check_volume_fits(n, plan.texel_bytes(), &VolumeLimits::from_device(&gpu.limits))?;
+        let checked = Checked::new(&volume, lut, params, dirs)?;
+        let (ctx, gv) = crate::context::open_with(volume)?;
+        GpuLaoPass::build(&ctx, gv, lut, checked, max_slices)
+    }
+
+    /// The pass over a volume already uploaded through `ctx` (its texture and brick grid are
+    /// shared: no device is opened, no voxel uploaded), for the direction set `dirs` (unit world
+    /// vectors and weights ≥ 0, e.g. [`directions`]`(params.directions)`; `params.directions`
+    /// is replaced by its length).
+    pub fn with_volume(
+        ctx: &GpuContext,
+        volume: Arc<GpuVolume>,
+        lut: &TfLut,
+        params: LaoParams,
+        dirs: Vec<([f64; 3], f64)>,
+    ) -> Result<GpuLaoPass, GpuError> {
+        let checked = Checked::new(volume.volume(), lut, params, dirs)?;
+        GpuLaoPass::build(ctx, volume, lut, checked, None)
+    }
+
+    fn build(
+        ctx: &GpuContext,
+        gv: Arc<GpuVolume>,
+        lut: &TfLut,
+        checked: Checked,
+        max_slices: Option<usize>,
+    ) -> Result<GpuLaoPass, GpuError> {
+        let Checked { params, dirs, table, dims, geometry, data_steps } = checked;
+        let gpu = ctx.gpu.clone();
+        same_device(&gpu, &gv.gpu, "the volume")?;
+        // Step 2: the limits the sum must fit (the volume's were checked on upload).
+        let n = gv.volume().dims();
+        let plan = gv.texture_plan();
         let ranges = slab_ranges(n, dims, &gpu.limits, max_slices)?;
-        let texture = upload::upload_volume(&gpu, &volume, &plan)?;
-        let grid = BrickGrid::new(&volume);
+        let grid = gv.grid().clone();
         let inert_words = inert_bits(&grid, lut, &table);
         let scale = |a: usize| ((n[a] - 1) as f64 / (dims[a] - 1) as f64) as f32;
         let base = LaoUniforms {
@@ -253,10 +302,7 @@ impl GpuLaoPass {
             let inert_bytes = (inert_words.len() * 4) as u64;
             let inert = buffer("GpuLaoPass::inert_bits", inert_bytes, wgpu::BufferUsages::STORAGE | dst);
             gpu.queue.write_buffer(&inert, 0, bytemuck::cast_slice(&inert_words));
-            let view = texture.create_view(&wgpu::TextureViewDescriptor {
-                label: Some("GpuLaoPass::volume_view"),
-                ..Default::default()
-            });
+            let view = &gv.view;
             let slabs: Vec<Slab> = ranges
                 .into_iter()
                 .map(|z| {
@@ -273,7 +319,7 @@ impl GpuLaoPass {
                             entry(0, &uniforms),
                             wgpu::BindGroupEntry {
                                 binding: 1,
-                                resource: wgpu::BindingResource::TextureView(&view),
+                                resource: wgpu::BindingResource::TextureView(view),
                             },
                             entry(2, &tables),
                             entry(3, &steps),
@@ -288,13 +334,12 @@ impl GpuLaoPass {
         })?;
         Ok(GpuLaoPass {
             gpu,
-            volume,
+            gv,
             params,
             dirs,
             data_steps,
             dims,
             geometry,
-            plan,
             base,
             pipeline,
             tables,
@@ -304,7 +349,6 @@ impl GpuLaoPass {
             skipping: true,
             inert,
             slabs,
-            _texture: texture,
             max_batch: DEFAULT_BATCH,
             done: 0,
         })
@@ -322,7 +366,12 @@ impl GpuLaoPass {
 
     /// The volume.
     pub fn source(&self) -> &Arc<Volume> {
-        &self.volume
+        self.gv.volume()
+    }
+
+    /// The context (device) the pass runs on.
+    pub fn context(&self) -> GpuContext {
+        GpuContext { gpu: self.gpu.clone() }
     }
 
     /// The parameters (with `directions` = the size of the direction set).
@@ -367,10 +416,10 @@ impl GpuLaoPass {
         self.max_batch = n.clamp(1, MAX_BATCH);
     }
 
-    /// Bytes the pass holds on the GPU: the volume texture, the running sum, the tables and the
-    /// sample offsets.
+    /// Bytes the pass uses on the GPU: the volume texture (shared with whatever else was built
+    /// on its [`GpuVolume`]), the running sum, the tables and the sample offsets.
     pub fn byte_size(&self) -> usize {
-        let texture = self.volume.dims().iter().product::<usize>() * self.plan.texel_bytes();
+        let texture = self.gv.texture_bytes();
         let sums: u64 = self.slabs.iter().map(|s| s.sum.size() + s.uniforms.size()).sum();
         texture + (sums + self.tables.size() + self.steps.size() + self.inert.size()) as usize
     }
@@ -527,6 +576,52 @@ impl GpuLaoPass {
             read.map_err(|e| GpuError::Readback(e.to_string()))?;
         }
         Ok(out(data))
+    }
+}
+
+impl GpuLaoPass {
+    /// The current estimate `I = I_bias + (1/k_done)·Σ w_k I_k` as [`GpuLaoPass::volume`] gives
+    /// it (the same f32 operations; before any direction `1 + I_bias`), made on the device and
+    /// left there: the running sum's slabs are copied into one buffer and `lao_estimate.wgsl`
+    /// normalises it in place. Nothing is read back. A new volume each call (a renderer may
+    /// keep sampling an older one while more directions are added). Refused when the LAO grid
+    /// does not fit one storage binding (the ray caster binds it whole; use
+    /// [`GpuLaoPass::volume`] or a lower resolution).
+    pub fn illum_on_gpu(&self) -> Result<Arc<GpuIllum>, GpuError> {
+        self.gpu.check()?;
+        let out = GpuIllum::alloc(&self.gpu, self.dims, 1, self.geometry, "GpuIllum::lao")?;
+        let bias = self.params.bias as f32;
+        let (offset, scale) = if self.done == 0 { (1.0 + bias, 0.0) } else { (bias, 1.0 / self.done as f32) };
+        let d = self.dims;
+        let u = EstimateUniforms {
+            dims: [d[0] as u32, d[1] as u32, d[2] as u32, 0],
+            offset,
+            scale,
+            _pad: [0.0; 2],
+        };
+        let slice = (d[0] * d[1] * 4) as u64;
+        resident::dispatch(
+            &self.gpu,
+            "lao_estimate",
+            d,
+            bytemuck::bytes_of(&u),
+            &[out.buffer.as_entire_binding()],
+            |enc| {
+                // Before any direction the sum is all zeros and the output already is.
+                if self.done > 0 {
+                    for s in &self.slabs {
+                        enc.copy_buffer_to_buffer(
+                            &s.sum,
+                            0,
+                            &out.buffer,
+                            s.z.start as u64 * slice,
+                            s.sum.size(),
+                        );
+                    }
+                }
+            },
+        )?;
+        Ok(Arc::new(out))
     }
 }
 
