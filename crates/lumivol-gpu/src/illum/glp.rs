@@ -28,6 +28,10 @@
 //!    `scatter::scattering` (its readable specification, `glp::scattering_reference`) over the
 //!    direct light of every light; sample offsets `s_m·v_k` computed in f64 on the CPU.
 //!
+//! [`GpuGlpPass::compute`] reads the light back (the scattered light, or the three planes of
+//! the direct light interleaved on the host); [`GpuGlpPass::compute_on_gpu`] leaves it on the
+//! device as a [`GpuIllum`] (copied, or interleaved by `glp_interleave.wgsl`).
+//!
 //! ## Differences from the CPU pass
 //! - Positions, distances and ray ends are formed in f32 (the CPU: f64), so a sample a rounding
 //!   error from a τ table boundary may take the neighbouring entry, and a segment ending a

@@ -27,7 +27,9 @@
 //! length along `d_k`) are computed in f64 on the CPU and uploaded per batch of directions. A
 //! running sum `Σ w_k I_k` stays on the GPU; [`GpuLaoPass::add_directions`] adds one batch of
 //! directions per dispatch (in order, so batches of any size give the same sum), and
-//! [`GpuLaoPass::volume`] reads it back and normalises it.
+//! [`GpuLaoPass::volume`] reads it back and normalises it, or [`GpuLaoPass::illum_on_gpu`]
+//! normalises it on the device (`lao_estimate.wgsl`, the same f32 operations) into a
+//! [`GpuIllum`] the ray caster samples where it is.
 //!
 //! ## Differences from the CPU pass
 //! - The CPU's `LaoPass` sweeps lines of each direction and interpolates a voxel's `I_k` from

@@ -8,7 +8,7 @@
 //! | `glp_interleave` | `glp_interleave.wgsl` | [`super::glp::GpuGlpPass::compute_on_gpu`]: three planes → RGB |
 //! | `ambient` | `ambient.wgsl` | [`super::global_ambient_on_gpu`]: `[I_a, L_rgb]` |
 //!
-//! Each pipeline is made once per device ([`crate::device::Gpu::cached_pipeline`]); each call
+//! Each pipeline is made once per device (`Gpu::cached_pipeline`); each call
 //! records one dispatch of `RESIDENT_WORKGROUP` invocations per workgroup over the output grid
 //! and submits it without waiting: the queue runs it before anything submitted later (a frame,
 //! a readback).
