@@ -30,6 +30,11 @@ pub struct Counters {
     pub illum_uploads: u64,
     /// τ lookup tables baked.
     pub lut_bakes: u64,
+    /// Bytes read back from the device (frames, and illumination volumes a CPU renderer or an
+    /// export needed); 0 until a device is opened.
+    pub gpu_bytes_read_back: u64,
+    /// Volumes uploaded to the device (one per volume: the renderer and every pass share it).
+    pub gpu_volume_uploads: u64,
 }
 
 impl Counters {

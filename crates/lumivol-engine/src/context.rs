@@ -1,10 +1,13 @@
 //! The volume context: a volume and what is derived from it once and shared by the ray caster
-//! and every pass: its brick grid (data only) and τ's lookup tables (one per τ version).
+//! and every pass: its brick grid (data only), τ's lookup tables (one per τ version), and on
+//! the GPU one device ([`GpuContext`], given by the session so that it outlives a volume, or
+//! opened on first use) with the volume uploaded to it once ([`GpuVolume`]).
 
-use crate::Result;
+use crate::{EngineError, Result};
 use lumivol_core::grid::BrickGrid;
 use lumivol_core::tf::{TfLut, TransferFunction};
 use lumivol_core::Volume;
+use lumivol_gpu::{GpuContext, GpuVolume};
 use std::collections::hash_map::DefaultHasher;
 use std::hash::{Hash, Hasher};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -39,13 +42,22 @@ pub fn hash_of<T: serde::Serialize>(v: &T) -> u64 {
 const LUTS_KEPT: usize = 4;
 
 /// A volume with its derived data, built once and shared (see the module documentation).
-#[derive(Debug)]
 pub struct VolumeContext {
     volume: Arc<Volume>,
     id: u64,
     grid: OnceLock<Arc<BrickGrid>>,
     luts: Mutex<Vec<(TfKey, Arc<TfLut>)>>,
     lut_bakes: AtomicU64,
+    /// The device, or why there is none (asked once).
+    gpu: OnceLock<std::result::Result<GpuContext, String>>,
+    /// The volume on that device, or why it does not fit (uploaded once).
+    gpu_volume: OnceLock<std::result::Result<Arc<GpuVolume>, String>>,
+}
+
+impl std::fmt::Debug for VolumeContext {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("VolumeContext").field("id", &self.id).field("dims", &self.volume.dims()).finish()
+    }
 }
 
 static NEXT_ID: AtomicU64 = AtomicU64::new(1);
@@ -54,13 +66,51 @@ impl VolumeContext {
     /// A context for `volume`; each context has its own [`VolumeContext::id`], so results of
     /// another volume are never mistaken for this one's.
     pub fn new(volume: Arc<Volume>) -> Arc<VolumeContext> {
+        VolumeContext::with_gpu(volume, None)
+    }
+
+    /// [`VolumeContext::new`] on the device `gpu` (a session keeps one device for all its
+    /// volumes); `None` opens one on first GPU use.
+    pub fn with_gpu(volume: Arc<Volume>, gpu: Option<GpuContext>) -> Arc<VolumeContext> {
+        let slot = OnceLock::new();
+        if let Some(g) = gpu {
+            let _ = slot.set(Ok(g));
+        }
         Arc::new(VolumeContext {
             volume,
             id: NEXT_ID.fetch_add(1, Ordering::Relaxed),
             grid: OnceLock::new(),
             luts: Mutex::new(Vec::new()),
             lut_bakes: AtomicU64::new(0),
+            gpu: slot,
+            gpu_volume: OnceLock::new(),
         })
+    }
+
+    /// The device, opened on first use (the error, e.g. no adapter, is kept and said again).
+    pub fn gpu_context(&self) -> Result<GpuContext> {
+        match self.gpu.get_or_init(|| GpuContext::open().map_err(|e| e.to_string())) {
+            Ok(g) => Ok(g.clone()),
+            Err(e) => Err(EngineError::GpuUnavailable(e.clone())),
+        }
+    }
+
+    /// The device if it was opened (counters read it without opening one).
+    pub fn opened_gpu(&self) -> Option<GpuContext> {
+        self.gpu.get().and_then(|g| g.as_ref().ok()).cloned()
+    }
+
+    /// The device and the volume uploaded to it, once, with the brick grid
+    /// ([`VolumeContext::grid`]) the CPU uses too.
+    pub fn gpu(&self) -> Result<(GpuContext, Arc<GpuVolume>)> {
+        let ctx = self.gpu_context()?;
+        let v = self.gpu_volume.get_or_init(|| {
+            GpuVolume::upload(&ctx, self.volume.clone(), self.grid().clone()).map_err(|e| e.to_string())
+        });
+        match v {
+            Ok(v) => Ok((ctx, v.clone())),
+            Err(e) => Err(EngineError::GpuUnavailable(e.clone())),
+        }
     }
 
     /// The volume.

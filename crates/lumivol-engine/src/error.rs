@@ -12,6 +12,10 @@ pub enum EngineError {
     /// The GPU backend (no adapter, a volume beyond its limits, a device error).
     #[error(transparent)]
     Gpu(#[from] GpuError),
+    /// The GPU cannot be had (no adapter), or cannot take the volume; the backend's message,
+    /// kept from the first attempt.
+    #[error("{0}")]
+    GpuUnavailable(String),
     /// Reading a volume.
     #[error(transparent)]
     Io(#[from] lumivol_io::IoError),

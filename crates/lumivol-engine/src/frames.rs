@@ -61,13 +61,14 @@ impl Frames {
             fallback: request == BackendRequest::Auto,
         };
         if choice.device == Device::Gpu {
-            match GpuRenderer::new(ctx.volume().clone()) {
+            let gpu = ctx.gpu().and_then(|(g, v)| Ok(GpuRenderer::with_volume(&g, v)?));
+            match gpu {
                 Ok(g) => f.gpu = Some(Slot { r: Box::new(g), tf: None, illum: None }),
                 Err(e) if request == BackendRequest::Auto => {
                     f.reason = Some(backend::fallback_reason("the frame", &e));
                     f.last = Device::Cpu;
                 }
-                Err(e) => return Err(e.into()),
+                Err(e) => return Err(e),
             }
         }
         if f.gpu.is_none() {
@@ -158,8 +159,13 @@ impl Frames {
         };
         apply_tf(slot.r.as_mut(), &mut slot.tf, tf.as_ref()).map_err(Refusal::Other)?;
         if needs && !same(&slot.illum, &illum) {
-            let host = illum.as_ref().map(|i| i.host()).transpose().map_err(Refusal::Other)?;
-            slot.r.set_illumination(host).map_err(|e| Refusal::Illum(e.into()))?;
+            // A volume on this device is bound where it is; a host one is uploaded.
+            let r: Result<()> = match &illum {
+                Some(Illum::Gpu(g)) => slot.r.set_illumination_on_gpu(Some(g.clone())).map_err(Into::into),
+                Some(Illum::Host(h)) => slot.r.set_illumination(Some(h.clone())).map_err(Into::into),
+                None => slot.r.set_illumination(None).map_err(Into::into),
+            };
+            r.map_err(Refusal::Illum)?;
             slot.illum = illum;
             self.uploads += 1;
         }

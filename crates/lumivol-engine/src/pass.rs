@@ -11,6 +11,7 @@ use crate::context::{TfKey, VolumeContext};
 use crate::Result;
 use lumivol_core::illum::{Depends, IllumVolume};
 use lumivol_core::progress::Progress;
+use lumivol_gpu::GpuIllum;
 use std::sync::Arc;
 
 /// The passes the engine runs.
@@ -84,19 +85,31 @@ impl PassKey {
     }
 }
 
-/// An illumination volume where it lives: on the host (every CPU pass, and GPU results read
-/// back for export).
-#[derive(Debug, Clone)]
+/// An illumination volume where it lives: on the host (every CPU pass), or on the device
+/// (the GPU passes' results, which the GPU ray caster samples where they are: no read-back).
+#[derive(Clone)]
 pub enum Illum {
     /// On the host.
     Host(Arc<IllumVolume>),
+    /// On the device.
+    Gpu(Arc<GpuIllum>),
+}
+
+impl std::fmt::Debug for Illum {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (dims, channels) = self.layout();
+        let at = if matches!(self, Illum::Host(_)) { "host" } else { "gpu" };
+        write!(f, "Illum({at}, {dims:?}, {channels} channels)")
+    }
 }
 
 impl Illum {
-    /// The volume on the host.
+    /// The volume on the host: itself, or read back from the device (counted by the
+    /// device's `bytes_read_back`: for export, and for a CPU renderer).
     pub fn host(&self) -> Result<Arc<IllumVolume>> {
         match self {
             Illum::Host(v) => Ok(v.clone()),
+            Illum::Gpu(g) => Ok(Arc::new(g.read_back()?)),
         }
     }
 
@@ -104,6 +117,7 @@ impl Illum {
     pub fn layout(&self) -> ([usize; 3], usize) {
         match self {
             Illum::Host(v) => (v.dims, v.channels),
+            Illum::Gpu(g) => (g.dims(), g.channels()),
         }
     }
 
@@ -111,6 +125,8 @@ impl Illum {
     pub fn same(&self, other: &Illum) -> bool {
         match (self, other) {
             (Illum::Host(a), Illum::Host(b)) => Arc::ptr_eq(a, b),
+            (Illum::Gpu(a), Illum::Gpu(b)) => Arc::ptr_eq(a, b),
+            _ => false,
         }
     }
 }

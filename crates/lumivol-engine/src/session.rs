@@ -86,7 +86,9 @@ impl Session {
     /// use), the renderer the policy chooses (uploading it to a GPU), every kept result
     /// dropped.
     pub fn open(&mut self, volume: Arc<Volume>) -> Result<()> {
-        let ctx = VolumeContext::new(volume);
+        // One device for the session: the next volume goes to the device the last one used.
+        let gpu = self.ctx.as_ref().and_then(|c| c.opened_gpu());
+        let ctx = VolumeContext::with_gpu(volume, gpu);
         self.frames = None;
         self.frames = Some(Frames::open(&ctx, self.options.backend)?);
         self.ctx = Some(ctx);
@@ -156,7 +158,8 @@ impl Session {
                         return Ok(Some(v.clone()));
                     }
                 }
-                let v = passes::glp::global_ambient(ambient.as_ref().map(|a| &a.1), &light)?;
+                let ctx = self.context()?.clone();
+                let v = passes::glp::global_ambient(&ctx, ambient.as_ref().map(|a| &a.1), &light)?;
                 self.counters.glp_combine += 1;
                 self.combined = Some((key, v.clone()));
                 Ok(Some(v))
@@ -188,7 +191,8 @@ impl Session {
     pub fn pass(&mut self, kind: PassKind, view: &View, progress: &dyn Progress) -> Result<(PassKey, Illum)> {
         let key = self.key(kind, view)?;
         if let Some(v) = self.cache.get(&key) {
-            self.runs.push(PassRun { kind, ms: 0.0, cached: true, device: Device::Cpu });
+            let device = if matches!(v, Illum::Gpu(_)) { Device::Gpu } else { Device::Cpu };
+            self.runs.push(PassRun { kind, ms: 0.0, cached: true, device });
             return Ok((key, v));
         }
         let ctx = self.context()?.clone();
@@ -273,10 +277,14 @@ impl Session {
         &self.runs
     }
 
-    /// What ran since the session began.
+    /// What ran since the session began (the device's counters since it was opened).
     pub fn counters(&self) -> Counters {
         let mut c = self.counters;
         c.lut_bakes = self.ctx.as_ref().map_or(0, |x| x.lut_bakes());
+        if let Some(g) = self.ctx.as_ref().and_then(|x| x.opened_gpu()) {
+            c.gpu_bytes_read_back = g.bytes_read_back();
+            c.gpu_volume_uploads = g.volume_uploads();
+        }
         c
     }
 

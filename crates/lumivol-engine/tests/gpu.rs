@@ -85,11 +85,13 @@ fn gpu_sessions_invalidate_as_cpu_ones_do() {
     s.render(&v, &NoProgress).unwrap();
     assert_eq!(s.device(), Some(Device::Gpu));
     assert!(s.runs().iter().all(|r| r.device == Device::Gpu && !r.cached), "{:?}", s.runs());
-    let a = s.counters();
-    assert_eq!((a.lao, a.glp_light, a.illum_uploads), (1, 1, 1));
+    // The frames' own read-backs aside.
+    let counters = |s: &Session| lumivol_engine::Counters { gpu_bytes_read_back: 0, ..s.counters() };
+    let a = counters(&s);
+    assert_eq!((a.lao, a.glp_light, a.illum_uploads, a.gpu_volume_uploads), (1, 1, 1, 1));
     v.camera = view(&vol, Shading::Glp, 120.0).camera;
     s.render(&v, &NoProgress).unwrap();
-    assert_eq!(s.counters(), a);
+    assert_eq!(counters(&s), a);
     v.illum.glp.lights = vec![lumivol_core::illum::glp::GlpLight::directional([1.0, 0.0, 0.0])];
     s.render(&v, &NoProgress).unwrap();
     let b = s.counters();
@@ -119,4 +121,29 @@ fn gpu_and_cpu_sessions_draw_the_same_scene() {
         println!("{shading:?}: GPU vs CPU session {psnr:.1} dB");
         assert!(psnr >= 35.0, "{shading:?}: {psnr:.1} dB");
     }
+}
+
+/// One device under the renderer and every pass: the volume is uploaded once, and a frame
+/// after a GPU pass reads back exactly what a Phong frame does (the frame itself): the
+/// illumination volumes (LAO, GLP's light, "global + ambient" put together on the device)
+/// never leave the GPU.
+#[test]
+fn gpu_passes_hand_their_volumes_to_the_renderer_on_the_device() {
+    let vol = volume();
+    let Some(mut s) = session(&vol, BackendRequest::Gpu, BackendRequest::Gpu, "gpu read-backs") else {
+        return;
+    };
+    let bytes = |s: &Session| s.counters().gpu_bytes_read_back;
+    let b0 = bytes(&s);
+    s.render(&view(&vol, Shading::Phong, 30.0), &NoProgress).unwrap();
+    let frame = bytes(&s) - b0;
+    assert!(frame > 0);
+    for shading in [Shading::Lao, Shading::LaoPhong, Shading::Glp] {
+        let b = bytes(&s);
+        s.render(&view(&vol, shading, 30.0), &NoProgress).unwrap();
+        assert_eq!(bytes(&s) - b, frame, "{shading:?}: the illumination was read back");
+        assert!(s.runs().iter().all(|r| r.device == Device::Gpu), "{shading:?}: {:?}", s.runs());
+    }
+    let c = s.counters();
+    assert_eq!((c.gpu_volume_uploads, c.lao, c.glp_light), (1, 1, 1), "{c:?}");
 }

@@ -57,16 +57,18 @@ impl IllumPass for CpuGlp {
     }
 }
 
-/// The light volume on the GPU.
+/// The light volume on the GPU, on the context's device and volume; it stays on the device.
 pub struct GpuGlp {
     pass: lumivol_gpu::illum::glp::GpuGlpPass,
-    done: Option<Arc<IllumVolume>>,
+    done: Option<Arc<lumivol_gpu::GpuIllum>>,
 }
 
 impl GpuGlp {
-    /// The pass over `ctx`'s volume under τ `lut`.
+    /// The pass over `ctx`'s volume under τ `lut` (checks the parameters before the device).
     pub fn new(ctx: &VolumeContext, lut: &TfLut, params: &GlpParams) -> Result<GpuGlp> {
-        let pass = lumivol_gpu::illum::glp::GpuGlpPass::new(ctx.volume().clone(), lut, params.clone())?;
+        params.validate()?;
+        let (gpu, volume) = ctx.gpu()?;
+        let pass = lumivol_gpu::illum::glp::GpuGlpPass::with_volume(&gpu, volume, lut, params.clone())?;
         Ok(GpuGlp { pass, done: None })
     }
 }
@@ -82,18 +84,29 @@ impl IllumPass for GpuGlp {
         (self.done.is_some() as usize, 1)
     }
     fn advance(&mut self, _n: usize, progress: &dyn Progress) -> Result<usize> {
-        self.done = Some(Arc::new(self.pass.compute(progress)?));
+        self.done = Some(self.pass.compute_on_gpu(progress)?);
         Ok(1)
     }
     fn result(&self) -> Result<Illum> {
-        self.done.clone().map(Illum::Host).ok_or_else(|| EngineError::Usage("GLP: not computed yet".into()))
+        self.done.clone().map(Illum::Gpu).ok_or_else(|| EngineError::Usage("GLP: not computed yet".into()))
     }
 }
 
 /// The 4-channel "global + ambient" volume: `ambient` (the LAO volume; `None` for a constant
-/// ambient of 1) beside the light volume `light`
-/// (`lumivol_cpu::illum::glp::global_ambient`).
-pub fn global_ambient(ambient: Option<&Illum>, light: &Illum) -> Result<Illum> {
+/// ambient of 1) beside the light volume `light`: on the device when both are there
+/// (`lumivol_gpu::illum::global_ambient_on_gpu`, a port of the CPU's), else on the host
+/// (`lumivol_cpu::illum::glp::global_ambient`, reading a device volume back).
+pub fn global_ambient(ctx: &VolumeContext, ambient: Option<&Illum>, light: &Illum) -> Result<Illum> {
+    if let (Illum::Gpu(l), Some(gpu)) = (light, ctx.opened_gpu()) {
+        let a = match ambient {
+            None => Some(None),
+            Some(Illum::Gpu(a)) => Some(Some(a.as_ref())),
+            Some(Illum::Host(_)) => None,
+        };
+        if let Some(a) = a {
+            return Ok(Illum::Gpu(lumivol_gpu::illum::global_ambient_on_gpu(&gpu, a, l)?));
+        }
+    }
     let a = ambient.map(|a| a.host()).transpose()?;
     let l = light.host()?;
     Ok(Illum::Host(Arc::new(lumivol_cpu::illum::glp::global_ambient(a.as_deref(), &l)?)))

@@ -40,13 +40,16 @@ impl IllumPass for CpuLao {
     }
 }
 
-/// LAO on the GPU.
+/// LAO on the GPU, on the context's device and volume; its estimate stays on the device.
 pub struct GpuLao(lumivol_gpu::illum::lao::GpuLaoPass);
 
 impl GpuLao {
-    /// The pass over `ctx`'s volume under τ `lut`.
+    /// The pass over `ctx`'s volume under τ `lut` (checks the parameters before the device).
     pub fn new(ctx: &VolumeContext, lut: &TfLut, params: LaoParams) -> Result<GpuLao> {
-        Ok(GpuLao(lumivol_gpu::illum::lao::GpuLaoPass::new(ctx.volume().clone(), lut, params)?))
+        params.validate()?;
+        let (gpu, volume) = ctx.gpu()?;
+        let dirs = lumivol_core::illum::lao::directions(params.directions);
+        Ok(GpuLao(lumivol_gpu::illum::lao::GpuLaoPass::with_volume(&gpu, volume, lut, params, dirs)?))
     }
 }
 
@@ -64,6 +67,6 @@ impl IllumPass for GpuLao {
         Ok(self.0.add_directions(n, progress)?)
     }
     fn result(&self) -> Result<Illum> {
-        Ok(Illum::Host(Arc::new(self.0.volume()?)))
+        Ok(Illum::Gpu(self.0.illum_on_gpu()?))
     }
 }
