@@ -8,7 +8,7 @@ use crate::args::{
 use crate::flags;
 use crate::out::outln;
 use anyhow::{Context, Result};
-use lumivol_core::illum::{IllumVolume, Resolution};
+use lumivol_core::illum::IllumVolume;
 use lumivol_core::render::{Mode, RenderParams, Shading};
 use lumivol_core::{Geometry, Volume, VoxelData};
 use lumivol_engine::{
@@ -145,7 +145,7 @@ fn run_dao(a: &IllumDaoArgs) -> Result<()> {
     let t = Instant::now();
     let v = if a.env {
         let lut = one.session.context()?.lut(&one.view.tf)?;
-        env_volume(&pre.precomp, &lut)?
+        lumivol_engine::passes::dao::env_volume(&pre.precomp, &lut)?
     } else {
         one.pass(PassKind::Dao)?
     };
@@ -170,21 +170,6 @@ fn run_dao(a: &IllumDaoArgs) -> Result<()> {
         "modulate_ms": modulate_ms,
     });
     write_report(&a.out, "dao.nrrd", &one.vol, &v, t0, &what, extra)
-}
-
-/// `[E_r, E_g, E_b, O_env]` per voxel: the per-cluster table expanded through the ids.
-fn env_volume(pre: &lumivol_cpu::illum::dao::DaoPrecomp, lut: &lumivol_core::TfLut) -> Result<IllumVolume> {
-    let table = pre.cluster_table(lut)?;
-    let mut data = Vec::with_capacity(pre.ids().len() * 4);
-    for &id in pre.ids() {
-        data.extend_from_slice(table.get(id as usize).context("DAO: a cluster id outside the code book")?);
-    }
-    Ok(IllumVolume {
-        dims: pre.dims(),
-        channels: 4,
-        data,
-        geometry: Resolution::Full.geometry(pre.dims(), pre.geometry())?,
-    })
 }
 
 /// Sets the worker threads of `--threads`.

@@ -9,7 +9,7 @@ use glam::DVec3;
 use lumivol_core::illum::glp::LightSource;
 use lumivol_core::progress::NoProgress;
 use lumivol_core::render::{Image, Light, RenderParams, Shading};
-use lumivol_cpu::reference::ReferenceParams;
+use lumivol_engine::reference::ReferenceParams;
 use lumivol_engine::{PassKind, Session, View};
 use lumivol_io::memory::peak_rss_mib;
 use std::sync::Arc;
@@ -195,7 +195,7 @@ fn render_reference(
     let mut written = Ok(());
     let bar = crate::progress::Bar::new();
     // The file already holds the last pass's picture (`on_pass` wrote it).
-    lumivol_cpu::reference::render_progressive(
+    lumivol_engine::reference::render_progressive(
         vol,
         &lut,
         &view.camera,

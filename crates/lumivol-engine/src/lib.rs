@@ -38,6 +38,11 @@ pub mod passes;
 pub mod session;
 pub mod view;
 
+/// The Monte Carlo ground truth renderer (`lumivol_cpu::reference`): the light transport the
+/// techniques approximate, without their approximations, for `--shading reference` and the
+/// benchmark suite. A renderer of its own, not a pass.
+pub use lumivol_cpu::reference;
+
 pub use backend::{BackendRequest, Device};
 pub use cache::Counters;
 pub use context::VolumeContext;

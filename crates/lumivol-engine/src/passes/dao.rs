@@ -116,3 +116,23 @@ impl IllumPass for DaoModulation {
         self.done.clone().map(Illum::Host).ok_or_else(|| EngineError::Usage("DAO: not modulated yet".into()))
     }
 }
+
+/// `[E_r, E_g, E_b, O_env]` per voxel (the environment colour and occlusion of each voxel's
+/// cluster under τ `lut`, Ropinski et al. 2008 eq. 3–4): the per-cluster table expanded through
+/// the cluster ids, for export.
+pub fn env_volume(pre: &DaoPrecomp, lut: &TfLut) -> Result<IllumVolume> {
+    let table = pre.cluster_table(lut)?;
+    let mut data = Vec::with_capacity(pre.ids().len() * 4);
+    for &id in pre.ids() {
+        let e = table
+            .get(id as usize)
+            .ok_or_else(|| EngineError::Usage("DAO: a cluster id outside the code book".into()))?;
+        data.extend_from_slice(e);
+    }
+    Ok(IllumVolume {
+        dims: pre.dims(),
+        channels: 4,
+        data,
+        geometry: lumivol_core::illum::Resolution::Full.geometry(pre.dims(), pre.geometry())?,
+    })
+}
