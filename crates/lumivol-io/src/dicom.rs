@@ -32,7 +32,8 @@
 //! size or bit depth, multi-frame objects, SamplesPerPixel other than 1, encapsulated pixel
 //! data. Not applied: BitsStored masking, MONOCHROME1 inversion, VOI windowing.
 
-use crate::util::{bad, decode_voxels, read_file};
+use crate::files::read_file;
+use crate::util::{bad, decode_voxels};
 use crate::vtk_legacy::geometry;
 use crate::{IoError, Result};
 use lumivol_core::{Limits, Rescale, ScalarType, Volume};

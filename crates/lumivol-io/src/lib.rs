@@ -5,9 +5,13 @@
 //! converted to lumivol's LPS world (see [`lumivol_core::volume`]), and the file's value
 //! rescale.
 //!
-//! Every reader checks the header against [`lumivol_core::Limits`] before it allocates, checks
-//! that the file holds as many bytes as the header claims, and returns an [`IoError`] instead
-//! of panicking on malformed input.
+//! Every file is treated as possibly hostile (lumivol renders uploads in services and batch
+//! jobs). Every reader checks the header against [`lumivol_core::Limits`] before it allocates,
+//! reserves no more than the file's size can justify, checks that the file holds as many bytes
+//! as the header claims, and returns an [`IoError`] instead of panicking on malformed input.
+//! Only regular files are opened (no FIFOs or devices), none is read past its size, and a
+//! detached header's data files must lie in its folder unless
+//! [`ReadOptions::allow_outside_dir`] is set.
 //!
 //! | format | module | extensions |
 //! |---|---|---|
@@ -24,6 +28,7 @@
 #![warn(missing_docs)]
 
 pub mod dicom;
+mod files;
 pub mod memory;
 pub mod metaimage;
 pub mod nifti;
@@ -31,6 +36,7 @@ pub mod nrrd;
 pub mod png;
 pub mod raw;
 pub mod slc;
+mod stream;
 pub mod testdata;
 mod util;
 pub mod vti;
@@ -116,6 +122,11 @@ pub struct ReadOptions {
     pub limits: Limits,
     /// When set, the file is read as raw voxels with this layout, whatever its extension.
     pub raw: Option<RawSpec>,
+    /// Lets a detached header (NRRD `data file`, MetaImage `ElementDataFile`) name data files
+    /// by absolute path or outside its own folder (after following symlinks and `..`). Off by
+    /// default: a header from an upload could otherwise make the reader read and render any
+    /// file the process can read, such as `/etc/passwd`.
+    pub allow_outside_dir: bool,
 }
 
 /// The formats [`load`] recognises.
@@ -183,8 +194,8 @@ fn load_unnamed(path: &Path, opts: &ReadOptions) -> Result<Volume> {
         }
         match detect_format(path).ok_or_else(|| IoError::UnknownFormat(path.to_path_buf()))? {
             Format::Nifti => nifti::read(path, &opts.limits)?,
-            Format::Nrrd => nrrd::read(path, &opts.limits)?,
-            Format::MetaImage => metaimage::read(path, &opts.limits)?,
+            Format::Nrrd => nrrd::read_with(path, opts)?,
+            Format::MetaImage => metaimage::read_with(path, opts)?,
             Format::VtkLegacy => vtk_legacy::read(path, &opts.limits)?,
             Format::Vti => vti::read(path, &opts.limits)?,
             Format::Slc => slc::read(path, &opts.limits)?,

@@ -12,22 +12,27 @@
 //!   of index axis k). This is how ITK's `MetaImageIO` writes and reads it
 //!   (`transformMatrix[ii·n + jj] = GetDirection(ii)[jj]`). Columns are normalised.
 //! - `BinaryDataByteOrderMSB`/`ElementByteOrderMSB` (`True`: big-endian), `BinaryData`
-//!   (`False`: ASCII numbers), `CompressedData` (zlib stream, inflated at most to the size the
-//!   header implies) with optional `CompressedDataSize`, `HeaderSize` (bytes skipped in the data
+//!   (`False`: ASCII numbers), `CompressedData` (zlib stream, inflated straight into the voxels;
+//!   it must end at the size the header implies) with optional `CompressedDataSize`, `HeaderSize` (bytes skipped in the data
 //!   file; −1: the data is the last bytes of the file).
 //! - `ElementDataFile`: `LOCAL` (data follows the header line in the same file), a file name
 //!   relative to the header's directory, `LIST` (one file name per following line) or the
-//!   format-string form `name%03d.raw <min> <max> <step>` (not with compression).
+//!   format-string form `name%03d.raw <min> <max> <step>` (not with compression). Data files
+//!   must lie in the header's directory or below it (symlinks followed), unless
+//!   [`ReadOptions::allow_outside_dir`] is set ([`read_with`]); only regular files are read,
+//!   and each one's size is checked before any is read.
 //!
 //! MetaImage world coordinates are LPS (ITK's), so no conversion is made. `AnatomicalOrientation`,
 //! `CenterOfRotation` and `ElementMin/Max` are ignored.
 
-use crate::raw::{geometry_from_axes, inflate_checked, numbered_files, parse_ascii};
-use crate::util::{bad, decode_voxels, parse_numbers, read_file};
-use crate::{IoError, Result};
+use crate::files::{data_file_path, open_regular, read_file};
+use crate::raw::{geometry_from_axes, numbered_files, parse_ascii};
+use crate::stream::{inflate_into, inflate_reserve, Voxels};
+use crate::util::{bad, decode_voxels, parse_numbers};
+use crate::{IoError, ReadOptions, Result};
 use lumivol_core::{Limits, ScalarType, Volume};
-use std::borrow::Cow;
-use std::path::Path;
+use std::io::{Read, Seek, SeekFrom};
+use std::path::{Path, PathBuf};
 
 const FORMAT: &str = "MetaImage";
 
@@ -118,8 +123,16 @@ fn numbers(h: &Header, names: &[&str], n: usize, pad: &[f64]) -> Result<Option<V
     Ok(Some(nums))
 }
 
-/// Reads a MetaImage `.mhd`/`.mha` file (see the module docs).
+/// Reads a MetaImage `.mhd`/`.mha` file (see the module docs), with `limits` and the other
+/// [`ReadOptions`] at their defaults (data files must lie in the header's folder).
 pub fn read(path: &Path, limits: &Limits) -> Result<Volume> {
+    read_with(path, &ReadOptions { limits: *limits, ..ReadOptions::default() })
+}
+
+/// [`read()`] with every option: the limits, and whether data files may lie outside the
+/// header's folder ([`ReadOptions::allow_outside_dir`]).
+pub fn read_with(path: &Path, opts: &ReadOptions) -> Result<Volume> {
+    let limits = &opts.limits;
     let file = read_file(path)?;
     let h = parse_header(&file)?;
     if let Some(t) = h.get(&["objecttype"]) {
@@ -203,18 +216,18 @@ pub fn read(path: &Path, limits: &Limits) -> Result<Volume> {
 
     // The data file(s).
     let desc = h.require("elementdatafile")?;
-    let dir = path.parent().unwrap_or(Path::new(""));
     let words: Vec<&str> = desc.split_whitespace().collect();
-    let bufs: Vec<Cow<[u8]>> = if desc.eq_ignore_ascii_case("LOCAL") {
-        vec![Cow::Borrowed(&file[h.data_start..])]
+    let local = desc.eq_ignore_ascii_case("LOCAL");
+    let names = if local {
+        vec![]
+    } else if words.first().is_some_and(|w| w.eq_ignore_ascii_case("LIST")) {
+        h.list.clone()
+    } else if words.len() >= 4 && words[0].contains('%') {
+        numbered_files(FORMAT, words[0], &words[1..4])?
     } else {
-        let names = if words.first().is_some_and(|w| w.eq_ignore_ascii_case("LIST")) {
-            h.list.clone()
-        } else if words.len() >= 4 && words[0].contains('%') {
-            numbered_files(FORMAT, words[0], &words[1..4])?
-        } else {
-            vec![desc.to_string()]
-        };
+        vec![desc.to_string()]
+    };
+    if !local {
         if names.is_empty() || names.len() > count || count / names.len() * names.len() != count {
             return Err(bad(FORMAT, format!("{} data files for {count} voxels", names.len())));
         }
@@ -224,27 +237,56 @@ pub fn read(path: &Path, limits: &Limits) -> Result<Volume> {
                 msg: "compressed data in several files".into(),
             });
         }
-        names.iter().map(|n| read_file(&dir.join(n)).map(Cow::Owned)).collect::<Result<_>>()?
-    };
-
-    let per_file = need / bufs.len() as u64;
+    }
+    let files: Vec<PathBuf> = names
+        .iter()
+        .map(|n| data_file_path(FORMAT, path, n, opts.allow_outside_dir))
+        .collect::<Result<_>>()?;
+    let parts = files.len().max(1);
+    let per_file = need / parts as u64;
+    let start =
+        |len: u64, data: u64| if header_size == -1 { len.saturating_sub(data) } else { header_size as u64 };
+    // Raw binary files: every file's size checked before any is read.
+    if binary && !compressed {
+        for f in &files {
+            let len = open_regular(f)?.1;
+            if len < start(len, per_file).saturating_add(per_file) {
+                let found = len.saturating_sub(start(len, per_file)).min(per_file) * parts as u64;
+                return Err(IoError::Truncated { format: FORMAT, expected: need, found });
+            }
+        }
+    }
     let skip = |b: &[u8], len: u64| -> Result<(usize, usize)> {
-        let start = if header_size == -1 { (b.len() as u64).saturating_sub(len) } else { header_size as u64 };
-        if start > b.len() as u64 {
+        let s = start(b.len() as u64, len);
+        if s > b.len() as u64 {
             return Err(IoError::Truncated { format: FORMAT, expected: need, found: 0 });
         }
-        Ok((start as usize, b.len()))
+        Ok((s as usize, b.len()))
     };
     let voxels = if !binary {
         let mut text = Vec::new();
-        for b in &bufs {
+        let mut add = |b: &[u8]| -> Result<()> {
             let (s, e) = skip(b, 0)?;
             text.extend_from_slice(&b[s..e]);
             text.push(b'\n');
+            Ok(())
+        };
+        if local {
+            add(&file[h.data_start..])?;
+        }
+        for f in &files {
+            add(&read_file(f)?)?;
         }
         parse_ascii(FORMAT, ty, &text, count)?
     } else if compressed {
-        let b = &bufs[0];
+        let owned;
+        let b: &[u8] = match files.first() {
+            Some(f) => {
+                owned = read_file(f)?;
+                &owned
+            }
+            None => &file[h.data_start..],
+        };
         let (s, e) = match compressed_size {
             Some(c) => {
                 let (s, _) = skip(b, c)?;
@@ -255,26 +297,27 @@ pub fn read(path: &Path, limits: &Limits) -> Result<Volume> {
             }
             None => skip(b, 0)?,
         };
-        let data = inflate_checked(&b[s..e], need, true, FORMAT)?;
-        decode_voxels(FORMAT, ty, &data, count, !big)?
-    } else if bufs.len() == 1 {
-        let (s, _) = skip(&bufs[0], per_file)?;
-        decode_voxels(FORMAT, ty, &bufs[0][s..], count, !big)?
+        let mut out = Voxels::new(FORMAT, ty, count, inflate_reserve(e - s, ty), !big);
+        inflate_into(&mut out, &b[s..e], true, 0, count)?;
+        out.finish()?
+    } else if local {
+        let (s, _) = skip(&file[h.data_start..], per_file)?;
+        decode_voxels(FORMAT, ty, &file[h.data_start + s..], count, !big)?
     } else {
-        let mut all = Vec::new();
-        for b in &bufs {
-            let (s, _) = skip(b, per_file)?;
-            let part = &b[s..];
-            if (part.len() as u64) < per_file {
-                return Err(IoError::Truncated {
-                    format: FORMAT,
-                    expected: need,
-                    found: part.len() as u64 * bufs.len() as u64,
-                });
+        // Straight from the files into the voxels, no more than each one's share read.
+        let mut out = Voxels::new(FORMAT, ty, count, count, !big);
+        for f in &files {
+            let io = |err| IoError::Io { path: f.clone(), err };
+            let (mut data, len) = open_regular(f)?;
+            data.seek(SeekFrom::Start(start(len, per_file))).map_err(io)?;
+            let per = count / parts;
+            let got = out.read(&mut data.take(per_file), per).map_err(io)?;
+            if got < per {
+                let found = (got * ty.size()) as u64 * parts as u64;
+                return Err(IoError::Truncated { format: FORMAT, expected: need, found });
             }
-            all.extend_from_slice(&part[..per_file as usize]);
         }
-        decode_voxels(FORMAT, ty, &all, count, !big)?
+        out.finish()?
     };
     Ok(Volume::new(dims, voxels, geometry)?)
 }

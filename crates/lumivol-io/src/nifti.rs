@@ -7,8 +7,9 @@
 //! `magic` (344, `"n+1\0"` for a single file).
 //!
 //! What the reader does:
-//! - gzip is detected by its magic number, whatever the extension; the inflated stream is capped
-//!   at `vox_offset + voxels·size`, the size the header implies, after [`Limits::check`].
+//! - gzip is detected by its magic number, whatever the extension; after [`Limits::check`] the
+//!   stream is inflated straight into the voxels, and must end at `vox_offset + voxels·size`,
+//!   the size the header implies (a longer stream is a format error).
 //! - Byte order is found from `sizeof_hdr` (348 read little- or big-endian), as the spec says.
 //! - Datatypes 2 (u8), 256 (i8), 4 (i16), 512 (u16), 8 (i32), 768 (u32), 16 (f32), 64 (f64);
 //!   others (binary, complex, RGB, 64-bit ints, float128) are [`IoError::Unsupported`].
@@ -25,8 +26,10 @@
 //! Not read: NIfTI-2 (`sizeof_hdr` 540), the two-file `.hdr`/`.img` form (`"ni1"`), header
 //! extensions (skipped with `vox_offset`), intent codes.
 
-use crate::raw::{geometry_from_axes, inflate_checked};
-use crate::util::{bad, decode_voxels, gunzip, is_gzip, read_file};
+use crate::files::read_file;
+use crate::raw::geometry_from_axes;
+use crate::stream::{inflate_into, inflate_reserve, Voxels};
+use crate::util::{bad, decode_voxels, gunzip, is_gzip};
 use crate::{IoError, Result};
 use lumivol_core::{Geometry, Limits, Rescale, ScalarType, Volume};
 use std::io::Write;
@@ -147,9 +150,14 @@ pub fn read(path: &Path, limits: &Limits) -> Result<Volume> {
     let geometry = geometry(&h)?;
     let (slope, inter) = (h.f32(112), h.f32(116));
 
-    let need = (count as u64) * ty.size() as u64;
-    let body = if gz { inflate_checked(&file, offset as u64 + need, false, FORMAT)? } else { file };
-    let voxels = decode_voxels(FORMAT, ty, body.get(offset..).unwrap_or(&[]), count, le)?;
+    let voxels = if gz {
+        // Inflated straight into the voxels: no inflated copy beside them.
+        let mut out = Voxels::new(FORMAT, ty, count, inflate_reserve(file.len(), ty), le);
+        inflate_into(&mut out, &file, false, offset as u64, count)?;
+        out.finish()?
+    } else {
+        decode_voxels(FORMAT, ty, file.get(offset..).unwrap_or(&[]), count, le)?
+    };
     let vol = Volume::new(dims, voxels, geometry)?;
     if slope == 0.0 || slope.is_nan() {
         return Ok(vol);

@@ -23,12 +23,14 @@
 //! - Key/value `lumivol_rescale:=slope intercept` (written by [`write()`]) sets the rescale; other
 //!   pairs, `kinds`, `centerings`, `labels`, `content`, `axis mins`, … are ignored.
 
-use crate::raw::{geometry_from_axes, inflate_checked, numbered_files, parse_ascii};
-use crate::util::{bad, decode_voxels, parse_numbers, read_file};
-use crate::{IoError, Result};
+use crate::files::{data_file_path, open_regular, read_file};
+use crate::raw::{geometry_from_axes, numbered_files, parse_ascii};
+use crate::stream::{inflate_into, inflate_reserve, Voxels};
+use crate::util::{bad, parse_numbers};
+use crate::{IoError, ReadOptions, Result};
 use lumivol_core::{Geometry, Limits, Rescale, ScalarType, Volume, VoxelData};
 use std::borrow::Cow;
-use std::io::Write;
+use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 const FORMAT: &str = "NRRD";
@@ -193,8 +195,16 @@ fn space_signs(h: &Header) -> Result<Option<[f64; 3]>> {
     }
 }
 
-/// Reads an NRRD file, attached or detached (see the module docs).
+/// Reads an NRRD file, attached or detached (see the module docs), with `limits` and the other
+/// [`ReadOptions`] at their defaults (detached data files must lie in the header's folder).
 pub fn read(path: &Path, limits: &Limits) -> Result<Volume> {
+    read_with(path, &ReadOptions { limits: *limits, ..ReadOptions::default() })
+}
+
+/// [`read()`] with every option: the limits, and whether detached data files may lie outside
+/// the header's folder ([`ReadOptions::allow_outside_dir`]).
+pub fn read_with(path: &Path, opts: &ReadOptions) -> Result<Volume> {
+    let limits = &opts.limits;
     let file = read_file(path)?;
     let h = parse_header(&file)?;
     let ty = scalar_type(h.require("type")?)?;
@@ -251,18 +261,13 @@ pub fn read(path: &Path, limits: &Limits) -> Result<Volume> {
     let skips = Skips { line: line_skip as u64, byte: byte_skip };
 
     let geometry = geometry(&h, ndim, keep)?;
-    let files = data_files(path, &h)?;
-    let voxels = match &files {
-        None => decode(encoding, ty, &[&file[h.data_start..]], skips, count, little)?,
+    let voxels = match data_files(path, &h, opts.allow_outside_dir)? {
+        None => decode(encoding, ty, &[Part::Bytes(&file[h.data_start..])], skips, count, little)?,
         Some(names) => {
-            let mut bufs = Vec::with_capacity(names.len().min(count));
             if names.is_empty() || names.len() > count {
                 return Err(bad(FORMAT, format!("{} data files for {count} voxels", names.len())));
             }
-            for n in names {
-                bufs.push(read_file(n)?);
-            }
-            let parts: Vec<&[u8]> = bufs.iter().map(|b| b.as_slice()).collect();
+            let parts: Vec<Part> = names.iter().map(|n| Part::File(n.as_path())).collect();
             decode(encoding, ty, &parts, skips, count, little)?
         }
     };
@@ -282,11 +287,30 @@ struct Skips {
     byte: i64,
 }
 
+/// Where one share of the data is: the attached bytes after the header, or a detached file.
+enum Part<'a> {
+    Bytes(&'a [u8]),
+    File(&'a Path),
+}
+
+impl Part<'_> {
+    /// The part's bytes (a detached file read whole, at most its size).
+    fn bytes(&self) -> Result<Cow<'_, [u8]>> {
+        match self {
+            Part::Bytes(b) => Ok(Cow::Borrowed(b)),
+            Part::File(p) => Ok(Cow::Owned(read_file(p)?)),
+        }
+    }
+}
+
 /// Decodes the voxels split evenly over `parts` (one per data file), applying the skips to each.
+/// Every detached file is checked first (a regular file, and for raw data large enough), so a
+/// bad file fails before any is read; then the parts are read one at a time, raw files and gzip
+/// streams straight into the voxels.
 fn decode(
     enc: Encoding,
     ty: ScalarType,
-    parts: &[&[u8]],
+    parts: &[Part],
     sk: Skips,
     count: usize,
     le: bool,
@@ -297,41 +321,89 @@ fn decode(
             format!("{count} voxels do not split evenly over {} data files", parts.len()),
         ));
     }
-    let per_file = (count / parts.len()) as u64 * ty.size() as u64;
+    let per = count / parts.len();
+    let per_file = per as u64 * ty.size() as u64;
+    let truncated = |found: u64| IoError::Truncated {
+        format: FORMAT,
+        expected: per_file * parts.len() as u64,
+        found: found * parts.len() as u64,
+    };
+    // Every part's size, before anything is read.
+    let mut input = 0u64;
+    for p in parts {
+        let len = match p {
+            Part::Bytes(b) => b.len() as u64,
+            Part::File(path) => open_regular(path)?.1,
+        };
+        if let (Encoding::Raw, Part::File(_), 0) = (enc, p, sk.line) {
+            let start = sk.byte.max(0) as u64;
+            if len < start.saturating_add(per_file) {
+                return Err(truncated(len.saturating_sub(start)));
+            }
+        }
+        input = input.saturating_add(len);
+    }
     if enc == Encoding::Ascii {
         let mut text = Vec::new();
         for p in parts {
-            text.extend_from_slice(byte_skipped(line_skipped(p, sk.line)?, sk.byte)?);
+            text.extend_from_slice(byte_skipped(line_skipped(&p.bytes()?, sk.line)?, sk.byte)?);
             text.push(b'\n');
         }
         return parse_ascii(FORMAT, ty, &text, count);
     }
-    let mut pieces: Vec<Cow<[u8]>> = Vec::with_capacity(parts.len());
+    let input = usize::try_from(input).unwrap_or(usize::MAX);
+    let reserve = match enc {
+        Encoding::Gzip => inflate_reserve(input, ty),
+        Encoding::Hex => input / 2 / ty.size(),
+        _ => input / ty.size(),
+    };
+    let mut out = Voxels::new(FORMAT, ty, count, reserve, le);
     for p in parts {
-        let p = line_skipped(p, sk.line)?;
-        pieces.push(match enc {
-            Encoding::Raw if sk.byte == -1 => Cow::Borrowed(&p[p.len().saturating_sub(per_file as usize)..]),
-            Encoding::Raw => Cow::Borrowed(byte_skipped(p, sk.byte)?),
+        let before = out.len();
+        if let (Encoding::Raw, Part::File(path), 0) = (enc, p, sk.line) {
+            read_raw_file(&mut out, path, sk.byte, per)?;
+            continue;
+        }
+        let bytes = p.bytes()?;
+        let b = line_skipped(&bytes, sk.line)?;
+        let data: Cow<[u8]> = match enc {
+            Encoding::Raw if sk.byte == -1 => Cow::Borrowed(&b[b.len().saturating_sub(per_file as usize)..]),
+            Encoding::Raw => Cow::Borrowed(byte_skipped(b, sk.byte)?),
             Encoding::Gzip => {
-                let mut v = inflate_checked(p, sk.byte as u64 + per_file, false, FORMAT)?;
-                v.drain(..(sk.byte as usize).min(v.len()));
-                Cow::Owned(v)
+                inflate_into(&mut out, b, false, sk.byte as u64, per)?;
+                if out.len() - before < per {
+                    return Err(truncated(((out.len() - before) * ty.size()) as u64));
+                }
+                continue;
             }
-            Encoding::Hex | Encoding::Ascii => Cow::Owned(unhex(byte_skipped(p, sk.byte)?, per_file)?),
+            Encoding::Hex | Encoding::Ascii => Cow::Owned(unhex(byte_skipped(b, sk.byte)?, per_file)?),
+        };
+        if (data.len() as u64) < per_file {
+            return Err(truncated(data.len() as u64));
+        }
+        out.read(&mut &data[..], per).map_err(|e| bad(FORMAT, e.to_string()))?;
+    }
+    out.finish()
+}
+
+/// Reads `per` voxels of a raw detached file into `out`: after `skip` bytes, or its last bytes
+/// for a skip of −1. The file's size was checked by the caller; no more than the voxels' bytes
+/// are read from it, however large it is.
+fn read_raw_file(out: &mut Voxels, path: &Path, skip: i64, per: usize) -> Result<()> {
+    let io = |err| IoError::Io { path: path.to_path_buf(), err };
+    let (mut file, len) = open_regular(path)?;
+    let need = (per * out.scalar_size()) as u64;
+    let start = if skip == -1 { len.saturating_sub(need) } else { skip as u64 };
+    file.seek(SeekFrom::Start(start)).map_err(io)?;
+    let got = out.read(&mut file.take(need), per).map_err(io)?;
+    if got < per {
+        return Err(IoError::Truncated {
+            format: FORMAT,
+            expected: need,
+            found: (got * out.scalar_size()) as u64,
         });
     }
-    if let Some(p) = pieces.iter().find(|p| (p.len() as u64) < per_file) {
-        let found = p.len() as u64 * parts.len() as u64;
-        return Err(IoError::Truncated { format: FORMAT, expected: per_file * parts.len() as u64, found });
-    }
-    if pieces.len() == 1 {
-        return decode_voxels(FORMAT, ty, &pieces[0], count, le);
-    }
-    let mut all = Vec::new();
-    for p in &pieces {
-        all.extend_from_slice(&p[..per_file as usize]);
-    }
-    decode_voxels(FORMAT, ty, &all, count, le)
+    Ok(())
 }
 
 fn line_skipped(mut b: &[u8], lines: u64) -> Result<&[u8]> {
@@ -407,20 +479,20 @@ fn geometry(h: &Header, ndim: usize, keep: [usize; 3]) -> Result<Geometry> {
     geometry_from_axes(FORMAT, axes, origin)
 }
 
-/// The detached data files, or `None` for attached data (section "Detached headers").
-fn data_files(header_path: &Path, h: &Header) -> Result<Option<Vec<PathBuf>>> {
+/// The detached data files, or `None` for attached data (section "Detached headers"), each in
+/// the header's folder unless `allow_outside` ([`data_file_path`]).
+fn data_files(header_path: &Path, h: &Header, allow_outside: bool) -> Result<Option<Vec<PathBuf>>> {
     let Some(desc) = h.get(&["data file", "datafile"]) else { return Ok(None) };
-    let dir = header_path.parent().unwrap_or(Path::new(""));
-    let resolve = |n: &str| dir.join(n);
+    let resolve = |n: &String| data_file_path(FORMAT, header_path, n, allow_outside);
     let words: Vec<&str> = desc.split_whitespace().collect();
-    if words.first() == Some(&"LIST") {
-        return Ok(Some(h.list.iter().map(|n| resolve(n)).collect()));
-    }
-    if words.len() >= 4 && words[0].contains('%') {
-        return numbered_files(FORMAT, words[0], &words[1..4])
-            .map(|v| Some(v.iter().map(|n| resolve(n)).collect()));
-    }
-    Ok(Some(vec![resolve(desc)]))
+    let names = if words.first() == Some(&"LIST") {
+        h.list.clone()
+    } else if words.len() >= 4 && words[0].contains('%') {
+        numbered_files(FORMAT, words[0], &words[1..4])?
+    } else {
+        vec![desc.to_string()]
+    };
+    names.iter().map(resolve).collect::<Result<_>>().map(Some)
 }
 
 /// Writes `vol` as an attached NRRD (NRRD0004): LPS space, space directions and origin from the

@@ -9,9 +9,12 @@
 //! is far likelier than trailing garbage). The geometry is axis-aligned with the given spacing
 //! and origin zero.
 
-use crate::util::{bad, decode_voxels, is_gzip, parse_numbers, read_file};
+use crate::files::{open_regular, read_file};
+use crate::stream::{inflate_into, inflate_reserve, Voxels};
+use crate::util::{bad, is_gzip, parse_numbers};
 use crate::{IoError, Result};
 use lumivol_core::{Geometry, Limits, ScalarType, Volume, VoxelData};
+use std::io::{Read, Seek, SeekFrom};
 use std::path::Path;
 
 const FORMAT: &str = "raw";
@@ -46,26 +49,31 @@ pub fn read(path: &Path, spec: &RawSpec, limits: &Limits) -> Result<Volume> {
     let total = need
         .checked_add(spec.header_bytes)
         .ok_or_else(|| bad(FORMAT, format!("header size {} is too large", spec.header_bytes)))?;
-    let file = read_file(path)?;
+    let (mut file, len) = open_regular(path)?;
+    let io = |err| IoError::Io { path: path.to_path_buf(), err };
+    let mut magic = Vec::with_capacity(2);
+    file.by_ref().take(2).read_to_end(&mut magic).map_err(io)?;
     // A raw file that happens to start with 0x1f 0x8b and has exactly the right size is raw.
-    let bytes = if is_gzip(&file) && file.len() as u64 != total {
-        inflate_checked(&file, total, false, FORMAT)?
-    } else {
-        file
-    };
-    let found = bytes.len() as u64;
-    if found < total {
+    if is_gzip(&magic) && len != total {
+        drop(file);
+        let compressed = read_file(path)?;
+        let mut out =
+            Voxels::new(FORMAT, ty, count, inflate_reserve(compressed.len(), ty), spec.little_endian);
+        inflate_into(&mut out, &compressed, false, spec.header_bytes, count)?;
+        return volume(spec, out.finish()?);
+    }
+    if len < total {
         return Err(IoError::Truncated {
             format: FORMAT,
             expected: need,
-            found: found.saturating_sub(spec.header_bytes),
+            found: len.saturating_sub(spec.header_bytes),
         });
     }
-    if found > total {
+    if len > total {
         return Err(bad(
             FORMAT,
             format!(
-                "{}: file has {found} bytes but {}x{}x{} {} voxels{} need exactly {total}; check the dimensions, type and header size",
+                "{}: file has {len} bytes but {}x{}x{} {} voxels{} need exactly {total}; check the dimensions, type and header size",
                 path.display(),
                 spec.dims[0],
                 spec.dims[1],
@@ -75,42 +83,19 @@ pub fn read(path: &Path, spec: &RawSpec, limits: &Limits) -> Result<Volume> {
             ),
         ));
     }
-    let data = decode_voxels(FORMAT, ty, &bytes[spec.header_bytes as usize..], count, spec.little_endian)?;
+    file.seek(SeekFrom::Start(spec.header_bytes)).map_err(io)?;
+    let mut out = Voxels::new(FORMAT, ty, count, count, spec.little_endian);
+    out.read(&mut file.take(need), count).map_err(io)?;
+    volume(spec, out.finish()?)
+}
+
+/// The volume of `data` with the spec's dims and an axis-aligned geometry of its spacing.
+fn volume(spec: &RawSpec, data: VoxelData) -> Result<Volume> {
     let geometry = Geometry { spacing: spec.spacing.into(), ..Default::default() };
     Ok(Volume::new(spec.dims, data, geometry)?)
 }
 
 // Helpers the header readers (NIfTI, NRRD, MetaImage) share.
-
-/// Inflates a gzip (`zlib == false`) or zlib stream to at most `max` bytes, then checks that the
-/// stream is sound: what follows (at most 1 MiB more is inflated and dropped) must end with a
-/// valid checksum, so a corrupt stream is an error even when the corruption lies in the part
-/// read. A stream that ends early is returned short, for the caller's [`IoError::Truncated`].
-/// Concatenated gzip members (e.g. BGZF) are read as one stream.
-pub(crate) fn inflate_checked(bytes: &[u8], max: u64, zlib: bool, format: &'static str) -> Result<Vec<u8>> {
-    use flate2::read::{MultiGzDecoder, ZlibDecoder};
-    use std::io::{ErrorKind, Read};
-    let what = if zlib { "zlib" } else { "gzip" };
-    let corrupt = |e: std::io::Error| bad(format, format!("{what} data is corrupt: {e}"));
-    let mut dec: Box<dyn Read + '_> =
-        if zlib { Box::new(ZlibDecoder::new(bytes)) } else { Box::new(MultiGzDecoder::new(bytes)) };
-    let mut out = Vec::new();
-    match dec.by_ref().take(max).read_to_end(&mut out) {
-        Ok(_) => {}
-        Err(e) if e.kind() == ErrorKind::UnexpectedEof => return Ok(out),
-        Err(e) => return Err(corrupt(e)),
-    }
-    if (out.len() as u64) < max {
-        return Ok(out);
-    }
-    match std::io::copy(&mut dec.take(1 << 20), &mut std::io::sink()) {
-        Ok(_) => Ok(out),
-        Err(e) if e.kind() == ErrorKind::UnexpectedEof => {
-            Err(bad(format, format!("{what} stream ends before its checksum: the file is cut")))
-        }
-        Err(e) => Err(corrupt(e)),
-    }
-}
 
 /// Builds a [`Geometry`] from index-axis vectors and an origin, without naming glam's types
 /// (this crate does not depend on glam): `axes[j]` is the world offset (mm, LPS) of one step
@@ -188,11 +173,22 @@ pub(crate) fn numbered_files(format: &'static str, fmt: &str, range: &[&str]) ->
     let &[min, max, step] = nums.as_slice() else {
         return Err(bad(format, format!("data file range {range:?} is not <min> <max> <step>")));
     };
-    let n =
-        max.checked_sub(min).filter(|d| step != 0 && d.signum() * step.signum() >= 0).map(|d| d / step + 1);
+    let too_long =
+        || bad(format, format!("data file range {min} {max} {step} is empty, endless or too long"));
+    // Checked throughout: a hostile range such as `i64::MAX -1 -1` overflows `(max − min)/step`.
+    let n = max
+        .checked_sub(min)
+        .filter(|d| step != 0 && d.signum() * step.signum() >= 0)
+        .and_then(|d| d.checked_div(step))
+        .and_then(|q| q.checked_add(1));
     match n {
-        Some(n) if n <= 1 << 20 => (0..n).map(|k| printf_int(format, fmt, min + k * step)).collect(),
-        _ => Err(bad(format, format!("data file range {min} {max} {step} is empty, endless or too long"))),
+        Some(n) if n <= 1 << 20 => (0..n)
+            .map(|k| {
+                let v = k.checked_mul(step).and_then(|o| min.checked_add(o)).ok_or_else(too_long)?;
+                printf_int(format, fmt, v)
+            })
+            .collect(),
+        _ => Err(too_long()),
     }
 }
 
@@ -354,9 +350,10 @@ mod tests {
         assert!(matches!(e, IoError::Format { .. }) && e.to_string().contains("130"), "{e}");
         let short_gz = put(dir.path(), "short.raw.gz", &gz(&[1u8; 100]));
         assert!(matches!(read(&short_gz, &spec, &Limits::default()).unwrap_err(), IoError::Truncated { .. }));
-        // A longer gzip stream is read up to what the spec needs.
+        // A longer gzip stream is an error too, as a longer plain file is.
         let long_gz = put(dir.path(), "long.raw.gz", &gz(&[1u8; 200]));
-        assert_eq!(read(&long_gz, &spec, &Limits::default()).unwrap().voxel_count(), 64);
+        let e = read(&long_gz, &spec, &Limits::default()).unwrap_err();
+        assert!(e.to_string().contains("more than the 128 bytes"), "{e}");
         let huge = RawSpec::new([100000; 3], ScalarType::U8);
         let e = read(&short, &huge, &Limits::default()).unwrap_err();
         assert!(e.to_string().contains("limit"), "{e}");

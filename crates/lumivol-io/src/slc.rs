@@ -15,7 +15,8 @@
 //! bit depths and compressions. The unit type is not applied (spacing is taken as millimetres);
 //! the axes are lumivol's LPS axes, origin at zero.
 
-use crate::util::{bad, read_file};
+use crate::files::read_file;
+use crate::util::bad;
 use crate::vtk_legacy::geometry;
 use crate::{IoError, Result};
 use lumivol_core::{Limits, ScalarType, Volume, VoxelData};
@@ -72,7 +73,9 @@ pub(crate) fn parse(bytes: &[u8], limits: &Limits) -> Result<Volume> {
         }
         rest[..count].to_vec()
     } else {
-        let mut out = Vec::with_capacity(count);
+        // Room for what the runs present can decode to (two bytes give at most 127), not for
+        // the header's claim.
+        let mut out = Vec::with_capacity(count.min(c.rest().len().saturating_mul(64)));
         for z in 0..dims[2] {
             let truncated =
                 || IoError::Truncated { format: FORMAT, expected: count as u64, found: out.len() as u64 };

@@ -1,16 +1,10 @@
-//! Helpers shared by the readers: file reading with error context, bounded gzip/zlib
-//! inflation, voxel decoding with truncation errors, header-field parsing.
+//! Helpers shared by the readers: bounded gzip/zlib inflation, voxel decoding with truncation
+//! errors, header-field parsing.
 
 use crate::{IoError, Result};
 use flate2::read::{GzDecoder, ZlibDecoder};
 use lumivol_core::{ScalarType, VoxelData};
 use std::io::Read;
-use std::path::Path;
-
-/// Reads a whole file, with the path in the error.
-pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>> {
-    std::fs::read(path).map_err(|err| IoError::Io { path: path.to_path_buf(), err })
-}
 
 /// True if `bytes` start with the gzip magic number.
 pub(crate) fn is_gzip(bytes: &[u8]) -> bool {

@@ -21,7 +21,9 @@
 //! LZMA), 64-bit integer types, more than one component. The axes are taken as lumivol's LPS
 //! axes; the origin is moved to the first voxel of the piece's extent.
 
-use crate::util::{bad, decode_voxels, inflate_zlib, read_file};
+use crate::files::read_file;
+use crate::stream::MAX_INFLATE_RATIO;
+use crate::util::{bad, decode_voxels, inflate_zlib};
 use crate::vtk_legacy::{geometry, parse_ascii_voxels};
 use crate::{IoError, Result};
 use base64::engine::{
@@ -224,7 +226,10 @@ impl Blob {
             }
         }
         let mut at = (nblocks + 3) * self.header_size; // nblocks ≤ expected, so no overflow
-        let mut out = Vec::with_capacity(self.expected);
+                                                       // Room for what the blocks present can inflate to, not for the header's claim.
+        let room = (b.len().saturating_sub(at) as u64).saturating_mul(MAX_INFLATE_RATIO);
+        let mut out =
+            Vec::with_capacity(usize::try_from(room).map_or(self.expected, |r| r.min(self.expected)));
         for i in 0..nblocks {
             let size = self.word(b, 3 + i)?;
             let comp =

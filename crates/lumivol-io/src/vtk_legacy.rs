@@ -15,7 +15,8 @@
 //! VTK has no anatomical convention: the axes are taken as lumivol's LPS world axes (identity
 //! direction). A negative spacing flips its axis's direction instead of failing.
 
-use crate::util::{bad, decode_voxels, read_file};
+use crate::files::read_file;
+use crate::util::{bad, decode_voxels};
 use crate::{IoError, Result};
 use lumivol_core::{Geometry, Limits, ScalarType, Volume, VoxelData};
 use std::path::Path;
@@ -140,7 +141,9 @@ pub(crate) fn geometry(spacing: [f64; 3], origin: [f64; 3], cols: [[f64; 3]; 3])
 }
 
 /// Parses `count` whitespace-separated values of `ty` from ASCII text (the VTK ASCII
-/// encodings). Integers must be in range for the type; extra text after them is ignored.
+/// encodings). Integers must be in range for the type; extra text after them is ignored. The
+/// buffer grows with the values actually found: it never reserves more than the text can hold
+/// (a value and a separator take at least two bytes), whatever `count` the header claims.
 pub(crate) fn parse_ascii_voxels(
     format: &'static str,
     ty: ScalarType,
@@ -148,12 +151,14 @@ pub(crate) fn parse_ascii_voxels(
     count: usize,
 ) -> Result<VoxelData> {
     let mut words = text.split(|b| b.is_ascii_whitespace()).filter(|w| !w.is_empty());
+    let room = count.min(text.len() / 2 + 1);
     fn ints<T: TryFrom<i64>>(
         format: &'static str,
         words: &mut dyn Iterator<Item = &[u8]>,
         count: usize,
+        room: usize,
     ) -> Result<Vec<T>> {
-        let mut v = Vec::with_capacity(count);
+        let mut v = Vec::with_capacity(room);
         for i in 0..count {
             let w = words.next().ok_or_else(|| missing(format, count, i))?;
             let x = std::str::from_utf8(w).ok().and_then(|s| s.parse::<i64>().ok());
@@ -161,33 +166,36 @@ pub(crate) fn parse_ascii_voxels(
         }
         Ok(v)
     }
-    fn floats(
+    /// Values parsed as f64 and stored with `conv` (f32 values are rounded from the f64, one at
+    /// a time, with no f64 copy of the whole array).
+    fn floats<T>(
         format: &'static str,
         words: &mut dyn Iterator<Item = &[u8]>,
         count: usize,
-    ) -> Result<Vec<f64>> {
-        let mut v = Vec::with_capacity(count);
+        room: usize,
+        conv: fn(f64) -> T,
+    ) -> Result<Vec<T>> {
+        let mut v = Vec::with_capacity(room);
         for i in 0..count {
             let w = words.next().ok_or_else(|| missing(format, count, i))?;
-            v.push(
-                std::str::from_utf8(w)
-                    .ok()
-                    .and_then(|s| s.parse().ok())
-                    .ok_or_else(|| bad_value(format, w))?,
-            );
+            let x: f64 = std::str::from_utf8(w)
+                .ok()
+                .and_then(|s| s.parse().ok())
+                .ok_or_else(|| bad_value(format, w))?;
+            v.push(conv(x));
         }
         Ok(v)
     }
     let w = &mut words;
     Ok(match ty {
-        ScalarType::U8 => VoxelData::U8(ints(format, w, count)?),
-        ScalarType::I8 => VoxelData::I8(ints(format, w, count)?),
-        ScalarType::U16 => VoxelData::U16(ints(format, w, count)?),
-        ScalarType::I16 => VoxelData::I16(ints(format, w, count)?),
-        ScalarType::U32 => VoxelData::U32(ints(format, w, count)?),
-        ScalarType::I32 => VoxelData::I32(ints(format, w, count)?),
-        ScalarType::F32 => VoxelData::F32(floats(format, w, count)?.into_iter().map(|x| x as f32).collect()),
-        ScalarType::F64 => VoxelData::F64(floats(format, w, count)?),
+        ScalarType::U8 => VoxelData::U8(ints(format, w, count, room)?),
+        ScalarType::I8 => VoxelData::I8(ints(format, w, count, room)?),
+        ScalarType::U16 => VoxelData::U16(ints(format, w, count, room)?),
+        ScalarType::I16 => VoxelData::I16(ints(format, w, count, room)?),
+        ScalarType::U32 => VoxelData::U32(ints(format, w, count, room)?),
+        ScalarType::I32 => VoxelData::I32(ints(format, w, count, room)?),
+        ScalarType::F32 => VoxelData::F32(floats(format, w, count, room, |x| x as f32)?),
+        ScalarType::F64 => VoxelData::F64(floats(format, w, count, room, |x| x)?),
     })
 }
 

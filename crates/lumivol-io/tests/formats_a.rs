@@ -137,7 +137,12 @@ fn nrrd_detached_big_endian_raw_and_gzip() {
             "NRRD0005\ntype: short\ndimension: 3\nsizes: 4 3 2\nspacings: 0.5 0.75 2\nendian: big\n\
              encoding: {enc}\n{field}\n"
         );
-        let v = nrrd::read(&put(dir.path(), name, h.as_bytes()), &Limits::default()).unwrap();
+        let p = put(dir.path(), name, h.as_bytes());
+        // `../d.raw.gz` lies outside the header's folder: read only when that is allowed.
+        let outside = field.contains("..");
+        assert_eq!(nrrd::read(&p, &Limits::default()).is_err(), outside, "{name}");
+        let v = nrrd::read_with(&p, &ReadOptions { allow_outside_dir: outside, ..ReadOptions::default() })
+            .unwrap();
         assert_eq!(v.data(), &VoxelData::I16(vals.clone()), "{name}");
         assert_eq!(v.geometry.spacing.to_array(), [0.5, 0.75, 2.0]);
         assert_eq!(v.geometry.origin.to_array(), [0.0; 3]);
