@@ -99,6 +99,11 @@ pub struct InputArgs {
     /// Refuse volumes with more voxels than this (protects against hostile headers).
     #[arg(long, default_value_t = 1usize << 31)]
     pub max_voxels: usize,
+    /// Read a header's detached data file (NRRD `data file`, MetaImage `ElementDataFile`) even
+    /// when it is an absolute path or lies outside the header's folder (refused by default, so
+    /// that an uploaded header cannot make lumivol read other files).
+    #[arg(long)]
+    pub allow_data_outside: bool,
 }
 
 /// The transfer function, from a file or a built-in preset.

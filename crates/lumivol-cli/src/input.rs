@@ -44,7 +44,7 @@ pub fn load(a: &InputArgs) -> Result<Volume> {
         }
     };
     let spinner = crate::progress::spinner(&format!("loading {}", path.display()));
-    let vol = lumivol_io::load(path, &ReadOptions { limits, raw, ..ReadOptions::default() });
+    let vol = lumivol_io::load(path, &ReadOptions { limits, raw, allow_outside_dir: a.allow_data_outside });
     spinner.finish_and_clear();
     Ok(vol?)
 }

@@ -737,3 +737,23 @@ fn a_reader_that_closes_early_ends_the_program_quietly() {
         assert!(out.status.code().is_some_and(|c| c == 0), "{args:?}: {:?}\n{stderr}", out.status);
     }
 }
+
+/// A header whose detached data file lies outside its folder is refused with the flag that
+/// allows it named, and read with that flag.
+#[test]
+fn data_files_outside_the_header_folder_need_a_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir(dir.path().join("sub")).unwrap();
+    write(dir.path(), "d.raw", &(0u8..64).collect::<Vec<_>>());
+    let h = write(
+        &dir.path().join("sub"),
+        "h.nhdr",
+        b"NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 4 4\nencoding: raw\ndata file: ../d.raw\n",
+    );
+    let out = dir.path().join("o.png");
+    let o = lumivol_path(&["render"], &h, &["--size", "8x8", "--out", out.to_str().unwrap()]);
+    assert_clean_error(&o, "data file outside");
+    assert!(text(&o.stderr).contains("--allow-data-outside"), "{}", text(&o.stderr));
+    let o = lumivol_path(&["render"], &h, &["--size", "8x8", "--allow-data-outside", "--out", out.to_str().unwrap()]);
+    assert_success(&o, "--allow-data-outside");
+}

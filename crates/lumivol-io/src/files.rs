@@ -68,7 +68,7 @@ pub(crate) fn data_file_path(
             format,
             format!(
                 "data file {name:?} {why}: refused, a detached data file must lie in the header's \
-                 folder (ReadOptions::allow_outside_dir allows it)"
+                 folder (`lumivol --allow-data-outside`, ReadOptions::allow_outside_dir, allows it)"
             ),
         )
     };

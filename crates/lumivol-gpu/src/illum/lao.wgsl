@@ -1,5 +1,5 @@
 // Local ambient occlusion (Hernell, Ljung, Ynnerman, VG 2007; TECHNIQUES.md §3): a port of
-// lumivol-cpu's `illum/lao.rs` `reference_direction` (the per-voxel specification of one
+// lumivol-cpu's `illum/lao/reference.rs` `reference_direction` (the per-voxel specification of one
 // direction's I_k) and its `Tables::index` (`table_index`), with the same names and step
 // comments; its `trilinear` is cell_coords then interpolate here (as in sample.wgsl), so that a
 // sample in a brick τ leaves inert skips its voxels. One invocation per voxel of the LAO grid;
