@@ -754,6 +754,10 @@ fn data_files_outside_the_header_folder_need_a_flag() {
     let o = lumivol_path(&["render"], &h, &["--size", "8x8", "--out", out.to_str().unwrap()]);
     assert_clean_error(&o, "data file outside");
     assert!(text(&o.stderr).contains("--allow-data-outside"), "{}", text(&o.stderr));
-    let o = lumivol_path(&["render"], &h, &["--size", "8x8", "--allow-data-outside", "--out", out.to_str().unwrap()]);
+    let o = lumivol_path(
+        &["render"],
+        &h,
+        &["--size", "8x8", "--allow-data-outside", "--out", out.to_str().unwrap()],
+    );
     assert_success(&o, "--allow-data-outside");
 }

@@ -196,16 +196,20 @@ impl Session {
             return Ok((key, v));
         }
         let ctx = self.context()?.clone();
+        // DAO's preprocessing is a run of its own (timed and counted apart).
+        let pre = match kind {
+            PassKind::Dao | PassKind::DaoPrecompute => Some(self.dao_precompute(view, progress)?),
+            _ => None,
+        };
         let t = Instant::now();
         let lut = ctx.lut(&view.tf)?;
-        let (mut pass, reason) = match kind {
-            PassKind::Dao | PassKind::DaoPrecompute => {
-                let pre = self.dao_precompute(view, progress)?;
+        let (mut pass, reason) = match (kind, pre) {
+            (_, Some(pre)) => {
                 let p: Box<dyn crate::pass::IllumPass> =
                     Box::new(DaoModulation::new(pre.precomp, &lut, view.illum.dao.bleeding));
                 (p, None)
             }
-            _ => {
+            (_, None) => {
                 let request = match kind {
                     PassKind::Lao => self.options.passes.lao,
                     PassKind::GlpLight => self.options.passes.glp,
