@@ -118,9 +118,9 @@ impl CpuRenderer {
         let shaded = params.shading.needs_gradient() && params.mode != Mode::Mip;
         if shaded && params.gradient == Gradient::Precomputed && self.normals.is_none() {
             let vol = &self.volume;
-            let g2w = vol.geometry.index_to_world_linear().inverse().transpose().as_mat3();
+            let g2w = lumivol_core::normals::grad_to_world(&vol.geometry);
             self.normals = with_voxels!(vol.data(), v => {
-                Sampler::new(v, vol.dims()).map(|s| NormalVolume::build(&s, v, g2w))
+                Sampler::new(v, vol.dims()).and_then(|s| NormalVolume::build(&s, v, g2w))
             });
         }
     }

@@ -1,10 +1,9 @@
-//! The precomputed normal volume ([`Gradient::Precomputed`]): per voxel the unit world-space
-//! gradient direction by central differences, quantised to a 16-bit octahedral code (Meyer et
-//! al., "On floating-point normal vectors", EGSR 2010; at worst 0.93° off), and a per-frame
-//! [`ShadeTable`] giving the lighting terms of every code, so that a shaded sample costs eight
-//! 2-byte fetches and eight table look-ups, interpolated trilinearly — VTK's fixed-point ray
-//! caster does the same with its encoded normals (Engel et al., "Real-Time Volume Graphics"
-//! §5.3).
+//! The precomputed normal volume ([`Gradient::Precomputed`]) on the CPU: the core's octahedral
+//! normal codes ([`lumivol_core::normals`], built here one z-slice per rayon task), and a
+//! per-frame [`ShadeTable`] giving the lighting terms of every code, so that a shaded sample
+//! costs eight 2-byte fetches and eight table look-ups, interpolated trilinearly — VTK's
+//! fixed-point ray caster does the same with its encoded normals (Engel et al., "Real-Time
+//! Volume Graphics" §5.3).
 //!
 //! The table uses one view direction for the whole frame (the camera's), so highlights under a
 //! perspective camera differ slightly from [`Gradient::Central`], which uses each ray's own.
@@ -16,79 +15,46 @@
 
 use crate::sample::Sampler;
 use crate::shading::terms;
-use glam::{Mat3, Vec2, Vec3};
+use glam::{Mat3, Vec3};
+use lumivol_core::normals::{self as core_normals, CODES};
 use lumivol_core::render::Material;
 use lumivol_core::Voxel;
 use rayon::prelude::*;
 
-/// Levels per octahedral coordinate; code = 1 + u + LEVELS·v, 0 = no normal.
-const LEVELS: u32 = 255;
-/// Number of codes.
-const CODES: usize = 1 + (LEVELS * LEVELS) as usize;
+pub use lumivol_core::normals::{decode, encode};
 
-/// The octahedral code of a unit vector.
-pub fn encode(n: Vec3) -> u16 {
-    let p = Vec2::new(n.x, n.y) / (n.x.abs() + n.y.abs() + n.z.abs());
-    let p = if n.z < 0.0 { (Vec2::ONE - Vec2::new(p.y.abs(), p.x.abs())) * p.signum() } else { p };
-    let q = |x: f32| ((x * 0.5 + 0.5) * (LEVELS - 1) as f32).round().clamp(0.0, (LEVELS - 1) as f32) as u32;
-    (1 + q(p.x) + LEVELS * q(p.y)) as u16
-}
-
-/// The unit vector of an octahedral code (`None` for code 0).
-pub fn decode(code: u16) -> Option<Vec3> {
-    if code == 0 {
-        return None;
-    }
-    let c = code as u32 - 1;
-    let f = |i: u32| i as f32 / (LEVELS - 1) as f32 * 2.0 - 1.0;
-    let (x, y) = (f(c % LEVELS), f(c / LEVELS));
-    let z = 1.0 - x.abs() - y.abs();
-    let (x, y) = if z < 0.0 { ((1.0 - y.abs()) * x.signum(), (1.0 - x.abs()) * y.signum()) } else { (x, y) };
-    Some(Vec3::new(x, y, z).normalize())
-}
-
-/// Octahedral normal codes, x fastest.
+/// The core's normal codes ([`lumivol_core::normals::NormalVolume`]) with the sampling of
+/// their lighting terms.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NormalVolume {
-    data: Vec<u16>,
+    codes: core_normals::NormalVolume,
 }
 
 impl NormalVolume {
-    /// Builds the normals of the volume behind `s`; `grad_to_world` maps an index-space
-    /// gradient to world space (the inverse transpose of index→world). Voxels whose gradient
-    /// vanishes get code 0.
-    pub fn build<T: Voxel>(s: &Sampler<T>, data: &[T], grad_to_world: Mat3) -> NormalVolume {
-        let [nx, ny, nz] = s.dims();
-        let (sy, sz) = (nx, nx * ny);
-        let mut out = vec![0u16; nx * ny * nz];
-        out.par_chunks_mut(sz).enumerate().for_each(|(z, slice)| {
-            let (z0, z1) = (z.saturating_sub(1), (z + 1).min(nz - 1));
-            for y in 0..ny {
-                let (y0, y1) = (y.saturating_sub(1), (y + 1).min(ny - 1));
-                for x in 0..nx {
-                    let (x0, x1) = (x.saturating_sub(1), (x + 1).min(nx - 1));
-                    let at = |x: usize, y: usize, z: usize| data[x + sy * y + sz * z].to_f32();
-                    // Step 1: central differences at the voxel, one-sided at the faces.
-                    let g = Vec3::new(
-                        (at(x1, y, z) - at(x0, y, z)) / (x1 - x0) as f32,
-                        (at(x, y1, z) - at(x, y0, z)) / (y1 - y0) as f32,
-                        (at(x, y, z1) - at(x, y, z0)) / (z1 - z0) as f32,
-                    );
-                    // Step 2: to world space, unit length, encoded.
-                    let w = grad_to_world * g;
-                    let len = w.length();
-                    if len > 0.0 && len.is_finite() {
-                        slice[x + nx * y] = encode(w / len);
-                    }
-                }
-            }
-        });
-        NormalVolume { data: out }
+    /// Builds the normals of the volume behind `s` in parallel, one z-slice per task
+    /// ([`core_normals::NormalVolume::build_slices`]); `grad_to_world` maps an index-space
+    /// gradient to world space ([`core_normals::grad_to_world`]). Voxels whose gradient
+    /// vanishes get code 0. `None` when `data` is not the sampler's volume.
+    pub fn build<T: Voxel>(s: &Sampler<T>, data: &[T], grad_to_world: Mat3) -> Option<NormalVolume> {
+        let dims = s.dims();
+        let mut out = vec![0u16; data.len()];
+        let whole = out
+            .par_chunks_mut(dims[0] * dims[1])
+            .enumerate()
+            .map(|(z, slice)| core_normals::NormalVolume::build_slices(data, dims, grad_to_world, z, slice))
+            .all(|ok| ok);
+        let codes = core_normals::NormalVolume::from_codes(dims, out).filter(|_| whole)?;
+        Some(NormalVolume { codes })
+    }
+
+    /// The codes, as the core holds them.
+    pub fn codes(&self) -> &core_normals::NormalVolume {
+        &self.codes
     }
 
     /// Bytes used.
     pub fn byte_size(&self) -> usize {
-        self.data.len() * 2
+        self.codes.byte_size()
     }
 
     /// The lighting terms `(d, s)` at `p`: the [`ShadeTable`] entries of the 8 corners of
@@ -110,16 +76,17 @@ impl NormalVolume {
         f: [f32; 3],
     ) -> (f32, f32) {
         let off = s.corner_offsets();
+        let codes = self.codes.codes();
         // One check for the cell's last corner (the largest offset) instead of one per corner:
         // a sampler of another volume than the normals' gets no shading rather than a panic.
-        if base + off[7] >= self.data.len() {
+        if base + off[7] >= codes.len() {
             return (1.0, 0.0);
         }
-        // SAFETY: `base + o ≤ base + off[7] < self.data.len()` for every corner (checked
-        // above). A code is < CODES (`build` writes only `encode`'s codes and 0), and a table
-        // always holds CODES entries (`ShadeTable::new`). Measured: the per-corner bounds
-        // checks were 5 % of a shaded frame's instructions.
-        unsafe { corner_terms(&self.data, &table.terms, base, off, f) }
+        // SAFETY: `base + o ≤ base + off[7] < codes.len()` for every corner (checked above).
+        // A code is < CODES (the core's `NormalVolume` holds nothing else), and a table always
+        // holds CODES entries (`ShadeTable::new`). Measured: the per-corner bounds checks were
+        // 5 % of a shaded frame's instructions.
+        unsafe { corner_terms(codes, &table.terms, base, off, f) }
     }
 }
 
@@ -140,7 +107,8 @@ unsafe fn corner_terms_portable(
     off: [usize; 8],
     f: [f32; 3],
 ) -> (f32, f32) {
-    let c = off.map(|o| Vec2::from_array(*terms.get_unchecked(*codes.get_unchecked(base + o) as usize)));
+    let c =
+        off.map(|o| glam::Vec2::from_array(*terms.get_unchecked(*codes.get_unchecked(base + o) as usize)));
     let x00 = c[0].lerp(c[1], f[0]);
     let x10 = c[2].lerp(c[3], f[0]);
     let x01 = c[4].lerp(c[5], f[0]);
@@ -214,31 +182,13 @@ impl ShadeTable {
 mod tests {
     use super::*;
 
-    #[test]
-    fn octahedral_codes_round_trip_within_a_degree() {
-        let mut worst = 0f32;
-        for i in 0..2000 {
-            // A spiral over the sphere, both hemispheres.
-            let z = 1.0 - 2.0 * (i as f32 + 0.5) / 2000.0;
-            let a = i as f32 * 2.399_963;
-            let r = (1.0 - z * z).sqrt();
-            let n = Vec3::new(r * a.cos(), r * a.sin(), z);
-            let back = decode(encode(n)).unwrap();
-            worst = worst.max(n.dot(back).clamp(-1.0, 1.0).acos().to_degrees());
-        }
-        // 255 levels per octahedral coordinate: the worst case is about 0.93°.
-        assert!(worst < 1.0, "worst error {worst}°");
-        assert_eq!(decode(0), None);
-        assert!(encode(Vec3::Z) != 0 && encode(-Vec3::Z) != 0);
-    }
-
     /// The SIMD corner interpolation is bitwise the portable one.
     #[test]
     fn corner_terms_in_lanes_match_the_portable_ones() {
         let n = 9;
         let data: Vec<f32> = (0..n * n * n).map(|i| ((i * 37) % 101) as f32).collect();
         let s = Sampler::new(&data, [n, n, n]).unwrap();
-        let nv = NormalVolume::build(&s, &data, Mat3::IDENTITY);
+        let nv = NormalVolume::build(&s, &data, Mat3::IDENTITY).unwrap();
         let m = Material { ambient: 0.1, diffuse: 0.7, specular: 0.4, shininess: 16.0 };
         let table = ShadeTable::new(Vec3::new(0.3, -0.5, 0.8).normalize(), Vec3::Y, &m);
         let off = s.corner_offsets();
@@ -248,8 +198,8 @@ mod tests {
                 // SAFETY: `base + off[7]` is inside, and the table holds every code.
                 let (a, b) = unsafe {
                     (
-                        corner_terms(&nv.data, &table.terms, base, off, f),
-                        corner_terms_portable(&nv.data, &table.terms, base, off, f),
+                        corner_terms(nv.codes.codes(), &table.terms, base, off, f),
+                        corner_terms_portable(nv.codes.codes(), &table.terms, base, off, f),
                     )
                 };
                 assert_eq!(a.0.to_bits(), b.0.to_bits(), "d at {base} {f:?}");
@@ -271,7 +221,7 @@ mod tests {
             })
             .collect();
         let s = Sampler::new(&data, [n, n, n]).unwrap();
-        let nv = NormalVolume::build(&s, &data, Mat3::IDENTITY);
+        let nv = NormalVolume::build(&s, &data, Mat3::IDENTITY).unwrap();
         let m = Material { ambient: 0.0, diffuse: 1.0, specular: 0.0, shininess: 1.0 };
         let table = ShadeTable::new(Vec3::X, Vec3::X, &m);
         for p in [[28.3f32, 19.0, 21.7], [10.2, 12.0, 25.5], [19.5, 30.1, 19.5]] {
