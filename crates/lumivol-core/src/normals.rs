@@ -2,13 +2,13 @@
 //! voxel the unit world-space gradient direction by central differences, quantised to a 16-bit
 //! octahedral code (Meyer et al., "On floating-point normal vectors", EGSR 2010; at worst 0.93°
 //! off). A backend lights the codes once per frame (a table of the lighting terms of every
-//! code: lumivol-cpu's `ShadeTable`) and interpolates the terms of a cell's 8 corner codes
-//! trilinearly; VTK's fixed-point ray caster does the same with its encoded normals (Engel et
-//! al., "Real-Time Volume Graphics" §5.3).
+//! code: lumivol-cpu's `ShadeTable`, lumivol-gpu's `shade_table_new` in `normals.wgsl`) and
+//! interpolates the terms of a cell's 8 corner codes trilinearly; VTK's fixed-point ray caster
+//! does the same with its encoded normals (Engel et al., "Real-Time Volume Graphics" §5.3).
 //!
-//! The builder is here, sequential ([`NormalVolume::build`]) and by slices
-//! ([`NormalVolume::build_slices`]) for a backend that runs the slices in parallel and wraps
-//! the result ([`NormalVolume::from_codes`]).
+//! Both backends shade from the same codes: the builder is here, sequential
+//! ([`NormalVolume::build`]) and by slices ([`NormalVolume::build_slices`]) for a backend that
+//! runs the slices in parallel and wraps the result ([`NormalVolume::from_codes`]).
 //!
 //! Depends on: the data (and its geometry) only; built once, reused for every τ and camera.
 //!

@@ -116,9 +116,11 @@ pub enum Gradient {
     /// Central differences of the trilinear reconstruction at every shaded sample (six extra
     /// samples; exact to the reconstruction, no memory).
     Central,
-    /// A normal volume precomputed once per data set (unit world-space normals quantised to
-    /// 8 bits per component, 4 bytes per voxel), trilinearly interpolated: one fetch per
-    /// shaded sample instead of six.
+    /// A normal volume precomputed once per data set (unit world-space normals as 16-bit
+    /// octahedral codes, 2 bytes per voxel: [`crate::normals`]) whose lighting terms, one
+    /// table per frame for the camera's view direction, are interpolated trilinearly over a
+    /// cell's corners: eight 2-byte fetches per shaded sample instead of six samples. The CPU
+    /// and GPU ray casters read the same codes.
     #[default]
     Precomputed,
 }

@@ -3,7 +3,8 @@
 //! per-frame [`ShadeTable`] giving the lighting terms of every code, so that a shaded sample
 //! costs eight 2-byte fetches and eight table look-ups, interpolated trilinearly — VTK's
 //! fixed-point ray caster does the same with its encoded normals (Engel et al., "Real-Time
-//! Volume Graphics" §5.3).
+//! Volume Graphics" §5.3). The GPU ray caster shades from the same codes and the same table
+//! (lumivol-gpu's `normals.wgsl` ports [`ShadeTable::new`] and [`NormalVolume::terms_in_cell`]).
 //!
 //! The table uses one view direction for the whole frame (the camera's), so highlights under a
 //! perspective camera differ slightly from [`Gradient::Central`], which uses each ray's own.
@@ -47,7 +48,7 @@ impl NormalVolume {
         Some(NormalVolume { codes })
     }
 
-    /// The codes, as the core holds them.
+    /// The codes, as the core holds them (the GPU ray caster builds the same).
     pub fn codes(&self) -> &core_normals::NormalVolume {
         &self.codes
     }

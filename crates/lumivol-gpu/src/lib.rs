@@ -1,12 +1,20 @@
 //! # lumivol-gpu
 //!
 //! The GPU ray caster: a wgpu compute shader ported line by line from the CPU reference
-//! (`lumivol-cpu`: `raycast.rs`, `sample.rs`, `shading.rs` → `raycast.wgsl`, `sample.wgsl`,
-//! `shading.wgsl`, with the same function names and `// Step N:` comments), which is its
-//! specification and the picture it is tested against. Same camera rays, same world→index
-//! transform, samples at `t0 + k·Δt` with the last partial step corrected exactly, the same
-//! opacity-corrected τ table, the same two-level brick skipping (coarse DDA, fine bits,
-//! occupied-box clipping), the same Blinn-Phong.
+//! (`lumivol-cpu`: `raycast.rs`, `sample.rs`, `shading.rs`, `normals.rs` → `raycast.wgsl`,
+//! `sample.wgsl`, `shading.wgsl`, `normals.wgsl`, with the same function names and `// Step N:`
+//! comments), which is its specification and the picture it is tested against. Same camera
+//! rays, same world→index transform, samples at `t0 + k·Δt` with the last partial step
+//! corrected exactly, the same opacity-corrected τ table, the same two-level brick skipping
+//! (coarse DDA, fine bits, occupied-box clipping), the same Blinn-Phong from the same
+//! gradients: [`Gradient::Central`] by the same central differences of the trilinear
+//! reconstruction at each sample, [`Gradient::Precomputed`] from the same normal codes
+//! (lumivol-core's [`NormalVolume`](lumivol_core::normals::NormalVolume), built by the builder
+//! the CPU runs and uploaded) lit by the same per-frame shade table and interpolated over a
+//! cell's 8 corners in the same order (`normals.rs`, `normals.wgsl`).
+//!
+//! [`Gradient::Central`]: lumivol_core::render::Gradient::Central
+//! [`Gradient::Precomputed`]: lumivol_core::render::Gradient::Precomputed
 //!
 //! ## Data flow
 //!
@@ -18,7 +26,13 @@
 //! GpuRenderer::with_volume      uniform/τ/occupancy buffers, compute pipeline (raycast.rs);
 //!                               GpuRenderer::new(volume) opens a context and uploads itself
 //! set_transfer_function(τ)      TfLut + classify → τ table and occupancy bits re-uploaded
-//! render(camera, params)        uniforms written, one compute dispatch per band of rows
+//! render(camera, params)        first frame shaded from precomputed normals: normal codes
+//!                               built on the CPU (lumivol-core) and uploaded, once per
+//!                               renderer (normals.rs);
+//!                               the shade table recomputed on the GPU when light, view
+//!                               direction or material changed (one dispatch, a code per
+//!                               invocation); uniforms written, one compute dispatch per band
+//!                               of rows
 //!                               (8×8 pixels per workgroup, one invocation per pixel),
 //!                               colour + depth storage buffers read back → Image
 //! set_illumination_on_gpu(i)    binds a GpuIllum an illumination pass left on the device
@@ -36,13 +50,20 @@
 //! | step | the step-corrected half of the τ table |
 //! | iso-value (iso mode), DVR ↔ iso | the occupancy bits |
 //! | image size, band limit | the output buffers |
-//! | camera, light, material, mode, background, ERT | nothing but the uniform buffer |
+//! | camera, light, material, mode, background, ERT | the uniform buffer; with precomputed normals the shade table (on the GPU) when the view direction, light or material changed |
 //!
 //! ## Differences from the CPU reference
 //!
-//! - [`Gradient::Precomputed`](lumivol_core::render::Gradient::Precomputed) shades with central
-//!   differences of the trilinear reconstruction as `Central` does: the GPU computes gradients
-//!   on the fly and keeps no normal volume.
+//! - Gradients are the CPU's (above): with `Precomputed` both backends read the same normal
+//!   codes and use the camera's view direction for the whole frame, with `Central` both take
+//!   the same central differences and each ray's own view direction. Only the shade table is
+//!   computed apart (by `shade_table_new` on the GPU, by `ShadeTable::new` on the CPU), so its
+//!   entries agree to float rounding rather than bitwise (the GPU's division and square root
+//!   may round differently). Measured on lavapipe over every built-in volume and three CTs,
+//!   every mode, unshaded and Phong with both gradients: PSNR ≥ 60 dB, ≥ 102 dB for Phong
+//!   from precomputed normals (`tests/cpu_vs_gpu.rs` states the minimum per case, and holds
+//!   every case to 45 dB); the default built-in scene's 384² Phong pictures agree to 84.3 dB,
+//!   where they differed by 39.6 dB when the GPU took central differences for both settings.
 //! - The illumination shadings (LAO, vicinity, DAO, global + ambient) sample the
 //!   [`IllumVolume`] given to [`Renderer::set_illumination`] (or the [`GpuIllum`] given to
 //!   [`GpuRenderer::set_illumination_on_gpu`]) from a storage buffer, with the CPU's trilinear
@@ -51,8 +72,9 @@
 //! - Ray directions are formed per pixel in f32 on the GPU (the CPU uses f64 and rounds), so
 //!   sample positions differ by float rounding. Where that flips a discrete decision a pixel
 //!   differs more: above all where a ray enters the box on a plateau of the data, whose
-//!   gradient is exactly zero or a rounding residue, which `blinn_phong` lights differently
-//!   (the CPU flips such pixels under a 10⁻⁵ mm nudge of its own camera). The tests state the
+//!   central-difference gradient is exactly zero or a rounding residue, which `blinn_phong`
+//!   lights differently (the CPU flips such pixels under a 10⁻⁵ mm nudge of its own camera;
+//!   the precomputed normals give both backends the same code there). The tests state the
 //!   bounds measured.
 //! - Voxel types are kept in their own precision (see [`upload`]); u32/i32 beyond 2²⁴ and f64
 //!   are rounded to f32, exactly as the CPU sampler rounds them.
@@ -66,6 +88,7 @@ mod context;
 mod device;
 pub mod error;
 pub mod illum;
+mod normals;
 pub mod raycast;
 pub mod uniforms;
 pub mod upload;
@@ -80,7 +103,7 @@ use lumivol_core::camera::{Camera, Projection};
 use lumivol_core::grid::Occupancy;
 use lumivol_core::illum::IllumVolume;
 use lumivol_core::progress::Progress;
-use lumivol_core::render::{Image, Light, Mode, RenderParams, Renderer, Shading};
+use lumivol_core::render::{Gradient, Image, Light, Mode, RenderParams, Renderer, Shading};
 use lumivol_core::tf::{TfLut, TransferFunction, TF_LUT_SIZE};
 use lumivol_core::{CoreError, Result, Volume};
 use raycast::{Output, Raycaster};
@@ -124,6 +147,9 @@ pub struct GpuRenderer {
     output: Option<Output>,
     band_rows_limit: Option<usize>,
     last_gpu_ms: Option<f64>,
+    /// The precomputed normals and their shade table (bind group 2; a dummy until a frame
+    /// shades from them).
+    normals: normals::GpuNormals,
 }
 
 // A renderer can move to a worker thread (a viewer renders off its UI thread).
@@ -195,6 +221,7 @@ impl GpuRenderer {
             [&uniforms, &lut_buffer, &gv.brick_ranges, &occupancy_buffer, &illum_buffer],
             &gv.view,
         )?;
+        let normals = normals::GpuNormals::dummy(&gpu, &rc)?;
         Ok(GpuRenderer {
             gpu,
             gv,
@@ -215,6 +242,7 @@ impl GpuRenderer {
             output: None,
             band_rows_limit: None,
             last_gpu_ms: None,
+            normals,
         })
     }
 
@@ -346,6 +374,11 @@ impl GpuRenderer {
             Mode::Mip => {}
         }
         let u = self.frame_uniforms(camera, p, raw_iso, [ic[0], ic[1], ic[2], 1.0], lut_raw_min, lut_scale);
+        // (The precomputed normals, uploaded once, and this frame's table of their terms.)
+        let gradient = gradient_code(p);
+        if gradient == raycast::GRADIENT_PRECOMPUTED {
+            self.prepare_normals(&u)?;
+        }
         // Step 2: cast the rays, band by band of rows that fit the device's buffers.
         let (w, h) = (p.width, p.height);
         let rows =
@@ -362,7 +395,7 @@ impl GpuRenderer {
                 slot.insert(Output::new(&self.gpu, &self.rc, w, rows)?)
             }
         };
-        let pipeline = self.rc.pipeline(&self.gpu, mode, shading)?;
+        let pipeline = self.rc.pipeline(&self.gpu, mode, shading, gradient)?;
         let mut pixels = vec![[0f32; 4]; w * h];
         let mut depth = vec![f32::INFINITY; w * h];
         progress.start("render", h.div_ceil(rows) as u64);
@@ -377,8 +410,9 @@ impl GpuRenderer {
                 self.gpu.queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&band));
             })?;
             let range = row0 * w..(row0 + n) * w;
-            let t =
-                out.run(&self.gpu, pipeline, &self.scene, n, &mut pixels[range.clone()], &mut depth[range])?;
+            let normals = &self.normals.bind_group;
+            let (px, dp) = (&mut pixels[range.clone()], &mut depth[range]);
+            let t = out.run(&self.gpu, pipeline, &self.scene, normals, n, px, dp)?;
             gpu_ms = gpu_ms.zip(t).map(|(a, b)| a + b);
             progress.advance(1);
         }
@@ -555,6 +589,18 @@ fn shading_code(s: Shading) -> Result<u32, GpuError> {
         Shading::Dao => raycast::SHADING_DAO,
         Shading::Glp => raycast::SHADING_GLP,
     })
+}
+
+/// The shader's gradient for a frame: the precomputed normals' shade table where the CPU uses
+/// it (a shaded DVR or iso frame with [`Gradient::Precomputed`] and a model that needs the
+/// gradient), else central differences (which unshaded pipelines never take).
+fn gradient_code(p: &RenderParams) -> u32 {
+    match p.gradient {
+        Gradient::Precomputed if p.shading.needs_gradient() && p.mode != Mode::Mip => {
+            raycast::GRADIENT_PRECOMPUTED
+        }
+        _ => raycast::GRADIENT_CENTRAL,
+    }
 }
 
 /// The scene bind group (group 0 of frame.wgsl): uniforms, volume, τ table, brick ranges,

@@ -2,17 +2,21 @@
 // same `// Step N:` comments, so that the CPU code reads as the specification of this one. One
 // invocation per pixel; everything happens in voxel-index space, positions and the step
 // exactly as on the CPU. Its module is joined from frame.wgsl (inputs), sample.wgsl (port of
-// sample.rs), shading.wgsl (port of shading.rs) and this file.
+// sample.rs), shading.wgsl (port of shading.rs), normals.wgsl (port of normals.rs) and this
+// file.
 //
-// The constants WORKGROUP_SIZE, BRICK, FINE, LUT_SIZE, BISECTION_STEPS, MODE_* and SHADING_*
-// come from a prelude that raycast.rs generates from the Rust constants: they are not
-// written here.
+// The constants WORKGROUP_SIZE, BRICK, FINE, LUT_SIZE, BISECTION_STEPS, MODE_*, SHADING_* and
+// GRADIENT_* come from a prelude that raycast.rs generates from the Rust constants: they are
+// not written here.
 
-// The mode and the shading model are fixed per pipeline (override constants, set by raycast.rs),
-// so that each pipeline holds only its own loop: the dead shading code alone made lavapipe run
-// unshaded DVR 3× slower.
+// The mode, the shading model and the gradient are fixed per pipeline (override constants, set
+// by raycast.rs), so that each pipeline holds only its own loop: the dead shading code alone
+// made lavapipe run unshaded DVR 3× slower.
 override MODE: u32 = MODE_DVR;
 override SHADING: u32 = SHADING_NONE;
+// GRADIENT_PRECOMPUTED: the lighting terms from the precomputed normals' shade table, as the
+// CPU's FrameCtx::normals; GRADIENT_CENTRAL: central differences at every shaded sample.
+override GRADIENT: u32 = GRADIENT_CENTRAL;
 
 // The ray in index space: p(t) = o + t·d for world parameter t.
 struct IndexRay {
@@ -188,15 +192,25 @@ fn brick_walk_next(s: ptr<function, BrickWalk>, t1: f32) -> Segment {
     return Segment(0u, 0.0, 0.0, false);
 }
 
-// Shades a premultiplied sample at index-space position p with the pipeline's model
-// (gradients by central differences: the GPU has no normal volume).
+// Shades a premultiplied sample at index-space position p with the pipeline's model.
 fn shade_at(p: vec3<f32>, c: vec4<f32>, ray: IndexRay) -> vec4<f32> {
+    return shade_in_cell(p, cell_coords(p), c, ray);
+}
+
+// shade_at with p's cell already found, as the DVR march has it: the precomputed normals'
+// terms are interpolated in that cell (the CPU's NormalVolume::terms_in_cell), central
+// differences are taken at p.
+fn shade_in_cell(p: vec3<f32>, cell: Cell, c: vec4<f32>, ray: IndexRay) -> vec4<f32> {
     if SHADING == SHADING_NONE {
         return c;
     }
     var t = vec2<f32>(0.0);
     if SHADING == SHADING_PHONG || SHADING == SHADING_LAO_DIFFUSE || SHADING == SHADING_LAO_PHONG {
-        t = terms(world_gradient(p), frame.to_light.xyz, ray.to_eye);
+        if GRADIENT == GRADIENT_PRECOMPUTED {
+            t = terms_in_cell(cell);
+        } else {
+            t = terms(world_gradient(p), frame.to_light.xyz, ray.to_eye);
+        }
     }
     var i = vec4<f32>(1.0);
     if SHADING != SHADING_PHONG {
@@ -262,9 +276,9 @@ fn march_dvr(ray: IndexRay, t0: f32, t1: f32, w0: f32, w1: f32) -> RayResult {
                 r.depth = t0 + f32(k) * dt;
                 r.has_depth = true;
             }
-            // Step 4: shade from the gradient (and, on the CPU, the illumination volume).
+            // Step 4: shade from the gradient and the illumination volume.
             if SHADING != SHADING_NONE {
-                c = shade_at(here, c, ray);
+                c = shade_in_cell(here, cell, c, ray);
             }
             // Step 5: composite front to back; stop once nearly opaque.
             r.rgba += c * (1.0 - r.rgba.w);

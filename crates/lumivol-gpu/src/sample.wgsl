@@ -75,8 +75,8 @@ fn gradient(p: vec3<f32>) -> vec3<f32> {
     return g;
 }
 
-// The world gradient at p. Central differences for both RenderParams::gradient settings: the
-// GPU reconstructs the gradient on the fly instead of reading a precomputed normal volume.
+// The world gradient at p, by central differences (Gradient::Central; Gradient::Precomputed
+// reads the shade table of normals.wgsl instead).
 fn world_gradient(p: vec3<f32>) -> vec3<f32> {
     let m = mat3x3<f32>(frame.grad_to_world_x.xyz, frame.grad_to_world_y.xyz, frame.grad_to_world_z.xyz);
     return m * gradient(p);
