@@ -1,12 +1,14 @@
 //! The GPU ray caster against the CPU reference on the same scenes: built-in phantoms and a real
 //! CT, every mode (DVR, iso, MIP) and shading (none, Blinn-Phong with central-difference
-//! gradients on both sides), 128×128.
+//! gradients on both sides), 128×128, with bounds on the largest difference; and, at the end,
+//! every built-in volume and three real CTs in every mode, unshaded and Blinn-Phong from both
+//! gradients (central differences and the precomputed normals), 96×96, held to a PSNR.
 
 mod common;
 
 use common::{diff, gpu_renderer, Diff};
 use lumivol_core::camera::{Camera, Orbit};
-use lumivol_core::phantom;
+use lumivol_core::phantom::{self, Builtin};
 use lumivol_core::presets;
 use lumivol_core::progress::NoProgress;
 use lumivol_core::render::{Gradient, Mode, RenderParams, Renderer, Shading};
@@ -193,4 +195,104 @@ fn ct_pitch_matches_cpu() {
     // plateau, whose gradient is exactly zero on one backend and a rounding residue on the
     // other, and `blinn_phong` shades the two differently (see the ao-scene test above).
     check("CT_pitch", &r, &Bounds { unshaded_max: 5e-3, shaded_max: 1.0, outliers: 4 });
+}
+
+/// Renders `vol` on both backends at `SAME_SIZE`² with its `auto` τ (the iso-value where τ's
+/// opacity starts, as the CLI picks it) from the CLI's default view, in every mode, unshaded
+/// and with Blinn-Phong from both gradients, and returns the agreement of each.
+fn same_gradients(name: &str, vol: Volume) -> Vec<(Mode, Shading, Gradient, Diff)> {
+    let t = presets::preset("auto", &vol.histogram(256)).unwrap();
+    let iso = t.opacity.iter().find(|p| p[1] > 0.0).map_or(0.0, |p| p[0]);
+    let cam = camera(&vol, 30.0, 20.0, false);
+    let vol = Arc::new(vol);
+    let Some(mut gpu) = gpu_renderer(&vol, name) else { return vec![] };
+    let mut cpu = CpuRenderer::new(vol.clone()).unwrap();
+    cpu.set_transfer_function(&t).unwrap();
+    gpu.set_transfer_function(&t).unwrap();
+    let mut out = Vec::new();
+    for mode in [Mode::Dvr, Mode::Iso, Mode::Mip] {
+        for (shading, gradient) in [Shading::None, Shading::Phong]
+            .into_iter()
+            .flat_map(|s| [(s, Gradient::Central), (s, Gradient::Precomputed)])
+        {
+            let p = RenderParams {
+                width: SAME_SIZE,
+                height: SAME_SIZE,
+                mode,
+                iso,
+                shading,
+                gradient,
+                ..RenderParams::default()
+            };
+            let d = diff(
+                &cpu.render(&cam, &p, &NoProgress).unwrap(),
+                &gpu.render(&cam, &p, &NoProgress).unwrap(),
+            );
+            println!(
+                "{name:>16} {mode:?}/{shading:?}/{gradient:?}: PSNR {:.1} dB, max diff {:.2e}, {} px > 1/255",
+                d.psnr, d.max, d.over_8bit
+            );
+            out.push((mode, shading, gradient, d));
+        }
+    }
+    out
+}
+
+/// Image edge of the same-gradients tests.
+const SAME_SIZE: usize = 96;
+
+/// The PSNR every case of the same-gradients tests reaches. Measured on lavapipe (minimum over
+/// the six volumes, 96²): DVR unshaded 94.9 dB (bonsai), Phong central 60.6 dB (ao-scene, 120
+/// pixels off by more than 1/255, at most 0.012: central differences on its walls, which the
+/// precomputed normals light alike to 117.4 dB), Phong precomputed 102.7 dB (bonsai); iso
+/// unshaded identical, Phong central 111.5 dB (CT_pitch), Phong precomputed 118.0 dB (bonsai);
+/// MIP 70.8 dB (engine: one pixel off by 0.035, the same for every shading, as MIP takes no
+/// gradient). Before the GPU read the normal codes, Phong from precomputed normals differed
+/// by 39.6 dB on the default built-in scene (384²); now 84.3 dB.
+const SAME_PSNR: f64 = 45.0;
+
+fn check_same(name: &str, results: &[(Mode, Shading, Gradient, Diff)]) {
+    for (mode, shading, gradient, d) in results {
+        assert!(
+            d.psnr >= SAME_PSNR,
+            "{name} {mode:?}/{shading:?}/{gradient:?}: {d:?}: PSNR below {SAME_PSNR} dB"
+        );
+    }
+}
+
+/// At most this many voxels along an axis (the CTs are resampled down to it).
+const SAME_MAX_EDGE: usize = 96;
+
+/// `vol` resampled so that no axis exceeds `SAME_MAX_EDGE` voxels (its aspect kept).
+fn small(vol: Volume) -> Volume {
+    let d = vol.dims();
+    let longest = *d.iter().max().unwrap();
+    if longest <= SAME_MAX_EDGE {
+        return vol;
+    }
+    let dims = d.map(|n| (n * SAME_MAX_EDGE).div_ceil(longest).max(2));
+    lumivol_core::resample::resampled(&vol, dims).unwrap()
+}
+
+#[test]
+fn builtin_volumes_shade_the_same_on_both_backends() {
+    for name in Builtin::NAMES {
+        let vol = Builtin::parse(name).unwrap().generate(64).unwrap();
+        let r = same_gradients(name, vol);
+        check_same(name, &r);
+    }
+}
+
+#[test]
+fn real_cts_shade_the_same_on_both_backends() {
+    for file in ["bonsai", "CT_pitch", "engine"] {
+        let test = format!("real_cts_shade_the_same_on_both_backends ({file})");
+        // Skipped loudly without the shared data, failing under CI (`shared_file`).
+        let Some(path) = lumivol_io::testdata::shared_file(&format!("ct/{file}.nii.gz"), &test) else {
+            continue;
+        };
+        let vol = small(lumivol_io::load(&path, &Default::default()).unwrap());
+        let r = same_gradients(file, vol);
+        check_same(file, &r);
+    }
 }
