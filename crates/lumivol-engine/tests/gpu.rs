@@ -98,10 +98,10 @@ fn gpu_sessions_invalidate_as_cpu_ones_do() {
     assert_eq!((b.lao, b.glp_light, b.illum_uploads), (1, 2, 2));
 }
 
-/// The GPU session's LAO × diffuse picture against the CPU session's: the same LAO volume
-/// (computed on the CPU for both), drawn by the two ray casters (their agreement is
-/// lumivol-gpu's cpu_vs_gpu tests' business; here the bound only catches the engine handing
-/// the GPU the wrong τ or volume: measured 40.4 dB on this scene, gradient shading differing).
+/// The GPU session's pictures against the CPU session's: the same LAO volume (computed on the
+/// CPU for both), drawn by the two ray casters from the same gradients. Measured 112.7 dB
+/// (none), 112.9 (LAO), 118.3 (LAO × diffuse) on lavapipe; held to 90 dB, far above what the
+/// engine handing the GPU a wrong τ or volume would give.
 #[test]
 fn gpu_and_cpu_sessions_draw_the_same_scene() {
     let vol = volume();
@@ -119,7 +119,7 @@ fn gpu_and_cpu_sessions_draw_the_same_scene() {
         };
         let psnr = lumivol_core::metrics::compare(&rgb(&b), &rgb(&a)).unwrap().psnr;
         println!("{shading:?}: GPU vs CPU session {psnr:.1} dB");
-        assert!(psnr >= 35.0, "{shading:?}: {psnr:.1} dB");
+        assert!(psnr >= 90.0, "{shading:?}: {psnr:.1} dB");
     }
 }
 
