@@ -6,14 +6,13 @@
 
 use crate::backend::{BackendRequest, Device};
 use crate::cache::{Counters, IllumCache};
-use crate::context::{hash_of, TfKey, VolumeContext};
+use crate::context::VolumeContext;
 use crate::frames::Frames;
 use crate::pass::{Illum, PassKey, PassKind};
 use crate::passes::dao::{DaoCache, DaoModulation, Precomputed};
 use crate::passes::{self, PassBackends};
 use crate::view::View;
 use crate::{EngineError, Result};
-use lumivol_core::illum::dao::DaoParams;
 use lumivol_core::progress::Progress;
 use lumivol_core::render::Image;
 use lumivol_core::Volume;
@@ -169,21 +168,9 @@ impl Session {
         }
     }
 
-    /// The key of pass `kind` for `view`.
+    /// The key of pass `kind` for `view` ([`View::key`]).
     pub fn key(&self, kind: PassKind, view: &View) -> Result<PassKey> {
-        let ctx = self.context()?;
-        let p = &view.illum;
-        let (params, light) = match kind {
-            PassKind::Lao => (hash_of(&p.lao), 0),
-            PassKind::GlpLight => {
-                let without = lumivol_core::illum::glp::GlpParams { lights: vec![], ..p.glp.clone() };
-                (hash_of(&without), hash_of(&p.glp.lights))
-            }
-            PassKind::DaoPrecompute => (hash_of(&DaoParams { bleeding: 0.0, ..p.dao }), 0),
-            PassKind::Dao => (hash_of(&p.dao), 0),
-            PassKind::Vicinity => (hash_of(&p.vicinity), 0),
-        };
-        Ok(PassKey::new(kind, ctx, TfKey::of(&view.tf), light, params))
+        Ok(view.key(kind, self.context()?))
     }
 
     /// The result of pass `kind` for `view` with its key: kept, or computed now (on the backend

@@ -1,7 +1,8 @@
 //! What a frame is made of besides the volume: τ, the camera, the render parameters (whose
 //! shading names the technique) and every technique's parameters; checked once, here.
 
-use crate::pass::PassKind;
+use crate::context::{hash_of, TfKey, VolumeContext};
+use crate::pass::{PassKey, PassKind};
 use crate::passes::IllumParams;
 use crate::{EngineError, Result};
 use lumivol_core::camera::Camera;
@@ -56,6 +57,27 @@ impl View {
             Shading::Dao => vec![PassKind::DaoPrecompute, PassKind::Dao],
             Shading::Vicinity | Shading::VicinityDiffuse => vec![PassKind::Vicinity],
         }
+    }
+
+    /// The key of pass `kind` for this view over `ctx`: τ's version, the lights' hash (GLP's lights are
+    /// its light part, the rest of its parameters its own) and the hash of the parameters the
+    /// pass reads (DAO's preprocessing without β, which only its modulation applies). Every
+    /// front end forms its keys here, so the viewer's threads and a [`crate::Session`] agree.
+    pub fn key(&self, kind: PassKind, ctx: &VolumeContext) -> PassKey {
+        let p = &self.illum;
+        let (params, light) = match kind {
+            PassKind::Lao => (hash_of(&p.lao), 0),
+            PassKind::GlpLight => {
+                let without = lumivol_core::illum::glp::GlpParams { lights: vec![], ..p.glp.clone() };
+                (hash_of(&without), hash_of(&p.glp.lights))
+            }
+            PassKind::DaoPrecompute => {
+                (hash_of(&lumivol_core::illum::dao::DaoParams { bleeding: 0.0, ..p.dao }), 0)
+            }
+            PassKind::Dao => (hash_of(&p.dao), 0),
+            PassKind::Vicinity => (hash_of(&p.vicinity), 0),
+        };
+        PassKey::new(kind, ctx, TfKey::of(&self.tf), light, params)
     }
 
     /// Checks everything once: the render parameters, τ, and the parameters of each pass the
