@@ -507,6 +507,13 @@ pub struct ViewArgs {
     /// adapter, a software one too).
     #[arg(long, value_parser = names!(BackendRequest), default_value = "auto")]
     pub backend: BackendRequest,
+    /// Where the LAO refinement runs: auto (a hardware GPU when wgpu finds one, else the CPU's
+    /// line sweep, which beats a software GPU by far), cpu or gpu (any adapter).
+    #[arg(long, value_parser = names!(BackendRequest), default_value = "auto")]
+    pub lao_backend: BackendRequest,
+    /// Where the GLP light pass runs: auto, cpu or gpu, as --lao-backend.
+    #[arg(long, value_parser = names!(BackendRequest), default_value = "auto")]
+    pub glp_backend: BackendRequest,
     /// Diagnostics: orbit 2° on each of N UI passes, then, once settled, report the frame times
     /// and close the window.
     #[arg(long, value_name = "N", hide = true)]

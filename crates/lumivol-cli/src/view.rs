@@ -7,21 +7,16 @@ use anyhow::Result;
 /// Runs the viewer until its window is closed.
 #[cfg(feature = "viewer")]
 pub fn run(a: &ViewArgs) -> Result<()> {
-    use lumivol_viewer::frame::BackendChoice;
     use lumivol_viewer::load::Source;
     let source = match (&a.scene, &a.input) {
         (Some(s), _) => Source::Scene(s.clone()),
         (None, Some(p)) => Source::File(p.clone()),
         (None, None) => Source::Builtin { name: a.builtin.clone(), size: a.builtin_size },
     };
-    let backend = match a.backend {
-        lumivol_engine::BackendRequest::Auto => BackendChoice::Auto,
-        lumivol_engine::BackendRequest::Cpu => BackendChoice::Cpu,
-        lumivol_engine::BackendRequest::Gpu => BackendChoice::Gpu,
-    };
     let options = lumivol_viewer::ViewerOptions {
         source: Some(source),
-        backend,
+        backend: a.backend,
+        passes: lumivol_engine::PassBackends { lao: a.lao_backend, glp: a.glp_backend },
         exit_after_frames: a.frames,
         screenshot: a.screenshot.clone(),
         ..Default::default()

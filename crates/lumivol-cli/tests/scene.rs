@@ -5,11 +5,14 @@
 use lumivol_core::illum::dao::DaoParams;
 use lumivol_core::illum::glp::{GlpParams, GlpScattering};
 use lumivol_core::illum::lao::LaoParams;
+use lumivol_core::illum::vicinity::VicinityParams;
 use lumivol_core::illum::Resolution;
 use lumivol_core::metrics::{compare, Rgb};
-use lumivol_core::render::Light;
+use lumivol_core::progress::NoProgress;
+use lumivol_core::render::{Light, Mode};
 use lumivol_core::scene::Technique;
-use lumivol_viewer::frame::{BackendChoice, FrameRenderer};
+use lumivol_engine::{BackendRequest, PassBackends};
+use lumivol_viewer::frame::open_frames;
 use lumivol_viewer::illum::{DaoCache, Illumination};
 use lumivol_viewer::load::{load_now, Source};
 use lumivol_viewer::ViewerState;
@@ -24,21 +27,23 @@ fn read_png(path: &Path) -> Rgb {
 }
 
 /// The viewer's picture of `state` (its illumination computed to the end in the viewer's
-/// background threads: LAO refined, GLP light, DAO through the cache folder `dao_cache`), on
-/// the CPU.
+/// background threads: LAO refined, GLP light, DAO through the cache folder `dao_cache`,
+/// vicinity), on the CPU, with the viewer's renderer.
 fn viewer_frame(state: &ViewerState, dao_cache: &Path) -> Rgb {
-    let vol = state.volume().unwrap().clone();
-    let mut f = FrameRenderer::new(vol.clone(), BackendChoice::Cpu).unwrap();
-    f.set_transfer_function(state.tf().clone());
-    if state.technique().shading().needs_illumination() {
-        let mut il = Illumination::new(Duration::from_millis(50), DaoCache::Dir(dao_cache.into()), || {});
+    let ctx = state.context().unwrap();
+    let mut f = open_frames(ctx, BackendRequest::Cpu).unwrap();
+    f.set_transfer_function(state.tf());
+    if !state.passes().is_empty() {
+        let cpu = PassBackends { lao: BackendRequest::Cpu, glp: BackendRequest::Cpu };
+        let mut il =
+            Illumination::new(Duration::from_millis(50), DaoCache::Dir(dao_cache.into()), cpu, || {});
         let v = il.wait_complete(state, Duration::from_secs(300)).expect("illumination did not complete");
         if let Some(key) = state.lao_key() {
             assert_eq!(il.refiner().progress(), (key.params.directions, key.params.directions));
         }
         f.set_illumination(Some(v));
     }
-    let (img, _) = f.render(&state.frame_camera().unwrap(), &state.render_params()).unwrap();
+    let img = f.render(&state.frame_camera().unwrap(), &state.render_params(), &NoProgress).unwrap();
     // Through 8 bits, as the PNG is.
     let rgba = img.to_rgba8();
     Rgb {
@@ -111,6 +116,24 @@ fn a_saved_scene_renders_the_viewers_picture_again() {
     let mut dao = edited_state(Technique::Dao);
     dao.set_dao_params(DaoParams { radius: 4.0, code_words: 64, bleeding: 0.5, ..DaoParams::default() })
         .unwrap();
+    let mut lao_phong = edited_state(Technique::LaoPhong);
+    lao_phong
+        .set_lao_params(LaoParams { directions: 6, radius: 4.0, samples: 4, ..LaoParams::default() })
+        .unwrap();
+    lao_phong.set_light(ViewerState::light_from_angles(-40.0, 30.0).unwrap()).unwrap();
+    let mut glp_alone = edited_state(Technique::GlobalAmbient);
+    glp_alone.set_glp_ambient(false);
+    glp_alone.set_light(ViewerState::light_from_angles(120.0, 20.0).unwrap()).unwrap();
+    glp_alone
+        .set_glp_params(GlpParams { segment_length: 8.0, samples: 8, ..glp_alone.glp_params().clone() })
+        .unwrap();
+    let mut vicinity = edited_state(Technique::VicinityDiffuse);
+    assert_eq!(vicinity.render_params().mode, Mode::Iso);
+    vicinity.set_vicinity_params(VicinityParams { directions: 16, radius: 6.0 }).unwrap();
+    let r = vicinity.volume().unwrap().value_range();
+    vicinity.set_iso(r.min + 0.15 * (r.max - r.min)).unwrap();
+    let mut mip = edited_state(Technique::LaoDiffuse);
+    mip.set_mode(Mode::Mip);
     let cache = dir.path().join("lumivol");
     std::fs::create_dir_all(&cache).unwrap();
     for (what, s) in [
@@ -118,6 +141,10 @@ fn a_saved_scene_renders_the_viewers_picture_again() {
         ("phong, orthographic, directional light", phong),
         ("global + ambient with scattering", glp),
         ("dao", dao),
+        ("lao-phong, directional light", lao_phong),
+        ("global + ambient without the ambient term", glp_alone),
+        ("vicinity × diffuse, iso mode", vicinity),
+        ("mip (no illumination)", mip),
     ] {
         let want = viewer_frame(&s, &cache);
         let got = render_scene(&s, dir.path());
@@ -131,7 +158,10 @@ fn a_saved_scene_renders_the_viewers_picture_again() {
         // apart.
         assert!(c.max_abs <= 1.0 / 255.0 + 1e-6, "{what}: {c:?}");
         // And the picture is not empty.
-        assert!(want.pixels.iter().filter(|p| p[0] > 0.1).count() > want.pixels.len() / 10, "{what}: empty");
+        let lit = want.pixels.iter().filter(|p| p[0] > 0.1).count() as f64 / want.pixels.len() as f64;
+        let brightest = want.pixels.iter().map(|p| p[0]).fold(0f32, f32::max);
+        eprintln!("{what}: {:.0} % lit, brightest red {brightest:.3}", lit * 100.0);
+        assert!(lit > 0.1, "{what}: empty");
     }
     // The CLI found the viewer's DAO cache file and wrote no other.
     assert_eq!(std::fs::read_dir(&cache).unwrap().count(), 1, "one DAO cache file, shared");

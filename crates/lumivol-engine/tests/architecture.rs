@@ -126,7 +126,7 @@ fn no_crate_imports_its_own_modules_in_a_circle() {
 /// neither backend among their dependencies.
 #[test]
 fn front_ends_reach_the_backends_through_the_engine_only() {
-    for front in ["lumivol-cli"] {
+    for front in ["lumivol-cli", "lumivol-viewer"] {
         let dir = crates_dir().join(front);
         let mut files = Vec::new();
         rust_files(&dir.join("src"), &mut files);

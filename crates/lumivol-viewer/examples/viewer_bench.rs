@@ -6,19 +6,22 @@
 //! ```sh
 //! cargo run --release -p lumivol-viewer --example viewer_bench -- [INPUT] [--builtin ao-scene]
 //!     [--builtin-size 128] [--size 800x600] [--frames 40] [--backend auto|cpu|gpu]
-//!     [--technique phong|lao|lao-diffuse|global-ambient|dao|none] [--lao-directions 16]
+//!     [--pass-backend auto|cpu|gpu]
+//!     [--technique phong|lao|lao-diffuse|lao-phong|global-ambient|dao|none] [--lao-directions 16]
 //! ```
 //!
-//! Per frame: `FrameRenderer::render` (the viewer's renderer choice: the GPU on any wgpu
-//! adapter, lavapipe too, for Phong; the CPU for LAO, which the GPU backend cannot sample yet),
-//! then the egui texture upload the viewer does (`Image` → 8-bit `ColorImage` →
-//! `egui_wgpu::Renderer::update_texture` on a headless wgpu device, waited for). Prints one
-//! JSON line.
+//! Per frame: the viewer's renderer (the engine's `Frames`, where the backend policy puts
+//! `--backend`: `auto` takes a hardware GPU, else the CPU), then the egui texture upload the
+//! viewer does (`Image` → 8-bit `ColorImage` → `egui_wgpu::Renderer::update_texture` on a
+//! headless wgpu device, waited for). The LAO and GLP passes run where the policy puts
+//! `--pass-backend`. Prints one JSON line.
 
 use eframe::egui_wgpu::{self, wgpu};
 use lumivol_core::illum::lao::LaoParams;
+use lumivol_core::progress::NoProgress;
 use lumivol_core::scene::Technique;
-use lumivol_viewer::frame::{BackendChoice, FrameRenderer};
+use lumivol_engine::{BackendRequest, PassBackends};
+use lumivol_viewer::frame::open_frames;
 use lumivol_viewer::illum::{DaoCache, Illumination};
 use lumivol_viewer::load::{load_now, Source};
 use lumivol_viewer::ViewerState;
@@ -45,15 +48,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .ok_or("--size WxH")?;
     let (w, h): (usize, usize) = (w.parse()?, h.parse()?);
     let frames: usize = arg(&args, "--frames").map_or(Ok(40), |s| s.parse())?;
-    let backend = match arg(&args, "--backend").as_deref() {
-        Some("cpu") => BackendChoice::Cpu,
-        Some("gpu") => BackendChoice::Gpu,
-        _ => BackendChoice::Auto,
-    };
+    let backend: BackendRequest = arg(&args, "--backend").unwrap_or("auto".into()).parse()?;
+    let pass: BackendRequest = arg(&args, "--pass-backend").unwrap_or("auto".into()).parse()?;
     let technique = match arg(&args, "--technique").as_deref() {
         Some("none") => Technique::None,
         Some("lao") => Technique::Lao,
         Some("lao-diffuse") => Technique::LaoDiffuse,
+        Some("lao-phong") => Technique::LaoPhong,
         Some("global-ambient") | Some("glp") => Technique::GlobalAmbient,
         Some("dao") => Technique::Dao,
         _ => Technique::Phong,
@@ -66,13 +67,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let load_ms = t.elapsed().as_secs_f64() * 1e3;
     let mut state = ViewerState::new();
     state.set_volume(l.volume.clone(), l.input, l.tf)?;
+    let ctx = state.context().ok_or("no volume")?.clone();
     state.set_size(w, h)?;
     state.set_technique(technique);
     state.set_lao_params(LaoParams { directions: k, ..LaoParams::default() })?;
     state.set_light(ViewerState::light_from_angles(30.0, 30.0)?)?;
     let t = Instant::now();
-    let mut fr = FrameRenderer::new(l.volume.clone(), backend)?;
-    fr.set_transfer_function(state.tf().clone());
+    let mut fr = open_frames(&ctx, backend)?;
+    fr.set_transfer_function(state.tf());
     let open_ms = t.elapsed().as_secs_f64() * 1e3;
 
     // Step 2: the egui side: a headless wgpu device and egui's renderer.
@@ -87,7 +89,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let tex = egui::TextureId::Managed(1);
 
     // Step 3: the illumination in the background (a τ change just happened).
-    let mut il = Illumination::new(Duration::from_millis(100), DaoCache::Default, || {});
+    let passes = PassBackends { lao: pass, glp: pass };
+    let mut il = Illumination::new(Duration::from_millis(100), DaoCache::Default, passes, || {});
     let t_refine = Instant::now();
     il.sync(&state)?;
     // The viewer's first frame waits for a usable volume (the LAO estimate comes at once; GLP
@@ -123,8 +126,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         state.orbit(2.0, 0.0);
         let cam = state.frame_camera().ok_or("no camera")?;
-        let (img, n) = fr.render(&cam, &state.render_params())?;
-        name = n;
+        let img = fr.render(&cam, &state.render_params(), &NoProgress)?;
+        name = fr.name();
         let t1 = Instant::now();
         let color = egui::ColorImage::from_rgba_unmultiplied([img.width, img.height], &img.to_rgba8());
         let delta = egui::epaint::ImageDelta::full(color, egui::TextureOptions::LINEAR);
@@ -165,6 +168,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "size": [w, h],
         "technique": technique.label(),
         "renderer": name,
+        "lao_device": format!("{:?}", il.refiner().device()),
         "egui_adapter": adapter.get_info().name,
         "load_ms": load_ms,
         "open_ms": open_ms,

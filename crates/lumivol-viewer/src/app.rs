@@ -8,13 +8,14 @@
 //! computed by [`crate::illum::Illumination`].
 
 use crate::browser::{self, FileBrowser, Outcome};
-use crate::frame::{BackendChoice, Frame, RenderWorker, WorkerReport};
+use crate::frame::{Frame, RenderWorker, WorkerReport};
 use crate::illum::{DaoCache, Illumination};
 use crate::load::{Loader, Source};
 use crate::state::{LaoKey, ViewerState};
 use crate::tf_widget::{self, EditorState};
 use crate::ViewerError;
 use lumivol_core::phantom::Builtin;
+use lumivol_engine::{BackendRequest, PassBackends};
 use std::path::{Path, PathBuf};
 
 mod diag;
@@ -25,8 +26,12 @@ use std::time::{Duration, Instant};
 pub struct ViewerOptions {
     /// What to open first (`None`: the built-in Shepp–Logan head).
     pub source: Option<Source>,
-    /// Which renderer.
-    pub backend: BackendChoice,
+    /// Where frames are rendered (the engine's policy: `auto` takes a hardware GPU, else the
+    /// CPU).
+    pub backend: BackendRequest,
+    /// Where the LAO and GLP passes run (the same policy; `auto` keeps them on the CPU on a
+    /// software adapter, where the CPU's sweep is much faster).
+    pub passes: PassBackends,
     /// Time budget of one LAO refinement step.
     pub refine_budget: Duration,
     /// Render time a frame should keep to while the view is being moved: frames predicted to
@@ -47,7 +52,8 @@ impl Default for ViewerOptions {
     fn default() -> Self {
         ViewerOptions {
             source: None,
-            backend: BackendChoice::Auto,
+            backend: BackendRequest::Auto,
+            passes: PassBackends::default(),
             refine_budget: Duration::from_millis(100),
             frame_budget: Duration::from_millis(60),
             dao_cache: DaoCache::Default,
@@ -73,7 +79,7 @@ pub struct ViewerApp {
     illum: Illumination,
     browser: Option<FileBrowser>,
     loader: Option<Loader>,
-    backend: BackendChoice,
+    backend: BackendRequest,
     texture: Option<egui::TextureHandle>,
     last_frame: Option<Frame>,
     last_shown: Option<Instant>,
@@ -115,9 +121,12 @@ impl ViewerApp {
         let mut app = ViewerApp {
             state: ViewerState::new(),
             worker: RenderWorker::new(move || c1.request_repaint()),
-            illum: Illumination::new(options.refine_budget, options.dao_cache.clone(), move || {
-                c2.request_repaint()
-            }),
+            illum: Illumination::new(
+                options.refine_budget,
+                options.dao_cache.clone(),
+                options.passes,
+                move || c2.request_repaint(),
+            ),
             browser: None,
             loader: None,
             backend: options.backend,
@@ -246,7 +255,7 @@ impl ViewerApp {
             match result {
                 Ok(l) => {
                     let tf = l.tf.clone();
-                    match self.state.set_volume(l.volume.clone(), l.input, tf) {
+                    match self.state.set_volume(l.volume, l.input, tf) {
                         Ok(()) => {
                             if let Some(scene) = &l.scene {
                                 if let Err(e) = self.state.apply_scene(scene) {
@@ -257,7 +266,9 @@ impl ViewerApp {
                                 }
                             }
                             self.volume_ready = false;
-                            self.worker.set_volume(l.volume, self.backend);
+                            if let Some(ctx) = self.state.context() {
+                                self.worker.set_volume(ctx.clone(), self.backend);
+                            }
                             self.message = format!("opened {}", l_name(&self.state));
                         }
                         Err(e) => self.message = e.to_string(),
@@ -268,11 +279,11 @@ impl ViewerApp {
         }
         for r in self.worker.poll() {
             match r {
-                WorkerReport::Ready { gpu_error } => {
+                WorkerReport::Ready { reason } => {
                     self.volume_ready = true;
                     self.need_frame = true;
-                    if let Some(e) = gpu_error {
-                        self.message = format!("no GPU, rendering on the CPU: {e}");
+                    if let Some(r) = reason {
+                        self.message = r;
                     }
                 }
                 WorkerReport::Frame(f) => {
@@ -305,6 +316,9 @@ impl ViewerApp {
         if let Some(v) = self.illum.poll(&self.state) {
             self.worker.set_illumination(Some(v));
             self.need_frame = true;
+        }
+        if let Some(n) = self.illum.take_notes().pop() {
+            self.message = n;
         }
         if let Some(f) = self.illum.failure(&self.state) {
             self.message = f;

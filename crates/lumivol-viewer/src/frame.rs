@@ -1,63 +1,27 @@
-//! Rendering the viewer's frames through `lumivol_core::render::Renderer`.
+//! Rendering the viewer's frames on their own thread, through the engine's renderer.
 //!
-//! [`FrameRenderer`] holds the renderers of one volume: `lumivol_gpu::GpuRenderer` when wgpu
-//! finds a hardware adapter (or, with [`BackendChoice::Gpu`], any adapter, lavapipe too), else
-//! `lumivol_cpu::CpuRenderer`. On a software adapter the CPU path is the faster one (on the
-//! 2-core machine lavapipe took 4.2 s for an 800×600 Phong frame of a 128³ volume, the CPU
-//! 0.3 s), so `Auto` leaves lavapipe out, as `lumivol render --backend auto` does. A frame
-//! whose shading samples an illumination volume goes to the GPU only if it accepts one
-//! (`set_illumination`); otherwise the CPU renders it. Each renderer gets τ and the
-//! illumination lazily, when it next renders. [`RenderWorker`] runs a `FrameRenderer` on its
-//! own thread, so loading, uploading and rendering never block the window; requests are
-//! coalesced (only the newest frame is rendered).
+//! [`RenderWorker`] runs a `lumivol_engine::frames::Frames` (the ray caster the backend policy
+//! chose for the volume's [`VolumeContext`]: a hardware GPU under `auto`, else the CPU, whose
+//! ray caster shares the context's brick grid with the GLP pass) on a thread of its own, so
+//! loading, uploading and rendering never block the window. Requests are coalesced: only the
+//! newest frame asked for is rendered. τ and the illumination volume go to the renderer lazily,
+//! when it next renders. A frame whose illumination volume the GPU refuses (over its
+//! storage-binding limit, say) is drawn by the CPU, under `gpu` too (`Frames::set_fallback`):
+//! the viewer keeps showing pictures.
 //!
 //! The image is shown as an egui texture (copied to the CPU and uploaded again each frame):
 //! simple and robust; rendering straight into a texture the UI samples (zero copy) is future
 //! work.
 
 use lumivol_core::camera::Camera;
-use lumivol_core::illum::IllumVolume;
 use lumivol_core::progress::NoProgress;
-use lumivol_core::render::{Image, RenderParams, Renderer};
-use lumivol_core::{Result, TransferFunction, Volume};
-use lumivol_cpu::CpuRenderer;
-use lumivol_gpu::GpuRenderer;
+use lumivol_core::render::{Image, RenderParams};
+use lumivol_core::TransferFunction;
+use lumivol_engine::frames::Frames;
+use lumivol_engine::{BackendRequest, EngineError, Illum, VolumeContext};
 use std::sync::mpsc::{self, Receiver, Sender};
 use std::sync::Arc;
 use std::time::Instant;
-
-/// Which renderer the viewer uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum BackendChoice {
-    /// The GPU when wgpu finds a hardware adapter, else the CPU.
-    #[default]
-    Auto,
-    /// The CPU reference path only.
-    Cpu,
-    /// The GPU on any adapter wgpu finds, a software one too (an error without any); a frame
-    /// the GPU refuses (an illumination volume over its storage limit) goes to the CPU.
-    Gpu,
-}
-
-/// One renderer with what it was last given.
-struct Slot<R> {
-    r: R,
-    tf_gen: u64,
-    illum_gen: u64,
-}
-
-/// The renderers of one volume (see the module documentation).
-pub struct FrameRenderer {
-    volume: Arc<Volume>,
-    gpu: Option<Slot<Box<GpuRenderer>>>,
-    gpu_error: Option<String>,
-    gpu_takes_illum: bool,
-    cpu: Option<Slot<CpuRenderer>>,
-    tf: Option<TransferFunction>,
-    tf_gen: u64,
-    illum: Option<Arc<IllumVolume>>,
-    illum_gen: u64,
-}
 
 /// A rendered frame.
 #[derive(Debug, Clone)]
@@ -72,132 +36,28 @@ pub struct Frame {
     pub renderer: String,
 }
 
-impl FrameRenderer {
-    /// Prepares the renderers of `volume`: with `Auto` (a hardware adapter) or `Gpu` (any) a
-    /// GPU renderer is opened now, uploading the volume; `Gpu` fails without an adapter.
-    pub fn new(volume: Arc<Volume>, choice: BackendChoice) -> Result<FrameRenderer> {
-        let mut f = FrameRenderer {
-            volume,
-            gpu: None,
-            gpu_error: None,
-            gpu_takes_illum: true,
-            cpu: None,
-            tf: None,
-            tf_gen: 0,
-            illum: None,
-            illum_gen: 0,
-        };
-        if choice == BackendChoice::Auto {
-            // Ask which adapter wgpu would take before uploading anything to it.
-            match lumivol_gpu::probe() {
-                Ok((info, true)) => {
-                    f.gpu_error = Some(format!(
-                        "the only GPU adapter is a software one ({info}); --backend gpu takes it"
-                    ))
-                }
-                Ok(_) => {}
-                Err(e) => f.gpu_error = Some(e.to_string()),
-            }
-        }
-        if choice != BackendChoice::Cpu && f.gpu_error.is_none() {
-            match GpuRenderer::new(f.volume.clone()) {
-                Ok(g) => f.gpu = Some(Slot { r: Box::new(g), tf_gen: 0, illum_gen: 0 }),
-                Err(e) if choice == BackendChoice::Gpu => return Err(e.into()),
-                Err(e) => f.gpu_error = Some(e.to_string()),
-            }
-        }
-        Ok(f)
-    }
-
-    /// Why the GPU is not used, if it is not.
-    pub fn gpu_error(&self) -> Option<&str> {
-        self.gpu_error.as_deref()
-    }
-
-    /// Sets τ for the next frames.
-    pub fn set_transfer_function(&mut self, tf: TransferFunction) {
-        self.tf = Some(tf);
-        self.tf_gen += 1;
-    }
-
-    /// Sets (or clears) the illumination volume for the next frames.
-    pub fn set_illumination(&mut self, illum: Option<Arc<IllumVolume>>) {
-        self.illum = illum;
-        self.illum_gen += 1;
-        // A new volume (a smaller one after a resolution change) may fit where the last did
-        // not; the GPU checks the size before it uploads anything, so trying again is cheap.
-        self.gpu_takes_illum = true;
-    }
-
-    /// Renders a frame on the renderer that can draw it (see the module documentation).
-    pub fn render(&mut self, camera: &Camera, params: &RenderParams) -> Result<(Image, String)> {
-        let tf = self.tf.clone().ok_or_else(|| {
-            lumivol_core::CoreError::InvalidTransferFunction("no transfer function set yet".into())
-        })?;
-        let needs_illum = params.shading.needs_illumination();
-        // Step 1: the GPU, when it has one and it can take the frame.
-        if self.gpu.is_some() && (!needs_illum || self.gpu_takes_illum) {
-            let (tf_gen, illum_gen, illum) = (self.tf_gen, self.illum_gen, self.illum.clone());
-            let Some(g) = self.gpu.as_mut() else { unreachable_none()? };
-            if g.tf_gen != tf_gen {
-                g.r.set_transfer_function(&tf)?;
-                g.tf_gen = tf_gen;
-            }
-            let mut usable = true;
-            if needs_illum && g.illum_gen != illum_gen {
-                match g.r.set_illumination(illum) {
-                    Ok(()) => g.illum_gen = illum_gen,
-                    // The GPU refused the volume (e.g. over its storage-binding limit): the CPU
-                    // draws those frames.
-                    Err(_) => {
-                        self.gpu_takes_illum = false;
-                        usable = false;
-                    }
-                }
-            }
-            if usable {
-                let img = g.r.render(camera, params, &NoProgress)?;
-                return Ok((img, g.r.name()));
-            }
-        }
-        // Step 2: the CPU reference path.
-        if self.cpu.is_none() {
-            self.cpu = Some(Slot { r: CpuRenderer::new(self.volume.clone())?, tf_gen: 0, illum_gen: 0 });
-        }
-        let (tf_gen, illum_gen, illum) = (self.tf_gen, self.illum_gen, self.illum.clone());
-        let Some(c) = self.cpu.as_mut() else { unreachable_none()? };
-        if c.tf_gen != tf_gen {
-            c.r.set_transfer_function(&tf)?;
-            c.tf_gen = tf_gen;
-        }
-        if c.illum_gen != illum_gen {
-            c.r.set_illumination(illum)?;
-            c.illum_gen = illum_gen;
-        }
-        let img = c.r.render(camera, params, &NoProgress)?;
-        Ok((img, c.r.name()))
-    }
-}
-
-/// The error for an `Option` just checked to be `Some` (never returned in practice; no panic).
-fn unreachable_none<T>() -> Result<T> {
-    Err(lumivol_core::CoreError::InvalidParameter("renderer vanished".into()))
+/// The viewer's renderer of `ctx`'s volume: `Frames::open` under `request`, the CPU drawing
+/// the frames whose illumination the GPU refuses.
+pub fn open_frames(ctx: &Arc<VolumeContext>, request: BackendRequest) -> lumivol_engine::Result<Frames> {
+    let mut f = Frames::open(ctx, request)?;
+    f.set_fallback(true);
+    Ok(f)
 }
 
 enum Msg {
-    Volume(Arc<Volume>, BackendChoice),
+    Volume(Arc<VolumeContext>, BackendRequest),
     Tf(TransferFunction),
-    Illum(Option<Arc<IllumVolume>>),
+    Illum(Option<Illum>),
     Render(u64, Camera, RenderParams),
 }
 
 /// What the render thread says.
 #[derive(Debug, Clone)]
 pub enum WorkerReport {
-    /// The renderers of a new volume are ready (with why the GPU is not used, if not).
+    /// The renderer of a new volume is ready.
     Ready {
-        /// Why the GPU is not used.
-        gpu_error: Option<String>,
+        /// Why the backend policy chose the renderer it chose (`auto`), if it did.
+        reason: Option<String>,
     },
     /// A frame.
     Frame(Frame),
@@ -205,7 +65,7 @@ pub enum WorkerReport {
     Error(String),
 }
 
-/// A [`FrameRenderer`] on its own thread (see the module documentation).
+/// The engine's renderer on its own thread (see the module documentation).
 pub struct RenderWorker {
     tx: Option<Sender<Msg>>,
     rx: Receiver<WorkerReport>,
@@ -232,9 +92,9 @@ impl RenderWorker {
         }
     }
 
-    /// New renderers for `volume` (the volume is uploaded on the thread).
-    pub fn set_volume(&mut self, volume: Arc<Volume>, choice: BackendChoice) {
-        self.send(Msg::Volume(volume, choice));
+    /// A new renderer for the volume of `ctx` (opened, and the volume uploaded, on the thread).
+    pub fn set_volume(&mut self, ctx: Arc<VolumeContext>, request: BackendRequest) {
+        self.send(Msg::Volume(ctx, request));
     }
 
     /// τ for the next frames.
@@ -243,7 +103,7 @@ impl RenderWorker {
     }
 
     /// The illumination volume for the next frames.
-    pub fn set_illumination(&mut self, illum: Option<Arc<IllumVolume>>) {
+    pub fn set_illumination(&mut self, illum: Option<Illum>) {
         self.send(Msg::Illum(illum));
     }
 
@@ -279,7 +139,7 @@ impl RenderWorker {
     }
 
     /// Waits for the frame `id` (or an error), for tests and benchmarks.
-    pub fn wait_frame(&mut self, id: u64, timeout: std::time::Duration) -> Result<Frame> {
+    pub fn wait_frame(&mut self, id: u64, timeout: std::time::Duration) -> lumivol_engine::Result<Frame> {
         let t0 = Instant::now();
         while t0.elapsed() < timeout {
             match self.rx.recv_timeout(std::time::Duration::from_millis(20)) {
@@ -289,12 +149,12 @@ impl RenderWorker {
                 }
                 Ok(WorkerReport::Error(e)) => {
                     self.in_flight = None;
-                    return Err(lumivol_core::CoreError::InvalidParameter(e));
+                    return Err(EngineError::Usage(e));
                 }
                 _ => {}
             }
         }
-        Err(lumivol_core::CoreError::InvalidParameter(format!("frame {id} did not come within {timeout:?}")))
+        Err(EngineError::Usage(format!("frame {id} did not come within {timeout:?}")))
     }
 }
 
@@ -308,7 +168,7 @@ impl Drop for RenderWorker {
 }
 
 fn render_thread(rx: Receiver<Msg>, out: Sender<WorkerReport>, wake: impl Fn()) {
-    let mut fr: Option<FrameRenderer> = None;
+    let mut frames: Option<Frames> = None;
     let mut tf: Option<TransferFunction> = None;
     while let Ok(first) = rx.recv() {
         // Step 1: apply every message waiting; keep only the newest render request.
@@ -317,27 +177,30 @@ fn render_thread(rx: Receiver<Msg>, out: Sender<WorkerReport>, wake: impl Fn()) 
         msgs.extend(rx.try_iter());
         for m in msgs {
             match m {
-                Msg::Volume(v, choice) => match FrameRenderer::new(v, choice) {
-                    Ok(mut f) => {
-                        if let Some(t) = &tf {
-                            f.set_transfer_function(t.clone());
+                Msg::Volume(ctx, backend) => {
+                    // The old renderer (and its GPU memory) goes before the new one is opened.
+                    frames = None;
+                    match open_frames(&ctx, backend) {
+                        Ok(mut f) => {
+                            if let Some(t) = &tf {
+                                f.set_transfer_function(t);
+                            }
+                            let _ = out.send(WorkerReport::Ready { reason: f.reason().map(String::from) });
+                            frames = Some(f);
                         }
-                        let _ = out.send(WorkerReport::Ready { gpu_error: f.gpu_error().map(String::from) });
-                        fr = Some(f);
+                        Err(e) => {
+                            let _ = out.send(WorkerReport::Error(e.to_string()));
+                        }
                     }
-                    Err(e) => {
-                        let _ = out.send(WorkerReport::Error(e.to_string()));
-                        fr = None;
-                    }
-                },
+                }
                 Msg::Tf(t) => {
-                    if let Some(f) = fr.as_mut() {
-                        f.set_transfer_function(t.clone());
+                    if let Some(f) = frames.as_mut() {
+                        f.set_transfer_function(&t);
                     }
                     tf = Some(t);
                 }
                 Msg::Illum(i) => {
-                    if let Some(f) = fr.as_mut() {
+                    if let Some(f) = frames.as_mut() {
                         f.set_illumination(i);
                     }
                 }
@@ -345,14 +208,14 @@ fn render_thread(rx: Receiver<Msg>, out: Sender<WorkerReport>, wake: impl Fn()) 
             }
         }
         // Step 2: render the newest request.
-        if let (Some((id, cam, params)), Some(f)) = (request, fr.as_mut()) {
+        if let (Some((id, cam, params)), Some(f)) = (request, frames.as_mut()) {
             let t0 = Instant::now();
-            let report = match f.render(&cam, &params) {
-                Ok((image, renderer)) => WorkerReport::Frame(Frame {
+            let report = match f.render(&cam, &params, &NoProgress) {
+                Ok(image) => WorkerReport::Frame(Frame {
                     id,
                     image,
                     render_ms: t0.elapsed().as_secs_f64() * 1e3,
-                    renderer,
+                    renderer: f.name(),
                 }),
                 Err(e) => WorkerReport::Error(e.to_string()),
             };

@@ -8,14 +8,15 @@
 //! it is there; results of keys started since are dropped.
 
 use lumivol_core::progress::{Counter, Progress};
-use lumivol_core::CoreError;
+use lumivol_engine::EngineError;
 use std::sync::atomic::Ordering;
 use std::sync::mpsc::{self, Receiver, Sender};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-/// The work of a job: runs on the thread with the job's progress and cancellation.
-pub type Work<T> = Box<dyn FnOnce(&dyn Progress) -> lumivol_core::Result<T> + Send>;
+/// The work of a job (an engine pass, mostly): runs on the thread with the job's progress and
+/// cancellation.
+pub type Work<T> = Box<dyn FnOnce(&dyn Progress) -> lumivol_engine::Result<T> + Send>;
 
 /// Progress of one run: the current stage's label beside core's [`Counter`] (units done and in
 /// all, the cancel flag).
@@ -103,7 +104,7 @@ impl<K: Clone + PartialEq + Send + 'static, T: Send + Sync + 'static> Job<K, T> 
     }
 
     /// Cancels the computation under way and starts `work` for `key`.
-    pub fn start(&mut self, key: K, work: Work<T>) -> lumivol_core::Result<()> {
+    pub fn start(&mut self, key: K, work: Work<T>) -> lumivol_engine::Result<()> {
         if let Some((_, _, p)) = &self.current {
             p.cancel();
         }
@@ -117,7 +118,7 @@ impl<K: Clone + PartialEq + Send + 'static, T: Send + Sync + 'static> Job<K, T> 
         let sent = self.tx.as_ref().map(|tx| tx.send(run).is_ok()).unwrap_or(false);
         if !sent {
             self.running = false;
-            return Err(CoreError::InvalidParameter("a background thread of the viewer is gone".into()));
+            return Err(EngineError::Usage("a background thread of the viewer is gone".into()));
         }
         Ok(())
     }
@@ -210,7 +211,7 @@ fn worker<K, T>(runs: Receiver<Run<K, T>>, out: Sender<Done<K, T>>, wake: impl F
         let ms = t0.elapsed().as_secs_f64() * 1e3;
         let result = match result {
             Ok(v) => Ok(v),
-            Err(CoreError::Cancelled) => continue,
+            Err(e) if e.is_cancelled() => continue,
             Err(e) => Err(e.to_string()),
         };
         let _ = out.send(Done { id: run.id, key: run.key, result, ms });

@@ -1,28 +1,36 @@
 //! # lumivol-viewer
 //!
 //! The interactive viewer: orbit, zoom and pan a volume, edit its transfer function over the
-//! histogram, switch the shading technique, and watch local ambient occlusion (Hernell,
-//! Ljung, Ynnerman 2007) refine frame by frame after every τ change; "global + ambient" light
-//! (Hernell et al. 2008) and dynamic ambient occlusion (Ropinski et al. 2008) are computed in
-//! the background too.
+//! histogram, switch the shading technique and the mode (DVR, isosurface, MIP), and watch
+//! local ambient occlusion (Hernell, Ljung, Ynnerman 2007) refine frame by frame after every τ
+//! change; "global + ambient" light (Hernell et al. 2008), dynamic ambient occlusion (Ropinski
+//! et al. 2008) and vicinity shading of isosurfaces (Stewart 2003) are computed in the
+//! background too.
+//!
+//! It drives the same engine as the CLI (`lumivol_engine`): one `VolumeContext` per loaded
+//! volume (its brick grid and τ tables, shared by the render thread and every pass), the
+//! engine's passes and their keys, its renderer (`Frames`) and its backend policy. What the
+//! viewer adds is threads: the passes run in the background, restarted when their keys change,
+//! and frames render on a thread of their own.
 //!
 //! The state and logic are apart from the window, so they are tested without one:
 //!
 //! | module | what it holds |
 //! |---|---|
-//! | [`state`] | [`ViewerState`]: volume, τ, camera, render parameters, technique, LAO parameters, and what each change invalidates |
+//! | [`state`] | [`ViewerState`]: the volume's context, τ, camera, render parameters, technique and its parameters, and the engine's keys of what each change invalidates |
 //! | [`tf_edit`] | τ's point operations (add, move, delete, recolour), the histogram, ParaView export |
-//! | [`refine`] | [`refine::Refiner`]: the LAO pass on a background thread, a few directions per step within a time budget |
+//! | [`refine`] | [`refine::Refiner`]: the engine's LAO pass (CPU or GPU) on a background thread, a few directions per step within a time budget |
 //! | [`job`] | [`job::Job`]: one keyed, cancellable computation at a time on a background thread |
-//! | [`illum`] | [`illum::Illumination`]: the LAO, GLP and DAO volumes, each restarted exactly when its key changes |
+//! | [`illum`] | [`illum::Illumination`]: the LAO, GLP, DAO and vicinity volumes (the engine's passes), each restarted exactly when its key changes |
 //! | [`browser`] | [`browser::FileBrowser`]: the *Open…* dialog's model (listing, navigation, path field) and window |
-//! | [`frame`] | [`frame::FrameRenderer`] (GPU when wgpu finds an adapter, else CPU, via `Renderer`) and its thread [`frame::RenderWorker`] |
+//! | [`frame`] | [`frame::RenderWorker`]: the engine's renderer (`Frames`, the policy's GPU or CPU) on its own thread |
 //! | [`load`] | opening files, built-in volumes and scenes in the background |
 //! | [`app`] | the eframe/egui application ([`app::ViewerApp`]) and [`run`] |
 //!
 //! Data flow of a frame: the UI edits the [`ViewerState`]; its [`state::Changes`] send τ to the
 //! render thread, its keys ([`state::LaoKey`], [`state::GlpKey`], [`state::DaoKey`],
-//! [`state::DaoTfKey`]) restart the [`illum::Illumination`] computations when they change; each
+//! [`state::DaoTfKey`], [`state::VicinityKey`]: the engine's `PassKey`s) restart the
+//! [`illum::Illumination`] computations when they change; each
 //! new illumination volume goes to the render thread (`set_illumination`); the render thread renders the newest
 //! request into an `Image`, which the UI uploads as an egui texture (a copy per frame; a
 //! zero-copy path that renders into the texture the UI samples is future work).
@@ -56,6 +64,9 @@ pub enum ViewerError {
     /// A volume file could not be read.
     #[error("{0}")]
     Io(#[from] lumivol_io::IoError),
+    /// The engine refused something (a pass, the renderer).
+    #[error("{0}")]
+    Engine(#[from] lumivol_engine::EngineError),
     /// A file could not be read or written.
     #[error("{path}: {err}", path = .0.display(), err = .1)]
     File(PathBuf, std::io::Error),

@@ -2,19 +2,22 @@
 //!
 //! Hernell, Ljung and Ynnerman 2007 (§4, "incremental update") refine local ambient occlusion
 //! a few rays per frame so that a transfer-function change is answered at once and the picture
-//! improves frame by frame. The [`Refiner`] runs `lumivol_cpu::illum::lao::LaoPass` on its
+//! improves frame by frame. The [`Refiner`] drives the engine's LAO pass (a
+//! `Box<dyn IllumPass>` from `lumivol_engine::passes::make`, on the backend the policy picks
+//! for the viewer's request: the GPU's per-voxel shader on a hardware adapter under `auto`, the
+//! CPU's line sweep otherwise, lavapipe included, where the sweep is by far the faster) on its
 //! own thread: after a [`Refiner::restart`] it publishes the unoccluded estimate (`I = 1 +
-//! I_bias`) at once, then adds directions in steps sized to a time budget (`n = budget / time
+//! I_bias`) at once, then advances the pass in steps sized to a time budget (`n = budget / time
 //! of one direction`, at least 1), publishing each estimate `I = I_bias + (1/k)·Σ_{j≤k} I_j`
-//! (a valid estimate after every step; after all K the full LAO volume, the same as
-//! `lumivol_cpu::illum::lao::compute`). A restart cancels the running pass between directions.
+//! (a valid estimate after every step; after all K the full LAO volume, the same as the pass
+//! run in one go). A restart cancels the running pass between directions.
 
 use crate::state::LaoKey;
-use lumivol_core::illum::IllumVolume;
 use lumivol_core::progress::Progress;
 use lumivol_core::tf::TfLut;
-use lumivol_core::{CoreError, TransferFunction, Volume};
-use lumivol_cpu::illum::lao::LaoPass;
+use lumivol_engine::{
+    passes, BackendRequest, Device, Illum, IllumParams, IllumPass, PassKind, VolumeContext,
+};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Receiver, Sender, TryRecvError};
 use std::sync::Arc;
@@ -26,13 +29,15 @@ pub struct Update {
     /// What it was computed from.
     pub key: LaoKey,
     /// The estimate over the data's world box.
-    pub illum: Arc<IllumVolume>,
+    pub illum: Illum,
     /// Directions in it, `k`.
     pub done: usize,
     /// Directions in all, `K`.
     pub total: usize,
     /// Milliseconds the refinement has run since its restart.
     pub elapsed_ms: f64,
+    /// Where the pass runs.
+    pub device: Device,
 }
 
 /// What the worker says.
@@ -40,6 +45,13 @@ pub struct Update {
 pub enum Report {
     /// A better estimate.
     Update(Update),
+    /// Where the backend policy put the pass and why (said once per restart, if it says why).
+    Note {
+        /// For which key.
+        key: LaoKey,
+        /// The policy's reason.
+        note: String,
+    },
     /// The pass could not run (bad parameters, a volume too small…).
     Failed {
         /// For which key.
@@ -51,8 +63,8 @@ pub enum Report {
 
 struct Job {
     key: LaoKey,
-    volume: Arc<Volume>,
-    lut: TfLut,
+    ctx: Arc<VolumeContext>,
+    lut: Arc<TfLut>,
     cancel: Arc<AtomicBool>,
 }
 
@@ -73,20 +85,22 @@ pub struct Refiner {
     key: Option<LaoKey>,
     progress: (usize, usize),
     failed: Option<String>,
+    notes: Vec<String>,
     /// The newest estimate received for `key` (so that a refinement finished before anyone
     /// waited is still seen as finished).
     last: Option<Update>,
 }
 
 impl Refiner {
-    /// Starts the worker thread; each step adds directions for about `budget`. `wake` is
-    /// called after every published estimate (the app passes `egui::Context::request_repaint`).
-    pub fn new(budget: Duration, wake: impl Fn() + Send + 'static) -> Refiner {
+    /// Starts the worker thread; each step adds directions for about `budget`; the pass runs
+    /// where the policy puts `request`. `wake` is called after every published estimate (the
+    /// app passes `egui::Context::request_repaint`).
+    pub fn new(budget: Duration, request: BackendRequest, wake: impl Fn() + Send + 'static) -> Refiner {
         let (tx, job_rx) = mpsc::channel::<Job>();
         let (report_tx, rx) = mpsc::channel::<Report>();
         let thread = std::thread::Builder::new()
             .name("lumivol-lao-refine".into())
-            .spawn(move || worker(job_rx, report_tx, budget, wake))
+            .spawn(move || worker(job_rx, report_tx, budget, request, wake))
             .ok();
         Refiner {
             tx: Some(tx),
@@ -96,20 +110,20 @@ impl Refiner {
             key: None,
             progress: (0, 0),
             failed: None,
+            notes: Vec::new(),
             last: None,
         }
     }
 
-    /// Starts refining the LAO volume of `volume` under `tf` with `key.params`, cancelling the
-    /// refinement under way. τ is baked as the renderers bake it ([`TfLut::for_volume`]).
+    /// Starts refining the LAO volume of `ctx`'s volume under τ's table `lut` with
+    /// `key.params`, cancelling the refinement under way.
     pub fn restart(
         &mut self,
         key: LaoKey,
-        volume: Arc<Volume>,
-        tf: &TransferFunction,
-    ) -> lumivol_core::Result<()> {
+        ctx: Arc<VolumeContext>,
+        lut: Arc<TfLut>,
+    ) -> lumivol_engine::Result<()> {
         key.params.validate()?;
-        let lut = TfLut::for_volume(tf, &volume)?;
         if let Some(c) = self.cancel.take() {
             c.store(true, Ordering::Relaxed);
         }
@@ -119,10 +133,9 @@ impl Refiner {
         self.progress = (0, key.params.directions);
         self.failed = None;
         self.last = None;
-        let sent =
-            self.tx.as_ref().map(|tx| tx.send(Job { key, volume, lut, cancel }).is_ok()).unwrap_or(false);
+        let sent = self.tx.as_ref().is_some_and(|tx| tx.send(Job { key, ctx, lut, cancel }).is_ok());
         if !sent {
-            return Err(CoreError::InvalidParameter("the LAO refinement thread is gone".into()));
+            return Err(lumivol_engine::EngineError::Usage("the LAO refinement thread is gone".into()));
         }
         Ok(())
     }
@@ -137,6 +150,11 @@ impl Refiner {
         self.progress
     }
 
+    /// Where the current refinement runs, once it published an estimate.
+    pub fn device(&self) -> Option<Device> {
+        self.last.as_ref().map(|u| u.device)
+    }
+
     /// True while directions remain.
     pub fn is_refining(&self) -> bool {
         self.key.is_some() && self.failed.is_none() && self.progress.0 < self.progress.1
@@ -147,19 +165,43 @@ impl Refiner {
         self.failed.as_deref()
     }
 
+    /// The backend policy's notes received so far (where it put the pass and why); taking
+    /// them empties the list.
+    pub fn take_notes(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.notes)
+    }
+
+    /// Takes one report: true if it was an estimate of the current key, which it keeps.
+    fn accept(&mut self, r: Report) -> Option<Update> {
+        match r {
+            Report::Update(u) if Some(u.key) == self.key => {
+                self.progress = (u.done, u.total);
+                self.last = Some(u.clone());
+                Some(u)
+            }
+            Report::Failed { key, message } if Some(key) == self.key => {
+                self.failed = Some(message);
+                None
+            }
+            Report::Note { key, note } if Some(key) == self.key => {
+                self.notes.push(note);
+                None
+            }
+            _ => None,
+        }
+    }
+
     /// The newest estimate for the current key published since the last call (older ones and
     /// those of cancelled keys are dropped).
     pub fn poll(&mut self) -> Option<Update> {
         let mut newest = None;
         loop {
             match self.rx.try_recv() {
-                Ok(Report::Update(u)) if Some(u.key) == self.key => {
-                    self.progress = (u.done, u.total);
-                    self.last = Some(u.clone());
-                    newest = Some(u);
+                Ok(r) => {
+                    if let Some(u) = self.accept(r) {
+                        newest = Some(u);
+                    }
                 }
-                Ok(Report::Failed { key, message }) if Some(key) == self.key => self.failed = Some(message),
-                Ok(_) => {}
                 Err(_) => return newest,
             }
         }
@@ -168,24 +210,16 @@ impl Refiner {
     /// Waits (up to `timeout`) until the current refinement is complete, returning its last
     /// estimate: for tests, benchmarks and `lumivol render --scene` style use.
     pub fn wait_complete(&mut self, timeout: Duration) -> Option<Update> {
-        if let Some(u) = self.last.as_ref().filter(|u| u.done == u.total && Some(u.key) == self.key) {
+        let complete = |u: &Update, key: Option<LaoKey>| u.done == u.total && Some(u.key) == key;
+        if let Some(u) = self.last.as_ref().filter(|u| complete(u, self.key)) {
             return Some(u.clone());
         }
         let t0 = Instant::now();
-        while t0.elapsed() < timeout {
-            match self.rx.recv_timeout(Duration::from_millis(50)) {
-                Ok(Report::Update(u)) if Some(u.key) == self.key => {
-                    self.progress = (u.done, u.total);
-                    self.last = Some(u.clone());
-                    if u.done == u.total {
-                        return Some(u);
-                    }
+        while t0.elapsed() < timeout && self.failed.is_none() {
+            if let Ok(r) = self.rx.recv_timeout(Duration::from_millis(50)) {
+                if let Some(u) = self.accept(r).filter(|u| complete(u, self.key)) {
+                    return Some(u);
                 }
-                Ok(Report::Failed { key, message }) if Some(key) == self.key => {
-                    self.failed = Some(message);
-                    return None;
-                }
-                _ => {}
             }
         }
         None
@@ -204,9 +238,26 @@ impl Drop for Refiner {
     }
 }
 
+/// The refinement under way: its job, the engine's pass, when it started.
+struct Current {
+    job: Job,
+    pass: Box<dyn IllumPass>,
+    t0: Instant,
+}
+
 /// The worker: one job at a time, the newest one; refinement in budgeted steps.
-fn worker(jobs: Receiver<Job>, out: Sender<Report>, budget: Duration, wake: impl Fn()) {
-    let mut current: Option<(Job, LaoPass, Instant)> = None;
+fn worker(
+    jobs: Receiver<Job>,
+    out: Sender<Report>,
+    budget: Duration,
+    request: BackendRequest,
+    wake: impl Fn(),
+) {
+    let mut current: Option<Current> = None;
+    let fail = |key: LaoKey, e: &dyn std::fmt::Display| {
+        let _ = out.send(Report::Failed { key, message: e.to_string() });
+        wake();
+    };
     loop {
         // Step 1: take the newest job (block only when there is nothing to refine).
         let next = if current.is_some() {
@@ -225,55 +276,59 @@ fn worker(jobs: Receiver<Job>, out: Sender<Report>, budget: Duration, wake: impl
             while let Ok(newer) = jobs.try_recv() {
                 job = newer;
             }
-            // Step 2: a new pass, and the unoccluded estimate published at once.
+            // Step 2: the engine's pass where the policy puts it, and the unoccluded estimate
+            // published at once.
+            current = None;
             let t0 = Instant::now();
-            match LaoPass::new(job.volume.clone(), &job.lut, job.key.params) {
-                Ok(pass) => {
-                    publish(&out, &job, &pass, t0);
-                    wake();
-                    current = Some((job, pass, t0));
+            let params = IllumParams { lao: job.key.params, ..IllumParams::default() };
+            match passes::make(PassKind::Lao, &job.ctx, &job.lut, &params, request) {
+                Ok((pass, reason)) => {
+                    if let Some(note) = reason {
+                        let _ = out.send(Report::Note { key: job.key, note });
+                    }
+                    let c = Current { job, pass, t0 };
+                    match publish(&out, &c) {
+                        Ok(()) => {
+                            wake();
+                            current = Some(c);
+                        }
+                        Err(e) => fail(c.job.key, &e),
+                    }
                 }
-                Err(e) => {
-                    let _ = out.send(Report::Failed { key: job.key, message: e.to_string() });
-                    wake();
-                    current = None;
-                }
+                Err(e) => fail(job.key, &e),
             }
             continue;
         }
-        let Some((job, pass, t0)) = current.as_mut() else { continue };
-        if pass.is_complete() || job.cancel.load(Ordering::Relaxed) {
+        let Some(c) = current.as_mut() else { continue };
+        if c.pass.is_complete() || c.job.cancel.load(Ordering::Relaxed) {
             current = None;
             continue;
         }
-        // Step 3: as many directions as fit the budget, from the time of the last one.
-        let per_dir = if pass.directions_done() == 0 {
-            budget
-        } else {
-            t0.elapsed().div_f64(pass.directions_done() as f64)
-        };
+        // Step 3: as many directions as fit the budget, from the time of those done.
+        let done = c.pass.units().0;
+        let per_dir = if done == 0 { budget } else { c.t0.elapsed().div_f64(done as f64) };
         let n = ((budget.as_secs_f64() / per_dir.as_secs_f64().max(1e-6)) as usize).max(1);
-        match pass.add_directions(n, &JobProgress(&job.cancel)) {
-            Ok(_) => {
-                publish(&out, job, pass, *t0);
-                wake();
-            }
-            Err(CoreError::Cancelled) => current = None,
+        let stepped = c.pass.advance(n, &JobProgress(&c.job.cancel)).and_then(|_| publish(&out, c));
+        match stepped {
+            Ok(()) => wake(),
+            Err(e) if e.is_cancelled() => current = None,
             Err(e) => {
-                let _ = out.send(Report::Failed { key: job.key, message: e.to_string() });
-                wake();
+                fail(c.job.key, &e);
                 current = None;
             }
         }
     }
 }
 
-fn publish(out: &Sender<Report>, job: &Job, pass: &LaoPass, t0: Instant) {
+fn publish(out: &Sender<Report>, c: &Current) -> lumivol_engine::Result<()> {
+    let (done, total) = c.pass.units();
     let _ = out.send(Report::Update(Update {
-        key: job.key,
-        illum: Arc::new(pass.volume()),
-        done: pass.directions_done(),
-        total: pass.params().directions,
-        elapsed_ms: t0.elapsed().as_secs_f64() * 1e3,
+        key: c.job.key,
+        illum: c.pass.result()?,
+        done,
+        total,
+        elapsed_ms: c.t0.elapsed().as_secs_f64() * 1e3,
+        device: c.pass.device(),
     }));
+    Ok(())
 }

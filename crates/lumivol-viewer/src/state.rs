@@ -1,30 +1,42 @@
-//! The viewer's state, without any window: the volume, τ, the camera, the render parameters,
-//! the technique and its LAO parameters, and what each change invalidates.
+//! The viewer's state, without any window: the volume (its engine context), τ, the camera, the
+//! render parameters, the technique and its parameters, and what each change invalidates.
 //!
 //! Every setter records what it touched in [`Changes`] (taken once per frame by the app with
-//! [`ViewerState::take_changes`]). The LAO volume is identified by an [`LaoKey`] (the volume's
-//! and τ's generations and the LAO parameters, Hernell et al. 2007's dependencies, see
-//! `lumivol_core::illum::lao::DEPENDS`): the refinement restarts exactly when the key changes,
-//! so a camera move, a step or light change, or a technique switch keeps it, a τ edit does not.
-//!
-//! The other illumination volumes have keys of their own, with the dependencies their papers
-//! give (`lumivol_core::illum::{glp, dao}::DEPENDS`):
-//! - [`GlpKey`] (Hernell et al. 2008's light volume): the volume, τ and the GLP parameters,
-//!   the light among them. A light move changes it and not the [`LaoKey`] of the ambient term;
-//!   a camera move changes neither. The GLP light is the light gizmo's direction
+//! [`ViewerState::take_changes`]). Each illumination volume is identified by the engine's
+//! key ([`lumivol_engine::View::key`], the one a `lumivol_engine::Session` uses): the
+//! volume's context, τ's version (the hash of its JSON, so an edit undone is the old version),
+//! the lights and the pass's parameters, each only where the technique's paper says the result
+//! depends on it (`lumivol_core::illum::{lao, glp, dao, vicinity}::DEPENDS`). A computation
+//! restarts exactly when its key changes:
+//! - [`LaoKey`] (Hernell et al. 2007): volume, τ, LAO parameters. A camera move, a step or
+//!   light change, or a technique switch keeps it; a τ edit does not.
+//! - [`GlpKey`] (Hernell et al. 2008's light volume): volume, τ, the lights and the GLP
+//!   parameters. A light move changes it and not the [`LaoKey`] of the ambient term; a camera
+//!   move changes neither. The GLP light is the light gizmo's direction
 //!   ([`ViewerState::set_light`] with a directional light moves it).
 //! - [`DaoKey`] (Ropinski et al. 2008's preprocessing: histograms, packing, code book): the
 //!   volume and the preprocessing parameters only, so a τ edit keeps it; [`DaoTfKey`] (the
 //!   cheap per-τ modulation) adds τ and the bleeding β.
+//! - [`VicinityKey`] (Stewart 2003): the volume and the vicinity parameters, for every
+//!   iso-value at once (moving the iso-value keeps it).
+//!
+//! Which keys a state has is the engine's `View::passes`: none in MIP mode, LAO for the LAO
+//! techniques and as GLP's ambient term (unless [`ViewerState::glp_ambient`] is off), vicinity
+//! in iso mode (vicinity shading is for isosurfaces, so choosing it switches to iso mode).
 
 use glam::DVec3;
 use lumivol_core::illum::dao::DaoParams;
 use lumivol_core::illum::glp::{GlpParams, LightSource};
 use lumivol_core::illum::lao::LaoParams;
-use lumivol_core::render::{Light, RenderParams};
+use lumivol_core::illum::vicinity::VicinityParams;
+use lumivol_core::render::{Light, Mode, RenderParams};
 use lumivol_core::scene::{Scene, SceneInput, Technique, ViewCamera, SCENE_VERSION};
 use lumivol_core::{CoreError, Histogram, Result, TransferFunction, Volume};
+use lumivol_engine::VolumeContext;
 use std::sync::Arc;
+
+mod keys;
+pub use keys::{DaoKey, DaoTfKey, GlpKey, LaoKey, VicinityKey};
 
 /// Histogram bins of the transfer-function editor.
 pub const HISTOGRAM_BINS: usize = 256;
@@ -52,54 +64,11 @@ impl Changes {
     }
 }
 
-/// What the LAO volume was computed from: the refinement restarts when this changes.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LaoKey {
-    /// Generation of the volume (counts loads).
-    pub volume: u64,
-    /// Generation of τ (counts edits).
-    pub tf: u64,
-    /// The LAO parameters.
-    pub params: LaoParams,
-}
-
-/// What the GLP light volume was computed from: it is computed again when this changes.
-#[derive(Debug, Clone, PartialEq)]
-pub struct GlpKey {
-    /// Generation of the volume.
-    pub volume: u64,
-    /// Generation of τ.
-    pub tf: u64,
-    /// The GLP parameters (the lights among them).
-    pub params: GlpParams,
-}
-
-/// What the DAO preprocessing was computed from: the volume and the parameters but β (which is
-/// applied per τ); a τ edit keeps it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DaoKey {
-    /// Generation of the volume.
-    pub volume: u64,
-    /// The DAO parameters, `bleeding` set to 0 (not part of the preprocessing).
-    pub params: DaoParams,
-}
-
-/// What the DAO volume under τ was modulated from: the preprocessing, τ and β.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DaoTfKey {
-    /// The preprocessing.
-    pub pre: DaoKey,
-    /// Generation of τ.
-    pub tf: u64,
-    /// β, the colour bleeding.
-    pub bleeding: f64,
-}
-
 /// The viewer's state (see the module documentation).
 #[derive(Debug, Clone)]
 pub struct ViewerState {
     input: Option<SceneInput>,
-    volume: Option<Arc<Volume>>,
+    ctx: Option<Arc<VolumeContext>>,
     histogram: Option<Histogram>,
     tf: TransferFunction,
     /// The camera (orbit, zoom, pan).
@@ -109,8 +78,8 @@ pub struct ViewerState {
     lao: LaoParams,
     glp: GlpParams,
     dao: DaoParams,
-    volume_gen: u64,
-    tf_gen: u64,
+    vicinity: VicinityParams,
+    glp_ambient: bool,
     changes: Changes,
 }
 
@@ -125,7 +94,7 @@ impl ViewerState {
     pub fn new() -> ViewerState {
         ViewerState {
             input: None,
-            volume: None,
+            ctx: None,
             histogram: None,
             tf: TransferFunction {
                 name: "none".into(),
@@ -140,8 +109,8 @@ impl ViewerState {
             lao: LaoParams::default(),
             glp: GlpParams::default(),
             dao: DaoParams::default(),
-            volume_gen: 0,
-            tf_gen: 0,
+            vicinity: VicinityParams::default(),
+            glp_ambient: true,
             changes: Changes::default(),
         }
     }
@@ -158,15 +127,18 @@ impl ViewerState {
     }
 
     /// Shows a new volume from `input` with `tf` (resolved to data values over the volume's
-    /// range: the editor works in data units), and the camera reset.
+    /// range: the editor works in data units), and the camera reset. The volume gets its engine
+    /// context ([`VolumeContext`]: its brick grid, τ tables and, on the GPU, the volume
+    /// uploaded once, shared by the render thread and every illumination pass; the device of
+    /// the last volume serves it).
     pub fn set_volume(&mut self, volume: Arc<Volume>, input: SceneInput, tf: TransferFunction) -> Result<()> {
         let tf = tf.resolved(volume.value_range()).validated()?;
         self.histogram = Some(volume.histogram(HISTOGRAM_BINS));
-        self.volume = Some(volume);
+        // The device the last volume used, if any, serves the next one (as in a session).
+        let gpu = self.ctx.as_ref().and_then(|c| c.opened_gpu());
+        self.ctx = Some(VolumeContext::with_gpu(volume, gpu));
         self.input = Some(input);
         self.tf = tf;
-        self.volume_gen += 1;
-        self.tf_gen += 1;
         let ortho = self.camera.orbit.orthographic;
         self.camera = ViewCamera::default();
         self.camera.orbit.orthographic = ortho;
@@ -176,7 +148,12 @@ impl ViewerState {
 
     /// The volume, once one is loaded.
     pub fn volume(&self) -> Option<&Arc<Volume>> {
-        self.volume.as_ref()
+        self.ctx.as_ref().map(|c| c.volume())
+    }
+
+    /// The volume's engine context, once a volume is loaded.
+    pub fn context(&self) -> Option<&Arc<VolumeContext>> {
+        self.ctx.as_ref()
     }
 
     /// Where the volume came from.
@@ -196,14 +173,13 @@ impl ViewerState {
 
     /// Replaces τ (validated; normalised points are resolved over the volume's range).
     pub fn set_tf(&mut self, tf: TransferFunction) -> Result<()> {
-        let tf = match &self.volume {
+        let tf = match self.volume() {
             Some(v) => tf.resolved(v.value_range()),
             None => tf,
         }
         .validated()?;
         if tf != self.tf {
             self.tf = tf;
-            self.tf_gen += 1;
             self.touch(Changes { tf: true, frame: true, ..Changes::default() });
         }
         Ok(())
@@ -331,13 +307,17 @@ impl ViewerState {
         Ok(())
     }
 
-    /// Replaces every render parameter but the size (from a scene).
+    /// Replaces every render parameter but the size (from a scene); outside iso mode a
+    /// vicinity technique becomes Phong (as [`ViewerState::set_mode`]).
     pub fn set_render_params(&mut self, params: RenderParams) -> Result<()> {
         let p = RenderParams { width: self.render.width, height: self.render.height, ..params };
         p.validate()?;
         if p != self.render {
             self.render = p;
             self.touch(Self::FRAME);
+        }
+        if p.mode != Mode::Iso && self.technique.uses_vicinity() {
+            self.technique = Technique::Phong;
         }
         Ok(())
     }
@@ -347,12 +327,48 @@ impl ViewerState {
         self.technique
     }
 
-    /// Switches the technique; the LAO volume (if any) is kept for switching back.
+    /// Switches the technique; the illumination volumes are kept for switching back. Vicinity
+    /// shading shades isosurfaces only (Stewart 2003), so choosing it switches to iso mode.
     pub fn set_technique(&mut self, t: Technique) {
         if t != self.technique {
             self.technique = t;
             self.touch(Self::FRAME);
         }
+        if t.uses_vicinity() {
+            self.set_mode(Mode::Iso);
+        }
+    }
+
+    /// Sets the mode: DVR, isosurface or MIP. Entering iso mode with an iso-value outside the
+    /// volume's range puts it in the middle of the range; leaving it under a vicinity technique
+    /// switches to Phong (vicinity shading has no volume to shade outside iso mode).
+    pub fn set_mode(&mut self, mode: Mode) {
+        if mode == self.render.mode {
+            return;
+        }
+        if mode == Mode::Iso {
+            if let Some(r) = self.volume().map(|v| v.value_range()) {
+                if !(r.min < self.render.iso && self.render.iso < r.max) {
+                    self.render.iso = 0.5 * (r.min + r.max);
+                }
+            }
+        } else if self.technique.uses_vicinity() {
+            self.technique = Technique::Phong;
+        }
+        self.render.mode = mode;
+        self.touch(Self::FRAME);
+    }
+
+    /// Sets the iso-value of iso mode (data units, finite); every illumination volume is kept
+    /// (vicinity's serves every iso-value).
+    pub fn set_iso(&mut self, iso: f64) -> Result<()> {
+        let p = RenderParams { iso, ..self.render };
+        p.validate()?;
+        if p != self.render {
+            self.render = p;
+            self.touch(Self::FRAME);
+        }
+        Ok(())
     }
 
     /// The LAO parameters.
@@ -402,41 +418,39 @@ impl ViewerState {
         Ok(())
     }
 
-    /// The key of the GLP light volume the current state needs (`None` unless the technique
-    /// is "global + ambient" and a volume is loaded).
-    pub fn glp_key(&self) -> Option<GlpKey> {
-        (self.technique.uses_glp() && self.volume.is_some()).then(|| GlpKey {
-            volume: self.volume_gen,
-            tf: self.tf_gen,
-            params: self.glp.clone(),
-        })
+    /// The vicinity parameters.
+    pub fn vicinity_params(&self) -> &VicinityParams {
+        &self.vicinity
     }
 
-    /// The key of the DAO preprocessing the current state needs (`None` unless the technique
-    /// is DAO and a volume is loaded).
-    pub fn dao_key(&self) -> Option<DaoKey> {
-        (self.technique.uses_dao() && self.volume.is_some())
-            .then_some(DaoKey { volume: self.volume_gen, params: DaoParams { bleeding: 0.0, ..self.dao } })
+    /// Sets the vicinity parameters (validated); a change recomputes the vicinity volume (new
+    /// [`VicinityKey`]).
+    pub fn set_vicinity_params(&mut self, p: VicinityParams) -> Result<()> {
+        p.validate()?;
+        if p != self.vicinity {
+            self.vicinity = p;
+            self.touch(Self::FRAME);
+        }
+        Ok(())
     }
 
-    /// The key of the DAO volume under the current τ and β (`None` as [`Self::dao_key`]).
-    pub fn dao_tf_key(&self) -> Option<DaoTfKey> {
-        self.dao_key().map(|pre| DaoTfKey { pre, tf: self.tf_gen, bleeding: self.dao.bleeding })
+    /// True if "global + ambient" takes the LAO volume as its ambient term (the default), false
+    /// for a constant ambient of 1 (no LAO pass).
+    pub fn glp_ambient(&self) -> bool {
+        self.glp_ambient
     }
 
-    /// The key of the LAO volume the current state needs, or `None` when the technique uses
-    /// none or no volume is loaded.
-    pub fn lao_key(&self) -> Option<LaoKey> {
-        (self.technique.uses_lao() && self.volume.is_some()).then_some(LaoKey {
-            volume: self.volume_gen,
-            tf: self.tf_gen,
-            params: self.lao,
-        })
+    /// Sets whether "global + ambient" takes the LAO ambient term.
+    pub fn set_glp_ambient(&mut self, on: bool) {
+        if on != self.glp_ambient {
+            self.glp_ambient = on;
+            self.touch(Self::FRAME);
+        }
     }
 
     /// The camera for the current volume and image size.
     pub fn frame_camera(&self) -> Option<lumivol_core::camera::Camera> {
-        let v = self.volume.as_ref()?;
+        let v = self.volume()?;
         Some(self.camera.camera(v, self.render.width as f64 / self.render.height as f64))
     }
 
@@ -452,16 +466,19 @@ impl ViewerState {
             lao: self.lao,
             glp: self.glp.clone(),
             dao: self.dao,
-            vicinity: Default::default(),
-            glp_ambient: true,
+            vicinity: self.vicinity,
+            glp_ambient: self.glp_ambient,
         })
     }
 
-    /// Takes a scene's τ, camera, render parameters (its image size too), technique and its
-    /// LAO, GLP and DAO parameters; its input is loaded by the caller, before (τ is resolved
-    /// over the volume).
+    /// Takes a scene's τ, camera, technique, render parameters (its image size and mode too)
+    /// and its LAO, GLP, DAO and vicinity parameters; its input is loaded by the caller, before
+    /// (τ is resolved over the volume).
     pub fn apply_scene(&mut self, scene: &Scene) -> Result<()> {
         scene.validate()?;
+        // The technique before the render parameters, so the scene's mode and iso-value are
+        // the ones kept (a vicinity technique switches to iso mode).
+        self.set_technique(scene.technique);
         self.set_tf(scene.transfer_function.clone())?;
         self.set_camera(scene.camera)?;
         self.set_render_params(scene.render)?;
@@ -474,7 +491,10 @@ impl ViewerState {
         if scene.dao.validate().is_ok() {
             self.set_dao_params(scene.dao)?;
         }
-        self.set_technique(scene.technique);
+        if scene.vicinity.validate().is_ok() {
+            self.set_vicinity_params(scene.vicinity)?;
+        }
+        self.set_glp_ambient(scene.glp_ambient);
         Ok(())
     }
 

@@ -1,10 +1,11 @@
 //! The viewer's whole frame rendered headless (egui_kittest on wgpu; lavapipe here): the
 //! volume is in the image area, the editor is drawn, and a τ edit made through the UI changes
-//! the picture.
+//! the picture. Without a wgpu adapter the picture test says SKIPPED, except under `CI=true`,
+//! where it fails.
 
 use egui_kittest::kittest::Queryable;
 use egui_kittest::Harness;
-use lumivol_viewer::frame::BackendChoice;
+use lumivol_engine::BackendRequest;
 use lumivol_viewer::load::Source;
 use lumivol_viewer::{ViewerApp, ViewerOptions};
 use std::time::{Duration, Instant};
@@ -14,7 +15,7 @@ type App = Option<ViewerApp>;
 fn harness() -> Harness<'static, App> {
     let options = ViewerOptions {
         source: Some(Source::Builtin { name: "ao-scene".into(), size: 40 }),
-        backend: BackendChoice::Auto,
+        backend: BackendRequest::Auto,
         ..Default::default()
     };
     Harness::builder().with_size(egui::Vec2::new(1000.0, 760.0)).wgpu().build_ui_state(
@@ -35,7 +36,8 @@ fn settle(h: &mut Harness<'static, App>) {
             h.step();
             return;
         }
-        assert!(t0.elapsed() < Duration::from_secs(120), "the viewer did not settle in 120 s");
+        let said = h.state().as_ref().map(|a| a.message().to_string()).unwrap_or_default();
+        assert!(t0.elapsed() < Duration::from_secs(120), "the viewer did not settle in 120 s: {said}");
         std::thread::sleep(Duration::from_millis(10));
     }
 }
@@ -65,7 +67,9 @@ fn the_frame_shows_the_volume_and_the_editor_and_follows_a_tf_edit() {
     let img = match h.render() {
         Ok(i) => i,
         Err(e) => {
-            // No wgpu adapter at all (not even lavapipe): say so loudly.
+            // No wgpu adapter at all (not even lavapipe): say so loudly, and fail under CI.
+            let ci = std::env::var("CI").is_ok_and(|v| v == "true");
+            assert!(!ci, "CI=true: cannot render the viewer headless: {e}");
             eprintln!("SKIPPED the viewer picture test: cannot render headless: {e}");
             return;
         }
