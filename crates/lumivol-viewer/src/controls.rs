@@ -1,13 +1,16 @@
-//! The left panel: technique, camera, light, and the parameters of LAO (Hernell et al. 2007),
-//! "global + ambient" GLP (Hernell et al. 2008) and DAO (Ropinski et al. 2008). Every edit goes
-//! through a [`ViewerState`] setter (validated; what it invalidates is the state's business).
+//! The left panel: technique, mode (DVR, isosurface with its iso-value, MIP), camera, light,
+//! and the parameters of LAO (Hernell et al. 2007), "global + ambient" GLP (Hernell et al.
+//! 2008), DAO (Ropinski et al. 2008) and vicinity shading (Stewart 2003, isosurfaces only:
+//! choosing it switches to iso mode). Every edit goes through a [`ViewerState`] setter
+//! (validated; what it invalidates is the state's business).
 
 use crate::state::ViewerState;
 use crate::tf_widget;
 use lumivol_core::illum::dao::{DaoParams, Falloff};
 use lumivol_core::illum::glp::GlpScattering;
+use lumivol_core::illum::vicinity::VicinityParams;
 use lumivol_core::illum::Resolution;
-use lumivol_core::render::Light;
+use lumivol_core::render::{Light, Mode};
 use lumivol_core::scene::Technique;
 
 const RESOLUTIONS: [Resolution; 3] = [Resolution::Full, Resolution::Half, Resolution::Quarter];
@@ -27,11 +30,15 @@ pub(crate) fn show(
     egui::ScrollArea::vertical().show(ui, |ui| {
         ui.heading("Technique");
         let mut t = state.technique();
-        // Vicinity shading needs an isosurface mode the viewer does not offer yet.
-        for opt in Technique::ALL.into_iter().filter(|t| !t.uses_vicinity()) {
+        for opt in Technique::ALL {
             ui.radio_value(&mut t, opt, opt.label());
         }
         state.set_technique(t);
+
+        ui.separator();
+        ui.heading("Mode");
+        report(mode(ui, state));
+        let t = state.technique();
 
         ui.separator();
         ui.heading("Camera");
@@ -68,6 +75,11 @@ pub(crate) fn show(
             ui.heading("Dynamic ambient occlusion");
             report(dao(ui, state));
         }
+        if t.uses_vicinity() {
+            ui.separator();
+            ui.heading("Vicinity shading");
+            report(vicinity(ui, state));
+        }
     });
     msg
 }
@@ -90,6 +102,26 @@ fn light(ui: &mut egui::Ui, state: &mut ViewerState, angles: &mut (f64, f64)) ->
     *angles = (az, el);
     let l = if head { Light::Headlight } else { ViewerState::light_from_angles(az, el)? };
     state.set_light(l)
+}
+
+/// DVR, isosurface (with the iso-value over the volume's range) or MIP. Vicinity shading is
+/// for isosurfaces: leaving iso mode under it switches to Phong (the state's rule).
+fn mode(ui: &mut egui::Ui, state: &mut ViewerState) -> lumivol_core::Result<()> {
+    let mut m = state.render_params().mode;
+    ui.horizontal(|ui| {
+        ui.radio_value(&mut m, Mode::Dvr, "DVR");
+        ui.radio_value(&mut m, Mode::Iso, "isosurface");
+        ui.radio_value(&mut m, Mode::Mip, "MIP");
+    });
+    state.set_mode(m);
+    let range = state.volume().map(|v| v.value_range());
+    if let (Mode::Iso, Some(r)) = (m, range) {
+        let mut iso = state.render_params().iso;
+        if ui.add(egui::Slider::new(&mut iso, r.min..=r.max).text("iso-value")).changed() {
+            return state.set_iso(iso);
+        }
+    }
+    Ok(())
 }
 
 fn resolution_combo(ui: &mut egui::Ui, id: &str, r: &mut Resolution) {
@@ -124,6 +156,9 @@ fn glp(ui: &mut egui::Ui, state: &mut ViewerState) -> lumivol_core::Result<()> {
     if p.lights.len() > 1 {
         ui.weak(format!("{} lights (from the scene); the gizmo moves the first", p.lights.len()));
     }
+    let mut ambient = state.glp_ambient();
+    ui.checkbox(&mut ambient, "LAO ambient term (off: a constant ambient of 1)");
+    state.set_glp_ambient(ambient);
     ui.add(egui::Slider::new(&mut p.segment_length, 1.0..=64.0).logarithmic(true).text("segment L (voxels)"));
     ui.add(egui::Slider::new(&mut p.samples, 1..=64).text("M samples / segment"));
     resolution_combo(ui, "glp-resolution", &mut p.resolution);
@@ -174,6 +209,20 @@ fn dao(ui: &mut egui::Ui, state: &mut ViewerState) -> lumivol_core::Result<()> {
     );
     if p != *state.dao_params() {
         return state.set_dao_params(p);
+    }
+    Ok(())
+}
+
+/// Vicinity shading's directions `D` (even) and radius `R_v` (once per volume, for every
+/// iso-value).
+fn vicinity(ui: &mut egui::Ui, state: &mut ViewerState) -> lumivol_core::Result<()> {
+    let mut p: VicinityParams = *state.vicinity_params();
+    let mut pairs = p.directions / 2;
+    ui.add(egui::Slider::new(&mut pairs, 1..=512).logarithmic(true).text("D/2 direction pairs"));
+    p.directions = 2 * pairs;
+    ui.add(egui::Slider::new(&mut p.radius, 1.0..=128.0).logarithmic(true).text("R_v (voxels)"));
+    if p != *state.vicinity_params() {
+        return state.set_vicinity_params(p);
     }
     Ok(())
 }
