@@ -3,6 +3,7 @@
 //! for tests.
 
 use crate::error::{CoreError, Result};
+use crate::interp::{cell_axis, lerp_xyz, CORNERS};
 use crate::volume::{Volume, Voxel, VoxelData};
 use crate::with_voxels;
 use glam::DVec3;
@@ -41,15 +42,10 @@ pub fn upsampled(vol: Volume, factor: usize) -> Result<Volume> {
 }
 
 fn resample_typed<T: Voxel>(v: &[T], n: [usize; 3], m: [usize; 3], count: usize) -> VoxelData {
-    // Per axis and output index: the input cell and the fraction within it.
+    // Per axis and output index: the input cell and the fraction within it (positions lie in
+    // [0, n − 1], so the clamp changes none).
     let cells = |a: usize| -> Vec<(usize, f64)> {
-        (0..m[a])
-            .map(|i| {
-                let p = i as f64 * (n[a] - 1) as f64 / (m[a] - 1) as f64;
-                let c = (p as usize).min(n[a] - 2);
-                (c, p - c as f64)
-            })
-            .collect()
+        (0..m[a]).map(|i| cell_axis(i as f64 * (n[a] - 1) as f64 / (m[a] - 1) as f64, n[a])).collect()
     };
     let (cx, cy, cz) = (cells(0), cells(1), cells(2));
     let at = |x: usize, y: usize, z: usize| v[x + n[0] * (y + n[1] * z)].to_f64();
@@ -57,13 +53,8 @@ fn resample_typed<T: Voxel>(v: &[T], n: [usize; 3], m: [usize; 3], count: usize)
     for &(z, fz) in &cz {
         for &(y, fy) in &cy {
             for &(x, fx) in &cx {
-                let lerp = |a: f64, b: f64, t: f64| a + t * (b - a);
-                let plane = |z: usize| {
-                    let r0 = lerp(at(x, y, z), at(x + 1, y, z), fx);
-                    let r1 = lerp(at(x, y + 1, z), at(x + 1, y + 1, z), fx);
-                    lerp(r0, r1, fy)
-                };
-                out.push(T::from_f64(lerp(plane(z), plane(z + 1), fz)));
+                let corners = CORNERS.map(|[dx, dy, dz]| at(x + dx, y + dy, z + dz));
+                out.push(T::from_f64(lerp_xyz(corners, [fx, fy, fz])));
             }
         }
     }
