@@ -5,6 +5,7 @@ use super::medium::{cell, Grids, Light, Medium};
 use super::slices;
 use glam::DVec3;
 use lumivol_core::illum::glp::{GlpParams, MIN_TRANSMITTANCE};
+use lumivol_core::interp;
 use lumivol_core::progress::Progress;
 use lumivol_core::{Result, Voxel};
 use rayon::prelude::*;
@@ -74,11 +75,8 @@ impl LocalVolume {
         }
         let (sy, sz) = (g[0], g[0] * g[1]);
         let k = c[0] + sy * c[1] + sz * c[2];
-        let at = |o: usize| self.t.get(k + o).copied().unwrap_or(1.0);
-        let lerp = |a: f32, b: f32, t: f32| a + t * (b - a);
-        let l0 = lerp(lerp(at(0), at(1), f[0]), lerp(at(sy), at(sy + 1), f[0]), f[1]);
-        let l1 = lerp(lerp(at(sz), at(sz + 1), f[0]), lerp(at(sz + sy), at(sz + sy + 1), f[0]), f[1]);
-        lerp(l0, l1, f[2])
+        // The order `local_at` in `glp.wgsl` mirrors.
+        interp::lerp_xyz(interp::corner_offsets(sy, sz).map(|o| self.t.get(k + o).copied().unwrap_or(1.0)), f)
     }
 }
 

@@ -4,6 +4,7 @@
 use glam::{DMat3, DVec3};
 use lumivol_core::grid::{BrickGrid, Occupancy, BRICK, FINE};
 use lumivol_core::illum::glp::{GlpLight, GlpParams, LightSource};
+use lumivol_core::interp;
 use lumivol_core::tf::{correct_opacity, TfLut};
 use lumivol_core::{CoreError, Geometry, Result, Volume, Voxel};
 
@@ -262,53 +263,36 @@ fn summed_area(occupied: &[bool], d: [usize; 3]) -> Vec<u32> {
     s
 }
 
-/// The raw value at data position `p` (clamped into the box) by trilinear interpolation.
+/// The raw value at data position `p` (clamped into the box) by trilinear interpolation
+/// ([`interp::lerp_xyz`], the order `trilinear_data` in `glp.wgsl` mirrors).
 #[inline]
 pub(crate) fn trilinear_data<T: Voxel>(data: &[T], n: [usize; 3], p: DVec3) -> f32 {
     let (c, f) = cell(n, p);
     let (sy, sz) = (n[0], n[0] * n[1]);
-    let at = |dx: usize, dy: usize, dz: usize| -> f32 {
-        data.get(c[0] + dx + sy * (c[1] + dy) + sz * (c[2] + dz)).map_or(0.0, |v| v.to_f32())
-    };
-    let lerp = |a: f32, b: f32, t: f32| a + t * (b - a);
-    let l0 = lerp(lerp(at(0, 0, 0), at(1, 0, 0), f[0]), lerp(at(0, 1, 0), at(1, 1, 0), f[0]), f[1]);
-    let l1 = lerp(lerp(at(0, 0, 1), at(1, 0, 1), f[0]), lerp(at(0, 1, 1), at(1, 1, 1), f[0]), f[1]);
-    lerp(l0, l1, f[2])
+    let k = c[0] + sy * c[1] + sz * c[2];
+    let corners = interp::corner_offsets(sy, sz).map(|o| data.get(k + o).map_or(0.0, |v| v.to_f32()));
+    interp::lerp_xyz(corners, f)
 }
 
 /// `C` channels at grid position `p` (grid of `g`, clamped into it) by trilinear
-/// interpolation; `values` holds `C` floats per voxel, x fastest.
+/// interpolation as a weighted sum ([`interp::weighted_sum`], the order `trilinear_grid` in
+/// `glp.wgsl` and `ambient.wgsl` mirrors); `values` holds `C` floats per voxel, x fastest.
 #[inline]
 pub(crate) fn trilinear_grid<const C: usize>(values: &[f32], g: [usize; 3], p: DVec3) -> [f32; C] {
     let (c, f) = cell(g, p);
     let (sy, sz) = (g[0], g[0] * g[1]);
-    let mut out = [0f32; C];
-    for (dz, wz) in [(0, 1.0 - f[2]), (1, f[2])] {
-        for (dy, wy) in [(0, 1.0 - f[1]), (1, f[1])] {
-            for (dx, wx) in [(0, 1.0 - f[0]), (1, f[0])] {
-                let w = wx * wy * wz;
-                let k = C * (c[0] + dx + sy * (c[1] + dy) + sz * (c[2] + dz));
-                if let Some(v) = values.get(k..k + C) {
-                    for (o, x) in out.iter_mut().zip(v) {
-                        *o += w * x;
-                    }
-                }
-            }
-        }
-    }
-    out
+    let k = c[0] + sy * c[1] + sz * c[2];
+    // A corner past the end (a grid shorter than `g`, which no caller passes) counts as 0.
+    let corners = interp::corner_offsets(sy, sz).map(|o| {
+        values.get(C * (k + o)..C * (k + o + 1)).and_then(|v| v.try_into().ok()).unwrap_or([0.0; C])
+    });
+    interp::weighted_sum(corners, f)
 }
 
-/// The cell of `p` clamped into a grid of `n` (each ≥ 2) and the fractions within it.
+/// The cell of `p` clamped into a grid of `n` (each ≥ 2) and the fractions within it
+/// ([`interp::cell`], the fractions rounded to f32; `cell` in `glp.wgsl` mirrors it).
 #[inline]
 pub(crate) fn cell(n: [usize; 3], p: DVec3) -> ([usize; 3], [f32; 3]) {
-    let mut c = [0usize; 3];
-    let mut f = [0f32; 3];
-    for a in 0..3 {
-        let x = p[a].clamp(0.0, (n[a] - 1) as f64);
-        let i = (x as usize).min(n[a] - 2);
-        c[a] = i;
-        f[a] = (x - i as f64) as f32;
-    }
-    (c, f)
+    let (c, f) = interp::cell(p.to_array(), n);
+    (c, [f[0] as f32, f[1] as f32, f[2] as f32])
 }
