@@ -4,6 +4,7 @@
 use super::tables::{Grids, Tables};
 use glam::DVec3;
 use lumivol_core::illum::lao::LaoParams;
+use lumivol_core::interp;
 use lumivol_core::tf::TfLut;
 use lumivol_core::{with_voxels, Result, Volume, Voxel};
 use rayon::prelude::*;
@@ -52,23 +53,12 @@ pub fn reference_direction(
 }
 
 /// The raw value at data position `p` (clamped into the box `[0, n − 1]³`) by trilinear
-/// interpolation.
+/// interpolation across y and z first, then along x ([`interp::lerp_yzx`]): the order the
+/// sweep's rows use, which `interpolate` in `lao.wgsl` mirrors.
 fn trilinear<T: Voxel>(data: &[T], n: [usize; 3], p: [f64; 3]) -> f32 {
-    let mut c = [0usize; 3];
-    let mut f = [0f32; 3];
-    for a in 0..3 {
-        let x = p[a].clamp(0.0, (n[a] - 1) as f64);
-        let i = (x.floor() as usize).min(n[a] - 2);
-        c[a] = i;
-        f[a] = (x - i as f64) as f32;
-    }
+    let (c, f) = interp::cell(p, n);
     let (sy, sz) = (n[0], n[0] * n[1]);
-    let at = |dx: usize, dy: usize, dz: usize| -> f32 {
-        data.get(c[0] + dx + sy * (c[1] + dy) + sz * (c[2] + dz)).map_or(0.0, |v| v.to_f32())
-    };
-    let lerp = |a: f32, b: f32, t: f32| a + t * (b - a);
-    // Across y and z first, then along x: the order the sweep's rows use.
-    let l0 = lerp(lerp(at(0, 0, 0), at(0, 1, 0), f[1]), lerp(at(0, 0, 1), at(0, 1, 1), f[1]), f[2]);
-    let l1 = lerp(lerp(at(1, 0, 0), at(1, 1, 0), f[1]), lerp(at(1, 0, 1), at(1, 1, 1), f[1]), f[2]);
-    lerp(l0, l1, f[0])
+    let k = c[0] + sy * c[1] + sz * c[2];
+    let corners = interp::corner_offsets(sy, sz).map(|o| data.get(k + o).map_or(0.0, |v| v.to_f32()));
+    interp::lerp_yzx(corners, f.map(|v| v as f32))
 }
