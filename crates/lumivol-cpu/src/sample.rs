@@ -2,7 +2,7 @@
 //! in voxel-index space, on the volume's own voxel type.
 
 use glam::Vec3A;
-use lumivol_core::Voxel;
+use lumivol_core::{interp, Voxel};
 
 /// A view of a volume's voxels for sampling. Positions are voxel indices (voxel centres at
 /// integers), inside `[0, n−1]` on each axis; callers clamp.
@@ -55,7 +55,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     /// fractional position inside it.
     #[inline(always)]
     pub fn cell_coords(&self, p: [f32; 3]) -> ([u32; 3], [f32; 3]) {
-        clamped_cell(p, self.max_cell)
+        interp::cell_f32(p, self.max_cell)
     }
 
     /// Like [`Sampler::cell_coords`] for positions known to lie in the volume up to rounding
@@ -87,8 +87,7 @@ impl<'a, T: Voxel> Sampler<'a, T> {
     /// The linear offsets of the 8 corners of a cell from its lower corner, x fastest.
     #[inline(always)]
     pub fn corner_offsets(&self) -> [usize; 8] {
-        let (sy, sz) = (self.stride_y, self.stride_z);
-        [0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1]
+        interp::corner_offsets(self.stride_y, self.stride_z)
     }
 
     /// The raw value at voxel position `p` by trilinear interpolation; `p` is clamped into
@@ -101,29 +100,15 @@ impl<'a, T: Voxel> Sampler<'a, T> {
 
     /// Trilinear interpolation inside the cell whose lower corner has linear index `base`
     /// (from [`Sampler::cell`] or [`Sampler::cell_coords_inside`]: the reads are unchecked, so
-    /// `base` must be a clamped cell's) at fraction `f`.
+    /// `base` must be a clamped cell's) at fraction `f`, in [`interp::lerp_xyz`]'s order (x, then
+    /// y, then z), which `interpolate` in `sample.wgsl` mirrors.
     #[inline(always)]
     pub(crate) fn interpolate(&self, base: usize, f: [f32; 3]) -> f32 {
-        let (sy, sz) = (self.stride_y, self.stride_z);
         #[cfg(target_arch = "x86_64")]
         if let Some(bytes) = self.bytes {
-            return interpolate_u8(bytes, base, [sy, sz], f);
+            return interpolate_u8(bytes, base, [self.stride_y, self.stride_z], f);
         }
-        let v000 = self.at(base);
-        let v100 = self.at(base + 1);
-        let v010 = self.at(base + sy);
-        let v110 = self.at(base + sy + 1);
-        let v001 = self.at(base + sz);
-        let v101 = self.at(base + sz + 1);
-        let v011 = self.at(base + sz + sy);
-        let v111 = self.at(base + sz + sy + 1);
-        let x00 = v000 + f[0] * (v100 - v000);
-        let x10 = v010 + f[0] * (v110 - v010);
-        let x01 = v001 + f[0] * (v101 - v001);
-        let x11 = v011 + f[0] * (v111 - v011);
-        let y0 = x00 + f[1] * (x10 - x00);
-        let y1 = x01 + f[1] * (x11 - x01);
-        y0 + f[2] * (y1 - y0)
+        interp::lerp_xyz(self.corner_offsets().map(|o| self.at(base + o)), f)
     }
 
     /// The gradient of the raw field at `p` in index space, by central differences of the
@@ -170,6 +155,10 @@ pub(crate) fn truncate(p: Vec3A) -> [i32; 4] {
 /// [`Sampler::interpolate`] on bytes: the cell's 8 corners loaded two at a time (x
 /// neighbours are adjacent bytes) and widened to floats in lanes, then the same lerps in the
 /// same order (x, then y, then z), so the result is bitwise the scalar one.
+///
+/// The ray caster's hottest loop, so it stays written out in SSE2 rather than calling the
+/// shared definition: [`interp::lerp_xyz`] is its specification, and
+/// `tests::bytes_interpolate_like_the_shared_definition` checks it equals that bitwise.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 fn interpolate_u8(b: &[u8], base: usize, [sy, sz]: [usize; 2], f: [f32; 3]) -> f32 {
@@ -221,22 +210,6 @@ fn truncate_both(p: Vec3A) -> ([i32; 4], Vec3A) {
     }
 }
 
-/// The cell holding `p` clamped into a grid whose largest cell origins are `max_cell`
-/// (n − 2 per axis): its lower corner and the fraction inside it.
-#[inline(always)]
-fn clamped_cell(p: [f32; 3], max_cell: [f32; 3]) -> ([u32; 3], [f32; 3]) {
-    let mut c = [0u32; 3];
-    let mut f = [0f32; 3];
-    for a in 0..3 {
-        // Clamp into [0, n−1]; truncation is the floor there (and needs no libm call).
-        let x = p[a].max(0.0).min(max_cell[a] + 1.0);
-        let i = (x as u32).min(max_cell[a] as u32);
-        c[a] = i;
-        f[a] = x - i as f32;
-    }
-    (c, f)
-}
-
 /// An illumination volume ([`lumivol_core::illum::IllumVolume`]) for sampling: 1, 3 or 4
 /// interleaved f32 channels, trilinear in its own index space (clamped into the volume).
 #[derive(Debug, Clone, Copy)]
@@ -275,29 +248,20 @@ impl<'a> IllumSampler<'a> {
         }
     }
 
+    /// The `C` channels at `p`: [`interp::cell_f32`], then [`interp::lerp_xyz`] per channel, the
+    /// order `illum_sample` and `illum_channel` in `sample.wgsl` mirror.
     #[inline(always)]
     fn interp<const C: usize>(&self, p: [f32; 3]) -> [f32; C] {
-        let (c, f) = clamped_cell(p, self.max_cell);
+        let (c, f) = interp::cell_f32(p, self.max_cell);
         let (sy, sz) = (self.stride_y, self.stride_z);
         let base = c[0] as usize + sy * c[1] as usize + sz * c[2] as usize;
-        let corners = [0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1];
         let mut v = [[0f32; C]; 8];
-        for (k, off) in corners.iter().enumerate() {
+        for (k, off) in interp::corner_offsets(sy, sz).iter().enumerate() {
             let i = (base + off) * C;
             // `new` checked data.len() = voxels·C, and the clamped cell keeps every corner inside.
             v[k].copy_from_slice(&self.data[i..i + C]);
         }
-        let mut out = [0f32; C];
-        for (ch, o) in out.iter_mut().enumerate() {
-            let x00 = v[0][ch] + f[0] * (v[1][ch] - v[0][ch]);
-            let x10 = v[2][ch] + f[0] * (v[3][ch] - v[2][ch]);
-            let x01 = v[4][ch] + f[0] * (v[5][ch] - v[4][ch]);
-            let x11 = v[6][ch] + f[0] * (v[7][ch] - v[6][ch]);
-            let y0 = x00 + f[1] * (x10 - x00);
-            let y1 = x01 + f[1] * (x11 - x01);
-            *o = y0 + f[2] * (y1 - y0);
-        }
-        out
+        interp::lerp_xyz(v, f)
     }
 }
 
@@ -338,6 +302,32 @@ mod tests {
             };
             let p = [r() * 6.0, r() * 5.0, r() * 4.0];
             assert_eq!(a.trilinear(p).to_bits(), b.trilinear(p).to_bits(), "{p:?}");
+        }
+    }
+
+    /// The SSE2 byte path equals the shared definition ([`interp::lerp_xyz`] of the corners as
+    /// floats) bitwise, on random cells and fractions, including the fractions a little outside
+    /// [0, 1] that [`Sampler::cell_coords_inside`] gives a position a rounding error outside.
+    #[test]
+    fn bytes_interpolate_like_the_shared_definition() {
+        let d = [9, 7, 6];
+        let mut st = 7u32;
+        let mut r = || {
+            st = st.wrapping_mul(1664525).wrapping_add(1013904223);
+            (st >> 8) as f32 / (1u32 << 24) as f32
+        };
+        let bytes: Vec<u8> = (0..d[0] * d[1] * d[2]).map(|_| (r() * 256.0) as u8).collect();
+        let s = Sampler::new(&bytes, d).unwrap();
+        for i in 0..20000 {
+            let c = [0, 1, 2].map(|a| ((r() * (d[a] - 1) as f32) as u32).min(d[a] as u32 - 2));
+            let f = if i % 10 == 0 {
+                [r() * 1.2 - 0.1, r() * 1.2 - 0.1, r() * 1.2 - 0.1]
+            } else {
+                [r(), r(), r()]
+            };
+            let base = s.linear(c);
+            let want = interp::lerp_xyz(s.corner_offsets().map(|o| bytes[base + o] as f32), f);
+            assert_eq!(s.interpolate(base, f).to_bits(), want.to_bits(), "{c:?} {f:?}");
         }
     }
 
