@@ -3,7 +3,7 @@
 
 use super::sweep::floor;
 use super::tables::Tables;
-use lumivol_core::Voxel;
+use lumivol_core::{interp, Voxel};
 use rayon::prelude::*;
 
 /// Where the voxels are in memory: the real dimensions and the stride of each real axis (the
@@ -103,12 +103,12 @@ fn sample_row_impl<T: Voxel>(
 ) -> bool {
     let n = layout.n;
     let (o1, o2) = ((axis + 1) % 3, (axis + 2) % 3);
-    let top = |a: usize| (n[a] - 1) as f64;
-    // The cell of a clamped coordinate (≥ 0, so truncation is the floor) and the fraction.
+    // The cell of a clamped coordinate and the fraction. For a row along x, steps 1 and 2 are
+    // the lerps of `interp::lerp_yzx` split across the row (y and z once per data voxel, then x
+    // per sample); rows along y or z rotate the axes.
     let cell = |v: f64, a: usize| {
-        let v = v.clamp(0.0, top(a));
-        let i = (v as usize).min(n[a] - 2);
-        (i, (v - i as f64) as f32)
+        let (i, f) = interp::cell_axis(v, n[a]);
+        (i, f as f32)
     };
     let w = b.len();
     if w == 0 {

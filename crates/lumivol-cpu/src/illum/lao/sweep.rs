@@ -209,7 +209,10 @@ impl Sweep {
         let (ts, t0, ft) = self.slice_t(z);
         let slot = |t: i64| st.sum_tags.iter().position(|&x| x == t);
         let (Some(s0), Some(s1)) = (slot(t0), slot(t0 + 1)) else { return };
-        // The voxel's line through the lattice: constant fractions over the slice.
+        // The voxel's line through the lattice: constant fractions over the slice. The weights
+        // are computed once per slice and scaled by the direction's weight, so the row kernel
+        // takes weights rather than `interp`'s fractions; their products keep this order (no
+        // WGSL mirrors the sweep, but another order would change its LAO volumes' last bits).
         let (xi, yi) = (-ts * self.u[0], -ts * self.u[1]);
         let (bi, bj) = (floor(xi), floor(yi));
         let (fx, fy) = ((xi - bi as f64) as f32, (yi - bj as f64) as f32);
