@@ -31,7 +31,8 @@ fn cell_coords_inside(p: vec3<f32>) -> Cell {
     return Cell(i, p - vec3<f32>(i));
 }
 
-// Trilinear interpolation inside the cell at its fraction, in the CPU's order of operations.
+// Trilinear interpolation inside the cell at its fraction, in the CPU's order of operations
+// (lumivol-core interp::lerp_xyz: x, then y, then z; the CPU/GPU agreement tests depend on it).
 fn interpolate(cell: Cell) -> f32 {
     let b = cell.c;
     let f = cell.f;
@@ -83,7 +84,7 @@ fn world_gradient(p: vec3<f32>) -> vec3<f32> {
 }
 
 // IllumSampler::interp: channel `ch` of the illumination volume, trilinear at its index-space
-// position p (clamped into it).
+// position p (clamped into it), in the CPU's order (lumivol-core interp::lerp_xyz).
 fn illum_channel(base: u32, f: vec3<f32>, ch: u32) -> f32 {
     let n = frame.illum_dims;
     let c = n.w;

@@ -43,7 +43,8 @@ fn to_ambient(j: vec3<u32>) -> vec3<f32> {
 
 // medium.rs `trilinear_grid::<1>` over the ambient volume at its index-space position p, with
 // `cell`: p clamped into the grid, the cell's lower corner at most n − 2, the fractions within
-// it; the corners summed in the CPU's order (z, then y, then x), weights wx·wy·wz.
+// it; the corners summed in the CPU's order (z, then y, then x), weights wx·wy·wz
+// (lumivol-core interp::weighted_sum).
 fn trilinear_grid(p: vec3<f32>) -> f32 {
     let n = vec3<u32>(amb.ambient_x, amb.ambient_y, amb.ambient_z);
     let x = clamp(p, vec3<f32>(0.0), vec3<f32>(n - vec3<u32>(1u)));

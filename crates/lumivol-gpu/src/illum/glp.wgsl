@@ -116,7 +116,7 @@ fn cell(top: vec3<f32>, p: vec3<f32>) -> Cell {
 }
 
 // trilinear_data: the raw value at data position p (clamped into the box), in the CPU's order
-// (along x, then y, then z).
+// (along x, then y, then z: lumivol-core interp::lerp_xyz).
 fn trilinear_data(p: vec3<f32>) -> f32 {
     let k = cell(glp.data_max.xyz, p);
     let c = k.c;
@@ -339,7 +339,8 @@ fn direct_light_main(@builtin(global_invocation_id) id: vec3<u32>) {
 }
 
 // trilinear_grid: the direct light (RGB) at light-grid position p (clamped into the grid), the
-// eight corners weighted in the CPU's order (z, then y, then x outermost to innermost).
+// eight corners weighted in the CPU's order (z, then y, then x outermost to innermost;
+// lumivol-core interp::weighted_sum).
 fn trilinear_grid(p: vec3<f32>) -> vec3<f32> {
     let k = cell(glp.light_max.xyz, p);
     let sy = glp.dims_x;

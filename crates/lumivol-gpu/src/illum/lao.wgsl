@@ -84,7 +84,8 @@ fn cell_coords(p: vec3<f32>) -> Cell {
     return Cell(c, x - vec3<f32>(c));
 }
 
-// Trilinear interpolation inside the cell at its fraction, in the CPU's order of operations.
+// Trilinear interpolation inside the cell at its fraction, in the CPU's order of operations
+// (lumivol-core interp::lerp_yzx: y, z, then x, as lao/reference.rs).
 fn interpolate(cell: Cell) -> f32 {
     let c = cell.c;
     let f = cell.f;
