@@ -2,51 +2,17 @@
 //! skipping): the same invalidation as on the CPU, the passes on the GPU when asked, and the
 //! GPU session's picture close to the CPU session's.
 
-use lumivol_core::camera::{Camera, Orbit};
-use lumivol_core::illum::lao::LaoParams;
-use lumivol_core::illum::Resolution;
-use lumivol_core::phantom::Builtin;
 use lumivol_core::progress::NoProgress;
-use lumivol_core::render::{Mode, RenderParams, Shading};
-use lumivol_core::{TransferFunction, Volume};
-use lumivol_engine::{
-    BackendRequest, DaoCache, Device, IllumParams, PassBackends, Session, SessionOptions, View,
-};
+use lumivol_core::render::{Mode, Shading};
+use lumivol_core::Volume;
+use lumivol_engine::{BackendRequest, DaoCache, Device, PassBackends, Session, SessionOptions, View};
 use std::sync::Arc;
 
-fn volume() -> Arc<Volume> {
-    Arc::new(Builtin::parse("ao-scene").unwrap().generate(24).unwrap())
-}
+mod common;
+use common::volume;
 
 fn view(vol: &Volume, shading: Shading, azimuth: f64) -> View {
-    let tf = TransferFunction::from_json_str(
-        r#"{"name": "t", "space": "normalized", "color": [[0, 1, 0.8, 0.6], [1, 1, 1, 1]],
-            "opacity": [[0, 0], [0.2, 0], [1, 0.6]], "emission": []}"#,
-    )
-    .unwrap();
-    let (lo, hi) = vol.world_bounds();
-    let camera = Camera::orbit(
-        &Orbit { azimuth, ..Orbit::default() },
-        vol.world_center(),
-        (hi - lo).length() * 0.5,
-        1.0,
-    );
-    let lao = LaoParams {
-        directions: 4,
-        radius: 6.0,
-        samples: 6,
-        resolution: Resolution::Half,
-        ..LaoParams::default()
-    };
-    let mut illum = IllumParams { lao, ..IllumParams::default() };
-    illum.glp.samples = 8;
-    illum.glp.segment_length = 8.0;
-    View {
-        tf,
-        camera,
-        params: RenderParams { width: 32, height: 32, shading, mode: Mode::Dvr, ..RenderParams::default() },
-        illum,
-    }
+    View { camera: common::camera(vol, azimuth), ..common::view(vol, shading, Mode::Dvr, 4, 32) }
 }
 
 /// A session on `backend` with the passes on `passes`, or `None` (SKIPPED) without an adapter

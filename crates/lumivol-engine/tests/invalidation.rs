@@ -3,57 +3,18 @@
 //! is the one the backend's own calls give (the engine adds no difference).
 
 use glam::DVec3;
-use lumivol_core::camera::{Camera, Orbit};
 use lumivol_core::illum::glp::GlpLight;
-use lumivol_core::illum::lao::LaoParams;
-use lumivol_core::illum::Resolution;
-use lumivol_core::phantom::Builtin;
 use lumivol_core::progress::NoProgress;
-use lumivol_core::render::{Mode, RenderParams, Renderer, Shading};
-use lumivol_core::{TransferFunction, Volume};
-use lumivol_engine::{
-    BackendRequest, Counters, DaoCache, IllumParams, PassBackends, Session, SessionOptions, View,
-};
+use lumivol_core::render::{Mode, Renderer, Shading};
+use lumivol_core::Volume;
+use lumivol_engine::{BackendRequest, Counters, DaoCache, PassBackends, Session, SessionOptions, View};
 use std::sync::Arc;
 
-fn volume() -> Arc<Volume> {
-    Arc::new(Builtin::parse("ao-scene").unwrap().generate(24).unwrap())
-}
-
-fn tf(top: f64) -> TransferFunction {
-    TransferFunction::from_json_str(&format!(
-        r#"{{"name": "t", "space": "normalized", "color": [[0, 1, 0.8, 0.6], [1, 1, 1, 1]],
-            "opacity": [[0, 0], [0.2, 0], [1, {top}]], "emission": []}}"#
-    ))
-    .unwrap()
-}
-
-fn camera(vol: &Volume, azimuth: f64) -> Camera {
-    let (lo, hi) = vol.world_bounds();
-    Camera::orbit(&Orbit { azimuth, ..Orbit::default() }, vol.world_center(), (hi - lo).length() * 0.5, 1.0)
-}
+mod common;
+use common::{camera, tf, volume};
 
 fn view(vol: &Volume, shading: Shading, mode: Mode) -> View {
-    let lao = LaoParams {
-        directions: 6,
-        radius: 6.0,
-        samples: 6,
-        resolution: Resolution::Half,
-        ..LaoParams::default()
-    };
-    let mut illum = IllumParams { lao, ..IllumParams::default() };
-    illum.glp.samples = 8;
-    illum.glp.segment_length = 8.0;
-    illum.dao.radius = 3.0;
-    illum.dao.code_words = 16;
-    illum.dao.train_samples = 4096;
-    illum.vicinity.directions = 8;
-    View {
-        tf: tf(0.6),
-        camera: camera(vol, 30.0),
-        params: RenderParams { width: 40, height: 40, shading, mode, iso: 0.3, ..RenderParams::default() },
-        illum,
-    }
+    common::view(vol, shading, mode, 6, 40)
 }
 
 fn cpu_session(vol: &Arc<Volume>) -> Session {
