@@ -47,7 +47,11 @@ impl One {
         let vol = Arc::new(crate::input::load(input)?);
         let tf = match tf {
             Some(t) => crate::input::transfer_function(t, input, &vol)?,
-            None => lumivol_core::presets::preset("grey-ramp", &vol.histogram(2)).context("grey-ramp")?,
+            // A data-only pass: any τ; the preset needs the value range, not a histogram.
+            None => {
+                let range = lumivol_core::Histogram { range: vol.value_range(), counts: vec![] };
+                lumivol_core::presets::preset("grey-ramp", &range).context("grey-ramp")?
+            }
         };
         let params = RenderParams { shading, mode, ..RenderParams::default() };
         let camera = lumivol_core::scene::ViewCamera::default().camera(&vol, 1.0);

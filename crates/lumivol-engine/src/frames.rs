@@ -71,9 +71,8 @@ impl Frames {
                 Err(e) => return Err(e),
             }
         }
-        if f.gpu.is_none() {
-            f.cpu_slot()?;
-        }
+        // The CPU renderer (and the brick grid it takes) is made when a frame first needs it:
+        // `lumivol illum`'s sessions render none.
         Ok(f)
     }
 

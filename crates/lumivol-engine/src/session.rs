@@ -196,14 +196,7 @@ impl Session {
                     Box::new(DaoModulation::new(pre.precomp, &lut, view.illum.dao.bleeding));
                 (p, None)
             }
-            (_, None) => {
-                let request = match kind {
-                    PassKind::Lao => self.options.passes.lao,
-                    PassKind::GlpLight => self.options.passes.glp,
-                    _ => BackendRequest::Cpu,
-                };
-                passes::make(kind, &ctx, &lut, &view.illum, request)?
-            }
+            (_, None) => passes::make(kind, &ctx, &lut, &view.illum, self.options.passes.request(kind))?,
         };
         if let Some(r) = reason {
             self.note(r);

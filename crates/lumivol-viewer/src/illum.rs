@@ -229,7 +229,8 @@ impl Illumination {
         // Step 4: the vicinity volume (iso mode), on the CPU (its only backend).
         if let Some(k) = state.vicinity_key().filter(|k| self.vicinity.key() != Some(k)) {
             let params = IllumParams { vicinity: k.params, ..IllumParams::default() };
-            let work = run_pass(PassKind::Vicinity, &ctx, tf, params, BackendRequest::Cpu)?;
+            let work =
+                run_pass(PassKind::Vicinity, &ctx, tf, params, self.passes.request(PassKind::Vicinity))?;
             self.vicinity.start(k, work)?;
         }
         Ok(())

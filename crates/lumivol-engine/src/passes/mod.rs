@@ -49,6 +49,18 @@ pub struct PassBackends {
     pub glp: BackendRequest,
 }
 
+impl PassBackends {
+    /// Where pass `kind` is asked to run: LAO's and GLP's requests; the CPU for the passes
+    /// that have no GPU version.
+    pub fn request(&self, kind: PassKind) -> BackendRequest {
+        match kind {
+            PassKind::Lao => self.lao,
+            PassKind::GlpLight => self.glp,
+            PassKind::DaoPrecompute | PassKind::Dao | PassKind::Vicinity => BackendRequest::Cpu,
+        }
+    }
+}
+
 /// A pass of `kind` over `ctx` with τ `lut` on the backend `request` names (the policy's
 /// choice, said in the returned reason). `auto` falls back to the CPU when the GPU pass cannot
 /// be made. DAO's passes are made by [`dao`] (they need its preprocessing).
