@@ -16,6 +16,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DATA = os.environ.get("LUMIVOL_DATA", os.path.join(ROOT, "..", "shared", "data"))
@@ -80,7 +81,10 @@ def main():
                 pictures_equal[s] = f1.read() == f2.read()
         print(f"round {r + 1}/{a.rounds} done", file=sys.stderr)
     load = os.getloadavg()[0]
-    result = {"old": a.old, "new": a.new, "rounds": a.rounds, "load_1min": load, "scenes": {}}
+    commit = subprocess.run(["git", "-C", ROOT, "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+    result = {"old": a.old, "new": a.new, "repo_commit": commit, "date": time.strftime("%Y-%m-%d %H:%M"),
+              "machine": f"{os.cpu_count()} cores", "scene": " ".join(BASE), "rounds": a.rounds,
+              "load_1min": load, "scenes": {}}
     print(f"| scene | frame old ms | frame new ms | new/old | passes old ms | passes new ms | new/old | same picture |")
     print("|---|---|---|---|---|---|---|---|")
     for s in scenes:
