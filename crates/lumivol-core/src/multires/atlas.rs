@@ -1,0 +1,229 @@
+//! Packing: the selected blocks in one allocation with an index of block → offset and level
+//! (TECHNIQUES.md §4; BigVolumeViewer's cache texture and lookup texture, Tuvok's brick pool).
+//!
+//! The atlas is a flat array of f32 samples cut into slots, one per block, of the block's
+//! level size: `s³` for interblock interpolation ([`Interblock::Blend`], no replicated
+//! samples), `(s + 2)³` for the padded fallback ([`Interblock::Padded`], each block with a
+//! border of its neighbours' samples at its own level). A τ or budget change
+//! ([`Atlas::update`]) frees the slots of the blocks whose level changed and writes only those
+//! blocks, reusing freed slots of the same size, so a backend re-uploads only the ranges it
+//! reports; the atlas is packed anew when freed slots reach half of it.
+//!
+//! The index entry of block `b` is `[offset, level | EMPTY_FLAG·empty]`, the layout
+//! `sample_multires` (CPU) and `multires.wgsl` (GPU) read.
+
+use super::{MultiresVolume, Selection, EMPTY_FLAG};
+use crate::volume::Voxel;
+use crate::{with_voxels, CoreError, Result};
+
+/// How samples between blocks of different levels are reconstructed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Interblock {
+    /// Ljung 2006's interblock interpolation: near a face, the up to 8 neighbouring blocks
+    /// are sampled (each clamped to its own samples) and blended by the distance to their
+    /// boundaries. No seams, no replicated samples.
+    #[default]
+    Blend,
+    /// Nearest block only, each block stored with a one-sample border of its neighbours'
+    /// samples at its own level: seamless between blocks of one level, a seam where levels
+    /// differ. The fallback to compare against.
+    Padded,
+}
+crate::named_enum!(
+    Interblock,
+    "interblock interpolation",
+    [(Interblock::Blend, "blend"), (Interblock::Padded, "padded")]
+);
+
+impl Interblock {
+    /// Samples per edge of a slot holding `s` samples per edge.
+    pub fn slot_edge(self, s: usize) -> usize {
+        match self {
+            Interblock::Blend => s,
+            Interblock::Padded => s + 2,
+        }
+    }
+
+    /// Samples of a slot holding `s` samples per edge.
+    pub fn slot_samples(self, s: usize) -> usize {
+        self.slot_edge(s).pow(3)
+    }
+}
+
+/// What an [`Atlas::update`] changed.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct AtlasUpdate {
+    /// Blocks whose samples were written.
+    pub repacked: usize,
+    /// Blocks whose index entry changed (level or empty flag).
+    pub index_changed: usize,
+    /// Sample ranges `[start, end)` of the atlas that were written.
+    pub ranges: Vec<(usize, usize)>,
+    /// The atlas was packed anew (every block written; its length may have changed).
+    pub full: bool,
+}
+
+/// The selected blocks of a [`MultiresVolume`], packed.
+#[derive(Debug, Clone)]
+pub struct Atlas {
+    layout: Interblock,
+    data: Vec<f32>,
+    index: Vec<[u32; 2]>,
+    /// Per level, offsets of free slots of that level's size.
+    free: Vec<Vec<u32>>,
+    /// Samples in live slots.
+    live: usize,
+}
+
+impl Atlas {
+    /// Packs `sel`'s blocks of `mr` in `layout`.
+    pub fn new(mr: &MultiresVolume, sel: &Selection, layout: Interblock) -> Result<Atlas> {
+        let lay = mr.layout();
+        if sel.levels.len() != lay.block_count() {
+            return Err(CoreError::InvalidParameter("a selection of another volume".into()));
+        }
+        let total: usize = sel.levels.iter().map(|&l| layout.slot_samples(lay.samples(l as usize))).sum();
+        if total > u32::MAX as usize {
+            return Err(CoreError::InvalidParameter(format!(
+                "an atlas of {total} samples exceeds the 2³² samples an index entry can address: \
+                 lower the level-of-detail budget"
+            )));
+        }
+        let mut data = vec![0f32; total];
+        let mut index = Vec::with_capacity(sel.levels.len());
+        let mut off = 0usize;
+        for (b, &l) in sel.levels.iter().enumerate() {
+            let n = layout.slot_samples(lay.samples(l as usize));
+            write_block(mr, b, l as usize, layout, &mut data[off..off + n]);
+            index.push([off as u32, l as u32 | if sel.empty[b] { EMPTY_FLAG } else { 0 }]);
+            off += n;
+        }
+        Ok(Atlas { layout, data, index, free: vec![Vec::new(); lay.levels], live: total })
+    }
+
+    /// Brings the atlas to selection `sel`: writes only the blocks whose level changed and
+    /// flips the empty flags that changed.
+    pub fn update(&mut self, mr: &MultiresVolume, sel: &Selection) -> Result<AtlasUpdate> {
+        let lay = mr.layout();
+        if sel.levels.len() != self.index.len() {
+            return Err(CoreError::InvalidParameter("a selection of another volume".into()));
+        }
+        let mut up = AtlasUpdate::default();
+        for (b, &l) in sel.levels.iter().enumerate() {
+            let [off, entry] = self.index[b];
+            let old = (entry & 0xff) as usize;
+            let flag = if sel.empty[b] { EMPTY_FLAG } else { 0 };
+            if old == l as usize {
+                if entry != l as u32 | flag {
+                    self.index[b][1] = l as u32 | flag;
+                    up.index_changed += 1;
+                }
+                continue;
+            }
+            let (n_old, n_new) = (
+                self.layout.slot_samples(lay.samples(old)),
+                self.layout.slot_samples(lay.samples(l as usize)),
+            );
+            self.free[old].push(off);
+            self.live -= n_old;
+            let start = match self.free[l as usize].pop() {
+                Some(o) => o as usize,
+                None => {
+                    let o = self.data.len();
+                    if o + n_new > u32::MAX as usize {
+                        // Packing anew drops the free slots.
+                        *self = Atlas::new(mr, sel, self.layout)?;
+                        return Ok(self.full_update(sel.levels.len()));
+                    }
+                    self.data.resize(o + n_new, 0.0);
+                    o
+                }
+            };
+            write_block(mr, b, l as usize, self.layout, &mut self.data[start..start + n_new]);
+            self.live += n_new;
+            self.index[b] = [start as u32, l as u32 | flag];
+            up.repacked += 1;
+            up.index_changed += 1;
+            up.ranges.push((start, start + n_new));
+        }
+        if self.data.len() > 2 * self.live + (1 << 20) {
+            *self = Atlas::new(mr, sel, self.layout)?;
+            return Ok(self.full_update(sel.levels.len()));
+        }
+        Ok(up)
+    }
+
+    fn full_update(&self, blocks: usize) -> AtlasUpdate {
+        AtlasUpdate {
+            repacked: blocks,
+            index_changed: blocks,
+            ranges: vec![(0, self.data.len())],
+            full: true,
+        }
+    }
+
+    /// The layout of the slots.
+    pub fn layout(&self) -> Interblock {
+        self.layout
+    }
+
+    /// The samples (live and freed slots).
+    pub fn data(&self) -> &[f32] {
+        &self.data
+    }
+
+    /// Per block `[offset, level | EMPTY_FLAG·empty]`.
+    pub fn index(&self) -> &[[u32; 2]] {
+        &self.index
+    }
+
+    /// Samples in live slots.
+    pub fn live_samples(&self) -> usize {
+        self.live
+    }
+
+    /// Bytes held: samples (with freed slots) and the index.
+    pub fn byte_size(&self) -> usize {
+        self.data.len() * 4 + self.index.len() * 8
+    }
+}
+
+/// Writes block `b` at level `l` into `dst` (one slot of `layout`): its samples, x fastest,
+/// and for [`Interblock::Padded`] a border of the neighbours' level-`l` samples (clamped at the
+/// volume's faces).
+pub fn write_block(mr: &MultiresVolume, b: usize, l: usize, layout: Interblock, dst: &mut [f32]) {
+    let lay = mr.layout();
+    let s = lay.samples(l);
+    let c = lay.coords(b);
+    match layout {
+        Interblock::Blend if l > 0 => dst.copy_from_slice(mr.level(b, l)),
+        Interblock::Blend => {
+            with_voxels!(mr.volume().data(), v => copy_level0(v, lay.dims, c.map(|c| c * s), s, dst))
+        }
+        Interblock::Padded => {
+            let e = s + 2;
+            let o = c.map(|c| (c * s) as i64 - 1);
+            for z in 0..e {
+                for y in 0..e {
+                    for x in 0..e {
+                        dst[x + e * (y + e * z)] =
+                            mr.sample_at_level(l, [o[0] + x as i64, o[1] + y as i64, o[2] + z as i64]);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The voxels of the block at voxel origin `o`, `s` per edge, clamped at the far faces.
+fn copy_level0<T: Voxel>(v: &[T], d: [usize; 3], o: [usize; 3], s: usize, dst: &mut [f32]) {
+    for z in 0..s {
+        for y in 0..s {
+            let row = d[0] * ((o[1] + y).min(d[1] - 1) + d[1] * (o[2] + z).min(d[2] - 1));
+            for x in 0..s {
+                dst[x + s * (y + s * z)] = v[row + (o[0] + x).min(d[0] - 1)].to_f32();
+            }
+        }
+    }
+}
