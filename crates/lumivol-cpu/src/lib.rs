@@ -15,6 +15,7 @@
 #![warn(missing_docs)]
 
 pub mod illum;
+pub mod multires;
 pub mod normals;
 mod raycast;
 pub mod reference;
@@ -280,11 +281,6 @@ fn render_typed<T: Voxel>(
     };
     // Step 2: cast the rays of every tile in parallel.
     let (w, h) = (p.width, p.height);
-    let tiles_x = w.div_ceil(TILE);
-    let tiles = tiles_x * h.div_ceil(TILE);
-    progress.start("render", tiles as u64);
-    let samples = AtomicU64::new(0);
-    let bg = p.background;
     let rays = camera.rays(w, h);
     // Pixels whose ray cannot meet the box the march clips to get the background without a ray.
     let box_of_rays = match (p.mode, p.empty_space_skipping) {
@@ -296,8 +292,32 @@ fn render_typed<T: Voxel>(
     // by the running maximum instead).
     let spans = match (p.mode, p.empty_space_skipping) {
         (Mode::Dvr | Mode::Iso, true) => tile_spans(&rays, geo, grid, occupancy, box_max, [w, h]),
-        _ => vec![[0.0, f32::INFINITY]; tiles],
+        _ => Vec::new(),
     };
+    cast_tiles(&rays, geo, p, screen, &spans, progress, |ray, span| raycast::cast(&sampler, &ctx, ray, span))
+}
+
+/// Casts the rays of a `p.width`×`p.height` image in [`TILE`]² tiles in parallel: pixels
+/// outside `screen` (`[x0, x1) × [y0, y1)`) and tiles whose span (`spans[tile]`, none: the
+/// whole ray) is empty get the background; every other pixel's ray, mapped to `geo`'s index
+/// space, goes to `cast` with its tile's span, and its result is composited over the
+/// background.
+pub(crate) fn cast_tiles(
+    rays: &RayGen,
+    geo: &Geometry,
+    p: &RenderParams,
+    screen: [usize; 4],
+    spans: &[[f32; 2]],
+    progress: &dyn Progress,
+    cast: impl Fn(&IndexRay, [f32; 2]) -> raycast::RayResult + Sync,
+) -> Result<(Image, RenderStats)> {
+    let w2i: DMat3 = geo.index_to_world_linear().inverse();
+    let (w, h) = (p.width, p.height);
+    let tiles_x = w.div_ceil(TILE);
+    let tiles = tiles_x * h.div_ceil(TILE);
+    progress.start("render", tiles as u64);
+    let samples = AtomicU64::new(0);
+    let bg = p.background;
     let results: Vec<Vec<([f32; 4], f32)>> = (0..tiles)
         .into_par_iter()
         .map(|tile| {
@@ -319,7 +339,7 @@ fn render_typed<T: Voxel>(
                     let o = (w2i * (r.origin - geo.origin)).as_vec3();
                     let dir = (w2i * r.dir).as_vec3();
                     let ray = IndexRay { o, d: dir, inv_d: dir.recip(), to_eye: -r.dir.as_vec3() };
-                    let res = raycast::cast(&sampler, &ctx, &ray, span);
+                    let res = cast(&ray, span);
                     n += res.samples as u64;
                     // Step 3: composite over the background.
                     let c = res.rgba;
@@ -421,7 +441,13 @@ fn tile_spans(
 /// The pixels `[x0, x1) × [y0, y1)` whose rays may meet the index-space box `b` (`None`: no
 /// ray does): the bounding rectangle of its corners' projections, a pixel wider on every side;
 /// the whole image when a corner lies behind a perspective eye.
-fn screen_rect(rays: &RayGen, geo: &Geometry, b: Option<(Vec3, Vec3)>, w: usize, h: usize) -> [usize; 4] {
+pub(crate) fn screen_rect(
+    rays: &RayGen,
+    geo: &Geometry,
+    b: Option<(Vec3, Vec3)>,
+    w: usize,
+    h: usize,
+) -> [usize; 4] {
     let Some((lo, hi)) = b else { return [0, 0, 0, 0] };
     let (mut x0, mut x1, mut y0, mut y1) =
         (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);

@@ -62,7 +62,7 @@ impl LodBudget {
             .parse()
             .map_err(|_| CoreError::InvalidParameter(format!("{s:?} is not a size (e.g. 256MiB)")))?;
         let bytes = n * mul;
-        if !(bytes.is_finite() && bytes >= 1.0 && bytes < 1e18) {
+        if !(1.0..1e18).contains(&bytes) {
             return Err(CoreError::InvalidParameter(format!("size {s:?} is out of range")));
         }
         Ok(LodBudget::Bytes(bytes as u64))
@@ -173,8 +173,8 @@ pub fn level_errors(
                 let d = [c[0] - m[0], c[1] - m[1], c[2] - m[2]];
                 sum += h as f32 * (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
             }
-            for l in 1..=top {
-                e[l] = sum * st.rms[l] / st.rms[top];
+            for (e, rms) in e.iter_mut().zip(&st.rms).take(top + 1).skip(1) {
+                *e = sum * rms / st.rms[top];
             }
         }
         errors.push(e);

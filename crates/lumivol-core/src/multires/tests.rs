@@ -189,6 +189,6 @@ fn padded_slots_hold_the_neighbours_samples_at_their_own_level() {
     let mut d2 = vec![0f32; 6usize.pow(3)];
     atlas::write_block(&mr, b, 2, Interblock::Padded, &mut d2);
     let left = mr.level(lay.linear([0, 1, 1]), 2);
-    assert_eq!(d2[6 * (1 + 6)], left[3 + 4 * 4 * 0]);
+    assert_eq!(d2[6 * (1 + 6)], left[3]);
     assert_eq!(d2[6 * (2 + 6 * 3)], left[3 + 4 * (1 + 4 * 2)]);
 }

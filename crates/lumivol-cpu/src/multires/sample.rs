@@ -1,0 +1,174 @@
+//! Sampling a packed multiresolution volume: interblock interpolation (Ljung, Lundström,
+//! Ynnerman, EuroVis 2006) and the padded nearest-block fallback. `multires.wgsl` in
+//! `lumivol-gpu` mirrors these functions under the same names and step comments.
+//!
+//! Positions are voxel indices of the full-resolution volume (voxel centres at integers).
+//! Block `b` covers `[b·B − ½, (b+1)·B − ½]` per axis; its level-`l` sample `i` sits at
+//! `b·B − ½ + (i + ½)·h` with `h = 2ˡ` (lumivol_core::multires).
+
+use lumivol_core::multires::{Atlas, BlockLayout, Interblock, MultiresVolume, EMPTY_FLAG};
+
+/// A packed multiresolution volume for sampling: the atlas index and one array laid out in
+/// its slots (the volume's samples, or an illumination volume stored in the same blocks).
+#[derive(Debug, Clone, Copy)]
+pub struct MultiresSampler<'a> {
+    data: &'a [f32],
+    index: &'a [[u32; 2]],
+    layout: BlockLayout,
+    interblock: Interblock,
+    /// Index-space upper corner (n − 1 per axis).
+    max: [f32; 3],
+}
+
+impl<'a> MultiresSampler<'a> {
+    /// Samples `atlas`'s values of `mr`.
+    pub fn new(mr: &MultiresVolume, atlas: &'a Atlas) -> MultiresSampler<'a> {
+        MultiresSampler::with_data(mr.layout(), atlas, atlas.data())
+    }
+
+    /// Samples `data` laid out in `atlas`'s slots (`data.len()` = the atlas's; checked by the
+    /// caller, e.g. an illumination pass that wrote one value per slot sample).
+    pub fn with_data(layout: &BlockLayout, atlas: &'a Atlas, data: &'a [f32]) -> MultiresSampler<'a> {
+        debug_assert_eq!(data.len(), atlas.data().len());
+        MultiresSampler {
+            data,
+            index: atlas.index(),
+            layout: *layout,
+            interblock: atlas.layout(),
+            max: layout.dims.map(|n| (n - 1) as f32),
+        }
+    }
+
+    /// The block layout.
+    pub fn layout(&self) -> &BlockLayout {
+        &self.layout
+    }
+
+    /// The block holding `p` (clamped into the grid), as grid coordinates.
+    #[inline(always)]
+    pub fn block_of(&self, p: [f32; 3]) -> [usize; 3] {
+        let b = self.layout.block as f32;
+        [0, 1, 2].map(|a| (((p[a] + 0.5) / b).max(0.0) as usize).min(self.layout.grid[a] - 1))
+    }
+
+    /// Block `b`'s level and whether τ left it empty.
+    #[inline(always)]
+    pub fn level_of(&self, b: [usize; 3]) -> (usize, bool) {
+        let e = self.index[self.layout.linear(b)][1];
+        ((e & 0xff) as usize, e & EMPTY_FLAG != 0)
+    }
+
+    /// The reconstructed value at `p` under the atlas's [`Interblock`] mode.
+    #[inline]
+    pub fn sample(&self, p: [f32; 3]) -> f32 {
+        match self.interblock {
+            Interblock::Blend => self.sample_multires(p),
+            Interblock::Padded => self.sample_block(self.block_of(p), p),
+        }
+    }
+
+    /// Interblock interpolation at `p`.
+    pub fn sample_multires(&self, p: [f32; 3]) -> f32 {
+        let bs = self.layout.block as f32;
+        // Step 1: inside the home block's own samples (at least half a sample spacing from
+        // every face toward a neighbour) no neighbour has weight: one trilinear lookup.
+        let home = self.block_of(p);
+        let (lh, _) = self.level_of(home);
+        let h = (1u32 << lh) as f32;
+        let s = (self.layout.block >> lh) as f32;
+        let inner = (0..3).all(|a| {
+            let u = (p[a] - (home[a] as f32 * bs - 0.5)) / h - 0.5;
+            (0.0..=s - 1.0).contains(&u)
+        });
+        if inner {
+            return self.sample_block(home, p);
+        }
+        // Step 2: the (up to) 8 blocks whose centres surround p: lo and lo + 1 per axis.
+        let lo = [0, 1, 2].map(|a| ((p[a] + 0.5) / bs - 0.5).floor() as i64);
+        let g = self.layout.grid.map(|n| n as i64);
+        let exists = |b: [i64; 3]| (0..3).all(|a| b[a] >= 0 && b[a] < g[a]);
+        let half = |b: [i64; 3]| {
+            let (l, _) = self.level_of(b.map(|v| v as usize));
+            0.5 * (1u32 << l) as f32
+        };
+        let (mut sum, mut wsum) = (0f32, 0f32);
+        for k in 0..8 {
+            let bits = [k & 1, (k >> 1) & 1, k >> 2];
+            let b = [0, 1, 2].map(|a| lo[a] + bits[a] as i64);
+            if !exists(b) {
+                continue;
+            }
+            // Step 3: the weight, a product over axes of a ramp across the face between b and
+            // its partner along that axis: from the lower block's last sample (x_f − δ_L) to the
+            // upper block's first (x_f + δ_U), δ half a sample spacing of each.
+            let mut w = 1f32;
+            for a in 0..3 {
+                let mut partner = b;
+                partner[a] = lo[a] + 1 - bits[a] as i64;
+                if !exists(partner) {
+                    continue;
+                }
+                let (lower, upper) = if bits[a] == 0 { (b, partner) } else { (partner, b) };
+                let (dl, du) = (half(lower), half(upper));
+                let face = (lo[a] + 1) as f32 * bs - 0.5;
+                let t = ((p[a] - (face - dl)) / (dl + du)).clamp(0.0, 1.0);
+                w *= if bits[a] == 1 { t } else { 1.0 - t };
+            }
+            if w > 0.0 {
+                // Step 4: each block sampled at p clamped to its own samples.
+                sum += w * self.sample_block(b.map(|v| v as usize), p);
+                wsum += w;
+            }
+        }
+        if wsum > 0.0 {
+            sum / wsum
+        } else {
+            self.sample_block(home, p)
+        }
+    }
+
+    /// Block `b` alone at `p`: trilinear in its own samples, clamped to them
+    /// ([`Interblock::Blend`]), or in its padded slot ([`Interblock::Padded`]).
+    #[inline]
+    pub fn sample_block(&self, b: [usize; 3], p: [f32; 3]) -> f32 {
+        let [off, e] = self.index[self.layout.linear(b)];
+        let l = (e & 0xff) as usize;
+        let s = self.layout.block >> l;
+        let h = (1u32 << l) as f32;
+        let bs = self.layout.block as f32;
+        let (edge, shift) = match self.interblock {
+            Interblock::Blend => (s, -0.5),
+            Interblock::Padded => (s + 2, 0.5),
+        };
+        let slot = &self.data[off as usize..off as usize + edge * edge * edge];
+        if edge == 1 {
+            return slot[0];
+        }
+        // Position in the slot's sample grid, clamped to it.
+        let top = (edge - 1) as f32;
+        let u = [0, 1, 2].map(|a| ((p[a] - (b[a] as f32 * bs - 0.5)) / h + shift).clamp(0.0, top));
+        let c = u.map(|v| (v as usize).min(edge - 2));
+        let f = [0, 1, 2].map(|a| u[a] - c[a] as f32);
+        let (sy, sz) = (edge, edge * edge);
+        let base = c[0] + sy * c[1] + sz * c[2];
+        let v = lumivol_core::interp::corner_offsets(sy, sz).map(|o| slot[base + o]);
+        lumivol_core::interp::lerp_xyz(v, f)
+    }
+
+    /// The gradient at `p` by central differences of [`MultiresSampler::sample`] one sample
+    /// spacing of the home block either side (one voxel at full resolution, as
+    /// `Sampler::gradient`), one-sided at the volume's faces.
+    pub fn gradient(&self, p: [f32; 3]) -> [f32; 3] {
+        let (l, _) = self.level_of(self.block_of(p));
+        let d = (1u32 << l) as f32;
+        let mut g = [0f32; 3];
+        for a in 0..3 {
+            let (lo, hi) = ((p[a] - d).max(0.0), (p[a] + d).min(self.max[a]));
+            let (mut q0, mut q1) = (p, p);
+            q0[a] = lo;
+            q1[a] = hi;
+            g[a] = if hi > lo { (self.sample(q1) - self.sample(q0)) / (hi - lo) } else { 0.0 };
+        }
+        g
+    }
+}

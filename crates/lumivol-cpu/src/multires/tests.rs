@@ -1,0 +1,244 @@
+use super::*;
+use crate::sample::Sampler;
+use crate::CpuRenderer;
+use lumivol_core::camera::Orbit;
+use lumivol_core::multires::{select, Interblock, LodBudget, Selection};
+use lumivol_core::progress::{Counter, NoProgress};
+use lumivol_core::render::{Gradient, Renderer, Shading};
+use lumivol_core::tf::{TfSpace, TransferFunction};
+use lumivol_core::volume::{Geometry, VoxelData};
+use std::sync::atomic::Ordering;
+
+fn field(dims: [usize; 3], f: impl Fn(f32, f32, f32) -> f32) -> Arc<Volume> {
+    let mut v = Vec::with_capacity(dims.iter().product());
+    for z in 0..dims[2] {
+        for y in 0..dims[1] {
+            for x in 0..dims[0] {
+                v.push(f(x as f32, y as f32, z as f32));
+            }
+        }
+    }
+    Arc::new(Volume::new(dims, VoxelData::F32(v), Geometry::default()).unwrap())
+}
+
+/// Two soft spheres and a ripple, with partial blocks at the far faces.
+fn blobs() -> Arc<Volume> {
+    field([56, 48, 40], |x, y, z| {
+        let r = ((x - 20.0).powi(2) + (y - 24.0).powi(2) + (z - 20.0).powi(2)).sqrt();
+        let s = ((x - 42.0).powi(2) + (y - 14.0).powi(2) + (z - 22.0).powi(2)).sqrt();
+        (100.0 * (1.0 - r / 14.0)).max(0.0) + (70.0 * (1.0 - s / 8.0)).max(0.0) + 3.0 * (x * 0.5).sin()
+    })
+}
+
+fn tf() -> TransferFunction {
+    TransferFunction {
+        name: "t".into(),
+        space: TfSpace::Value,
+        color: vec![[10.0, 0.9, 0.3, 0.1], [60.0, 0.2, 0.7, 0.9], [100.0, 1.0, 1.0, 0.8]],
+        opacity: vec![[10.0, 0.0], [40.0, 0.08], [100.0, 0.5]],
+        emission: vec![],
+    }
+}
+
+/// A selection with every block at `level(b)`, none empty.
+fn forced(mr: &MultiresVolume, level: impl Fn([usize; 3]) -> u8) -> Selection {
+    let lay = mr.layout();
+    let levels: Vec<u8> = (0..lay.block_count()).map(|b| level(lay.coords(b))).collect();
+    let n = levels.len();
+    Selection {
+        samples: levels.iter().map(|&l| lay.samples3(l as usize) as u64).sum(),
+        budget_samples: u64::MAX,
+        levels,
+        empty: vec![false; n],
+        error: 0.0,
+        mean_delta_e: 0.0,
+        per_level: [0; 6],
+        empty_blocks: 0,
+    }
+}
+
+fn rng(seed: u64) -> impl FnMut() -> f32 {
+    let mut s = seed;
+    move || crate::raycast::test_util::lcg(&mut s)
+}
+
+/// At full resolution both layouts reconstruct exactly the trilinear interpolation of the voxels
+/// (interblock weights reduce to the trilinear ones when every block is at level 0).
+#[test]
+fn full_resolution_blocks_sample_like_the_volume() {
+    let vol = blobs();
+    let VoxelData::F32(data) = vol.data() else { unreachable!() };
+    let full = Sampler::new(data, vol.dims()).unwrap();
+    let mr = build(vol.clone(), BlockSize::B16, &NoProgress).unwrap();
+    let mut r = rng(3);
+    for layout in [Interblock::Blend, Interblock::Padded] {
+        let atlas = Atlas::new(&mr, &forced(&mr, |_| 0), layout).unwrap();
+        let s = MultiresSampler::new(&mr, &atlas);
+        let mut worst = 0f32;
+        for i in 0..20000 {
+            let mut p = [r() * 55.0, r() * 47.0, r() * 39.0];
+            // Every tenth point on a block face or corner region.
+            if i % 10 == 0 {
+                p[0] = 15.5 + (r() - 0.5) * 1.2;
+                p[1] = 31.5 + (r() - 0.5) * 1.2;
+            }
+            let (a, b) = (s.sample(p), full.trilinear(p));
+            worst = worst.max((a - b).abs() / b.abs().max(1.0));
+        }
+        assert!(worst <= 1e-5, "{layout}: relative difference {worst}");
+    }
+}
+
+/// Across a face between a 16³ block and a 2³ block on a smooth field, interblock
+/// interpolation has no jump (consecutive samples 0.01 voxel apart differ by at most what the
+/// field's and the blend's slopes allow), while the padded fallback shows the seam: a jump of
+/// the size of the two levels' difference at the face.
+#[test]
+fn interblock_interpolation_is_continuous_and_padding_shows_the_seam() {
+    let f = |x: f32, y: f32, z: f32| 50.0 * (x / 4.0).sin() + 20.0 * (y / 9.0).cos() + 0.5 * z + 80.0;
+    let vol = field([32, 32, 32], f);
+    let mr = build(vol, BlockSize::B16, &NoProgress).unwrap();
+    // Block x = 0 at 16³, x = 1 at 2³ (level 3).
+    let sel = forced(&mr, |b| if b[0] == 0 { 0 } else { 3 });
+    let jumps = |layout: Interblock| {
+        let atlas = Atlas::new(&mr, &sel, layout).unwrap();
+        let s = MultiresSampler::new(&mr, &atlas);
+        let mut worst = 0f32;
+        for (y, z) in [(7.3, 9.1), (15.6, 15.4), (3.0, 27.7)] {
+            let mut prev = s.sample([10.0, y, z]);
+            for i in 1..=1000 {
+                let v = s.sample([10.0 + i as f32 * 0.01, y, z]);
+                worst = worst.max((v - prev).abs());
+                prev = v;
+            }
+        }
+        worst
+    };
+    let (blend, padded) = (jumps(Interblock::Blend), jumps(Interblock::Padded));
+    // The field's own slope is at most 12.5 per voxel (0.125 per step); the blend across
+    // 4.5 voxels adds the levels' difference (< 60) over 450 steps.
+    assert!(blend < 0.125 + 60.0 / 450.0 + 0.05, "interblock interpolation jumps by {blend}");
+    assert!(padded > 5.0, "the padded fallback should show a seam, jumps only {padded}");
+    eprintln!("largest step: blend {blend:.3}, padded {padded:.3}");
+}
+
+fn camera(vol: &Volume) -> Camera {
+    let (c, r) = (vol.world_center(), (vol.world_bounds().1 - vol.world_bounds().0).length() * 0.5);
+    Camera::orbit(&Orbit { azimuth: 35.0, elevation: 25.0, ..Orbit::default() }, c, r, 1.0)
+}
+
+fn params(shading: Shading, mode: Mode) -> RenderParams {
+    RenderParams {
+        width: 96,
+        height: 96,
+        shading,
+        mode,
+        iso: 50.0,
+        gradient: Gradient::Central,
+        ..RenderParams::default()
+    }
+}
+
+fn rgb(img: &Image) -> lumivol_core::metrics::Rgb {
+    lumivol_core::metrics::Rgb {
+        width: img.width,
+        height: img.height,
+        pixels: img.pixels.iter().map(|p| [p[0], p[1], p[2]]).collect(),
+    }
+}
+
+/// An unlimited budget gives the full-resolution picture: the same sample positions, values
+/// equal to rounding, so at most a lookup-table entry apart where a value sits on an entry's
+/// edge.
+#[test]
+fn an_unlimited_budget_renders_the_full_resolution_picture() {
+    let vol = blobs();
+    let mr = build(vol.clone(), BlockSize::B16, &NoProgress).unwrap();
+    let lut = TfLut::for_volume(&tf(), &vol).unwrap();
+    let sel = select(&mr, &lut, LodBudget::Unlimited, Interblock::Blend).unwrap();
+    assert!(sel.empty_blocks > 0, "the scene should have empty blocks to skip");
+    let atlas = Atlas::new(&mr, &sel, Interblock::Blend).unwrap();
+    let mut cpu = CpuRenderer::new(vol.clone()).unwrap();
+    cpu.set_transfer_function(&tf()).unwrap();
+    let cam = camera(&vol);
+    for (shading, mode) in [
+        (Shading::None, Mode::Dvr),
+        (Shading::Phong, Mode::Dvr),
+        (Shading::Phong, Mode::Iso),
+        (Shading::None, Mode::Mip),
+    ] {
+        let p = params(shading, mode);
+        let want = cpu.render(&cam, &p, &NoProgress).unwrap();
+        let scene = MultiresScene { volume: &mr, atlas: &atlas, lut: &lut, illum: None, adaptive: true };
+        let (got, _) = render(&scene, &cam, &p, &NoProgress).unwrap();
+        let c = lumivol_core::metrics::compare(&rgb(&got), &rgb(&want)).unwrap();
+        eprintln!("{shading:?} {mode:?}: {:.1} dB, max {:.2e}", c.psnr, c.max_abs);
+        assert!(c.psnr >= 85.0 && c.max_abs < 5e-3, "{shading:?} {mode:?}: {c:?}");
+    }
+}
+
+/// Coarser levels take longer steps (adaptive sampling): fewer samples, and a picture close to
+/// the one with every block at the frame's step.
+#[test]
+fn adaptive_sampling_takes_fewer_samples_at_a_reduction() {
+    let vol = blobs();
+    let mr = build(vol.clone(), BlockSize::B8, &NoProgress).unwrap();
+    let lut = TfLut::for_volume(&tf(), &vol).unwrap();
+    let sel = select(&mr, &lut, LodBudget::Ratio(8.0), Interblock::Blend).unwrap();
+    assert!(sel.per_level[1..].iter().sum::<usize>() > 0);
+    let atlas = Atlas::new(&mr, &sel, Interblock::Blend).unwrap();
+    let cam = camera(&vol);
+    let p = params(Shading::Phong, Mode::Dvr);
+    let run = |adaptive| {
+        let scene = MultiresScene { volume: &mr, atlas: &atlas, lut: &lut, illum: None, adaptive };
+        render(&scene, &cam, &p, &NoProgress).unwrap()
+    };
+    let ((fixed, sf), (adapt, sa)) = (run(false), run(true));
+    assert!(sa.samples * 10 < sf.samples * 9, "adaptive {} vs fixed {}", sa.samples, sf.samples);
+    let c = lumivol_core::metrics::compare(&rgb(&adapt), &rgb(&fixed)).unwrap();
+    assert!(c.psnr > 30.0, "{c:?}");
+    // And the picture at 8:1 against full resolution.
+    let mut cpu = CpuRenderer::new(vol.clone()).unwrap();
+    cpu.set_transfer_function(&tf()).unwrap();
+    let full = cpu.render(&cam, &p, &NoProgress).unwrap();
+    let c = lumivol_core::metrics::compare(&rgb(&adapt), &rgb(&full)).unwrap();
+    eprintln!("8:1 against full resolution: {:.1} dB, SSIM {:.4}", c.psnr, c.ssim);
+    assert!(c.psnr > 30.0, "{c:?}");
+}
+
+#[test]
+fn the_build_reports_progress_and_can_be_cancelled() {
+    let vol = blobs();
+    let c = Counter::default();
+    build(vol.clone(), BlockSize::B8, &c).unwrap();
+    assert_eq!(c.done.load(Ordering::Relaxed), 7 * 6 * 5);
+    c.cancel.store(true, Ordering::Relaxed);
+    assert!(matches!(build(vol, BlockSize::B8, &c), Err(CoreError::Cancelled)));
+}
+
+#[test]
+fn a_block_illumination_volume_must_match_the_atlas() {
+    let vol = blobs();
+    let mr = build(vol.clone(), BlockSize::B16, &NoProgress).unwrap();
+    let lut = TfLut::for_volume(&tf(), &vol).unwrap();
+    let atlas = Atlas::new(&mr, &forced(&mr, |_| 2), Interblock::Blend).unwrap();
+    let short = vec![0.5; 3];
+    let scene = MultiresScene {
+        volume: &mr,
+        atlas: &atlas,
+        lut: &lut,
+        illum: Some(MultiresIllum::Blocks(&short)),
+        adaptive: true,
+    };
+    let e = render(&scene, &camera(&vol), &params(Shading::Lao, Mode::Dvr), &NoProgress).unwrap_err();
+    assert!(e.to_string().contains("one channel per atlas sample"), "{e}");
+    // The right length renders, scaled by the illumination.
+    let half = vec![0.5; atlas.data().len()];
+    let scene = MultiresScene { illum: Some(MultiresIllum::Blocks(&half)), ..scene };
+    let (lit, _) = render(&scene, &camera(&vol), &params(Shading::Lao, Mode::Dvr), &NoProgress).unwrap();
+    let scene = MultiresScene { illum: None, ..scene };
+    let (plain, _) = render(&scene, &camera(&vol), &params(Shading::None, Mode::Dvr), &NoProgress).unwrap();
+    for (a, b) in lit.pixels.iter().zip(&plain.pixels) {
+        assert!((a[0] - 0.5 * b[0]).abs() < 1e-5);
+    }
+}
