@@ -5,7 +5,8 @@ use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Args, Parser, Subcommand};
 use lumivol_core::illum::dao::Falloff;
 use lumivol_core::illum::Resolution;
-use lumivol_core::render::{Mode, Shading};
+use lumivol_core::multires::{BlockSize, Interblock};
+use lumivol_core::render::{Gradient, Mode, Shading};
 use lumivol_engine::BackendRequest;
 use std::path::PathBuf;
 use std::str::FromStr;
@@ -190,6 +191,11 @@ pub struct RenderArgs {
     /// Step along the ray in voxels (of the smallest spacing).
     #[arg(long, default_value_t = 0.5)]
     pub step: f64,
+    /// Where shading takes its gradients: precomputed (a normal volume built once, 2 bytes a
+    /// voxel; the default at full resolution) or central (differences of the reconstruction at
+    /// every sample; a multiresolution frame's only way).
+    #[arg(long, value_parser = names!(Gradient))]
+    pub gradient: Option<Gradient>,
     /// Rendering mode: direct volume rendering, isosurface at --iso, maximum intensity
     /// projection.
     #[arg(long, value_parser = names!(Mode), default_value = "dvr")]
@@ -218,6 +224,9 @@ pub struct RenderArgs {
     /// Dynamic ambient occlusion, for the dao shading.
     #[command(flatten)]
     pub dao: DaoArgs,
+    /// Multiresolution rendering.
+    #[command(flatten)]
+    pub lod: LodArgs,
     /// Monte Carlo samples per view sample for --shading reference.
     #[arg(long, default_value_t = 16)]
     pub spp: u32,
@@ -261,6 +270,33 @@ pub struct RenderArgs {
     /// or, left at `headlight` beside GLP, the direction of the first `--glp-light`.
     #[arg(long, value_parser = names!(Shading))]
     pub beside: Option<Shading>,
+}
+
+/// Multiresolution rendering (Ljung et al.): flat blocks at a level of detail chosen per block
+/// from τ under a memory budget.
+#[derive(Debug, Args, Clone, Default)]
+pub struct LodArgs {
+    /// Render from the multiresolution volume, its selected blocks in at most this much
+    /// memory (4-byte samples), e.g. 256MiB, 1.5GB: blocks τ makes transparent take nothing,
+    /// the others get the level whose colour error τ makes smallest per byte.
+    #[arg(long, value_name = "SIZE", conflicts_with = "lod_ratio")]
+    pub lod_budget: Option<String>,
+    /// Render from the multiresolution volume at this data reduction, e.g. 8 for 8:1 (the
+    /// full-resolution samples over the resident ones; 1 keeps every non-empty block whole).
+    #[arg(long, value_name = "R")]
+    pub lod_ratio: Option<f64>,
+    /// Voxels per block edge of the multiresolution volume: 8, 16 (default) or 32.
+    #[arg(long, value_parser = names!(BlockSize), value_name = "B")]
+    pub lod_block: Option<BlockSize>,
+    /// Sampling between blocks of different levels: blend (Ljung's interblock interpolation,
+    /// no seams; default) or padded (nearest block with a border of its neighbours' samples:
+    /// seams where levels differ, for comparison).
+    #[arg(long, value_parser = names!(Interblock))]
+    pub interblock: Option<Interblock>,
+    /// Keep the frame's step in every block instead of stepping 2ˡ times farther in blocks at
+    /// level l (adaptive sampling, the default).
+    #[arg(long)]
+    pub lod_fixed_step: bool,
 }
 
 /// Vicinity shading's parameters (Stewart 2003).
@@ -487,6 +523,16 @@ pub struct InfoArgs {
     /// Histogram bins to summarise.
     #[arg(long, default_value_t = 32)]
     pub bins: usize,
+    /// Also print the multiresolution volume's blocks per level under τ (the --preset /
+    /// --tf flags) at the --lod-budget or --lod-ratio (default 8:1).
+    #[arg(long)]
+    pub lod: bool,
+    /// The transfer function, for --lod.
+    #[command(flatten)]
+    pub tf: TfArgs,
+    /// The level of detail, for --lod.
+    #[command(flatten)]
+    pub lod_args: LodArgs,
 }
 
 /// `lumivol view`.
@@ -514,6 +560,9 @@ pub struct ViewArgs {
     /// Where the GLP light pass runs: auto, cpu or gpu, as --lao-backend.
     #[arg(long, value_parser = names!(BackendRequest), default_value = "auto")]
     pub glp_backend: BackendRequest,
+    /// Multiresolution rendering, the viewer's starting level of detail.
+    #[command(flatten)]
+    pub lod: LodArgs,
     /// Diagnostics: orbit 2° on each of N UI passes, then, once settled, report the frame times
     /// and close the window.
     #[arg(long, value_name = "N", hide = true)]

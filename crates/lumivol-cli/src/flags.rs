@@ -1,7 +1,7 @@
 //! The flags resolved into the library's configuration (the second layer of argument
 //! parsing; no I/O): the techniques' parameters, the session's options, the view.
 
-use crate::args::{DaoArgs, GlpArgs, LaoArgs, RenderArgs, ShadingFlag, VicinityArgs};
+use crate::args::{DaoArgs, GlpArgs, LaoArgs, LodArgs, RenderArgs, ShadingFlag, VicinityArgs};
 use crate::input::triplet;
 use anyhow::{bail, Context, Result};
 use glam::DVec3;
@@ -10,7 +10,8 @@ use lumivol_core::illum::dao::DaoParams;
 use lumivol_core::illum::glp::{GlpLight, GlpParams, GlpScattering, LightSource};
 use lumivol_core::illum::lao::LaoParams;
 use lumivol_core::illum::vicinity::VicinityParams;
-use lumivol_core::render::{Light, Mode, RenderParams, Shading};
+use lumivol_core::multires::{LodBudget, LodParams};
+use lumivol_core::render::{Gradient, Light, Mode, RenderParams, Shading};
 use lumivol_core::Volume;
 use lumivol_engine::{DaoCache, IllumParams, PassBackends, SessionOptions, View};
 use std::path::Path;
@@ -163,9 +164,18 @@ pub fn check_applies(a: &RenderArgs) -> Result<()> {
             if a.beside.is_some() {
                 bail!("--beside does not go with --shading reference");
             }
+            if a.lod.lod_budget.is_some() || a.lod.lod_ratio.is_some() {
+                bail!(
+                    "--shading reference renders the full-resolution volume: drop --lod-budget / --lod-ratio"
+                );
+            }
             return Ok(());
         }
     };
+    let lod = a.lod.lod_budget.is_some() || a.lod.lod_ratio.is_some();
+    if lod && a.gradient == Some(Gradient::Precomputed) {
+        bail!("--gradient precomputed is for full-resolution frames: a multiresolution frame shades from central differences of its blocks");
+    }
     if a.mode == Mode::Mip && shading.needs_illumination() {
         bail!(
             "--shading {shading} samples an illumination volume, which --mode mip does not use: use --shading none (or phong) with MIP"
@@ -177,6 +187,28 @@ pub fn check_applies(a: &RenderArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The level of detail the flags ask for: `None` (full resolution) without --lod-budget or
+/// --lod-ratio, which the other --lod flags need.
+pub fn lod(a: &LodArgs) -> Result<Option<LodParams>> {
+    let budget = match (&a.lod_budget, a.lod_ratio) {
+        (Some(s), _) => LodBudget::parse_bytes(s)?,
+        (None, Some(r)) => LodBudget::ratio(r)?,
+        (None, None) => {
+            if a.lod_block.is_some() || a.interblock.is_some() || a.lod_fixed_step {
+                bail!("--lod-block, --interblock and --lod-fixed-step shape a multiresolution frame: add --lod-budget SIZE or --lod-ratio R");
+            }
+            return Ok(None);
+        }
+    };
+    let d = LodParams::with_budget(budget);
+    Ok(Some(LodParams {
+        block: a.lod_block.unwrap_or(d.block),
+        interblock: a.interblock.unwrap_or(d.interblock),
+        adaptive: !a.lod_fixed_step,
+        ..d
+    }))
 }
 
 /// The camera of a render's flags for `vol` and an image of `width`×`height`.
@@ -230,10 +262,15 @@ pub fn view(a: &RenderArgs, vol: &Volume, tf: lumivol_core::TransferFunction) ->
         light,
         background: [bg[0], bg[1], bg[2], 1.0],
         empty_space_skipping: !a.no_skip,
+        gradient: a.gradient.unwrap_or(if a.lod.lod_budget.is_some() || a.lod.lod_ratio.is_some() {
+            Gradient::Central
+        } else {
+            Gradient::Precomputed
+        }),
         ..RenderParams::default()
     };
     params.validate()?;
-    Ok(View { camera: camera(a, vol, width, height)?, params, illum: illum(a, vol)?, tf })
+    Ok(View { camera: camera(a, vol, width, height)?, params, illum: illum(a, vol)?, tf, lod: lod(&a.lod)? })
 }
 
 /// The folder a scene file's relative paths are relative to.

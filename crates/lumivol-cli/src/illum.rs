@@ -55,7 +55,7 @@ impl One {
         };
         let params = RenderParams { shading, mode, ..RenderParams::default() };
         let camera = lumivol_core::scene::ViewCamera::default().camera(&vol, 1.0);
-        let view = View { tf, camera, params, illum: illum(&vol)? };
+        let view = View { tf, camera, params, illum: illum(&vol)?, lod: None };
         view.validate()?;
         let session =
             Session::with_volume(SessionOptions { backend: BackendRequest::Cpu, ..options }, vol.clone())?;

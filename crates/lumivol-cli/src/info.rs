@@ -42,6 +42,48 @@ pub fn run(a: &InfoArgs) -> Result<()> {
             if c == 0 { 0 } else { (((c as f64).ln() + 1.0) / (max.ln() + 1.0) * 50.0).round() as usize };
         outln!("  {:>12.4}  {:>10}  {}", h.bin_center(i), c, "#".repeat(len));
     }
+    if a.lod {
+        lod(a, std::sync::Arc::new(v))?;
+    }
+    Ok(())
+}
+
+/// `--lod`: the multiresolution volume's blocks per level under τ at the budget.
+fn lod(a: &InfoArgs, v: std::sync::Arc<lumivol_core::Volume>) -> Result<()> {
+    use lumivol_core::multires::{select, LodBudget, LodParams};
+    let tf = input::transfer_function(&a.tf, &a.input, &v)?;
+    let lod = crate::flags::lod(&a.lod_args)?.unwrap_or(LodParams::with_budget(LodBudget::Ratio(8.0)));
+    let ctx = lumivol_engine::VolumeContext::new(v);
+    let t = std::time::Instant::now();
+    let mr = ctx.multires(lod.block, &crate::progress::Bar::new())?;
+    let build_ms = t.elapsed().as_secs_f64() * 1e3;
+    let lut = ctx.lut(&tf)?;
+    let t = std::time::Instant::now();
+    let sel = select(&mr, &lut, lod.budget, lod.interblock)?;
+    let select_ms = t.elapsed().as_secs_f64() * 1e3;
+    let lay = mr.layout();
+    outln!(
+        "multiresolution  {} blocks of {}³ ({} x {} x {}), built in {build_ms:.0} ms, {:.1} MiB of levels",
+        lay.block_count(),
+        lay.block,
+        lay.grid[0],
+        lay.grid[1],
+        lay.grid[2],
+        mr.byte_size() as f64 / 1048576.0
+    );
+    outln!("  budget         {} ({} interpolation), τ {:?}", lod.budget, lod.interblock, tf.name);
+    for (l, &n) in sel.per_level.iter().enumerate().take(lay.levels) {
+        let s = lay.samples(l);
+        let samples = n as u64 * lod.interblock.slot_samples(s) as u64;
+        outln!("  level {l} {s:>2}³    {n:>8} blocks  {:>10.2} MiB", samples as f64 * 4.0 / 1048576.0);
+    }
+    outln!("  empty          {:>8} blocks (kept at 1³ for their neighbours)", sel.empty_blocks);
+    outln!(
+        "  resident       {:.2} MiB, {:.1}:1 against full resolution, mean ΔE {:.4}, selected in {select_ms:.1} ms",
+        sel.bytes() as f64 / 1048576.0,
+        lay.full_voxels() as f64 / sel.samples.max(1) as f64,
+        sel.mean_delta_e
+    );
     Ok(())
 }
 

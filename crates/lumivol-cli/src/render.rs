@@ -49,6 +49,9 @@ pub fn run(a: &RenderArgs) -> Result<()> {
 
     // The illumination passes the shading needs, once: camera-only frames reuse them.
     let bar = crate::progress::Bar::new();
+    let t_lod = Instant::now();
+    session.prepare_lod(&view, &bar)?;
+    let lod_ms = t_lod.elapsed().as_secs_f64() * 1e3;
     session.prepare(&view, &bar)?;
     let runs = session.runs().to_vec();
     let illum_ms: f64 = runs.iter().map(|r| r.ms).sum();
@@ -113,12 +116,26 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             "samples": samples,
             "samples_per_s": samples.map(|n| n as f64 / (best / 1e3)),
             "occupied_bricks": session.occupied_fraction(),
+            "lod": session.lod_report().map(|r| serde_json::json!({
+                "prepare_ms": lod_ms,
+                "select_ms": r.select_ms,
+                "pack_ms": r.pack_ms,
+                "resident_bytes": r.selection.bytes(),
+                "atlas_bytes": r.atlas_bytes,
+                "ratio": r.ratio(),
+                "mean_delta_e": r.selection.mean_delta_e,
+                "blocks_per_level": r.selection.per_level,
+                "empty_blocks": r.selection.empty_blocks,
+            })),
             "peak_rss_mib": peak_rss_mib(),
         });
         outln!("{line}");
     } else {
         for n in notes.iter().skip(1) {
             eprintln!("note: {n}");
+        }
+        if let (Some(r), Some(l)) = (session.lod_report(), view.lod) {
+            eprintln!("{}", r.line(l.block.voxels()));
         }
         let why = notes.first().map(|w| format!("; {w}")).unwrap_or_default();
         let (w, h) = (image.width, image.height);

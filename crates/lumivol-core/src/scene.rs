@@ -42,7 +42,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// The scene format's version; a file with a larger one is refused.
-pub const SCENE_VERSION: u32 = 3;
+pub const SCENE_VERSION: u32 = 4;
 
 /// Where the volume comes from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -290,6 +290,10 @@ pub struct Scene {
     /// version 3; true before).
     #[serde(default = "yes")]
     pub glp_ambient: bool,
+    /// A multiresolution frame's level of detail: the budget, block size, interblock
+    /// interpolation and adaptive steps (since version 4; full resolution when absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lod: Option<crate::multires::LodParams>,
 }
 
 fn yes() -> bool {
@@ -323,6 +327,9 @@ impl Scene {
     pub fn validate(&self) -> Result<()> {
         self.camera.validate()?;
         self.render_params().validate()?;
+        if let Some(l) = &self.lod {
+            l.validate()?;
+        }
         if self.technique.uses_lao() {
             self.lao.validate()?;
         }
@@ -383,6 +390,7 @@ mod tests {
             dao: DaoParams::default(),
             vicinity: VicinityParams::default(),
             glp_ambient: true,
+            lod: Some(crate::multires::LodParams::with_budget(crate::multires::LodBudget::Ratio(8.0))),
         }
     }
 

@@ -35,6 +35,12 @@ pub struct Counters {
     pub gpu_bytes_read_back: u64,
     /// Volumes uploaded to the device (one per volume: the renderer and every pass share it).
     pub gpu_volume_uploads: u64,
+    /// Blocked (multiresolution) volumes built: one per volume and block size.
+    pub multires_builds: u64,
+    /// Level selections made (one per τ or budget change of a multiresolution view).
+    pub lod_selections: u64,
+    /// Blocks written into atlases (only those whose level changed, after the first).
+    pub lod_blocks_repacked: u64,
 }
 
 impl Counters {

@@ -5,6 +5,8 @@
 
 use crate::{EngineError, Result};
 use lumivol_core::grid::BrickGrid;
+use lumivol_core::multires::{BlockSize, MultiresVolume};
+use lumivol_core::progress::Progress;
 use lumivol_core::tf::{TfLut, TransferFunction};
 use lumivol_core::Volume;
 use lumivol_gpu::{GpuContext, GpuVolume};
@@ -52,6 +54,10 @@ pub struct VolumeContext {
     gpu: OnceLock<std::result::Result<GpuContext, String>>,
     /// The volume on that device, or why it does not fit (uploaded once).
     gpu_volume: OnceLock<std::result::Result<Arc<GpuVolume>, String>>,
+    /// The blocked volumes built so far, one per block size.
+    multires: Mutex<Vec<(BlockSize, Arc<MultiresVolume>)>>,
+    /// Multiresolution counters: blocked volumes built, selections made, blocks written.
+    lod_counts: [AtomicU64; 3],
 }
 
 impl std::fmt::Debug for VolumeContext {
@@ -84,6 +90,8 @@ impl VolumeContext {
             lut_bakes: AtomicU64::new(0),
             gpu: slot,
             gpu_volume: OnceLock::new(),
+            multires: Mutex::new(Vec::new()),
+            lod_counts: Default::default(),
         })
     }
 
@@ -147,6 +155,33 @@ impl VolumeContext {
         }
         luts.push((key, lut.clone()));
         Ok(lut)
+    }
+
+    /// The volume cut into blocks of `size` at every level, built on first use (in parallel,
+    /// with progress) and kept for the context's life: a τ or budget change reselects levels
+    /// only.
+    pub fn multires(&self, size: BlockSize, progress: &dyn Progress) -> Result<Arc<MultiresVolume>> {
+        let mut built = self.multires.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some((_, m)) = built.iter().find(|(s, _)| *s == size) {
+            return Ok(m.clone());
+        }
+        let m = Arc::new(lumivol_cpu::multires::build(self.volume.clone(), size, progress)?);
+        self.lod_counts[0].fetch_add(1, Ordering::Relaxed);
+        built.push((size, m.clone()));
+        Ok(m)
+    }
+
+    pub(crate) fn count_selection(&self) {
+        self.lod_counts[1].fetch_add(1, Ordering::Relaxed);
+    }
+
+    pub(crate) fn count_repacked(&self, blocks: u64) {
+        self.lod_counts[2].fetch_add(blocks, Ordering::Relaxed);
+    }
+
+    /// Blocked volumes built, level selections made, and blocks written into atlases.
+    pub fn lod_counts(&self) -> [u64; 3] {
+        self.lod_counts.each_ref().map(|c| c.load(Ordering::Relaxed))
     }
 
     /// How many lookup tables were baked (tests: a camera move bakes none).

@@ -5,11 +5,15 @@
 
 use crate::backend::{self, BackendRequest, Device};
 use crate::context::{TfKey, VolumeContext};
+use crate::lod::{LodReport, LodState};
 use crate::pass::Illum;
 use crate::{EngineError, Result};
 use lumivol_core::camera::Camera;
+use lumivol_core::illum::IllumVolume;
+use lumivol_core::multires::LodParams;
 use lumivol_core::progress::Progress;
 use lumivol_core::render::{Image, Mode, RenderParams, Renderer};
+use lumivol_core::tf::TfLut;
 use lumivol_core::TransferFunction;
 use lumivol_cpu::CpuRenderer;
 use lumivol_gpu::GpuRenderer;
@@ -34,6 +38,11 @@ pub struct Frames {
     uploads: u64,
     last: Device,
     fallback: bool,
+    lod: Option<LodParams>,
+    lod_state: Option<LodState>,
+    /// The illumination a multiresolution frame samples, on the host.
+    lod_illum: Option<(Illum, Arc<IllumVolume>)>,
+    lod_samples: Option<u64>,
 }
 
 // Frames move to a viewer's render thread.
@@ -59,6 +68,10 @@ impl Frames {
             uploads: 0,
             last: choice.device,
             fallback: request == BackendRequest::Auto,
+            lod: None,
+            lod_state: None,
+            lod_illum: None,
+            lod_samples: None,
         };
         if choice.device == Device::Gpu {
             let gpu = ctx.gpu().and_then(|(g, v)| Ok(GpuRenderer::with_volume(&g, v)?));
@@ -99,6 +112,17 @@ impl Frames {
         }
     }
 
+    /// Renders the next frames from the multiresolution volume at `lod` (`None`: full
+    /// resolution).
+    pub fn set_lod(&mut self, lod: Option<LodParams>) {
+        self.lod = lod;
+    }
+
+    /// The level of detail of the last multiresolution frame.
+    pub fn lod_report(&self) -> Option<LodReport> {
+        self.lod.and(self.lod_state.as_ref()).map(|s| s.report())
+    }
+
     /// Sets (or clears) the illumination volume the next frames sample.
     pub fn set_illumination(&mut self, illum: Option<Illum>) {
         self.illum = illum;
@@ -114,6 +138,9 @@ impl Frames {
         progress: &dyn Progress,
     ) -> Result<Image> {
         let needs = params.shading.needs_illumination() && params.mode != Mode::Mip;
+        if let Some(lod) = self.lod {
+            return self.render_lod(&lod, camera, params, needs, progress);
+        }
         if self.gpu.is_some() {
             match self.render_gpu(camera, params, needs, progress) {
                 Ok(img) => {
@@ -141,6 +168,64 @@ impl Frames {
         }
         let img = slot.r.render(camera, params, progress)?;
         self.uploads += uploads;
+        Ok(img)
+    }
+
+    /// Brings the multiresolution state to τ and the level of detail set (building the blocked
+    /// volume on first use, with progress), so that a frame's time is its rays alone; returns
+    /// τ's table.
+    pub fn prepare_lod(&mut self, progress: &dyn Progress) -> Result<Arc<TfLut>> {
+        let (key, tf) =
+            self.tf.clone().ok_or_else(|| EngineError::Usage("no transfer function set".into()))?;
+        let lut = self.ctx.lut(&tf)?;
+        if let Some(lod) = self.lod {
+            let state = LodState::bring(self.lod_state.take(), &self.ctx, &lod, key, &lut, progress)?;
+            self.lod_state = Some(state);
+        }
+        Ok(lut)
+    }
+
+    /// A multiresolution frame on the CPU: the level selection and the atlas brought to τ and
+    /// the budget ([`LodState::bring`]), then the rays.
+    fn render_lod(
+        &mut self,
+        lod: &LodParams,
+        camera: &Camera,
+        params: &RenderParams,
+        needs: bool,
+        progress: &dyn Progress,
+    ) -> Result<Image> {
+        let lut = self.prepare_lod(progress)?;
+        let Some(state) = self.lod_state.as_ref() else {
+            return Err(EngineError::Usage("no level of detail set".into()));
+        };
+        let illum = match (&self.illum, needs) {
+            (Some(i), true) => match &self.lod_illum {
+                Some((held, host)) if held.same(i) => Some(host.clone()),
+                _ => {
+                    let host = i.host()?;
+                    self.lod_illum = Some((i.clone(), host.clone()));
+                    self.uploads += 1;
+                    Some(host)
+                }
+            },
+            _ => None,
+        };
+        let scene = lumivol_cpu::multires::MultiresScene {
+            volume: state.volume(),
+            atlas: state.atlas(),
+            lut: &lut,
+            illum: illum.as_deref().map(lumivol_cpu::multires::MultiresIllum::Grid),
+            adaptive: lod.adaptive,
+        };
+        let (img, stats) = lumivol_cpu::multires::render(&scene, camera, params, progress)?;
+        if self.gpu.is_some() {
+            self.reason = Some(
+                "the CPU drew this multiresolution frame (the GPU path draws full resolution only)".into(),
+            );
+        }
+        self.lod_samples = Some(stats.samples);
+        self.last = Device::Cpu;
         Ok(img)
     }
 
@@ -193,6 +278,9 @@ impl Frames {
 
     /// Reconstructed samples of the last CPU frame.
     pub fn samples(&self) -> Option<u64> {
+        if self.lod.is_some() {
+            return self.lod_samples;
+        }
         match self.last {
             Device::Cpu => self.cpu.as_ref().map(|c| c.r.last_stats().samples),
             Device::Gpu => None,

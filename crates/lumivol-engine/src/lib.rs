@@ -19,7 +19,8 @@
 //! - [`cache`]: the keyed cache and the [`Counters`] that tests read: a camera move runs no
 //!   pass, a τ change reruns exactly the passes that depend on τ, a light change only GLP's
 //!   light volume.
-//! - [`frames`]: the renderer, given τ and the illumination lazily.
+//! - [`frames`]: the renderer, given τ and the illumination lazily; [`lod`]: multiresolution
+//!   frames (the blocked volume, the level selection and the atlas, updated in place).
 //! - [`session`]: [`Session`], the front door; [`view`]: what a frame is made of.
 //! - [`input`]: a scene's volume (a file or a built-in one).
 //!
@@ -33,6 +34,7 @@ pub mod context;
 mod error;
 pub mod frames;
 pub mod input;
+pub mod lod;
 pub mod pass;
 pub mod passes;
 pub mod session;
@@ -47,6 +49,7 @@ pub use backend::{BackendRequest, Device};
 pub use cache::Counters;
 pub use context::VolumeContext;
 pub use error::{EngineError, Result};
+pub use lod::LodReport;
 pub use pass::{Illum, IllumPass, PassKey, PassKind};
 pub use passes::dao::DaoCache;
 pub use passes::{IllumParams, PassBackends};

@@ -125,6 +125,7 @@ impl Session {
         let frames = self.frames()?;
         frames.set_transfer_function(&view.tf);
         frames.set_illumination(illum);
+        frames.set_lod(view.lod);
         Ok(())
     }
 
@@ -265,6 +266,9 @@ impl Session {
     pub fn counters(&self) -> Counters {
         let mut c = self.counters;
         c.lut_bakes = self.ctx.as_ref().map_or(0, |x| x.lut_bakes());
+        if let Some(x) = &self.ctx {
+            [c.multires_builds, c.lod_selections, c.lod_blocks_repacked] = x.lod_counts();
+        }
         if let Some(g) = self.ctx.as_ref().and_then(|x| x.opened_gpu()) {
             c.gpu_bytes_read_back = g.bytes_read_back();
             c.gpu_volume_uploads = g.volume_uploads();
@@ -303,11 +307,27 @@ impl Session {
         self.frames.as_ref().map_or(0.0, |f| f.occupied_fraction())
     }
 
+    /// The level of detail of the last multiresolution frame (blocks per level, reduction,
+    /// selection and packing times).
+    pub fn lod_report(&self) -> Option<crate::lod::LodReport> {
+        self.frames.as_ref().and_then(|f| f.lod_report())
+    }
+
     /// Builds what the first frame would otherwise build (the CPU's normal volume), so a
     /// frame's time is its ray casting alone.
     pub fn prepare_renderer(&mut self, view: &View) -> Result<()> {
         let f = self.frames()?;
         f.set_transfer_function(&view.tf);
         f.prepare(&view.params)
+    }
+
+    /// For a multiresolution view, builds the blocked volume (once per block size, with
+    /// progress), selects the levels for τ and the budget and packs them, so a frame's time is
+    /// its rays alone. Nothing for a full-resolution view.
+    pub fn prepare_lod(&mut self, view: &View, progress: &dyn Progress) -> Result<()> {
+        let f = self.frames()?;
+        f.set_transfer_function(&view.tf);
+        f.set_lod(view.lod);
+        f.prepare_lod(progress).map(|_| ())
     }
 }

@@ -21,6 +21,9 @@ pub struct View {
     pub params: RenderParams,
     /// The techniques' parameters (only those the shading uses matter).
     pub illum: IllumParams,
+    /// Render from the multiresolution volume at this level of detail; `None`: full
+    /// resolution.
+    pub lod: Option<lumivol_core::multires::LodParams>,
 }
 
 impl View {
@@ -38,6 +41,7 @@ impl View {
                 dao: scene.dao,
                 vicinity: scene.vicinity,
             },
+            lod: scene.lod,
         }
     }
 
@@ -85,6 +89,9 @@ impl View {
     pub fn validate(&self) -> Result<()> {
         self.params.validate()?;
         self.tf.clone().validated()?;
+        if let Some(l) = &self.lod {
+            l.validate()?;
+        }
         let p = &self.illum;
         for kind in self.passes() {
             match kind {

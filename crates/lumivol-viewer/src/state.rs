@@ -80,6 +80,9 @@ pub struct ViewerState {
     dao: DaoParams,
     vicinity: VicinityParams,
     glp_ambient: bool,
+    /// Render from the multiresolution volume at this level of detail (`None`: full
+    /// resolution).
+    pub lod: Option<lumivol_core::multires::LodParams>,
     changes: Changes,
 }
 
@@ -111,6 +114,7 @@ impl ViewerState {
             dao: DaoParams::default(),
             vicinity: VicinityParams::default(),
             glp_ambient: true,
+            lod: None,
             changes: Changes::default(),
         }
     }
@@ -468,6 +472,7 @@ impl ViewerState {
             dao: self.dao,
             vicinity: self.vicinity,
             glp_ambient: self.glp_ambient,
+            lod: self.lod,
         })
     }
 
@@ -495,6 +500,7 @@ impl ViewerState {
             self.set_vicinity_params(scene.vicinity)?;
         }
         self.set_glp_ambient(scene.glp_ambient);
+        self.lod = scene.lod;
         Ok(())
     }
 

@@ -9,10 +9,11 @@
 //! blocks, reusing freed slots of the same size, so a backend re-uploads only the ranges it
 //! reports; the atlas is packed anew when freed slots reach half of it.
 //!
-//! The index entry of block `b` is `[offset, level | EMPTY_FLAG·empty]`, the layout
+//! The index entry of block `b` is `[offset, level | flags]` ([`Selection::flags`]: empty,
+//! transparent), the layout
 //! `sample_multires` (CPU) and `multires.wgsl` (GPU) read.
 
-use super::{MultiresVolume, Selection, EMPTY_FLAG};
+use super::{MultiresVolume, Selection};
 use crate::volume::Voxel;
 use crate::{with_voxels, CoreError, Result};
 
@@ -56,7 +57,7 @@ impl Interblock {
 pub struct AtlasUpdate {
     /// Blocks whose samples were written.
     pub repacked: usize,
-    /// Blocks whose index entry changed (level or empty flag).
+    /// Blocks whose index entry changed (level or flags).
     pub index_changed: usize,
     /// Sample ranges `[start, end)` of the atlas that were written.
     pub ranges: Vec<(usize, usize)>,
@@ -96,14 +97,14 @@ impl Atlas {
         for (b, &l) in sel.levels.iter().enumerate() {
             let n = layout.slot_samples(lay.samples(l as usize));
             write_block(mr, b, l as usize, layout, &mut data[off..off + n]);
-            index.push([off as u32, l as u32 | if sel.empty[b] { EMPTY_FLAG } else { 0 }]);
+            index.push([off as u32, l as u32 | sel.flags(b)]);
             off += n;
         }
         Ok(Atlas { layout, data, index, free: vec![Vec::new(); lay.levels], live: total })
     }
 
     /// Brings the atlas to selection `sel`: writes only the blocks whose level changed and
-    /// flips the empty flags that changed.
+    /// rewrites the flags that changed.
     pub fn update(&mut self, mr: &MultiresVolume, sel: &Selection) -> Result<AtlasUpdate> {
         let lay = mr.layout();
         if sel.levels.len() != self.index.len() {
@@ -113,7 +114,7 @@ impl Atlas {
         for (b, &l) in sel.levels.iter().enumerate() {
             let [off, entry] = self.index[b];
             let old = (entry & 0xff) as usize;
-            let flag = if sel.empty[b] { EMPTY_FLAG } else { 0 };
+            let flag = sel.flags(b);
             if old == l as usize {
                 if entry != l as u32 | flag {
                     self.index[b][1] = l as u32 | flag;
@@ -173,7 +174,7 @@ impl Atlas {
         &self.data
     }
 
-    /// Per block `[offset, level | EMPTY_FLAG·empty]`.
+    /// Per block `[offset, level | flags]` ([`Selection::flags`]).
     pub fn index(&self) -> &[[u32; 2]] {
         &self.index
     }

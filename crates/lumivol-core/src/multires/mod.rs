@@ -36,9 +36,52 @@ use std::sync::Arc;
 pub const HIST_BINS: usize = 64;
 /// The most levels a block has (32³ … 1³).
 pub const MAX_LEVELS: usize = 6;
-/// A block's index entry flag: τ leaves the block fully transparent (it is kept at 1³ for its
-/// neighbours' interpolation, and rays skip it).
+/// A block's index entry flag: the block and its neighbours are fully transparent under τ; it
+/// is not stored (its 1³ mean stands in) and rays skip it.
 pub const EMPTY_FLAG: u32 = 1 << 8;
+/// A block's index entry flag: τ leaves the block fully transparent (rays skip it); without
+/// [`EMPTY_FLAG`] it is stored for its visible neighbours' interpolation.
+pub const TRANSPARENT_FLAG: u32 = 1 << 9;
+
+/// What a user asks of a multiresolution frame (`--lod-budget`, `--lod-ratio`,
+/// `--lod-block`, `--interblock`, `--lod-fixed-step`; a scene file's `lod`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct LodParams {
+    /// How much memory the selected blocks may take.
+    pub budget: LodBudget,
+    /// Voxels per block edge.
+    pub block: BlockSize,
+    /// How samples between blocks of different levels are reconstructed.
+    pub interblock: Interblock,
+    /// The step along the ray follows the block's level (Ljung 2006b); off: the frame's step
+    /// everywhere.
+    pub adaptive: bool,
+}
+
+impl Default for LodParams {
+    fn default() -> Self {
+        LodParams::with_budget(LodBudget::Unlimited)
+    }
+}
+
+impl LodParams {
+    /// Checks the budget (a ratio of at least 1, a size of at least a byte).
+    pub fn validate(&self) -> Result<()> {
+        match self.budget {
+            LodBudget::Ratio(r) => LodBudget::ratio(r).map(|_| ()),
+            LodBudget::Bytes(0) => {
+                Err(CoreError::InvalidParameter("a level-of-detail budget of 0 bytes".into()))
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// The defaults with `budget`: 16³ blocks, interblock interpolation, adaptive steps.
+    pub fn with_budget(budget: LodBudget) -> LodParams {
+        LodParams { budget, block: BlockSize::B16, interblock: Interblock::Blend, adaptive: true }
+    }
+}
 
 /// Voxels per block edge.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]

@@ -7,14 +7,18 @@
 //! the distortion from the histogram, not the voxels). A finer level `l` costs
 //! `E_l = E_L · rms_l / rms_L`: the same τ sensitivity scaled by how far the level's values lie
 //! from the voxels (Ljung's interpolation of intermediate levels by the RMS of the removed
-//! detail). A block whose bordered range τ maps to α = 0 everywhere is empty.
+//! detail). A block whose bordered range τ maps to α = 0 everywhere is transparent: rays
+//! skip it. It is empty (not stored: its mean stands in) when its 26 neighbours are
+//! transparent too; a transparent block beside a visible one stays, with no error of its own,
+//! because its values shape its neighbour's interpolation and gradients at their common face
+//! (so an unlimited budget stores it whole and the picture is the full-resolution one).
 //!
 //! Step 2, the allocation: every block starts at 1³; upgrades (one level finer) are taken in
 //! order of error removed per sample added, the best first, until the next one would exceed the
 //! budget. The order does not depend on the budget, so a larger budget takes a longer prefix of
 //! the same sequence and the total error falls monotonically as the budget grows.
 
-use super::{atlas::Interblock, MultiresVolume, HIST_BINS, MAX_LEVELS};
+use super::{atlas::Interblock, MultiresVolume, EMPTY_FLAG, HIST_BINS, MAX_LEVELS, TRANSPARENT_FLAG};
 use crate::tf::TfLut;
 use crate::{CoreError, Result};
 use std::cmp::Ordering;
@@ -101,8 +105,10 @@ impl std::fmt::Display for LodBudget {
 pub struct Selection {
     /// Per block, its level (0 = full resolution; empty blocks sit at the coarsest).
     pub levels: Vec<u8>,
-    /// Per block, whether τ leaves it fully transparent.
+    /// Per block, whether it is empty: transparent, and its neighbours too (not stored).
     pub empty: Vec<bool>,
+    /// Per block, whether τ leaves it fully transparent (rays skip it).
+    pub transparent: Vec<bool>,
     /// Atlas samples the selection takes (in the layout it was made for).
     pub samples: u64,
     /// The budget it was made under, in samples.
@@ -118,6 +124,12 @@ pub struct Selection {
 }
 
 impl Selection {
+    /// Block `b`'s index flags: [`EMPTY_FLAG`], [`TRANSPARENT_FLAG`].
+    pub fn flags(&self, b: usize) -> u32 {
+        (if self.empty[b] { EMPTY_FLAG } else { 0 })
+            | (if self.transparent[b] { TRANSPARENT_FLAG } else { 0 })
+    }
+
     /// Atlas bytes.
     pub fn bytes(&self) -> u64 {
         self.samples * SAMPLE_BYTES
@@ -148,7 +160,7 @@ pub fn lab_table(lut: &TfLut) -> Vec<[f32; 3]> {
 }
 
 /// Per block, the estimated error of each level under τ (step 1; `errors[b][l]`), and
-/// whether τ leaves the block empty.
+/// whether τ leaves the block transparent.
 pub fn level_errors(
     mr: &MultiresVolume,
     lut: &TfLut,
@@ -213,7 +225,19 @@ pub fn select(mr: &MultiresVolume, lut: &TfLut, budget: LodBudget, layout: Inter
     let lay = mr.layout();
     let top = lay.levels - 1;
     let lab = lab_table(lut);
-    let (errors, empty) = level_errors(mr, lut, &lab);
+    let (errors, transparent) = level_errors(mr, lut, &lab);
+    // Empty: transparent with every neighbour transparent.
+    let g = lay.grid.map(|n| n as i64);
+    let empty: Vec<bool> = (0..transparent.len())
+        .map(|b| {
+            let c = lay.coords(b).map(|v| v as i64);
+            transparent[b]
+                && (0..27).all(|k| {
+                    let n = [c[0] + k % 3 - 1, c[1] + (k / 3) % 3 - 1, c[2] + k / 9 - 1];
+                    (0..3).any(|a| n[a] < 0 || n[a] >= g[a]) || transparent[lay.linear(n.map(|v| v as usize))]
+                })
+        })
+        .collect();
     let slot = |l: usize| layout.slot_samples(lay.samples(l)) as u64;
     let n = errors.len();
     let budget_samples = budget.samples(lay.full_voxels());
@@ -258,6 +282,7 @@ pub fn select(mr: &MultiresVolume, lut: &TfLut, budget: LodBudget, layout: Inter
         empty_blocks: empty.iter().filter(|&&e| e).count(),
         levels,
         empty,
+        transparent,
         samples,
         budget_samples,
         error,

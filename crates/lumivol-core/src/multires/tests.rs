@@ -76,21 +76,37 @@ fn partial_blocks_count_only_their_voxels() {
 #[test]
 fn an_unlimited_budget_selects_full_resolution_and_transparent_blocks_are_empty() {
     let vol = blobs();
-    let mr = MultiresVolume::build_serial(vol.clone(), BlockSize::B16).unwrap();
+    let mr = MultiresVolume::build_serial(vol.clone(), BlockSize::B8).unwrap();
+    let lay = *mr.layout();
     let lut = TfLut::for_volume(&ramp(20.0, 100.0), &vol).unwrap();
     let sel = select(&mr, &lut, LodBudget::Unlimited, Interblock::Blend).unwrap();
     for b in 0..sel.levels.len() {
         let st = &mr.stats()[b];
-        // Empty exactly when the bordered range lies below τ's first opaque value.
-        // (Away from the first opaque value by more than the lookup table's resolution.)
+        // Transparent exactly when the bordered range lies below τ's first opaque value (away
+        // from it by more than the lookup table's resolution).
         if (st.range[1] - 20.0).abs() > 0.1 {
-            assert_eq!(sel.empty[b], st.range[1] < 20.0, "block {b}: {:?}", st.range);
+            assert_eq!(sel.transparent[b], st.range[1] < 20.0, "block {b}: {:?}", st.range);
         }
+        // Empty exactly when it and its neighbours are transparent.
+        let c = lay.coords(b).map(|v| v as i64);
+        let around = (0..27).all(|k| {
+            let n = [c[0] + k % 3 - 1, c[1] + (k / 3) % 3 - 1, c[2] + k / 9 - 1];
+            (0..3).any(|a| n[a] < 0 || n[a] >= lay.grid[a] as i64)
+                || sel.transparent[lay.linear(n.map(|v| v as usize))]
+        });
+        assert_eq!(sel.empty[b], sel.transparent[b] && around, "block {b}");
+        assert_eq!(sel.flags(b) & EMPTY_FLAG != 0, sel.empty[b]);
+        // Every stored block whole, the transparent ones beside visible blocks too.
         if !sel.empty[b] {
             assert_eq!(sel.levels[b], 0, "block {b}");
         }
     }
-    assert!(sel.empty_blocks > 0 && sel.empty_blocks < 27);
+    let skin = (0..sel.levels.len()).filter(|&b| sel.transparent[b] && !sel.empty[b]).count();
+    assert!(
+        sel.empty_blocks > 0 && skin > 0,
+        "empty {}, transparent beside visible {skin}",
+        sel.empty_blocks
+    );
     assert_eq!(sel.error, 0.0);
 }
 

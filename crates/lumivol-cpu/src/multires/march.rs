@@ -135,10 +135,11 @@ impl<'a> MarchCtx<'a> {
         while k <= n_full {
             let t = t0 + k as f32 * self.dt;
             let p = ray.o + ray.d * t;
-            // Step 1: the block here; skip it to its exit when τ leaves it empty.
+            // Step 1: the block here; skip it to its exit when it is empty (not stored) or,
+            // with empty-space skipping, transparent.
             let b = self.s.block_of(p.to_array());
-            let (l, empty) = self.s.level_of(b);
-            if empty && self.skip {
+            let (l, skip) = self.s.march_entry(b, self.skip);
+            if skip {
                 let next = ((self.block_exit(ray, b) - t0) / self.dt).ceil();
                 k = (next as u32).max(k + 1);
                 continue;

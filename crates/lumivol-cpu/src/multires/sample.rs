@@ -6,7 +6,7 @@
 //! Block `b` covers `[b·B − ½, (b+1)·B − ½]` per axis; its level-`l` sample `i` sits at
 //! `b·B − ½ + (i + ½)·h` with `h = 2ˡ` (lumivol_core::multires).
 
-use lumivol_core::multires::{Atlas, BlockLayout, Interblock, MultiresVolume, EMPTY_FLAG};
+use lumivol_core::multires::{Atlas, BlockLayout, Interblock, MultiresVolume, EMPTY_FLAG, TRANSPARENT_FLAG};
 
 /// A packed multiresolution volume for sampling: the atlas index and one array laid out in
 /// its slots (the volume's samples, or an illumination volume stored in the same blocks).
@@ -56,6 +56,15 @@ impl<'a> MultiresSampler<'a> {
     pub fn level_of(&self, b: [usize; 3]) -> (usize, bool) {
         let e = self.index[self.layout.linear(b)][1];
         ((e & 0xff) as usize, e & EMPTY_FLAG != 0)
+    }
+
+    /// Block `b`'s level and whether rays skip it: always when it is empty (not stored), and
+    /// when τ leaves it transparent if `skip_transparent` (empty-space skipping).
+    #[inline(always)]
+    pub fn march_entry(&self, b: [usize; 3], skip_transparent: bool) -> (usize, bool) {
+        let e = self.index[self.layout.linear(b)][1];
+        let skip = e & EMPTY_FLAG != 0 || (skip_transparent && e & TRANSPARENT_FLAG != 0);
+        ((e & 0xff) as usize, skip)
     }
 
     /// The reconstructed value at `p` under the atlas's [`Interblock`] mode.

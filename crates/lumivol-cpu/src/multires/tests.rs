@@ -50,6 +50,7 @@ fn forced(mr: &MultiresVolume, level: impl Fn([usize; 3]) -> u8) -> Selection {
         budget_samples: u64::MAX,
         levels,
         empty: vec![false; n],
+        transparent: vec![false; n],
         error: 0.0,
         mean_delta_e: 0.0,
         per_level: [0; 6],
@@ -153,27 +154,32 @@ fn rgb(img: &Image) -> lumivol_core::metrics::Rgb {
 #[test]
 fn an_unlimited_budget_renders_the_full_resolution_picture() {
     let vol = blobs();
-    let mr = build(vol.clone(), BlockSize::B16, &NoProgress).unwrap();
+    let mr = build(vol.clone(), BlockSize::B8, &NoProgress).unwrap();
     let lut = TfLut::for_volume(&tf(), &vol).unwrap();
     let sel = select(&mr, &lut, LodBudget::Unlimited, Interblock::Blend).unwrap();
-    assert!(sel.empty_blocks > 0, "the scene should have empty blocks to skip");
+    let skin = (0..sel.levels.len()).filter(|&b| sel.transparent[b] && !sel.empty[b]).count();
+    assert!(
+        sel.empty_blocks > 0 && skin > 0,
+        "the scene should have empty blocks and transparent ones beside visible ones"
+    );
     let atlas = Atlas::new(&mr, &sel, Interblock::Blend).unwrap();
     let mut cpu = CpuRenderer::new(vol.clone()).unwrap();
     cpu.set_transfer_function(&tf()).unwrap();
     let cam = camera(&vol);
-    for (shading, mode) in [
-        (Shading::None, Mode::Dvr),
-        (Shading::Phong, Mode::Dvr),
-        (Shading::Phong, Mode::Iso),
-        (Shading::None, Mode::Mip),
+    for (shading, mode, skip) in [
+        (Shading::None, Mode::Dvr, true),
+        (Shading::Phong, Mode::Dvr, true),
+        (Shading::Phong, Mode::Dvr, false),
+        (Shading::Phong, Mode::Iso, true),
+        (Shading::None, Mode::Mip, true),
     ] {
-        let p = params(shading, mode);
+        let p = RenderParams { empty_space_skipping: skip, ..params(shading, mode) };
         let want = cpu.render(&cam, &p, &NoProgress).unwrap();
         let scene = MultiresScene { volume: &mr, atlas: &atlas, lut: &lut, illum: None, adaptive: true };
         let (got, _) = render(&scene, &cam, &p, &NoProgress).unwrap();
         let c = lumivol_core::metrics::compare(&rgb(&got), &rgb(&want)).unwrap();
-        eprintln!("{shading:?} {mode:?}: {:.1} dB, max {:.2e}", c.psnr, c.max_abs);
-        assert!(c.psnr >= 85.0 && c.max_abs < 5e-3, "{shading:?} {mode:?}: {c:?}");
+        eprintln!("{shading:?} {mode:?} skip {skip}: {:.1} dB, max {:.2e}", c.psnr, c.max_abs);
+        assert!(c.psnr >= 100.0 && c.max_abs < 1e-3, "{shading:?} {mode:?} skip {skip}: {c:?}");
     }
 }
 

@@ -61,5 +61,6 @@ pub fn view(vol: &Volume, shading: Shading, mode: Mode, directions: usize, size:
             ..RenderParams::default()
         },
         illum,
+        lod: None,
     }
 }

@@ -73,6 +73,7 @@ impl ViewerState {
                 dao: self.dao,
                 vicinity: self.vicinity,
             },
+            lod: self.lod,
         })
     }
 
