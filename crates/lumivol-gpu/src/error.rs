@@ -26,6 +26,15 @@ pub enum GpuError {
         /// What limit it breaks.
         reason: String,
     },
+    /// A multiresolution atlas (or its block index) does not fit the device's storage
+    /// buffers, even split into the pages the shader binds.
+    #[error("multiresolution atlas of {samples} samples is too large for the GPU: {reason}")]
+    AtlasTooLarge {
+        /// Samples of the atlas.
+        samples: usize,
+        /// What limit it breaks, and what to do.
+        reason: String,
+    },
     /// The image does not fit the device's buffers even one row at a time.
     #[error("image {width}x{height} is too large for the GPU: {reason}")]
     ImageTooLarge {
@@ -67,7 +76,9 @@ impl From<GpuError> for CoreError {
     fn from(e: GpuError) -> CoreError {
         match e {
             GpuError::Core(c) => c,
-            e @ GpuError::VolumeTooLarge { .. } => CoreError::InvalidVolume(e.to_string()),
+            e @ (GpuError::VolumeTooLarge { .. } | GpuError::AtlasTooLarge { .. }) => {
+                CoreError::InvalidVolume(e.to_string())
+            }
             e => CoreError::InvalidParameter(format!("GPU backend: {e}")),
         }
     }

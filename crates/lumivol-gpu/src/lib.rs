@@ -88,6 +88,7 @@ mod context;
 mod device;
 pub mod error;
 pub mod illum;
+pub mod multires;
 mod normals;
 pub mod raycast;
 pub mod uniforms;
@@ -96,19 +97,20 @@ pub mod upload;
 pub use context::{GpuContext, GpuIllum, GpuVolume};
 pub use device::probe;
 pub use error::GpuError;
+pub use multires::{plan_atlas, AtlasPlan, GpuMultires};
 pub use upload::{check_volume_fits, TexturePlan, VolumeLimits};
 
 use device::Gpu;
-use lumivol_core::camera::{Camera, Projection};
+use lumivol_core::camera::Camera;
 use lumivol_core::grid::Occupancy;
 use lumivol_core::illum::IllumVolume;
 use lumivol_core::progress::Progress;
-use lumivol_core::render::{Gradient, Image, Light, Mode, RenderParams, Renderer, Shading};
+use lumivol_core::render::{Gradient, Image, Mode, RenderParams, Renderer, Shading};
 use lumivol_core::tf::{TfLut, TransferFunction, TF_LUT_SIZE};
 use lumivol_core::{CoreError, Result, Volume};
 use raycast::{Output, Raycaster};
 use std::sync::Arc;
-use uniforms::{v4, FrameUniforms};
+use uniforms::FrameUniforms;
 
 /// Which occupancy the occupancy buffer holds now.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -380,45 +382,22 @@ impl GpuRenderer {
             self.prepare_normals(&u)?;
         }
         // Step 2: cast the rays, band by band of rows that fit the device's buffers.
-        let (w, h) = (p.width, p.height);
-        let rows =
-            raycast::band_rows(&self.gpu.limits, w, h)?.min(self.band_rows_limit.unwrap_or(usize::MAX));
         let mode = match p.mode {
             Mode::Dvr => raycast::MODE_DVR,
             Mode::Iso => raycast::MODE_ISO,
             Mode::Mip => raycast::MODE_MIP,
         };
-        let out = match &mut self.output {
-            Some(o) if o.width == w && o.rows == rows => o,
-            slot => {
-                *slot = None; // free the old buffers first
-                slot.insert(Output::new(&self.gpu, &self.rc, w, rows)?)
-            }
+        let pipeline = self.rc.pipeline(&self.gpu, mode, shading, gradient)?.clone();
+        let bands = raycast::Bands {
+            gpu: &self.gpu,
+            output_layout: &self.rc.output_layout,
+            uniforms: &self.uniforms,
+            band_rows_limit: self.band_rows_limit,
         };
-        let pipeline = self.rc.pipeline(&self.gpu, mode, shading, gradient)?;
-        let mut pixels = vec![[0f32; 4]; w * h];
-        let mut depth = vec![f32::INFINITY; w * h];
-        progress.start("render", h.div_ceil(rows) as u64);
-        let mut gpu_ms = Some(0.0);
-        for row0 in (0..h).step_by(rows) {
-            if progress.cancelled() {
-                return Err(CoreError::Cancelled.into());
-            }
-            let n = rows.min(h - row0);
-            let band = FrameUniforms { row0: row0 as u32, rows: n as u32, ..u };
-            self.gpu.scoped("GpuRenderer::uniforms upload", || {
-                self.gpu.queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&band));
-            })?;
-            let range = row0 * w..(row0 + n) * w;
-            let normals = &self.normals.bind_group;
-            let (px, dp) = (&mut pixels[range.clone()], &mut depth[range]);
-            let t = out.run(&self.gpu, pipeline, &self.scene, normals, n, px, dp)?;
-            gpu_ms = gpu_ms.zip(t).map(|(a, b)| a + b);
-            progress.advance(1);
-        }
-        progress.finish();
+        let (image, gpu_ms) =
+            bands.cast(&mut self.output, &pipeline, [&self.scene, &self.normals.bind_group], u, progress)?;
         self.last_gpu_ms = gpu_ms;
-        Ok(Image { width: w, height: h, pixels, depth })
+        Ok(image)
     }
 
     /// Uploads the illumination volume the LAO, vicinity, DAO and GLP shadings sample (or frees
@@ -504,59 +483,18 @@ impl GpuRenderer {
         lut_raw_min: f32,
         lut_scale: f32,
     ) -> FrameUniforms {
-        let geo = &self.gv.volume().geometry;
         let grid = self.gv.grid();
-        let w2i = geo.index_to_world_linear().inverse();
-        let g2w = w2i.transpose();
-        let rays = camera.rays(p.width, p.height);
-        let to_light = match p.light {
-            Light::Headlight => -rays.forward,
-            Light::Directional { direction } => direction.normalize(),
-        };
-        let m = p.material;
         let (lo, hi, has_box) = match self.occupied_box {
             Some((lo, hi)) => (lo, hi, 1.0),
             None => ([0.0; 3], [0.0; 3], 0.0),
         };
+        let base =
+            uniforms::view_uniforms(self.gv.volume(), camera, p, raw_iso, iso_color, lut_raw_min, lut_scale);
         FrameUniforms {
-            eye_index: v4(w2i * (rays.eye - geo.origin)),
-            forward_world: v4(rays.forward),
-            right_world: v4(rays.right),
-            up_world: v4(rays.up),
-            forward_index: v4(w2i * rays.forward),
-            right_index: v4(w2i * rays.right),
-            up_index: v4(w2i * rays.up),
-            grad_to_world_x: v4(g2w.x_axis),
-            grad_to_world_y: v4(g2w.y_axis),
-            grad_to_world_z: v4(g2w.z_axis),
-            to_light: v4(to_light),
-            box_max: {
-                let b = self.box_max();
-                [b[0], b[1], b[2], 0.0]
-            },
-            background: p.background,
-            material: [m.ambient, m.diffuse, m.specular, m.shininess],
-            iso_color,
             occupied_lo: [lo[0], lo[1], lo[2], has_box],
             occupied_hi: [hi[0], hi[1], hi[2], 0.0],
-            illum_scale: match self.illum {
-                Some((m, _)) => {
-                    let n = self.gv.volume().dims();
-                    let s = |a: usize| (m[a] - 1) as f32 / (n[a] - 1) as f32;
-                    [s(0), s(1), s(2), 0.0]
-                }
-                None => [0.0; 4],
-            },
-            illum_dims: match self.illum {
-                Some((m, c)) => [m[0] as u32, m[1] as u32, m[2] as u32, c as u32],
-                None => [2, 2, 2, 0],
-            },
-            width: p.width as u32,
-            height: p.height as u32,
-            row0: 0,
-            rows: p.height as u32,
-            skip: p.empty_space_skipping as u32,
-            ortho: matches!(camera.projection, Projection::Orthographic { .. }) as u32,
+            illum_scale: uniforms::illum_scale(self.illum, self.gv.volume().dims()),
+            illum_dims: uniforms::illum_dims(self.illum),
             grid_x: grid.dims[0] as u32,
             grid_y: grid.dims[1] as u32,
             grid_z: grid.dims[2] as u32,
@@ -565,21 +503,14 @@ impl GpuRenderer {
             fine_y: grid.fine_dims[1] as u32,
             fine_z: grid.fine_dims[2] as u32,
             raw_round: self.gv.plan.raw_round as u32,
-            dt: (p.step * geo.spacing.min_element()) as f32,
-            step_vox: p.step as f32,
-            ert: p.ert_threshold,
-            raw_iso,
-            iso_sign: rs_sign(self.gv.volume().rescale.slope),
             raw_scale: self.gv.plan.raw_scale,
-            lut_raw_min,
-            lut_scale,
-            _pad: [0; 2],
+            ..base
         }
     }
 }
 
 /// The shader's code for a shading model (vicinity shading samples its volume as LAO does).
-fn shading_code(s: Shading) -> Result<u32, GpuError> {
+pub(crate) fn shading_code(s: Shading) -> Result<u32, GpuError> {
     Ok(match s {
         Shading::None => raycast::SHADING_NONE,
         Shading::Phong => raycast::SHADING_PHONG,

@@ -6,6 +6,9 @@
 //! hidden padding.
 
 use bytemuck::{Pod, Zeroable};
+use lumivol_core::camera::{Camera, Projection};
+use lumivol_core::render::{Light, RenderParams};
+use lumivol_core::Volume;
 
 /// One frame's parameters: camera, lighting, step, and the constants of the volume and its
 /// grid (the mode and shading model are the pipeline's override constants). Mirrors
@@ -106,4 +109,79 @@ const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 400);
 /// Extends a 3-vector to a WGSL `vec4<f32>` with w = 0.
 pub(crate) fn v4(v: glam::DVec3) -> [f32; 4] {
     [v.x as f32, v.y as f32, v.z as f32, 0.0]
+}
+
+/// The uniforms every caster fills alike from the volume's geometry, the camera and the
+/// parameters (camera vectors, light, material, box, step, τ's lookup); the brick grid's,
+/// occupancy's, illumination's and texture's fields are left zero for the caster to set.
+pub(crate) fn view_uniforms(
+    vol: &Volume,
+    camera: &Camera,
+    p: &RenderParams,
+    raw_iso: f32,
+    iso_color: [f32; 4],
+    lut_raw_min: f32,
+    lut_scale: f32,
+) -> FrameUniforms {
+    let geo = &vol.geometry;
+    let w2i = geo.index_to_world_linear().inverse();
+    let g2w = w2i.transpose();
+    let rays = camera.rays(p.width, p.height);
+    let to_light = match p.light {
+        Light::Headlight => -rays.forward,
+        Light::Directional { direction } => direction.normalize(),
+    };
+    let m = p.material;
+    let b = vol.dims().map(|n| (n - 1) as f32);
+    FrameUniforms {
+        eye_index: v4(w2i * (rays.eye - geo.origin)),
+        forward_world: v4(rays.forward),
+        right_world: v4(rays.right),
+        up_world: v4(rays.up),
+        forward_index: v4(w2i * rays.forward),
+        right_index: v4(w2i * rays.right),
+        up_index: v4(w2i * rays.up),
+        grad_to_world_x: v4(g2w.x_axis),
+        grad_to_world_y: v4(g2w.y_axis),
+        grad_to_world_z: v4(g2w.z_axis),
+        to_light: v4(to_light),
+        box_max: [b[0], b[1], b[2], 0.0],
+        background: p.background,
+        material: [m.ambient, m.diffuse, m.specular, m.shininess],
+        iso_color,
+        width: p.width as u32,
+        height: p.height as u32,
+        row0: 0,
+        rows: p.height as u32,
+        skip: p.empty_space_skipping as u32,
+        ortho: matches!(camera.projection, Projection::Orthographic { .. }) as u32,
+        dt: (p.step * geo.spacing.min_element()) as f32,
+        step_vox: p.step as f32,
+        ert: p.ert_threshold,
+        raw_iso,
+        iso_sign: vol.rescale.slope.signum() as f32,
+        lut_raw_min,
+        lut_scale,
+        ..FrameUniforms::zeroed()
+    }
+}
+
+/// `FrameUniforms::illum_scale` for an illumination volume of `illum` = (dims, channels) over
+/// a volume of `dims`: `(m − 1)/(n − 1)` per axis.
+pub(crate) fn illum_scale(illum: Option<([usize; 3], usize)>, dims: [usize; 3]) -> [f32; 4] {
+    match illum {
+        Some((m, _)) => {
+            let s = |a: usize| (m[a] - 1) as f32 / (dims[a] - 1) as f32;
+            [s(0), s(1), s(2), 0.0]
+        }
+        None => [0.0; 4],
+    }
+}
+
+/// `FrameUniforms::illum_dims`: dimensions and channels, `[2, 2, 2, 0]` when there is none.
+pub(crate) fn illum_dims(illum: Option<([usize; 3], usize)>) -> [u32; 4] {
+    match illum {
+        Some((m, c)) => [m[0] as u32, m[1] as u32, m[2] as u32, c as u32],
+        None => [2, 2, 2, 0],
+    }
 }

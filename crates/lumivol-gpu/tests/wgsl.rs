@@ -39,7 +39,10 @@ fn every_wgsl_file_validates_with_its_prelude() {
             seen += 1;
         }
     }
-    assert_eq!(seen, RAYCAST_FILES.len());
+    let mut distinct: Vec<&str> = modules.iter().flat_map(|(_, files, _)| files.iter().copied()).collect();
+    distinct.sort_unstable();
+    distinct.dedup();
+    assert_eq!(seen, distinct.len());
 }
 
 #[test]
@@ -128,6 +131,64 @@ fn frame_uniforms_match_the_wgsl_struct_member_by_member() {
         .filter_map(|m| m.name.as_deref().filter(|n| !n.starts_with('_')).map(|n| (n, m.offset as usize)))
         .collect();
     assert_eq!(wgsl, rust, "WGSL members (left) and Rust fields (right) differ in name, order or offset");
+}
+
+// ---- The multiresolution caster (src/multires.wgsl) ----
+
+use lumivol_gpu::multires::{multires_source, MultiresUniforms, MULTIRES_FILES};
+
+#[test]
+fn the_multires_shader_validates_and_uses_the_prelude() {
+    let module = validate("multires", &multires_source()).unwrap_or_else(|r| panic!("{r}"));
+    let main = module.entry_points.iter().find(|e| e.name == "main").expect("entry point main");
+    assert_eq!(main.workgroup_size, [WORKGROUP_SIZE, WORKGROUP_SIZE, 1]);
+    let bare: String = MULTIRES_FILES.iter().map(|(_, text)| *text).collect();
+    assert!(naga::front::wgsl::parse_str(&bare).is_err(), "the shader compiles without the prelude");
+    for line in prelude().lines().filter(|l| l.starts_with("const ")) {
+        let name = line["const ".len()..].split(':').next().unwrap_or_default();
+        assert!(!bare.contains(&format!("const {name}")), "{name} is defined in WGSL too");
+    }
+    // The CPU sampler's and ray caster's functions are there under their names.
+    for f in [
+        "block_of",
+        "level_of",
+        "sample",
+        "sample_multires",
+        "sample_block",
+        "gradient",
+        "march_dvr",
+        "march_iso",
+        "march_mip",
+        "shade",
+        "block_exit",
+        "stride",
+    ] {
+        assert!(module.functions.iter().any(|(_, g)| g.name.as_deref() == Some(f)), "no fn {f}");
+    }
+}
+
+#[test]
+fn multires_uniforms_match_the_wgsl_struct_member_by_member() {
+    let module = validate("multires", &multires_source()).unwrap();
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).unwrap();
+    let (handle, ty) =
+        module.types.iter().find(|(_, t)| t.name.as_deref() == Some("Multires")).expect("struct Multires");
+    let naga::TypeInner::Struct { members, span } = &ty.inner else { panic!("Multires is not a struct") };
+    assert_eq!(*span as usize, size_of::<MultiresUniforms>(), "struct size");
+    assert_eq!(layouter[handle].size as usize, size_of::<MultiresUniforms>());
+    let rust = vec![
+        ("dims", offset_of!(MultiresUniforms, dims)),
+        ("grid", offset_of!(MultiresUniforms, grid)),
+        ("interblock", offset_of!(MultiresUniforms, interblock)),
+        ("adaptive", offset_of!(MultiresUniforms, adaptive)),
+        ("page_shift", offset_of!(MultiresUniforms, page_shift)),
+    ];
+    let wgsl: Vec<(&str, usize)> = members
+        .iter()
+        .filter_map(|m| m.name.as_deref().filter(|n| !n.starts_with('_')).map(|n| (n, m.offset as usize)))
+        .collect();
+    assert_eq!(wgsl, rust);
 }
 
 // ---- The LAO pass (src/illum/lao.wgsl) ----
