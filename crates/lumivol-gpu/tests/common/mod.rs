@@ -63,3 +63,20 @@ pub fn diff(a: &Image, b: &Image) -> Diff {
     let depth_presence = a.depth.iter().zip(&b.depth).filter(|(x, y)| x.is_finite() != y.is_finite()).count();
     Diff { psnr, max, over_8bit: over, depth_presence }
 }
+
+/// A GPU context, or `None` (after printing "SKIPPED (no GPU adapter)") when the machine has no
+/// adapter; under `CI` a missing adapter fails the test, as [`gpu_renderer`].
+pub fn gpu_context(test: &str) -> Option<lumivol_gpu::GpuContext> {
+    match lumivol_gpu::GpuContext::open() {
+        Ok(c) => Some(c),
+        Err(GpuError::NoAdapter(m)) => {
+            assert!(
+                std::env::var_os("CI").is_none(),
+                "{test}: no GPU adapter under CI ({m}); install mesa-vulkan-drivers (lavapipe)"
+            );
+            eprintln!("SKIPPED (no GPU adapter) {test}: {m}");
+            None
+        }
+        Err(e) => panic!("{test}: GpuContext::open failed: {e}"),
+    }
+}
