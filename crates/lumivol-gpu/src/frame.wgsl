@@ -1,6 +1,7 @@
 // The shader's inputs and outputs: the frame uniforms and the bindings, shared by sample.wgsl,
 // shading.wgsl and raycast.wgsl (raycast.rs joins them behind a generated prelude of the
-// constants Rust and WGSL share).
+// constants Rust and WGSL share), and by multires.wgsl, which binds only the uniforms, the τ
+// tables, brick_ranges (holding its blocks' ranges), the illumination volume and the output.
 
 // Mirrors `uniforms::FrameUniforms` (src/uniforms.rs). Camera vectors are RayGen's (scaled
 // right/up), in world space and mapped to index space by world→index (`geometry

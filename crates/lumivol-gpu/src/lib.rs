@@ -35,6 +35,10 @@
 //!                               of rows
 //!                               (8×8 pixels per workgroup, one invocation per pixel),
 //!                               colour + depth storage buffers read back → Image
+//! GpuMultires::new(ctx, mr, a)  a multiresolution atlas (lumivol-core's multires) in storage
+//!                               buffers, no 3D texture; update(atlas, up) re-uploads only the
+//!                               ranges τ changed; render(lut, camera, params, adaptive): a port
+//!                               of lumivol-cpu's multires caster (multires.rs, multires.wgsl)
 //! set_illumination_on_gpu(i)    binds a GpuIllum an illumination pass left on the device
 //!                               (illum::lao, illum::glp, illum::global_ambient_on_gpu)
 //! ```

@@ -113,6 +113,12 @@ pub struct GpuMultires {
     band_rows_limit: Option<usize>,
 }
 
+// A caster can move to a worker thread, as GpuRenderer.
+const _: fn() = || {
+    fn send<T: Send>() {}
+    send::<GpuMultires>();
+};
+
 impl GpuMultires {
     /// Uploads `atlas` (packed from `mr`) to the device of `ctx`. Fails with
     /// [`GpuError::AtlasTooLarge`] when it does not fit [`ATLAS_PAGES`] storage bindings.

@@ -5,6 +5,7 @@
 use crate::device::Gpu;
 use crate::error::GpuError;
 use lumivol_core::multires::{Atlas, MultiresVolume};
+use lumivol_core::CoreError;
 
 /// Storage bindings the shader reads the atlas from (`atlas0` … `atlas3` in multires.wgsl).
 pub const ATLAS_PAGES: usize = 4;
@@ -132,10 +133,12 @@ impl AtlasBuffers {
     /// returns the bytes written.
     pub fn write_samples(&self, gpu: &Gpu, data: &[f32], start: usize, end: usize) -> Result<u64, GpuError> {
         if end > data.len() || start > end || !self.holds(end) {
-            return Err(GpuError::Validation {
-                what: "GpuMultires::update".into(),
-                message: format!("samples {start}..{end} lie outside an atlas of {} held", data.len()),
-            });
+            return Err(CoreError::InvalidParameter(format!(
+                "atlas samples {start}..{end} lie outside the atlas ({} samples) or its pages ({})",
+                data.len(),
+                self.plan.capacity
+            ))
+            .into());
         }
         let ps = self.plan.page_samples;
         gpu.scoped("GpuMultires::atlas upload", || {
