@@ -42,7 +42,7 @@ use lumivol_core::progress::Progress;
 use lumivol_core::render::{Image, Mode, RenderParams};
 use lumivol_core::tf::{TfLut, TF_LUT_SIZE};
 use lumivol_core::{CoreError, Volume};
-use pipeline::MultiresPipelines;
+use pipeline::{blocks_group, scene_group, MultiresPipelines};
 use std::sync::Arc;
 
 /// `MultiresUniforms::interblock`: Ljung's interblock interpolation ([`Interblock::Blend`]).
@@ -51,11 +51,12 @@ pub const INTERBLOCK_BLEND: u32 = 0;
 pub const INTERBLOCK_PADDED: u32 = 1;
 
 /// The WGSL files of the multiresolution caster's module, by name, without the prelude.
-pub const MULTIRES_FILES: [(&str, &str); 5] = [
+pub const MULTIRES_FILES: [(&str, &str); 6] = [
     ("frame.wgsl", include_str!("frame.wgsl")),
     ("ray.wgsl", include_str!("ray.wgsl")),
     ("illum_sample.wgsl", include_str!("illum_sample.wgsl")),
     ("shading.wgsl", include_str!("shading.wgsl")),
+    ("multires_sample.wgsl", include_str!("multires_sample.wgsl")),
     ("multires.wgsl", include_str!("multires.wgsl")),
 ];
 
@@ -375,41 +376,4 @@ impl GpuMultires {
             _pad: 0,
         }
     }
-}
-
-fn entry(binding: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
-    wgpu::BindGroupEntry { binding, resource: b.as_entire_binding() }
-}
-
-/// Group 0: frame uniforms (0), τ tables (2), block ranges (3), illumination (5).
-fn scene_group(
-    gpu: &Gpu,
-    pipes: &MultiresPipelines,
-    [frame, lut, ranges, illum]: [&wgpu::Buffer; 4],
-) -> Result<wgpu::BindGroup, GpuError> {
-    gpu.scoped("GpuMultires::scene_bind_group", || {
-        gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("GpuMultires::scene_bind_group"),
-            layout: &pipes.scene_layout,
-            entries: &[entry(0, frame), entry(2, lut), entry(3, ranges), entry(5, illum)],
-        })
-    })
-}
-
-/// Group 2: multires uniforms (0), block index (1), atlas pages (2 …).
-fn blocks_group(
-    gpu: &Gpu,
-    pipes: &MultiresPipelines,
-    uniforms: &wgpu::Buffer,
-    b: &AtlasBuffers,
-) -> Result<wgpu::BindGroup, GpuError> {
-    gpu.scoped("GpuMultires::blocks_bind_group", || {
-        let mut entries = vec![entry(0, uniforms), entry(1, &b.index)];
-        entries.extend(b.pages.iter().enumerate().map(|(i, p)| entry(2 + i as u32, p)));
-        gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("GpuMultires::blocks_bind_group"),
-            layout: &pipes.blocks_layout,
-            entries: &entries,
-        })
-    })
 }

@@ -5,6 +5,7 @@
 //! blocks' value ranges in `brick_ranges`, the illumination volume; no 3D texture), group 1
 //! the output (as the full-resolution caster's), group 2 the atlas (multires.wgsl).
 
+use super::atlas::AtlasBuffers;
 use super::{multires_source, ATLAS_PAGES};
 use crate::device::Gpu;
 use crate::error::GpuError;
@@ -108,4 +109,41 @@ impl MultiresPipelines {
         self.pipelines.insert((mode, shading), p.clone());
         Ok(p)
     }
+}
+
+fn entry(binding: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+    wgpu::BindGroupEntry { binding, resource: b.as_entire_binding() }
+}
+
+/// Group 0: frame uniforms (0), τ tables (2), block ranges (3), illumination (5).
+pub(crate) fn scene_group(
+    gpu: &Gpu,
+    pipes: &MultiresPipelines,
+    [frame, lut, ranges, illum]: [&wgpu::Buffer; 4],
+) -> Result<wgpu::BindGroup, GpuError> {
+    gpu.scoped("GpuMultires::scene_bind_group", || {
+        gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("GpuMultires::scene_bind_group"),
+            layout: &pipes.scene_layout,
+            entries: &[entry(0, frame), entry(2, lut), entry(3, ranges), entry(5, illum)],
+        })
+    })
+}
+
+/// Group 2: multires uniforms (0), block index (1), atlas pages (2 …).
+pub(crate) fn blocks_group(
+    gpu: &Gpu,
+    pipes: &MultiresPipelines,
+    uniforms: &wgpu::Buffer,
+    b: &AtlasBuffers,
+) -> Result<wgpu::BindGroup, GpuError> {
+    gpu.scoped("GpuMultires::blocks_bind_group", || {
+        let mut entries = vec![entry(0, uniforms), entry(1, &b.index)];
+        entries.extend(b.pages.iter().enumerate().map(|(i, p)| entry(2 + i as u32, p)));
+        gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("GpuMultires::blocks_bind_group"),
+            layout: &pipes.blocks_layout,
+            entries: &entries,
+        })
+    })
 }
