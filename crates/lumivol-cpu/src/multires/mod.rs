@@ -2,9 +2,16 @@
 //! the blocks ([`build`]), interblock sampling ([`sample`], the specification
 //! `multires.wgsl` mirrors) and the ray caster over a packed atlas ([`render`]) with adaptive
 //! sampling (Ljung, Lundström, Ynnerman, VG 2006: the step follows the block's level).
+//!
+//! Illumination on the packed volume ([`lao`], [`glp`]; Hernell et al. 2007, 2008): passes
+//! that sample the atlas and store one value per atlas sample in the same slots, which the ray
+//! caster reads as [`MultiresIllum::Blocks`].
 
+pub mod glp;
+pub mod lao;
 mod march;
 pub mod sample;
+mod slots;
 
 use crate::raycast::IndexRay;
 use crate::{cast_tiles, screen_rect, RenderStats};
@@ -19,6 +26,8 @@ use lumivol_core::{CoreError, Result, Volume};
 use rayon::prelude::*;
 use std::sync::Arc;
 
+pub use glp::{glp_blocks, glp_blocks_with};
+pub use lao::{lao_blocks, lao_blocks_with, BlockLao, March, Reach};
 pub use sample::MultiresSampler;
 
 /// Builds the blocks of `volume` in parallel (one pass over the data), reporting a unit per

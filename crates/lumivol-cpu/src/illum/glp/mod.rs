@@ -33,7 +33,7 @@
 
 mod ambient;
 pub(crate) mod direct;
-mod medium;
+pub(crate) mod medium;
 mod rows;
 pub(crate) mod scatter;
 

@@ -67,7 +67,7 @@ mod reference;
 mod sample;
 mod shared_sum;
 mod sweep;
-mod tables;
+pub(crate) mod tables;
 
 pub use lumivol_core::illum::lao::{directions, LaoParams, DEPENDS};
 pub use reference::reference_direction;

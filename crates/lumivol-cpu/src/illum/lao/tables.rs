@@ -7,29 +7,29 @@ use lumivol_core::{Result, Volume};
 
 /// τ for one sample spacing, indexed like the [`TfLut`] it came from.
 #[derive(Debug, Clone)]
-pub(super) struct Tables {
-    pub(super) lut: TfLut,
+pub(crate) struct Tables {
+    pub(crate) lut: TfLut,
     /// `1 − α_Δ` per entry.
-    pub(super) trans: Vec<f32>,
+    pub(crate) trans: Vec<f32>,
     /// `1 + c_E` per entry; `None` when emission is off or τ emits nothing.
-    pub(super) glow: Option<Vec<f32>>,
+    pub(crate) glow: Option<Vec<f32>>,
     /// `active[i]` = number of entries below `i` that attenuate or emit (`B ≠ 1` or `G ≠ 1`),
     /// so that a range of values is tested for emptiness in O(1).
-    pub(super) active: Vec<u32>,
+    pub(crate) active: Vec<u32>,
 }
 
 impl Tables {
     /// [`TfLut::index`] without its saturating conversion: the position is clamped into the
     /// table first (clamping never yields NaN), then truncated.
     #[inline(always)]
-    pub(super) fn index(&self, raw: f32) -> usize {
+    pub(crate) fn index(&self, raw: f32) -> usize {
         let top = (self.trans.len() - 1) as f32;
         let x = ((raw - self.lut.raw_min) * self.lut.scale + 0.5).max(0.0).min(top);
         // SAFETY: x is finite and in [0, len − 1] (clamped just above), so it fits a u32.
         (unsafe { x.to_int_unchecked::<u32>() }) as usize
     }
 
-    pub(super) fn new(lut: &TfLut, spacing: f64, emission: bool) -> Tables {
+    pub(crate) fn new(lut: &TfLut, spacing: f64, emission: bool) -> Tables {
         let trans: Vec<f32> = lut.rgba.iter().map(|e| 1.0 - correct_opacity(e[3], spacing as f32)).collect();
         let glow: Option<Vec<f32>> = (emission && lut.emission.iter().any(|&e| e != 0.0))
             .then(|| lut.emission.iter().map(|&e| 1.0 + e).collect());
@@ -45,7 +45,7 @@ impl Tables {
 
     /// True if every raw value in `[lo, hi]` maps to `B = G = 1` (no attenuation, no glow).
     #[inline]
-    pub(super) fn empty(&self, lo: f32, hi: f32) -> bool {
+    pub(crate) fn empty(&self, lo: f32, hi: f32) -> bool {
         let (a, b) = (self.index(lo), self.index(hi));
         self.active.get(b + 1).zip(self.active.get(a)).is_some_and(|(x, y)| x == y)
     }
@@ -53,21 +53,21 @@ impl Tables {
 
 /// The data and LAO grids: dimensions, the scale between them, the world-to-index map.
 #[derive(Debug, Clone, Copy)]
-pub(super) struct Grids {
+pub(crate) struct Grids {
     /// Data voxels per axis.
-    pub(super) n: [usize; 3],
+    pub(crate) n: [usize; 3],
     /// LAO voxels per axis.
-    pub(super) g: [usize; 3],
+    pub(crate) g: [usize; 3],
     /// Data voxels per LAO voxel, per axis: `(n − 1)/(g − 1)`.
-    pub(super) r: [f64; 3],
+    pub(crate) r: [f64; 3],
     /// World vector to data-index vector.
-    pub(super) w2i: DMat3,
+    pub(crate) w2i: DMat3,
     /// The reference length: the smallest spacing.
-    pub(super) h: f64,
+    pub(crate) h: f64,
 }
 
 impl Grids {
-    pub(super) fn new(volume: &Volume, params: &LaoParams) -> Result<Grids> {
+    pub(crate) fn new(volume: &Volume, params: &LaoParams) -> Result<Grids> {
         let n = volume.dims();
         let g = params.resolution.dims(n)?;
         let r = [0, 1, 2].map(|a| (n[a] - 1) as f64 / (g[a] - 1) as f64);
@@ -76,11 +76,11 @@ impl Grids {
     }
 
     /// The data-index displacement of one reference length along world direction `d`.
-    pub(super) fn data_step(&self, d: [f64; 3]) -> DVec3 {
+    pub(crate) fn data_step(&self, d: [f64; 3]) -> DVec3 {
         self.h * (self.w2i * DVec3::from_array(d))
     }
 
-    pub(super) fn lao_voxels(&self) -> usize {
+    pub(crate) fn lao_voxels(&self) -> usize {
         self.g.iter().product()
     }
 }
