@@ -20,6 +20,11 @@
 //! [`lumivol_core::illum::lao::LaoParams::resolution`] is not used: the block levels decide the
 //! resolution. The result renders as [`super::MultiresIllum::Blocks`].
 //!
+//! Empty blocks (τ leaves them transparent; the selection keeps them at 1³) get their one
+//! sample's LAO like any other block rather than 1: rays skip them, but their neighbours'
+//! samples near the shared face blend with that value (interblock interpolation), and the air
+//! beside a surface is occluded too. It costs one LAO evaluation per empty block.
+//!
 //! ## Adaptive sampling along the LAO rays ([`March::Adaptive`])
 //! Where a ray's sample falls in a block at level `l ≥ 1`, whose samples are `2ˡ` voxels
 //! apart, the next `n = ⌊2ˡ/(Δ·|v|)⌋` samples (`|v|` voxels per reference length along the
