@@ -66,19 +66,7 @@ fn lut(vol: &Volume, t: &TransferFunction) -> TfLut {
 
 /// A selection with every block at `level(b)` (block coordinates); none empty.
 fn forced(mr: &MultiresVolume, level: impl Fn([usize; 3]) -> u8) -> Selection {
-    let lay = mr.layout();
-    let levels: Vec<u8> = (0..lay.block_count()).map(|b| level(lay.coords(b))).collect();
-    let n = levels.len();
-    Selection {
-        samples: levels.iter().map(|&l| lay.samples3(l as usize) as u64).sum(),
-        budget_samples: u64::MAX,
-        levels,
-        empty: vec![false; n],
-        error: 0.0,
-        mean_delta_e: 0.0,
-        per_level: [0; 6],
-        empty_blocks: 0,
-    }
+    Selection::forced(mr, Interblock::Blend, level)
 }
 
 /// For every block at level 0 (a Blend slot of B³ voxels), its slot samples' voxels:

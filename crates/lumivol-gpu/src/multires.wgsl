@@ -30,7 +30,7 @@ struct Multires {
 }
 
 @group(2) @binding(0) var<uniform> mr: Multires;
-// Per block [offset, level | EMPTY_FLAG·empty] (Atlas::index).
+// Per block [offset, level | EMPTY_FLAG·empty | TRANSPARENT_FLAG·transparent] (Atlas::index).
 @group(2) @binding(1) var<storage, read> block_index: array<vec2<u32>>;
 // The atlas's samples (Atlas::data), 2^page_shift per page; unused pages hold a dummy value.
 @group(2) @binding(2) var<storage, read> atlas0: array<f32>;
@@ -98,10 +98,11 @@ fn march_dvr(ray: IndexRay, t0: f32, t1: f32) -> RayResult {
         }
         let t = t0 + f32(k) * dt;
         let p = ray.o + ray.d * t;
-        // Step 1: the block here; skip it to its exit when τ leaves it empty.
+        // Step 1: the block here; skip it to its exit when it is empty (not stored) or,
+        // with empty-space skipping, transparent.
         let b = block_of(p);
-        let lv = level_of(b);
-        if lv.empty && frame.skip != 0u {
+        let lv = march_entry(b, frame.skip != 0u);
+        if lv.empty {
             let next = ceil_pos((block_exit(ray, b) - t0) / dt);
             k = max(next, k + 1u);
             continue;

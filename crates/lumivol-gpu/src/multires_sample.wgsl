@@ -43,6 +43,14 @@ fn level_of(b: vec3<u32>) -> Level {
     return Level(e & 0xffu, (e & EMPTY_FLAG) != 0u);
 }
 
+// Block b's level and whether rays skip it: always when it is empty (not stored), and when τ
+// leaves it transparent if skip_transparent (empty-space skipping).
+fn march_entry(b: vec3<u32>, skip_transparent: bool) -> Level {
+    let e = block_index[linear(b)].y;
+    let skip = (e & EMPTY_FLAG) != 0u || (skip_transparent && (e & TRANSPARENT_FLAG) != 0u);
+    return Level(e & 0xffu, skip);
+}
+
 // The reconstructed value at p under the atlas's Interblock mode.
 fn sample(p: vec3<f32>) -> f32 {
     if mr.interblock == INTERBLOCK_PADDED {

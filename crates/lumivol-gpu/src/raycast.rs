@@ -13,7 +13,7 @@ use crate::device::Gpu;
 use crate::error::GpuError;
 use crate::uniforms::FrameUniforms;
 use lumivol_core::grid::{BRICK, FINE};
-use lumivol_core::multires::{EMPTY_FLAG, MAX_LEVELS};
+use lumivol_core::multires::{EMPTY_FLAG, MAX_LEVELS, TRANSPARENT_FLAG};
 use lumivol_core::normals::{CODES, LEVELS};
 use lumivol_core::progress::Progress;
 use lumivol_core::render::Image;
@@ -76,6 +76,7 @@ pub fn prelude() -> String {
         ("NORMAL_LEVELS", LEVELS),
         ("NORMAL_CODES", CODES as u32),
         ("EMPTY_FLAG", EMPTY_FLAG),
+        ("TRANSPARENT_FLAG", TRANSPARENT_FLAG),
         ("MAX_LEVELS", MAX_LEVELS as u32),
         ("ATLAS_PAGES", crate::multires::ATLAS_PAGES as u32),
         ("INTERBLOCK_BLEND", crate::multires::INTERBLOCK_BLEND),

@@ -124,6 +124,30 @@ pub struct Selection {
 }
 
 impl Selection {
+    /// Every block at `level(block coordinates)`, none empty or transparent, in `layout`'s
+    /// slots: for tests and benchmarks that need given levels side by side.
+    pub fn forced(mr: &MultiresVolume, layout: Interblock, level: impl Fn([usize; 3]) -> u8) -> Selection {
+        let lay = mr.layout();
+        let levels: Vec<u8> =
+            (0..lay.block_count()).map(|b| (level(lay.coords(b)) as usize).min(lay.levels - 1) as u8).collect();
+        let n = levels.len();
+        let mut per_level = [0usize; MAX_LEVELS];
+        for &l in &levels {
+            per_level[l as usize] += 1;
+        }
+        Selection {
+            samples: levels.iter().map(|&l| layout.slot_samples(lay.samples(l as usize)) as u64).sum(),
+            budget_samples: u64::MAX,
+            levels,
+            empty: vec![false; n],
+            transparent: vec![false; n],
+            error: 0.0,
+            mean_delta_e: 0.0,
+            per_level,
+            empty_blocks: 0,
+        }
+    }
+
     /// Block `b`'s index flags: [`EMPTY_FLAG`], [`TRANSPARENT_FLAG`].
     pub fn flags(&self, b: usize) -> u32 {
         (if self.empty[b] { EMPTY_FLAG } else { 0 })
