@@ -41,6 +41,9 @@ pub struct Counters {
     pub lod_selections: u64,
     /// Blocks written into atlases (only those whose level changed, after the first).
     pub lod_blocks_repacked: u64,
+    /// Bytes of multiresolution atlases uploaded to the device (the first upload whole, then
+    /// the ranges each update wrote).
+    pub lod_atlas_bytes_uploaded: u64,
 }
 
 impl Counters {

@@ -16,7 +16,7 @@ use lumivol_core::render::{Image, Mode, RenderParams, Renderer};
 use lumivol_core::tf::TfLut;
 use lumivol_core::TransferFunction;
 use lumivol_cpu::CpuRenderer;
-use lumivol_gpu::GpuRenderer;
+use lumivol_gpu::{GpuMultires, GpuRenderer};
 use std::sync::Arc;
 
 /// A renderer with the τ version and illumination it holds.
@@ -43,6 +43,19 @@ pub struct Frames {
     /// The illumination a multiresolution frame samples, on the host.
     lod_illum: Option<(Illum, Arc<IllumVolume>)>,
     lod_samples: Option<u64>,
+    /// The policy chose the GPU (a multiresolution frame uses it even where the full-resolution
+    /// volume did not fit).
+    gpu_chosen: bool,
+    gpu_lod: Option<GpuLod>,
+}
+
+/// The multiresolution atlas on the device, at a [`LodState::generation`], with the
+/// illumination volume it holds.
+struct GpuLod {
+    mr: Arc<lumivol_core::multires::MultiresVolume>,
+    r: GpuMultires,
+    generation: u64,
+    illum: Option<Illum>,
 }
 
 // Frames move to a viewer's render thread.
@@ -72,6 +85,8 @@ impl Frames {
             lod_state: None,
             lod_illum: None,
             lod_samples: None,
+            gpu_chosen: choice.device == Device::Gpu,
+            gpu_lod: None,
         };
         if choice.device == Device::Gpu {
             let gpu = ctx.gpu().and_then(|(g, v)| Ok(GpuRenderer::with_volume(&g, v)?));
@@ -196,20 +211,23 @@ impl Frames {
         progress: &dyn Progress,
     ) -> Result<Image> {
         let lut = self.prepare_lod(progress)?;
+        if self.gpu_chosen {
+            match self.render_lod_gpu(lod, camera, params, needs, &lut, progress) {
+                Ok(img) => {
+                    self.last = Device::Gpu;
+                    self.lod_samples = None;
+                    return Ok(img);
+                }
+                Err(e) if self.fallback && !e.is_cancelled() => {
+                    self.reason =
+                        Some(format!("the CPU drew this multiresolution frame: the GPU refused it ({e})"));
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        let illum = self.lod_illum_host(needs)?;
         let Some(state) = self.lod_state.as_ref() else {
             return Err(EngineError::Usage("no level of detail set".into()));
-        };
-        let illum = match (&self.illum, needs) {
-            (Some(i), true) => match &self.lod_illum {
-                Some((held, host)) if held.same(i) => Some(host.clone()),
-                _ => {
-                    let host = i.host()?;
-                    self.lod_illum = Some((i.clone(), host.clone()));
-                    self.uploads += 1;
-                    Some(host)
-                }
-            },
-            _ => None,
         };
         let scene = lumivol_cpu::multires::MultiresScene {
             volume: state.volume(),
@@ -219,14 +237,69 @@ impl Frames {
             adaptive: lod.adaptive,
         };
         let (img, stats) = lumivol_cpu::multires::render(&scene, camera, params, progress)?;
-        if self.gpu.is_some() {
-            self.reason = Some(
-                "the CPU drew this multiresolution frame (the GPU path draws full resolution only)".into(),
-            );
-        }
         self.lod_samples = Some(stats.samples);
         self.last = Device::Cpu;
         Ok(img)
+    }
+
+    /// The illumination a multiresolution frame samples, on the host (read back once per
+    /// volume when a pass left it on the device).
+    fn lod_illum_host(&mut self, needs: bool) -> Result<Option<Arc<IllumVolume>>> {
+        let Some(i) = self.illum.as_ref().filter(|_| needs) else { return Ok(None) };
+        if let Some((held, host)) = &self.lod_illum {
+            if held.same(i) {
+                return Ok(Some(host.clone()));
+            }
+        }
+        let host = i.host()?;
+        self.lod_illum = Some((i.clone(), host.clone()));
+        self.uploads += 1;
+        Ok(Some(host))
+    }
+
+    /// A multiresolution frame on the device: the atlas uploaded once, then only the ranges
+    /// each update wrote ([`LodState::last_update`]); anew when the device's copy is older
+    /// than the update before.
+    fn render_lod_gpu(
+        &mut self,
+        lod: &LodParams,
+        camera: &Camera,
+        params: &RenderParams,
+        needs: bool,
+        lut: &TfLut,
+        progress: &dyn Progress,
+    ) -> Result<Image> {
+        let illum = if needs { self.illum.clone() } else { None };
+        let host = self.lod_illum_host(needs)?;
+        let state =
+            self.lod_state.as_ref().ok_or_else(|| EngineError::Usage("no level of detail set".into()))?;
+        let gen = state.generation();
+        let fresh = match &mut self.gpu_lod {
+            Some(g) if Arc::ptr_eq(&g.mr, state.volume()) && g.generation == gen => false,
+            Some(g) if Arc::ptr_eq(&g.mr, state.volume()) && g.generation + 1 == gen => {
+                g.r.update(state.atlas(), state.last_update())?;
+                g.generation = gen;
+                false
+            }
+            _ => true,
+        };
+        if fresh {
+            let gctx = self.ctx.gpu_context()?;
+            let r = GpuMultires::new(&gctx, state.volume(), state.atlas())?;
+            self.gpu_lod = Some(GpuLod { mr: state.volume().clone(), r, generation: gen, illum: None });
+        }
+        let g = self.gpu_lod.as_mut().ok_or_else(|| EngineError::Usage("no GPU atlas".into()))?;
+        if needs && !same(&g.illum, &illum) {
+            g.r.set_illumination(host.as_deref())?;
+            g.illum = illum;
+            self.uploads += 1;
+        }
+        Ok(g.r.render(lut, camera, params, lod.adaptive, progress)?)
+    }
+
+    /// Bytes of the multiresolution atlas uploaded to the device so far (0 on the CPU).
+    pub fn lod_bytes_uploaded(&self) -> u64 {
+        self.gpu_lod.as_ref().map_or(0, |g| g.r.atlas_bytes_uploaded())
     }
 
     fn render_gpu(
@@ -258,6 +331,9 @@ impl Frames {
 
     /// The renderer that drew the last frame, e.g. `"cpu (2 threads)"` or the adapter.
     pub fn name(&self) -> String {
+        if let (Device::Gpu, Some(_), Some(_)) = (self.last, &self.gpu_lod, self.lod) {
+            return self.ctx.opened_gpu().map_or_else(|| "gpu".into(), |g| g.adapter_info());
+        }
         match (self.last, &self.gpu, &self.cpu) {
             (Device::Gpu, Some(g), _) => g.r.name(),
             (_, _, Some(c)) => c.r.name(),

@@ -15,6 +15,9 @@ use std::time::Instant;
 /// packs, with what the last update did.
 pub struct LodState {
     key: (TfKey, u64),
+    /// Bumped by every update of the atlas: a backend's copy that holds the one before
+    /// applies [`LodState::last_update`], any older one uploads anew.
+    generation: u64,
     mr: Arc<MultiresVolume>,
     selection: Selection,
     atlas: Atlas,
@@ -91,6 +94,7 @@ impl LodState {
             Some(p) if p.key == key => return Ok(p),
             other => other,
         };
+        let generation = prev.as_ref().map_or(0, |p| p.generation + 1);
         let t = Instant::now();
         let selection = select(&mr, lut, lod.budget, lod.interblock)?;
         let select_ms = t.elapsed().as_secs_f64() * 1e3;
@@ -115,7 +119,12 @@ impl LodState {
         };
         let pack_ms = t.elapsed().as_secs_f64() * 1e3;
         ctx.count_repacked(last.repacked as u64);
-        Ok(LodState { key, mr, selection, atlas, last, select_ms, pack_ms })
+        Ok(LodState { key, generation, mr, selection, atlas, last, select_ms, pack_ms })
+    }
+
+    /// The atlas's version ([`LodState::bring`] bumps it at every update).
+    pub fn generation(&self) -> u64 {
+        self.generation
     }
 
     /// The blocked volume.

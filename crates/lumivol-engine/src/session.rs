@@ -269,6 +269,7 @@ impl Session {
         if let Some(x) = &self.ctx {
             [c.multires_builds, c.lod_selections, c.lod_blocks_repacked] = x.lod_counts();
         }
+        c.lod_atlas_bytes_uploaded = self.frames.as_ref().map_or(0, |f| f.lod_bytes_uploaded());
         if let Some(g) = self.ctx.as_ref().and_then(|x| x.opened_gpu()) {
             c.gpu_bytes_read_back = g.bytes_read_back();
             c.gpu_volume_uploads = g.volume_uploads();
