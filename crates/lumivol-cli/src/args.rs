@@ -463,6 +463,10 @@ pub struct IllumGlpArgs {
     /// The light-propagation parameters.
     #[command(flatten)]
     pub glp: GlpArgs,
+    /// Run the direct light on the multiresolution volume at this level of detail (each block
+    /// at its level; one channel, written reconstructed at the voxels).
+    #[command(flatten)]
+    pub lod: LodArgs,
     /// Output and reporting (default output: glp.nrrd, 3 channels).
     #[command(flatten)]
     pub out: IllumOutArgs,
@@ -494,6 +498,10 @@ pub struct IllumLaoArgs {
     /// The LAO parameters.
     #[command(flatten)]
     pub lao: LaoArgs,
+    /// Run the pass on the multiresolution volume at this level of detail (each block at its
+    /// level; the result is written reconstructed at the voxels).
+    #[command(flatten)]
+    pub lod: LodArgs,
     /// Output and reporting (default output: lao.nrrd).
     #[command(flatten)]
     pub out: IllumOutArgs,

@@ -63,6 +63,17 @@ impl One {
     }
 
     fn pass(&mut self, kind: PassKind) -> Result<IllumVolume> {
+        if self.view.lod.is_some() {
+            let b = self.session.lod_pass(kind, &self.view, &crate::progress::Bar::new())?;
+            if let Some(r) = self.session.lod_report() {
+                eprintln!(
+                    "{} (the pass on the blocks: {:.0} ms)",
+                    r.line(self.view.lod.map_or(16, |l| l.block.voxels())),
+                    b.ms
+                );
+            }
+            return Ok(b.grid);
+        }
         let (_, v) = self.session.pass(kind, &self.view, &crate::progress::Bar::new())?;
         for n in self.session.take_notes() {
             eprintln!("note: {n}");
@@ -83,6 +94,7 @@ fn run_lao(a: &IllumLaoArgs) -> Result<()> {
     let mut one = One::open(&a.input, Some(&a.tf), Shading::Lao, Mode::Dvr, o, |_| {
         Ok(IllumParams { lao, ..IllumParams::default() })
     })?;
+    one.view.lod = flags::lod(&a.lod)?;
     let t = Instant::now();
     let v = one.pass(PassKind::Lao)?;
     let what = format!("LAO of {} directions", lao.directions);
@@ -117,6 +129,7 @@ fn run_glp(a: &IllumGlpArgs) -> Result<()> {
     let mut one = One::open(&a.input, Some(&a.tf), Shading::Glp, Mode::Dvr, o, |vol| {
         Ok(IllumParams { glp: flags::glp(&a.glp, vol)?, glp_no_ambient: true, ..IllumParams::default() })
     })?;
+    one.view.lod = flags::lod(&a.lod)?;
     let t = Instant::now();
     let light = one.pass(PassKind::GlpLight)?;
     let p = &one.view.illum.glp;

@@ -133,6 +133,11 @@ impl Frames {
         self.lod = lod;
     }
 
+    /// The multiresolution state (after [`Frames::prepare_lod`] or a multiresolution frame).
+    pub fn lod_state(&self) -> Option<&LodState> {
+        self.lod.and(self.lod_state.as_ref())
+    }
+
     /// The level of detail of the last multiresolution frame.
     pub fn lod_report(&self) -> Option<LodReport> {
         self.lod.and(self.lod_state.as_ref()).map(|s| s.report())

@@ -49,7 +49,7 @@ pub use backend::{BackendRequest, Device};
 pub use cache::Counters;
 pub use context::VolumeContext;
 pub use error::{EngineError, Result};
-pub use lod::LodReport;
+pub use lod::{BlockIllum, LodReport};
 pub use pass::{Illum, IllumPass, PassKey, PassKind};
 pub use passes::dao::DaoCache;
 pub use passes::{IllumParams, PassBackends};

@@ -159,3 +159,58 @@ impl LodState {
         }
     }
 }
+
+/// An illumination pass run on the multiresolution volume itself (Hernell et al. on Ljung's
+/// blocks): LAO (Hernell 2007) or GLP's direct light (Hernell 2008) per atlas slot sample, at
+/// each block's level, so coarse blocks take fewer samples.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BlockIllum {
+    /// One value per atlas sample (`lumivol_cpu::multires::MultiresIllum::Blocks`).
+    pub blocks: Vec<f32>,
+    /// The same reconstructed at the voxels (interblock interpolation), to write or compare.
+    pub grid: lumivol_core::illum::IllumVolume,
+    /// Milliseconds of the pass on the blocks (the reconstruction aside).
+    pub ms: f64,
+}
+
+impl LodState {
+    /// Runs `kind` (LAO or GLP's light) on the blocks under τ `lut` with `params`.
+    pub fn illumination(
+        &self,
+        kind: crate::PassKind,
+        lut: &TfLut,
+        params: &crate::IllumParams,
+        progress: &dyn Progress,
+    ) -> Result<BlockIllum> {
+        let t = Instant::now();
+        let blocks = match kind {
+            crate::PassKind::Lao => {
+                lumivol_cpu::multires::lao_blocks(&self.mr, &self.atlas, lut, &params.lao, progress)?
+            }
+            crate::PassKind::GlpLight => {
+                lumivol_cpu::multires::glp_blocks(&self.mr, &self.atlas, lut, &params.glp, progress)?
+            }
+            k => {
+                return Err(crate::EngineError::Usage(format!(
+                    "{} does not run on the multiresolution volume (LAO and GLP's light do)",
+                    k.name()
+                )))
+            }
+        };
+        let ms = t.elapsed().as_secs_f64() * 1e3;
+        let s = lumivol_cpu::multires::MultiresSampler::with_data(self.mr.layout(), &self.atlas, &blocks);
+        let vol = self.mr.volume();
+        let d = vol.dims();
+        let mut data = Vec::with_capacity(d[0] * d[1] * d[2]);
+        for z in 0..d[2] {
+            for y in 0..d[1] {
+                for x in 0..d[0] {
+                    data.push(s.sample([x as f32, y as f32, z as f32]));
+                }
+            }
+        }
+        let grid =
+            lumivol_core::illum::IllumVolume { dims: d, channels: 1, data, geometry: vol.geometry.clone() };
+        Ok(BlockIllum { blocks, grid, ms })
+    }
+}

@@ -322,6 +322,27 @@ impl Session {
         f.prepare(&view.params)
     }
 
+    /// Runs pass `kind` (LAO or GLP's light) on `view`'s multiresolution volume: the blocks
+    /// selected for its τ and budget, each at its level ([`crate::lod::BlockIllum`]).
+    pub fn lod_pass(
+        &mut self,
+        kind: PassKind,
+        view: &View,
+        progress: &dyn Progress,
+    ) -> Result<crate::lod::BlockIllum> {
+        view.validate()?;
+        if view.lod.is_none() {
+            return Err(EngineError::Usage(
+                "a pass on the multiresolution volume needs a level of detail".into(),
+            ));
+        }
+        self.prepare_lod(view, progress)?;
+        let lut = self.context()?.lut(&view.tf)?;
+        let state =
+            self.frames()?.lod_state().ok_or_else(|| EngineError::Usage("no level of detail".into()))?;
+        state.illumination(kind, &lut, &view.illum, progress)
+    }
+
     /// For a multiresolution view, builds the blocked volume (once per block size, with
     /// progress), selects the levels for τ and the budget and packs them, so a frame's time is
     /// its rays alone. Nothing for a full-resolution view.
