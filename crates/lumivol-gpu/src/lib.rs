@@ -99,6 +99,19 @@ pub mod uniforms;
 pub mod upload;
 
 pub use context::{GpuContext, GpuIllum, GpuVolume};
+
+/// Every shader module of the crate, with its prelude, by name, and the files it is made of
+/// (the naga test validates each and checks that every `.wgsl` file is in one).
+pub fn wgsl_sources() -> Vec<(&'static str, Vec<&'static str>, String)> {
+    vec![
+        ("raycast", raycast::RAYCAST_FILES.iter().map(|(n, _)| *n).collect(), raycast::raycast_source()),
+        (
+            "multires",
+            multires::MULTIRES_FILES.iter().map(|(n, _)| *n).collect(),
+            multires::multires_source(),
+        ),
+    ]
+}
 pub use device::probe;
 pub use error::GpuError;
 pub use multires::{plan_atlas, AtlasPlan, GpuMultires};

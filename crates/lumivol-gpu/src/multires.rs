@@ -45,10 +45,7 @@ use lumivol_core::{CoreError, Volume};
 use pipeline::{blocks_group, scene_group, MultiresPipelines};
 use std::sync::Arc;
 
-/// `MultiresUniforms::interblock`: Ljung's interblock interpolation ([`Interblock::Blend`]).
-pub const INTERBLOCK_BLEND: u32 = 0;
-/// The padded nearest-block fallback ([`Interblock::Padded`]).
-pub const INTERBLOCK_PADDED: u32 = 1;
+pub use crate::raycast::{INTERBLOCK_BLEND, INTERBLOCK_PADDED};
 
 /// The WGSL files of the multiresolution caster's module, by name, without the prelude.
 pub const MULTIRES_FILES: [(&str, &str); 6] = [

@@ -1,7 +1,8 @@
 //! Every WGSL file of the crate, with its generated prelude, parses and validates with naga
 //! (the front end wgpu compiles it with): shader errors are caught here without a GPU.
 
-use lumivol_gpu::raycast::{prelude, raycast_source, wgsl_sources, RAYCAST_FILES, WORKGROUP_SIZE};
+use lumivol_gpu::raycast::{prelude, raycast_source, RAYCAST_FILES, WORKGROUP_SIZE};
+use lumivol_gpu::wgsl_sources;
 use lumivol_gpu::uniforms::FrameUniforms;
 use std::mem::{offset_of, size_of};
 

@@ -7,8 +7,7 @@ use crate::error::GpuError;
 use lumivol_core::multires::{Atlas, MultiresVolume};
 use lumivol_core::CoreError;
 
-/// Storage bindings the shader reads the atlas from (`atlas0` … `atlas3` in multires.wgsl).
-pub const ATLAS_PAGES: usize = 4;
+pub use crate::raycast::ATLAS_PAGES;
 
 /// How an atlas is laid out in device buffers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
