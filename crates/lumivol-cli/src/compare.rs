@@ -1,4 +1,4 @@
-//! `lumivol compare a.png b.png`: RMSE, PSNR, SSIM and the largest difference of an image
+//! `lumivol compare a.png b.png`: RMSE, PSNR, SSIM, the mean CIELAB ΔE76 and the largest difference of an image
 //! against a reference, and optionally a difference image.
 
 use crate::out::outln;
@@ -24,6 +24,7 @@ pub fn run(image: &Path, reference: &Path, diff: Option<&Path>, gain: f32) -> Re
             "psnr_db": psnr,
             "ssim": c.ssim,
             "max_abs": c.max_abs,
+            "mean_delta_e": c.mean_delta_e,
         })
     );
     Ok(())

@@ -3,10 +3,13 @@
 //! RMSE and PSNR over the RGB channels of images in 0..1, and SSIM (Wang, Bovik, Sheikh,
 //! Simoncelli 2004, "Image quality assessment: from error visibility to structural
 //! similarity", eq. 13) on the luma, with their 8×8 sliding window variant (uniform weights,
-//! step 4) and the usual constants C1 = (0.01·L)², C2 = (0.03·L)², L = 1. A difference image
+//! step 4) and the usual constants C1 = (0.01·L)², C2 = (0.03·L)², L = 1. The perceptual
+//! error is the mean CIELAB ΔE76 over pixels (the pixels read as sRGB, D65 white, through
+//! [`srgb_to_lab`], the conversion the multiresolution selection uses). A difference image
 //! shows where they differ.
 
 use crate::error::{CoreError, Result};
+use crate::multires::select::srgb_to_lab;
 
 /// An RGB image in 0..1, rows top to bottom.
 #[derive(Debug, Clone, PartialEq)]
@@ -30,6 +33,8 @@ pub struct Comparison {
     pub ssim: f64,
     /// The largest absolute difference of any channel.
     pub max_abs: f64,
+    /// Mean CIELAB ΔE76 over pixels (sRGB, D65): about 1 is a just noticeable difference.
+    pub mean_delta_e: f64,
 }
 
 fn check(a: &Rgb, b: &Rgb) -> Result<()> {
@@ -59,7 +64,21 @@ pub fn compare(a: &Rgb, b: &Rgb) -> Result<Comparison> {
     }
     let rmse = (se / (a.pixels.len() * 3) as f64).sqrt();
     let psnr = if rmse > 0.0 { 20.0 * (1.0 / rmse).log10() } else { f64::INFINITY };
-    Ok(Comparison { rmse, psnr, ssim: ssim(a, b)?, max_abs })
+    Ok(Comparison { rmse, psnr, ssim: ssim(a, b)?, max_abs, mean_delta_e: mean_delta_e(a, b)? })
+}
+
+/// CIELAB ΔE76 between two sRGB colours in [0, 1] (components clamped): the Euclidean
+/// distance of their L*a*b* (D65).
+pub fn delta_e76(p: [f32; 3], q: [f32; 3]) -> f64 {
+    let (a, b) = (srgb_to_lab(p), srgb_to_lab(q));
+    (0..3).map(|c| ((a[c] - b[c]) as f64).powi(2)).sum::<f64>().sqrt()
+}
+
+/// Mean CIELAB ΔE76 over pixels of `a` against `b`, both read as sRGB (D65).
+pub fn mean_delta_e(a: &Rgb, b: &Rgb) -> Result<f64> {
+    check(a, b)?;
+    let sum: f64 = a.pixels.iter().zip(&b.pixels).map(|(p, q)| delta_e76(*p, *q)).sum();
+    Ok(sum / a.pixels.len() as f64)
 }
 
 fn luma(p: &[f32; 3]) -> f64 {
@@ -140,6 +159,30 @@ mod tests {
         assert_eq!(c.rmse, 0.0);
         assert!(c.psnr.is_infinite());
         assert!((c.ssim - 1.0).abs() < 1e-12);
+        assert_eq!(c.mean_delta_e, 0.0);
+    }
+
+    #[test]
+    fn delta_e_of_known_colours() {
+        // Hand-computed with the sRGB (D65) formulas: white is L* = 100, a* ≈ b* ≈ 0 (0.005,
+        // −0.010: the matrix's rows round the white point) and black L* = 0, so ΔE(white,
+        // black) = 100. Pure red: linear (1, 0, 0) gives X/Xn = 0.4124/0.95047 = 0.433891,
+        // Y = 0.2126, Z/Zn = 0.0193/1.08883 = 0.017725; their cube roots 0.757054, 0.596835,
+        // 0.260733; L* = 116·0.596835 − 16 = 53.2329, a* = 500·(0.757054 − 0.596835) = 80.109,
+        // b* = 200·(0.596835 − 0.260733) = 67.220; its ΔE from black is
+        // √(53.2329² + 80.109² + 67.220²) = 117.3447.
+        assert!((delta_e76([1.0; 3], [0.0; 3]) - 100.0).abs() < 1e-3);
+        let red = srgb_to_lab([1.0, 0.0, 0.0]);
+        assert!(
+            (red[0] - 53.2329).abs() < 5e-3 && (red[1] - 80.109).abs() < 5e-3 && (red[2] - 67.220).abs() < 5e-3,
+            "{red:?}"
+        );
+        assert!((delta_e76([1.0, 0.0, 0.0], [0.0; 3]) - 117.3447).abs() < 5e-3);
+        // Over an image: half the pixels white-vs-black (100), half equal (0): the mean is 50.
+        let a = Rgb { width: 2, height: 1, pixels: vec![[1.0; 3], [0.3, 0.5, 0.7]] };
+        let b = Rgb { width: 2, height: 1, pixels: vec![[0.0; 3], [0.3, 0.5, 0.7]] };
+        let c = compare(&a, &b).unwrap();
+        assert!((c.mean_delta_e - 50.0).abs() < 1e-3, "{}", c.mean_delta_e);
     }
 
     #[test]
