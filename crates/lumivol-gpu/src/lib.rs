@@ -105,11 +105,7 @@ pub use context::{GpuContext, GpuIllum, GpuVolume};
 pub fn wgsl_sources() -> Vec<(&'static str, Vec<&'static str>, String)> {
     vec![
         ("raycast", raycast::RAYCAST_FILES.iter().map(|(n, _)| *n).collect(), raycast::raycast_source()),
-        (
-            "multires",
-            multires::MULTIRES_FILES.iter().map(|(n, _)| *n).collect(),
-            multires::multires_source(),
-        ),
+        ("multires", multires::MULTIRES_FILES.iter().map(|(n, _)| *n).collect(), multires::multires_source()),
     ]
 }
 pub use device::probe;

@@ -2,8 +2,8 @@
 //! (the front end wgpu compiles it with): shader errors are caught here without a GPU.
 
 use lumivol_gpu::raycast::{prelude, raycast_source, RAYCAST_FILES, WORKGROUP_SIZE};
-use lumivol_gpu::wgsl_sources;
 use lumivol_gpu::uniforms::FrameUniforms;
+use lumivol_gpu::wgsl_sources;
 use std::mem::{offset_of, size_of};
 
 /// Parses and validates `source`, returning naga's report on failure.

@@ -147,7 +147,7 @@ impl<'a> MarchCtx<'a> {
             // Step 2: reconstruct with interblock interpolation and classify, the opacity
             // corrected for the block's step (2ˡ·Δt with adaptive sampling).
             let m = self.stride(l);
-            let v = self.s.sample(p.to_array());
+            let v = self.s.sample_in(&self.s.slot(b), p.to_array());
             samples += 1;
             let i = self.lut.index(v);
             let lvl = if self.adaptive { l } else { 0 };

@@ -18,6 +18,8 @@ pub struct MultiresSampler<'a> {
     interblock: Interblock,
     /// Index-space upper corner (n − 1 per axis).
     max: [f32; 3],
+    /// 1 / B.
+    inv_block: f32,
 }
 
 impl<'a> MultiresSampler<'a> {
@@ -36,6 +38,7 @@ impl<'a> MultiresSampler<'a> {
             layout: *layout,
             interblock: atlas.layout(),
             max: layout.dims.map(|n| (n - 1) as f32),
+            inv_block: 1.0 / layout.block as f32,
         }
     }
 
@@ -47,8 +50,7 @@ impl<'a> MultiresSampler<'a> {
     /// The block holding `p` (clamped into the grid), as grid coordinates.
     #[inline(always)]
     pub fn block_of(&self, p: [f32; 3]) -> [usize; 3] {
-        let b = self.layout.block as f32;
-        [0, 1, 2].map(|a| (((p[a] + 0.5) / b).max(0.0) as usize).min(self.layout.grid[a] - 1))
+        [0, 1, 2].map(|a| (((p[a] + 0.5) * self.inv_block).max(0.0) as usize).min(self.layout.grid[a] - 1))
     }
 
     /// Block `b`'s level and whether τ left it empty.
@@ -76,86 +78,123 @@ impl<'a> MultiresSampler<'a> {
         }
     }
 
+    /// [`MultiresSampler::sample`] at `p` in block `b` (the block holding `p`), whose slot
+    /// the caller looked up: its own samples first, the neighbours only near its faces.
+    #[inline(always)]
+    pub fn sample_in(&self, sl: &Slot, p: [f32; 3]) -> f32 {
+        self.sample_inner(sl, p).unwrap_or_else(|| self.sample(p))
+    }
+
     /// Interblock interpolation at `p`.
     pub fn sample_multires(&self, p: [f32; 3]) -> f32 {
-        let bs = self.layout.block as f32;
         // Step 1: inside the home block's own samples (at least half a sample spacing from
         // every face toward a neighbour) no neighbour has weight: one trilinear lookup.
         let home = self.block_of(p);
-        let (lh, _) = self.level_of(home);
-        let h = (1u32 << lh) as f32;
-        let s = (self.layout.block >> lh) as f32;
-        let inner = (0..3).all(|a| {
-            let u = (p[a] - (home[a] as f32 * bs - 0.5)) / h - 0.5;
-            (0.0..=s - 1.0).contains(&u)
-        });
-        if inner {
-            return self.sample_block(home, p);
+        let hs = self.slot(home);
+        if let Some(v) = self.sample_inner(&hs, p) {
+            return v;
         }
-        // Step 2: the (up to) 8 blocks whose centres surround p: lo and lo + 1 per axis.
-        let lo = [0, 1, 2].map(|a| ((p[a] + 0.5) / bs - 0.5).floor() as i64);
+        // Step 2: the (up to) 8 blocks whose centres surround p: lo and lo + 1 per axis, each
+        // looked up once.
+        let lo = [0, 1, 2].map(|a| ((p[a] + 0.5) * self.inv_block - 0.5).floor() as i64);
         let g = self.layout.grid.map(|n| n as i64);
         let exists = |b: [i64; 3]| (0..3).all(|a| b[a] >= 0 && b[a] < g[a]);
-        let half = |b: [i64; 3]| {
-            let (l, _) = self.level_of(b.map(|v| v as usize));
-            0.5 * (1u32 << l) as f32
-        };
+        let mut slots: [Option<Slot>; 8] = [None; 8];
+        for (k, s) in slots.iter_mut().enumerate() {
+            let b = [lo[0] + (k & 1) as i64, lo[1] + ((k >> 1) & 1) as i64, lo[2] + (k >> 2) as i64];
+            if exists(b) {
+                *s = Some(self.slot(b.map(|v| v as usize)));
+            }
+        }
+        let bs = self.layout.block as f32;
         let (mut sum, mut wsum) = (0f32, 0f32);
         for k in 0..8 {
-            let bits = [k & 1, (k >> 1) & 1, k >> 2];
-            let b = [0, 1, 2].map(|a| lo[a] + bits[a] as i64);
-            if !exists(b) {
-                continue;
-            }
+            let Some(sk) = slots[k] else { continue };
             // Step 3: the weight, a product over axes of a ramp across the face between b and
             // its partner along that axis: from the lower block's last sample (x_f − δ_L) to the
             // upper block's first (x_f + δ_U), δ half a sample spacing of each.
             let mut w = 1f32;
             for a in 0..3 {
-                let mut partner = b;
-                partner[a] = lo[a] + 1 - bits[a] as i64;
-                if !exists(partner) {
-                    continue;
-                }
-                let (lower, upper) = if bits[a] == 0 { (b, partner) } else { (partner, b) };
-                let (dl, du) = (half(lower), half(upper));
+                let bit = (k >> a) & 1;
+                let Some(partner) = slots[k ^ (1 << a)] else { continue };
+                let (lower, upper) = if bit == 0 { (sk, partner) } else { (partner, sk) };
+                let (dl, du) = (0.5 * lower.h, 0.5 * upper.h);
                 let face = (lo[a] + 1) as f32 * bs - 0.5;
                 let t = ((p[a] - (face - dl)) / (dl + du)).clamp(0.0, 1.0);
-                w *= if bits[a] == 1 { t } else { 1.0 - t };
+                w *= if bit == 1 { t } else { 1.0 - t };
             }
             if w > 0.0 {
                 // Step 4: each block sampled at p clamped to its own samples.
-                sum += w * self.sample_block(b.map(|v| v as usize), p);
+                sum += w * self.sample_slot(&sk, p);
                 wsum += w;
             }
         }
         if wsum > 0.0 {
             sum / wsum
         } else {
-            self.sample_block(home, p)
+            self.sample_slot(&hs, p)
         }
+    }
+
+    /// Block `b`'s slot: where its samples are and how positions map into them.
+    #[inline(always)]
+    pub fn slot(&self, b: [usize; 3]) -> Slot {
+        let [off, e] = self.index[self.layout.linear(b)];
+        let l = (e & 0xff) as usize;
+        let s = self.layout.block >> l;
+        let h = (1u32 << l) as f32;
+        let bs = self.layout.block as f32;
+        let (edge, shift, inner) = match self.interblock {
+            Interblock::Blend => (s, -0.5, [0.0, (s - 1) as f32]),
+            Interblock::Padded => (s + 2, 0.5, [0.5, s as f32 + 0.5]),
+        };
+        Slot {
+            inner,
+            off: off as usize,
+            edge,
+            origin: b.map(|c| c as f32 * bs - 0.5),
+            h,
+            inv_h: 1.0 / h,
+            shift,
+            level: l,
+        }
+    }
+
+    /// The value at `p` from `sl` alone when that is the whole answer, else `None`:
+    /// [`Interblock::Blend`], `p` among the block's own samples (no neighbour has weight);
+    /// [`Interblock::Padded`], `p` inside the block.
+    #[inline(always)]
+    pub fn sample_inner(&self, sl: &Slot, p: [f32; 3]) -> Option<f32> {
+        let u = [0, 1, 2].map(|a| (p[a] - sl.origin[a]) * sl.inv_h + sl.shift);
+        if !u.iter().all(|v| (sl.inner[0]..=sl.inner[1]).contains(v)) {
+            return None;
+        }
+        Some(self.trilinear(sl, u))
     }
 
     /// Block `b` alone at `p`: trilinear in its own samples, clamped to them
     /// ([`Interblock::Blend`]), or in its padded slot ([`Interblock::Padded`]).
     #[inline]
     pub fn sample_block(&self, b: [usize; 3], p: [f32; 3]) -> f32 {
-        let [off, e] = self.index[self.layout.linear(b)];
-        let l = (e & 0xff) as usize;
-        let s = self.layout.block >> l;
-        let h = (1u32 << l) as f32;
-        let bs = self.layout.block as f32;
-        let (edge, shift) = match self.interblock {
-            Interblock::Blend => (s, -0.5),
-            Interblock::Padded => (s + 2, 0.5),
-        };
-        let slot = &self.data[off as usize..off as usize + edge * edge * edge];
+        self.sample_slot(&self.slot(b), p)
+    }
+
+    /// [`MultiresSampler::sample_block`] of a slot already looked up.
+    #[inline(always)]
+    fn sample_slot(&self, sl: &Slot, p: [f32; 3]) -> f32 {
+        let top = (sl.edge - 1) as f32;
+        let u = [0, 1, 2].map(|a| ((p[a] - sl.origin[a]) * sl.inv_h + sl.shift).clamp(0.0, top));
+        self.trilinear(sl, u)
+    }
+
+    /// Trilinear interpolation in `sl` at sample-grid position `u` (inside `[0, edge − 1]`).
+    #[inline(always)]
+    fn trilinear(&self, sl: &Slot, u: [f32; 3]) -> f32 {
+        let edge = sl.edge;
+        let slot = &self.data[sl.off..sl.off + edge * edge * edge];
         if edge == 1 {
             return slot[0];
         }
-        // Position in the slot's sample grid, clamped to it.
-        let top = (edge - 1) as f32;
-        let u = [0, 1, 2].map(|a| ((p[a] - (b[a] as f32 * bs - 0.5)) / h + shift).clamp(0.0, top));
         let c = u.map(|v| (v as usize).min(edge - 2));
         let f = [0, 1, 2].map(|a| u[a] - c[a] as f32);
         let (sy, sz) = (edge, edge * edge);
@@ -166,18 +205,38 @@ impl<'a> MultiresSampler<'a> {
 
     /// The gradient at `p` by central differences of [`MultiresSampler::sample`] one sample
     /// spacing of the home block either side (one voxel at full resolution, as
-    /// `Sampler::gradient`), one-sided at the volume's faces.
+    /// `Sampler::gradient`), one-sided at the volume's faces. Where the six points lie among
+    /// the home block's own samples they are read from its slot alone.
     pub fn gradient(&self, p: [f32; 3]) -> [f32; 3] {
-        let (l, _) = self.level_of(self.block_of(p));
-        let d = (1u32 << l) as f32;
+        let hs = self.slot(self.block_of(p));
+        let d = hs.h;
+        let at = |q: [f32; 3]| self.sample_inner(&hs, q).unwrap_or_else(|| self.sample(q));
         let mut g = [0f32; 3];
         for a in 0..3 {
             let (lo, hi) = ((p[a] - d).max(0.0), (p[a] + d).min(self.max[a]));
             let (mut q0, mut q1) = (p, p);
             q0[a] = lo;
             q1[a] = hi;
-            g[a] = if hi > lo { (self.sample(q1) - self.sample(q0)) / (hi - lo) } else { 0.0 };
+            g[a] = if hi > lo { (at(q1) - at(q0)) / (hi - lo) } else { 0.0 };
         }
         g
     }
+}
+
+/// A block's slot as [`MultiresSampler`] reads it.
+#[derive(Debug, Clone, Copy)]
+pub struct Slot {
+    off: usize,
+    edge: usize,
+    /// Index-space position of the block's lower faces, `b·B − ½`.
+    origin: [f32; 3],
+    /// Sample spacing 2ˡ and its inverse.
+    h: f32,
+    inv_h: f32,
+    /// From `(p − origin)/h` to the slot's grid: −½ (own samples), +½ (padded).
+    shift: f32,
+    /// The slot-grid range where the slot alone gives the value ([`MultiresSampler::sample_inner`]).
+    inner: [f32; 2],
+    /// The block's level.
+    pub level: usize,
 }
