@@ -46,12 +46,13 @@
 //! everywhere, so [`BlockLao::update`] recomputes every block when τ's tables differ from the
 //! ones the values were computed with.
 
+use super::recon::Recon;
 use super::slots::fill_blocks;
 use super::MultiresSampler;
 use crate::illum::lao::tables::{Grids, Tables};
 use glam::DVec3;
 use lumivol_core::illum::lao::{directions, LaoParams};
-use lumivol_core::multires::{Atlas, MultiresVolume};
+use lumivol_core::multires::{Atlas, MultiresVolume, MAX_LEVELS};
 use lumivol_core::progress::Progress;
 use lumivol_core::tf::TfLut;
 use lumivol_core::{CoreError, Result};
@@ -102,6 +103,25 @@ pub fn lao_blocks_with(
     progress: &dyn Progress,
 ) -> Result<Vec<f32>> {
     Ok(BlockLao::compute(mr, atlas, lut, params, march, progress)?.into_values())
+}
+
+/// [`lao_blocks_with`] by the readable definition: every sample reconstructed by
+/// [`MultiresSampler::sample`] at its position computed from the formula, no early exit. The
+/// specification the fast path ([`lao_blocks_with`]) is tested against; about 10× slower.
+pub fn lao_blocks_gather(
+    mr: &MultiresVolume,
+    atlas: &Atlas,
+    lut: &TfLut,
+    params: &LaoParams,
+    march: March,
+    progress: &dyn Progress,
+) -> Result<Vec<f32>> {
+    let tables = check(mr, atlas, lut, params)?;
+    let kernel = Kernel::new(mr, atlas, &tables, params, march)?;
+    progress.start("lao blocks", atlas.index().len() as u64);
+    let r = kernel.fill_with(None, |_| true, progress, |x| kernel.at_gather(x));
+    progress.finish();
+    Ok(r?.0)
 }
 
 /// LAO values in an atlas's slots together with the index, τ and parameters they were
@@ -237,6 +257,10 @@ struct Kernel<'a> {
     /// Per direction: the index displacement per reference length, the weight, and its length
     /// in voxels.
     dirs: Vec<(DVec3, f32, f64)>,
+    /// Per direction, what the fast path precomputes ([`Ray`]).
+    rays: Vec<Ray>,
+    /// The atlas's slots, decoded, flagged with `clear`.
+    recon: Recon<'a>,
     /// Per block: τ maps its bordered range to no attenuation and no emission.
     clear: Vec<bool>,
     march: March,
@@ -253,15 +277,17 @@ impl<'a> Kernel<'a> {
         march: March,
     ) -> Result<Kernel<'a>> {
         let grids = Grids::new(mr.volume(), params)?;
-        let dirs = directions(params.directions)
+        let dirs: Vec<(DVec3, f32, f64)> = directions(params.directions)
             .into_iter()
             .map(|(d, w)| {
                 let v = grids.data_step(d);
                 (v, w as f32, v.length())
             })
             .collect();
-        let clear = mr.stats().iter().map(|s| tables.empty(s.range[0], s.range[1])).collect();
+        let clear: Vec<bool> = mr.stats().iter().map(|s| tables.empty(s.range[0], s.range[1])).collect();
+        let recon = Recon::new(mr, atlas, |b| clear[b])?;
         let d = mr.layout().dims;
+        let rays = Ray::all(&dirs, params);
         Ok(Kernel {
             mr,
             atlas,
@@ -269,6 +295,8 @@ impl<'a> Kernel<'a> {
             tables,
             params: *params,
             dirs,
+            rays,
+            recon,
             clear,
             march,
             max: DVec3::new((d[0] - 1) as f64, (d[1] - 1) as f64, (d[2] - 1) as f64),
@@ -281,19 +309,87 @@ impl<'a> Kernel<'a> {
         want: impl Fn(usize) -> bool + Sync,
         progress: &dyn Progress,
     ) -> Result<(Vec<f32>, usize)> {
+        self.fill_with(kept, want, progress, |x| self.at(x))
+    }
+
+    fn fill_with(
+        &self,
+        kept: Option<&[f32]>,
+        want: impl Fn(usize) -> bool + Sync,
+        progress: &dyn Progress,
+        at: impl Fn([f32; 3]) -> f32 + Sync,
+    ) -> Result<(Vec<f32>, usize)> {
         fill_blocks(
             self.mr.layout(),
             self.atlas,
             kept,
             0.0,
             want,
-            |_, pos| pos.iter().map(|p| self.at(*p)).collect(),
+            |_, pos| pos.iter().map(|p| at(*p)).collect(),
             progress,
         )
     }
 
-    /// `I(x) = I_bias + (1/K)·Σ_k w_k·I_k(x)` at voxel-index position `x` (Hernell 2007 eq. 2).
+    /// [`Kernel::at_gather`], fast: the sample positions from each direction's table of
+    /// offsets ([`Ray`]), the reconstruction by [`Recon`] (the same values as
+    /// [`MultiresSampler::sample`]), the home block found once where the adaptive march's
+    /// block test and the sample share a position, and a ray left as soon as its
+    /// transmittance is exactly 0 (every later term is then `0·G = 0`). The same sum in the
+    /// same order as the definition, so the same value.
     fn at(&self, x: [f32; 3]) -> f32 {
+        let x = DVec3::new(x[0] as f64, x[1] as f64, x[2] as f64);
+        let m = self.params.samples;
+        let inv_m = 1.0 / m as f32;
+        let trans = &self.tables.trans[..];
+        let glow = self.tables.glow.as_deref();
+        let adaptive = self.march == March::Adaptive;
+        let r = &self.recon;
+        let at = |o: DVec3| (x + o).clamp(DVec3::ZERO, self.max).as_vec3().to_array();
+        let mut total = 0f32;
+        for (&(_, w, _), ray) in self.dirs.iter().zip(&self.rays) {
+            let (mut sum, mut t) = (0f32, 1f32);
+            let mut i = 0usize;
+            while i < m {
+                // Step 1: the block of sample i; clear blocks add the light as is, coarse ones
+                // take the next n samples as one (Kernel::at_gather, steps 2–3).
+                let mut n = 1usize;
+                let raw = if adaptive {
+                    let p = at(ray.off[2 * i + 1]);
+                    let (b, bi) = r.home(p);
+                    let slot = r.slot(bi);
+                    if slot.clear {
+                        sum += t;
+                        i += 1;
+                        continue;
+                    }
+                    n = ray.group[slot.level as usize].min(m - i);
+                    if n == 1 {
+                        r.sample_home(b, slot, p)
+                    } else {
+                        r.sample(at(ray.off[2 * i + n]))
+                    }
+                } else {
+                    r.sample(at(ray.off[2 * i + 1]))
+                };
+                let e = self.tables.index(raw);
+                let (bt, g) = (trans[e], glow.map_or(1.0, |g| g[e]));
+                for _ in 0..n {
+                    sum += t * g;
+                    t *= bt;
+                }
+                i += n;
+                if t == 0.0 {
+                    break;
+                }
+            }
+            total += w * (sum * inv_m);
+        }
+        self.params.bias as f32 + total / self.dirs.len() as f32
+    }
+
+    /// `I(x) = I_bias + (1/K)·Σ_k w_k·I_k(x)` at voxel-index position `x` (Hernell 2007 eq. 2):
+    /// the readable definition.
+    fn at_gather(&self, x: [f32; 3]) -> f32 {
         let x = DVec3::new(x[0] as f64, x[1] as f64, x[2] as f64);
         let (m, a, delta) = (self.params.samples, self.params.offset, self.params.spacing());
         let inv_m = 1.0 / m as f32;
@@ -367,5 +463,34 @@ impl<'a> Kernel<'a> {
             }
         }
         out
+    }
+}
+
+/// What the fast path precomputes per direction.
+struct Ray {
+    /// `v·(a + (j/2)·Δ)` for `j = 0 ..= 2M`: sample `i`'s offset is `off[2i + 1]`, the middle
+    /// of the group of `n` samples from `i` is `off[2i + n]` (the definition's
+    /// `v·(a + (i + ½n)·Δ)`, the same f64 operations).
+    off: Vec<DVec3>,
+    /// Per level `l`, the samples the adaptive march takes as one (≥ 1, before the cut at the
+    /// samples left): `⌊2ˡ/(Δ·|v|)⌋`, 1 at level 0.
+    group: [usize; MAX_LEVELS],
+}
+
+impl Ray {
+    fn all(dirs: &[(DVec3, f32, f64)], params: &LaoParams) -> Vec<Ray> {
+        let (m, a, delta) = (params.samples, params.offset, params.spacing());
+        dirs.iter()
+            .map(|&(v, _, vlen)| Ray {
+                off: (0..=2 * m).map(|j| v * (a + (j as f64 * 0.5) * delta)).collect(),
+                group: std::array::from_fn(|l| {
+                    if l == 0 {
+                        1
+                    } else {
+                        (((1u32 << l) as f64 / (delta * vlen)).floor() as usize).max(1)
+                    }
+                }),
+            })
+            .collect()
     }
 }

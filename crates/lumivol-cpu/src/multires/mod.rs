@@ -10,6 +10,7 @@
 pub mod glp;
 pub mod lao;
 mod march;
+mod recon;
 pub mod sample;
 mod slots;
 
@@ -27,7 +28,7 @@ use rayon::prelude::*;
 use std::sync::Arc;
 
 pub use glp::{glp_blocks, glp_blocks_with};
-pub use lao::{lao_blocks, lao_blocks_with, BlockLao, March, Reach};
+pub use lao::{lao_blocks, lao_blocks_gather, lao_blocks_with, BlockLao, March, Reach};
 pub use sample::MultiresSampler;
 
 /// Builds the blocks of `volume` in parallel (one pass over the data), reporting a unit per
