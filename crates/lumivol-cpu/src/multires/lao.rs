@@ -51,8 +51,9 @@ use super::slots::fill_blocks;
 use super::MultiresSampler;
 use crate::illum::lao::tables::{Grids, Tables};
 use glam::DVec3;
+use std::sync::OnceLock;
 use lumivol_core::illum::lao::{directions, LaoParams};
-use lumivol_core::multires::{Atlas, MultiresVolume, MAX_LEVELS};
+use lumivol_core::multires::{Atlas, Interblock, MultiresVolume, MAX_LEVELS};
 use lumivol_core::progress::Progress;
 use lumivol_core::tf::TfLut;
 use lumivol_core::{CoreError, Result};
@@ -261,6 +262,9 @@ struct Kernel<'a> {
     rays: Vec<Ray>,
     /// The atlas's slots, decoded, flagged with `clear`.
     recon: Recon<'a>,
+    /// Per level and block, the reconstruction at the level's grid points in the block
+    /// ([`Tile`]), computed on first use and shared by the neighbourhoods that read it.
+    tiles: Vec<Vec<OnceLock<Tile>>>,
     /// Per block: τ maps its bordered range to no attenuation and no emission.
     clear: Vec<bool>,
     march: March,
@@ -297,6 +301,9 @@ impl<'a> Kernel<'a> {
             dirs,
             rays,
             recon,
+            tiles: (0..mr.layout().levels)
+                .map(|_| (0..mr.layout().block_count()).map(|_| OnceLock::new()).collect())
+                .collect(),
             clear,
             march,
             max: DVec3::new((d[0] - 1) as f64, (d[1] - 1) as f64, (d[2] - 1) as f64),
@@ -309,7 +316,110 @@ impl<'a> Kernel<'a> {
         want: impl Fn(usize) -> bool + Sync,
         progress: &dyn Progress,
     ) -> Result<(Vec<f32>, usize)> {
-        self.fill_with(kept, want, progress, |x| self.at(x))
+        fill_blocks(self.mr.layout(), self.atlas, kept, 0.0, want, |b, pos| self.block(b, pos), progress)
+    }
+
+    /// Block `b`'s values at its slot positions `pos`, from a grid of its neighbourhood at its
+    /// own level ([`Neighbourhood`]): every ray sample is a trilinear look-up at an offset
+    /// and with fractions that are the same for every slot sample, row by row. Samples not on
+    /// the grid (a partial block's, clamped into the data box) are gathered ([`Kernel::at`]).
+    fn block(&self, b: usize, pos: &[[f32; 3]]) -> Vec<f32> {
+        let lay = self.mr.layout();
+        let l = (self.atlas.index()[b][1] & 0xff) as usize;
+        let nb = Neighbourhood::new(self, b, l);
+        if nb.clear {
+            // Every factor is 1: each direction's sum is M·(1/M), as the arithmetic below
+            // would compute it, the same for every slot sample.
+            let m = self.params.samples;
+            let one = m as f32 * (1.0 / m as f32);
+            let total = self.dirs.iter().fold(0f32, |acc, &(_, w, _)| acc + w * one);
+            return vec![self.params.bias as f32 + total / self.dirs.len() as f32; pos.len()];
+        }
+        let (edge, first) = match self.atlas.layout() {
+            Interblock::Blend => (lay.samples(l), 0usize),
+            Interblock::Padded => (lay.samples(l) + 2, 1usize),
+        };
+        debug_assert_eq!(pos.len(), edge * edge * edge);
+        let m = self.params.samples;
+        let inv_m = 1.0 / m as f32;
+        let trans = &self.tables.trans[..];
+        let glow = self.tables.glow.as_deref();
+        let row = edge;
+        let count = edge * edge * edge;
+        let mut total = vec![0f32; count];
+        let (mut sum, mut t) = (vec![0f32; count], vec![0f32; count]);
+        let e = nb.dims;
+        let h = (1u32 << l) as f64;
+        for (&(_, w, _), ray) in self.dirs.iter().zip(&self.rays) {
+            sum.fill(0.0);
+            t.fill(1.0);
+            let n_group = if self.march == March::Adaptive { ray.group[l] } else { 1 };
+            let mut i = 0usize;
+            while i < m {
+                // Step 1: the group of n samples from i, reconstructed once at its middle: the
+                // same cell offset and fractions for every slot sample.
+                let n = n_group.min(m - i);
+                let q = ray.off[2 * i + n] / h;
+                let c = [q.x.floor(), q.y.floor(), q.z.floor()];
+                let f = [(q.x - c[0]) as f32, (q.y - c[1]) as f32, (q.z - c[2]) as f32];
+                let c = c.map(|v| v as i64);
+                let corner = lumivol_core::interp::corner_offsets(e[0], e[0] * e[1]);
+                for z in 0..edge {
+                    for y in 0..edge {
+                        // Grid index of slot sample (0, y, z) displaced by c.
+                        let g = [0, y, z].map(|v| v + nb.pad - first);
+                        let base = (g[0] as i64 + c[0]) as usize
+                            + e[0] * ((g[1] as i64 + c[1]) as usize + e[1] * (g[2] as i64 + c[2]) as usize);
+                        let o = (z * edge + y) * row;
+                        let (srow, trow) = (&mut sum[o..o + row], &mut t[o..o + row]);
+                        let lo = [0, 1, 2].map(|a| (g[a] as i64 + c[a]) as usize);
+                        if nb.clear_box(lo, [lo[0] + row + 1, lo[1] + 2, lo[2] + 2]) {
+                            // Every factor of the row is B = G = 1: the same sums without the
+                            // look-ups.
+                            for (sx, &tx) in srow.iter_mut().zip(trow.iter()) {
+                                for _ in 0..n {
+                                    *sx += tx;
+                                }
+                            }
+                            continue;
+                        }
+                        // SAFETY: the grid holds slot index + pad + c + 1 on every axis for
+                        // c = ⌊offset/h⌋ with |offset/h| < pad − 1 (Neighbourhood::new), so every
+                        // corner of every sample in this row lies inside it.
+                        let cell = &nb.values[base..base + row + corner[7] ];
+                        for x in 0..row {
+                            let v = corner.map(|k| unsafe { *cell.get_unchecked(x + k) });
+                            let raw = lumivol_core::interp::lerp_xyz(v, f);
+                            let k = self.tables.index(raw);
+                            let (bt, gl) = (trans[k], glow.map_or(1.0, |g| g[k]));
+                            let (mut sx, mut tx) = (srow[x], trow[x]);
+                            for _ in 0..n {
+                                sx += tx * gl;
+                                tx *= bt;
+                            }
+                            srow[x] = sx;
+                            trow[x] = tx;
+                        }
+                    }
+                }
+                i += n;
+            }
+            for (o, s) in total.iter_mut().zip(&sum) {
+                *o += w * (s * inv_m);
+            }
+        }
+        let bias = self.params.bias as f32;
+        let k = self.dirs.len() as f32;
+        let mut out: Vec<f32> = total.iter().map(|s| bias + s / k).collect();
+        // Step 2: the slot samples off the grid (clamped into the data box) gathered.
+        for (j, p) in pos.iter().enumerate() {
+            let idx = [j % edge, (j / edge) % edge, j / (edge * edge)];
+            let on = (0..3).all(|a| nb.position(a, idx[a] + nb.pad - first) == p[a]);
+            if !on {
+                out[j] = self.at(*p);
+            }
+        }
+        out
     }
 
     fn fill_with(
@@ -328,6 +438,31 @@ impl<'a> Kernel<'a> {
             |_, pos| pos.iter().map(|p| at(*p)).collect(),
             progress,
         )
+    }
+
+    /// Block `c`'s [`Tile`] at level `l`.
+    fn tile(&self, c: usize, l: usize) -> &Tile {
+        self.tiles[l][c].get_or_init(|| {
+            let lay = self.mr.layout();
+            let (s, h) = (lay.samples(l), (1u32 << l) as f64);
+            let b = lay.coords(c);
+            let pos = |a: usize, j: usize| {
+                ((b[a] * lay.block) as f64 - 0.5 + (j as f64 + 0.5) * h).clamp(0.0, self.max[a]) as f32
+            };
+            let mut values = Vec::with_capacity(s * s * s);
+            let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+            for z in 0..s {
+                for y in 0..s {
+                    for x in 0..s {
+                        let v = self.recon.sample([pos(0, x), pos(1, y), pos(2, z)]);
+                        lo = lo.min(v);
+                        hi = hi.max(v);
+                        values.push(v);
+                    }
+                }
+            }
+            Tile { values, clear: self.tables.empty(lo, hi) }
+        })
     }
 
     /// [`Kernel::at_gather`], fast: the sample positions from each direction's table of
@@ -492,5 +627,119 @@ impl Ray {
                 }),
             })
             .collect()
+    }
+}
+
+/// The data around one block at the block's level: the reconstruction
+/// ([`MultiresSampler::sample`], clamped into the data box) at every point of a regular grid of
+/// spacing `h = 2ˡ` through the block's slot samples, `pad` points beyond them on every side,
+/// enough for every ray sample of every slot sample and its trilinear cell.
+struct Neighbourhood {
+    values: Vec<f32>,
+    dims: [usize; 3],
+    pad: usize,
+    /// Position of grid point 0 per axis (before clamping), and h.
+    origin: [f64; 3],
+    h: f64,
+    /// τ maps every value of the grid to no attenuation and no emission.
+    clear: bool,
+    /// `(n + 1)³` prefix sums of the points τ does not map to nothing (empty when `clear`).
+    active: Vec<u32>,
+}
+
+/// The reconstruction at level `l`'s grid points in one block (`(B/2ˡ)³`, x fastest; positions
+/// clamped into the data box) and whether τ maps every one to no attenuation and no emission.
+struct Tile {
+    values: Vec<f32>,
+    clear: bool,
+}
+
+impl Neighbourhood {
+    fn new(k: &Kernel, b: usize, l: usize) -> Neighbourhood {
+        let lay = k.mr.layout();
+        let h = (1u32 << l) as f64;
+        let s = lay.samples(l);
+        // The farthest ray sample from its slot sample, in grid units, over every direction
+        // and axis; + 2 so that the cell's upper corner of a padded slot's border fits.
+        let far = k.rays.iter().flat_map(|r| r.off.iter()).map(|o| o.abs().max_element()).fold(0.0, f64::max);
+        let pad = (far / h).floor() as usize + 2;
+        let c = lay.coords(b);
+        let origin = [0, 1, 2].map(|a| (c[a] * lay.block) as f64 - 0.5 + 0.5 * h - pad as f64 * h);
+        let n = s + 2 * pad;
+        let dims = [n, n, n];
+        let mut values = Vec::with_capacity(n * n * n);
+        let max = k.max;
+        let grid = lay.grid;
+        // Global grid index of neighbourhood index j on axis a, if inside the blocks' grid.
+        let global = |a: usize, j: usize| {
+            let g = (c[a] * s + j) as i64 - pad as i64;
+            (g >= 0 && g < (grid[a] * s) as i64).then_some(g as usize)
+        };
+        let mut clear = true;
+        for z in 0..n {
+            let pz = (origin[2] + z as f64 * h).clamp(0.0, max.z) as f32;
+            let gz = global(2, z);
+            for y in 0..n {
+                let py = (origin[1] + y as f64 * h).clamp(0.0, max.y) as f32;
+                let gy = global(1, y);
+                let mut x = 0usize;
+                while x < n {
+                    // A run of the row inside one tile is copied; the rest reconstructed.
+                    if let (Some(gx), Some(gy), Some(gz)) = (global(0, x), gy, gz) {
+                        let tc = [gx / s, gy / s, gz / s];
+                        let tile = k.tile(lay.linear(tc), l);
+                        clear &= tile.clear;
+                        let (lx, ly, lz) = (gx % s, gy % s, gz % s);
+                        let run = (s - lx).min(n - x);
+                        let o = lx + s * (ly + s * lz);
+                        values.extend_from_slice(&tile.values[o..o + run]);
+                        x += run;
+                    } else {
+                        let px = (origin[0] + x as f64 * h).clamp(0.0, max.x) as f32;
+                        let v = k.recon.sample([px, py, pz]);
+                        let e = k.tables.index(v);
+                        clear &= k.tables.trans[e] == 1.0 && k.tables.glow.as_ref().is_none_or(|g| g[e] == 1.0);
+                        values.push(v);
+                        x += 1;
+                    }
+                }
+            }
+        }
+        // Counts of the grid points τ attenuates or makes glow, as 3D prefix sums, so that a
+        // row of look-ups whose cells are all clear is told in O(1).
+        let m = n + 1;
+        let mut active = vec![0u32; m * m * m];
+        if !clear {
+            for z in 0..n {
+                for y in 0..n {
+                    let mut run = 0u32;
+                    for x in 0..n {
+                        let e = k.tables.index(values[x + n * (y + n * z)]);
+                        run += (k.tables.trans[e] != 1.0 || k.tables.glow.as_ref().is_some_and(|g| g[e] != 1.0)) as u32;
+                        let i = (x + 1) + m * ((y + 1) + m * (z + 1));
+                        active[i] = run + active[i - m] + active[i - m * m] - active[i - m - m * m];
+                    }
+                }
+            }
+        }
+        Neighbourhood { values, dims, pad, origin, h, clear, active }
+    }
+
+    /// True if τ maps every grid point of the box `[lo, hi)` to no attenuation and no emission.
+    #[inline]
+    fn clear_box(&self, lo: [usize; 3], hi: [usize; 3]) -> bool {
+        let m = self.dims[0] + 1;
+        let p = |x: usize, y: usize, z: usize| self.active[x + m * (y + m * z)] as i64;
+        let c = p(hi[0], hi[1], hi[2]) - p(lo[0], hi[1], hi[2]) - p(hi[0], lo[1], hi[2]) - p(hi[0], hi[1], lo[2])
+            + p(lo[0], lo[1], hi[2])
+            + p(lo[0], hi[1], lo[2])
+            + p(hi[0], lo[1], lo[2])
+            - p(lo[0], lo[1], lo[2]);
+        c == 0
+    }
+
+    /// The position of grid index `j` on axis `a`, as the slot positions compute it.
+    fn position(&self, a: usize, j: usize) -> f32 {
+        (self.origin[a] + j as f64 * self.h) as f32
     }
 }

@@ -22,8 +22,7 @@ pub(crate) struct Slot {
     pub(crate) level: u8,
     /// A caller's flag (the LAO pass: τ maps the block's bordered range to nothing).
     pub(crate) clear: bool,
-    /// `2ˡ`, its inverse and `½·2ˡ`.
-    h: f32,
+    /// `1/2ˡ` and `½·2ˡ`.
     inv_h: f32,
     half: f32,
 }
@@ -64,7 +63,6 @@ impl<'a> Recon<'a> {
                 edge: edge as u32,
                 level: level as u8,
                 clear: clear(b),
-                h,
                 inv_h: 1.0 / h,
                 half: 0.5 * h,
             });
