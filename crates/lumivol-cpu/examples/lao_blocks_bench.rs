@@ -38,7 +38,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let tf = presets::preset(name, &vol.histogram(256)).ok_or("no ao-scene preset")?;
     let lut = TfLut::for_volume(&tf, &vol)?;
     let p = LaoParams { resolution: Resolution::Full, ..LaoParams::default() };
-    println!("{name} {size}³, K = {}, M = {}, R = {}, {} threads", p.directions, p.samples, p.radius, rayon::current_num_threads());
+    println!(
+        "{name} {size}³, K = {}, M = {}, R = {}, {} threads",
+        p.directions,
+        p.samples,
+        p.radius,
+        rayon::current_num_threads()
+    );
     let t0 = Instant::now();
     let full = lao::compute(vol.clone(), &lut, &p, &NoProgress)?;
     let t_full = t0.elapsed().as_secs_f64();
@@ -59,12 +65,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let t = t0.elapsed().as_secs_f64();
             let s = MultiresSampler::with_data(mr.layout(), &atlas, &blocks);
             let (mut sum, mut max, mut vsum, mut vmax, mut vn) = (0f64, 0f64, 0f64, 0f64, 0usize);
-            for i in 0..vol.voxel_count() {
+            for (i, &vis) in visible.iter().enumerate() {
                 let q = [(i % d[0]) as f32, ((i / d[0]) % d[1]) as f32, (i / (d[0] * d[1])) as f32];
                 let e = (s.sample(q) - full.data[i]).abs() as f64;
                 sum += e;
                 max = max.max(e);
-                if visible[i] {
+                if vis {
                     vsum += e;
                     vmax = vmax.max(e);
                     vn += 1;

@@ -18,8 +18,8 @@ use lumivol_core::tf::{TfLut, TfSpace, TransferFunction};
 use lumivol_core::{phantom, presets, CoreError, Geometry, Volume, VoxelData};
 use lumivol_cpu::illum::{glp, lao};
 use lumivol_cpu::multires::{
-    self, glp_blocks_with, lao_blocks, lao_blocks_with, BlockLao, March, MultiresIllum, MultiresSampler,
-    MultiresScene, Reach,
+    self, glp_blocks_with, lao_blocks, lao_blocks_gather, lao_blocks_with, BlockLao, March, MultiresIllum,
+    MultiresSampler, MultiresScene, Reach,
 };
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
@@ -168,6 +168,37 @@ fn full_resolution_blocks_give_the_full_resolution_lao() {
     let (mean, max, _) = stats(pairs.iter().map(|&(i, v)| (got[i], pass.data[voxel(&vol, v)])));
     eprintln!("blocks vs the sweep pass: mean |Δ| {mean:.2e}, max {max:.2e}");
     assert!(mean < 0.01, "mean |Δ| {mean}");
+}
+
+/// The fast path ([`lao_blocks_with`]: each block from a grid of its neighbourhood at its own
+/// level) against the readable gather ([`lao_blocks_gather`], every ray sample reconstructed
+/// by `MultiresSampler::sample`), both march modes, emission on. Every block at level 0: the
+/// grid holds the voxels, so the two agree to rounding (measured max |Δ| ≈ 1e-5; asserted
+/// ≤ 1e-4). At 3:1 (8 blocks at level 0, 1 at level 1, 18 at 1³), coarse blocks see their
+/// neighbourhood resampled at their own spacing and march it at their own step: measured mean
+/// |Δ| 1.6e-5, max 7.5e-3 (asserted mean < 1e-3, max < 0.03).
+#[test]
+fn fast_path_follows_the_gather() {
+    let vol = blobs();
+    let t = tf(&[[10.0, 0.0], [40.0, 0.1], [100.0, 0.6]], &[[60.0, 0.0], [100.0, 0.8]]);
+    let l = lut(&vol, &t);
+    let p = small_lao();
+    let mr = multires::build(vol.clone(), BlockSize::B16, &NoProgress).unwrap();
+    let full = Atlas::new(&mr, &forced(&mr, |_| 0), Interblock::Blend).unwrap();
+    let sel = select(&mr, &l, LodBudget::Ratio(3.0), Interblock::Blend).unwrap();
+    let mixed = Atlas::new(&mr, &sel, Interblock::Blend).unwrap();
+    for (name, atlas, tol_mean, tol_max) in [("level 0", &full, 1e-6, 1e-4), ("3:1", &mixed, 1e-3, 0.03)] {
+        for march in [March::Uniform, March::Adaptive] {
+            let fast = lao_blocks_with(&mr, atlas, &l, &p, march, &NoProgress).unwrap();
+            let spec = lao_blocks_gather(&mr, atlas, &l, &p, march, &NoProgress).unwrap();
+            let (mean, max, n) = stats(fast.iter().copied().zip(spec.iter().copied()));
+            eprintln!(
+                "{name} {march:?} ({:?}): fast vs gather mean |Δ| {mean:.2e}, max {max:.2e} over {n}",
+                sel.per_level
+            );
+            assert!(mean <= tol_mean && max <= tol_max, "{name} {march:?}: mean {mean}, max {max}");
+        }
+    }
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -36,6 +36,26 @@
 //! empty blocks; exact at level 0, where every sample in a block lies in that range).
 //! [`March::Uniform`] takes all `M` samples everywhere: the definition, to measure against.
 //!
+//! ## How it is computed fast
+//! [`Kernel::at_gather`] is the definition ([`lao_blocks_gather`]). The pass itself computes a
+//! block at level `l` from a grid of its neighbourhood at spacing `2ˡ` through its slot
+//! samples (the reconstruction at the grid points, clamped into the data box, assembled from
+//! per-block tiles computed once and shared), so that every ray sample of every slot sample is
+//! one trilinear look-up at an offset and with fractions that are the same for all of the
+//! block's samples, row by row, and rows whose cells τ maps to nothing are summed without
+//! look-ups. With [`March::Adaptive`] a block's rays take its own level's groups of `n`
+//! samples everywhere (the definition takes the level of the block each sample falls in). At
+//! level 0 the grid holds the voxels and the result is the definition's to rounding (tested);
+//! coarse blocks see their neighbourhood at their own resolution (tested against the gather).
+//!
+//! Measured (128³ ao-scene, B = 16, K = M = R_Ω = 16, 2 threads on a loaded 2-core machine,
+//! `examples/lao_blocks_bench`, side by side in one run): before (the gather, adaptive) 4:1
+//! 34.4 s, 8:1 16.3 s, 16:1 7.8 s against the full-resolution sweep pass 1.57 s; after 4:1
+//! 3.55 s, 8:1 2.05 s, 16:1 0.87 s against 1.22 s. Error against the full-resolution LAO
+//! where α > 0: before 8:1 mean 0.0131, max 0.370; after mean 0.0133, max 0.359 (all voxels
+//! 0.0091 → 0.0125). Issue 17's target (8:1 three times faster than the full-resolution pass)
+//! is not met: the look-ups at level 0 and the tile reconstruction dominate.
+//!
 //! ## Incremental updates ([`BlockLao::update`])
 //! A budget change (same τ, same parameters) changes the levels of some blocks
 //! ([`lumivol_core::multires::Atlas::update`]). [`BlockLao`] keeps the atlas index its values
@@ -51,12 +71,12 @@ use super::slots::fill_blocks;
 use super::MultiresSampler;
 use crate::illum::lao::tables::{Grids, Tables};
 use glam::DVec3;
-use std::sync::OnceLock;
 use lumivol_core::illum::lao::{directions, LaoParams};
 use lumivol_core::multires::{Atlas, Interblock, MultiresVolume, MAX_LEVELS};
 use lumivol_core::progress::Progress;
 use lumivol_core::tf::TfLut;
 use lumivol_core::{CoreError, Result};
+use std::sync::OnceLock;
 
 /// How the rays of the passes on blocks are sampled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -386,7 +406,7 @@ impl<'a> Kernel<'a> {
                         // SAFETY: the grid holds slot index + pad + c + 1 on every axis for
                         // c = ⌊offset/h⌋ with |offset/h| < pad − 1 (Neighbourhood::new), so every
                         // corner of every sample in this row lies inside it.
-                        let cell = &nb.values[base..base + row + corner[7] ];
+                        let cell = &nb.values[base..base + row + corner[7]];
                         for x in 0..row {
                             let v = corner.map(|k| unsafe { *cell.get_unchecked(x + k) });
                             let raw = lumivol_core::interp::lerp_xyz(v, f);
@@ -698,7 +718,8 @@ impl Neighbourhood {
                         let px = (origin[0] + x as f64 * h).clamp(0.0, max.x) as f32;
                         let v = k.recon.sample([px, py, pz]);
                         let e = k.tables.index(v);
-                        clear &= k.tables.trans[e] == 1.0 && k.tables.glow.as_ref().is_none_or(|g| g[e] == 1.0);
+                        clear &=
+                            k.tables.trans[e] == 1.0 && k.tables.glow.as_ref().is_none_or(|g| g[e] == 1.0);
                         values.push(v);
                         x += 1;
                     }
@@ -715,7 +736,9 @@ impl Neighbourhood {
                     let mut run = 0u32;
                     for x in 0..n {
                         let e = k.tables.index(values[x + n * (y + n * z)]);
-                        run += (k.tables.trans[e] != 1.0 || k.tables.glow.as_ref().is_some_and(|g| g[e] != 1.0)) as u32;
+                        run += (k.tables.trans[e] != 1.0
+                            || k.tables.glow.as_ref().is_some_and(|g| g[e] != 1.0))
+                            as u32;
                         let i = (x + 1) + m * ((y + 1) + m * (z + 1));
                         active[i] = run + active[i - m] + active[i - m * m] - active[i - m - m * m];
                     }
@@ -730,11 +753,12 @@ impl Neighbourhood {
     fn clear_box(&self, lo: [usize; 3], hi: [usize; 3]) -> bool {
         let m = self.dims[0] + 1;
         let p = |x: usize, y: usize, z: usize| self.active[x + m * (y + m * z)] as i64;
-        let c = p(hi[0], hi[1], hi[2]) - p(lo[0], hi[1], hi[2]) - p(hi[0], lo[1], hi[2]) - p(hi[0], hi[1], lo[2])
-            + p(lo[0], lo[1], hi[2])
-            + p(lo[0], hi[1], lo[2])
-            + p(hi[0], lo[1], lo[2])
-            - p(lo[0], lo[1], lo[2]);
+        let c =
+            p(hi[0], hi[1], hi[2]) - p(lo[0], hi[1], hi[2]) - p(hi[0], lo[1], hi[2]) - p(hi[0], hi[1], lo[2])
+                + p(lo[0], lo[1], hi[2])
+                + p(lo[0], hi[1], lo[2])
+                + p(hi[0], lo[1], lo[2])
+                - p(lo[0], lo[1], lo[2]);
         c == 0
     }
 

@@ -42,7 +42,11 @@ pub(crate) struct Recon<'a> {
 impl<'a> Recon<'a> {
     /// The atlas's own samples of `mr`, each slot flagged by `clear(b)`. Errors: a slot past the
     /// end of the atlas (an atlas of another volume).
-    pub(crate) fn new(mr: &MultiresVolume, atlas: &'a Atlas, clear: impl Fn(usize) -> bool) -> Result<Recon<'a>> {
+    pub(crate) fn new(
+        mr: &MultiresVolume,
+        atlas: &'a Atlas,
+        clear: impl Fn(usize) -> bool,
+    ) -> Result<Recon<'a>> {
         let lay: &BlockLayout = mr.layout();
         let padded = atlas.layout() == Interblock::Padded;
         let data = atlas.data();
@@ -170,14 +174,16 @@ impl<'a> Recon<'a> {
         }
         let shift = if self.padded { 0.5 } else { -0.5 };
         let top = (edge - 1) as f32;
-        let u = [0, 1, 2].map(|a| ((p[a] - (b[a] as f32 * self.bs - 0.5)) * slot.inv_h + shift).clamp(0.0, top));
+        let u =
+            [0, 1, 2].map(|a| ((p[a] - (b[a] as f32 * self.bs - 0.5)) * slot.inv_h + shift).clamp(0.0, top));
         let c = u.map(|v| (v as usize).min(edge - 2));
         let f = [0, 1, 2].map(|a| u[a] - c[a] as f32);
         let (sy, sz) = (edge, edge * edge);
         let base = off + c[0] + sy * c[1] + sz * c[2];
         // SAFETY: c ≤ edge − 2 per axis, so base + every corner offset ≤ off + edge³ − 1, and
         // `new` checked off + edge³ ≤ data.len().
-        let v = lumivol_core::interp::corner_offsets(sy, sz).map(|o| unsafe { *self.data.get_unchecked(base + o) });
+        let v = lumivol_core::interp::corner_offsets(sy, sz)
+            .map(|o| unsafe { *self.data.get_unchecked(base + o) });
         lumivol_core::interp::lerp_xyz(v, f)
     }
 }
