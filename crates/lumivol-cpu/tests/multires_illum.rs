@@ -255,8 +255,11 @@ fn homogeneous_medium_has_the_closed_form_at_every_level() {
 /// block LAO, reconstructed at every voxel with [`MultiresSampler::with_data`], against the
 /// full-resolution LAO pass (`lao::compute`, Resolution::Full, default K = M = R_Ω = 16),
 /// over all voxels and over the voxels τ makes visible (α > 0). Prints the times of both.
-/// Measured (2 threads): adaptive 19.0 s, uniform 38.7 s, the full-resolution sweep pass 0.94 s;
-/// mean |Δ| 0.013 where α > 0 (0.009 over all voxels), max 0.37 (adaptive) and 0.40 (uniform).
+/// Measured (2 threads, the gather before the neighbourhood grids): adaptive 19.0 s, uniform
+/// 38.7 s, the full-resolution sweep pass 0.94 s; mean |Δ| 0.013 where α > 0 (0.009 over all
+/// voxels), max 0.37 (adaptive) and 0.40 (uniform). With the neighbourhood grids (release, a
+/// loaded machine): adaptive 2.26 s, uniform 2.45 s against the sweep pass's 4.18 s in the same
+/// run; mean |Δ| 0.0133 where α > 0 (0.0125 over all voxels), max 0.44 (adaptive), 0.42 (uniform).
 /// Asserted: mean |Δ| < 0.05 where α > 0, max < 0.6.
 #[test]
 fn eight_to_one_error_is_bounded_and_timed() {
