@@ -36,6 +36,26 @@
 //! empty blocks; exact at level 0, where every sample in a block lies in that range).
 //! [`March::Uniform`] takes all `M` samples everywhere: the definition, to measure against.
 //!
+//! ## How it is computed fast
+//! [`Kernel::at_gather`] is the definition ([`lao_blocks_gather`]). The pass itself computes a
+//! block at level `l` from a grid of its neighbourhood at spacing `2ˡ` through its slot
+//! samples (the reconstruction at the grid points, clamped into the data box, assembled from
+//! per-block tiles computed once and shared), so that every ray sample of every slot sample is
+//! one trilinear look-up at an offset and with fractions that are the same for all of the
+//! block's samples, row by row, and rows whose cells τ maps to nothing are summed without
+//! look-ups. With [`March::Adaptive`] a block's rays take its own level's groups of `n`
+//! samples everywhere (the definition takes the level of the block each sample falls in). At
+//! level 0 the grid holds the voxels and the result is the definition's to rounding (tested);
+//! coarse blocks see their neighbourhood at their own resolution (tested against the gather).
+//!
+//! Measured (128³ ao-scene, B = 16, K = M = R_Ω = 16, 2 threads on a loaded 2-core machine,
+//! `examples/lao_blocks_bench`, side by side in one run): before (the gather, adaptive) 4:1
+//! 34.4 s, 8:1 16.3 s, 16:1 7.8 s against the full-resolution sweep pass 1.57 s; after 4:1
+//! 3.55 s, 8:1 2.05 s, 16:1 0.87 s against 1.22 s. Error against the full-resolution LAO
+//! where α > 0: before 8:1 mean 0.0131, max 0.370; after mean 0.0133, max 0.359 (all voxels
+//! 0.0091 → 0.0125). Issue 17's target (8:1 three times faster than the full-resolution pass)
+//! is not met: the look-ups at level 0 and the tile reconstruction dominate.
+//!
 //! ## Incremental updates ([`BlockLao::update`])
 //! A budget change (same τ, same parameters) changes the levels of some blocks
 //! ([`lumivol_core::multires::Atlas::update`]). [`BlockLao`] keeps the atlas index its values
@@ -46,15 +66,17 @@
 //! everywhere, so [`BlockLao::update`] recomputes every block when τ's tables differ from the
 //! ones the values were computed with.
 
+use super::recon::Recon;
 use super::slots::fill_blocks;
 use super::MultiresSampler;
 use crate::illum::lao::tables::{Grids, Tables};
 use glam::DVec3;
 use lumivol_core::illum::lao::{directions, LaoParams};
-use lumivol_core::multires::{Atlas, MultiresVolume};
+use lumivol_core::multires::{Atlas, Interblock, MultiresVolume, MAX_LEVELS};
 use lumivol_core::progress::Progress;
 use lumivol_core::tf::TfLut;
 use lumivol_core::{CoreError, Result};
+use std::sync::OnceLock;
 
 /// How the rays of the passes on blocks are sampled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -102,6 +124,25 @@ pub fn lao_blocks_with(
     progress: &dyn Progress,
 ) -> Result<Vec<f32>> {
     Ok(BlockLao::compute(mr, atlas, lut, params, march, progress)?.into_values())
+}
+
+/// [`lao_blocks_with`] by the readable definition: every sample reconstructed by
+/// [`MultiresSampler::sample`] at its position computed from the formula, no early exit. The
+/// specification the fast path ([`lao_blocks_with`]) is tested against; about 10× slower.
+pub fn lao_blocks_gather(
+    mr: &MultiresVolume,
+    atlas: &Atlas,
+    lut: &TfLut,
+    params: &LaoParams,
+    march: March,
+    progress: &dyn Progress,
+) -> Result<Vec<f32>> {
+    let tables = check(mr, atlas, lut, params)?;
+    let kernel = Kernel::new(mr, atlas, &tables, params, march)?;
+    progress.start("lao blocks", atlas.index().len() as u64);
+    let r = kernel.fill_with(None, |_| true, progress, |x| kernel.at_gather(x));
+    progress.finish();
+    Ok(r?.0)
 }
 
 /// LAO values in an atlas's slots together with the index, τ and parameters they were
@@ -237,6 +278,13 @@ struct Kernel<'a> {
     /// Per direction: the index displacement per reference length, the weight, and its length
     /// in voxels.
     dirs: Vec<(DVec3, f32, f64)>,
+    /// Per direction, what the fast path precomputes ([`Ray`]).
+    rays: Vec<Ray>,
+    /// The atlas's slots, decoded, flagged with `clear`.
+    recon: Recon<'a>,
+    /// Per level and block, the reconstruction at the level's grid points in the block
+    /// ([`Tile`]), computed on first use and shared by the neighbourhoods that read it.
+    tiles: Vec<Vec<OnceLock<Tile>>>,
     /// Per block: τ maps its bordered range to no attenuation and no emission.
     clear: Vec<bool>,
     march: March,
@@ -253,15 +301,17 @@ impl<'a> Kernel<'a> {
         march: March,
     ) -> Result<Kernel<'a>> {
         let grids = Grids::new(mr.volume(), params)?;
-        let dirs = directions(params.directions)
+        let dirs: Vec<(DVec3, f32, f64)> = directions(params.directions)
             .into_iter()
             .map(|(d, w)| {
                 let v = grids.data_step(d);
                 (v, w as f32, v.length())
             })
             .collect();
-        let clear = mr.stats().iter().map(|s| tables.empty(s.range[0], s.range[1])).collect();
+        let clear: Vec<bool> = mr.stats().iter().map(|s| tables.empty(s.range[0], s.range[1])).collect();
+        let recon = Recon::new(mr, atlas, |b| clear[b])?;
         let d = mr.layout().dims;
+        let rays = Ray::all(&dirs, params);
         Ok(Kernel {
             mr,
             atlas,
@@ -269,6 +319,11 @@ impl<'a> Kernel<'a> {
             tables,
             params: *params,
             dirs,
+            rays,
+            recon,
+            tiles: (0..mr.layout().levels)
+                .map(|_| (0..mr.layout().block_count()).map(|_| OnceLock::new()).collect())
+                .collect(),
             clear,
             march,
             max: DVec3::new((d[0] - 1) as f64, (d[1] - 1) as f64, (d[2] - 1) as f64),
@@ -281,19 +336,215 @@ impl<'a> Kernel<'a> {
         want: impl Fn(usize) -> bool + Sync,
         progress: &dyn Progress,
     ) -> Result<(Vec<f32>, usize)> {
+        fill_blocks(self.mr.layout(), self.atlas, kept, 0.0, want, |b, pos| self.block(b, pos), progress)
+    }
+
+    /// Block `b`'s values at its slot positions `pos`, from a grid of its neighbourhood at its
+    /// own level ([`Neighbourhood`]): every ray sample is a trilinear look-up at an offset
+    /// and with fractions that are the same for every slot sample, row by row. Samples not on
+    /// the grid (a partial block's, clamped into the data box) are gathered ([`Kernel::at`]).
+    fn block(&self, b: usize, pos: &[[f32; 3]]) -> Vec<f32> {
+        let lay = self.mr.layout();
+        let l = (self.atlas.index()[b][1] & 0xff) as usize;
+        let nb = Neighbourhood::new(self, b, l);
+        if nb.clear {
+            // Every factor is 1: each direction's sum is M·(1/M), as the arithmetic below
+            // would compute it, the same for every slot sample.
+            let m = self.params.samples;
+            let one = m as f32 * (1.0 / m as f32);
+            let total = self.dirs.iter().fold(0f32, |acc, &(_, w, _)| acc + w * one);
+            return vec![self.params.bias as f32 + total / self.dirs.len() as f32; pos.len()];
+        }
+        let (edge, first) = match self.atlas.layout() {
+            Interblock::Blend => (lay.samples(l), 0usize),
+            Interblock::Padded => (lay.samples(l) + 2, 1usize),
+        };
+        debug_assert_eq!(pos.len(), edge * edge * edge);
+        let m = self.params.samples;
+        let inv_m = 1.0 / m as f32;
+        let trans = &self.tables.trans[..];
+        let glow = self.tables.glow.as_deref();
+        let row = edge;
+        let count = edge * edge * edge;
+        let mut total = vec![0f32; count];
+        let (mut sum, mut t) = (vec![0f32; count], vec![0f32; count]);
+        let e = nb.dims;
+        let h = (1u32 << l) as f64;
+        for (&(_, w, _), ray) in self.dirs.iter().zip(&self.rays) {
+            sum.fill(0.0);
+            t.fill(1.0);
+            let n_group = if self.march == March::Adaptive { ray.group[l] } else { 1 };
+            let mut i = 0usize;
+            while i < m {
+                // Step 1: the group of n samples from i, reconstructed once at its middle: the
+                // same cell offset and fractions for every slot sample.
+                let n = n_group.min(m - i);
+                let q = ray.off[2 * i + n] / h;
+                let c = [q.x.floor(), q.y.floor(), q.z.floor()];
+                let f = [(q.x - c[0]) as f32, (q.y - c[1]) as f32, (q.z - c[2]) as f32];
+                let c = c.map(|v| v as i64);
+                let corner = lumivol_core::interp::corner_offsets(e[0], e[0] * e[1]);
+                for z in 0..edge {
+                    for y in 0..edge {
+                        // Grid index of slot sample (0, y, z) displaced by c.
+                        let g = [0, y, z].map(|v| v + nb.pad - first);
+                        let base = (g[0] as i64 + c[0]) as usize
+                            + e[0] * ((g[1] as i64 + c[1]) as usize + e[1] * (g[2] as i64 + c[2]) as usize);
+                        let o = (z * edge + y) * row;
+                        let (srow, trow) = (&mut sum[o..o + row], &mut t[o..o + row]);
+                        let lo = [0, 1, 2].map(|a| (g[a] as i64 + c[a]) as usize);
+                        if nb.clear_box(lo, [lo[0] + row + 1, lo[1] + 2, lo[2] + 2]) {
+                            // Every factor of the row is B = G = 1: the same sums without the
+                            // look-ups.
+                            for (sx, &tx) in srow.iter_mut().zip(trow.iter()) {
+                                for _ in 0..n {
+                                    *sx += tx;
+                                }
+                            }
+                            continue;
+                        }
+                        // SAFETY: the grid holds slot index + pad + c + 1 on every axis for
+                        // c = ⌊offset/h⌋ with |offset/h| < pad − 1 (Neighbourhood::new), so every
+                        // corner of every sample in this row lies inside it.
+                        let cell = &nb.values[base..base + row + corner[7]];
+                        for x in 0..row {
+                            let v = corner.map(|k| unsafe { *cell.get_unchecked(x + k) });
+                            let raw = lumivol_core::interp::lerp_xyz(v, f);
+                            let k = self.tables.index(raw);
+                            let (bt, gl) = (trans[k], glow.map_or(1.0, |g| g[k]));
+                            let (mut sx, mut tx) = (srow[x], trow[x]);
+                            for _ in 0..n {
+                                sx += tx * gl;
+                                tx *= bt;
+                            }
+                            srow[x] = sx;
+                            trow[x] = tx;
+                        }
+                    }
+                }
+                i += n;
+            }
+            for (o, s) in total.iter_mut().zip(&sum) {
+                *o += w * (s * inv_m);
+            }
+        }
+        let bias = self.params.bias as f32;
+        let k = self.dirs.len() as f32;
+        let mut out: Vec<f32> = total.iter().map(|s| bias + s / k).collect();
+        // Step 2: the slot samples off the grid (clamped into the data box) gathered.
+        for (j, p) in pos.iter().enumerate() {
+            let idx = [j % edge, (j / edge) % edge, j / (edge * edge)];
+            let on = (0..3).all(|a| nb.position(a, idx[a] + nb.pad - first) == p[a]);
+            if !on {
+                out[j] = self.at(*p);
+            }
+        }
+        out
+    }
+
+    fn fill_with(
+        &self,
+        kept: Option<&[f32]>,
+        want: impl Fn(usize) -> bool + Sync,
+        progress: &dyn Progress,
+        at: impl Fn([f32; 3]) -> f32 + Sync,
+    ) -> Result<(Vec<f32>, usize)> {
         fill_blocks(
             self.mr.layout(),
             self.atlas,
             kept,
             0.0,
             want,
-            |_, pos| pos.iter().map(|p| self.at(*p)).collect(),
+            |_, pos| pos.iter().map(|p| at(*p)).collect(),
             progress,
         )
     }
 
-    /// `I(x) = I_bias + (1/K)·Σ_k w_k·I_k(x)` at voxel-index position `x` (Hernell 2007 eq. 2).
+    /// Block `c`'s [`Tile`] at level `l`.
+    fn tile(&self, c: usize, l: usize) -> &Tile {
+        self.tiles[l][c].get_or_init(|| {
+            let lay = self.mr.layout();
+            let (s, h) = (lay.samples(l), (1u32 << l) as f64);
+            let b = lay.coords(c);
+            let pos = |a: usize, j: usize| {
+                ((b[a] * lay.block) as f64 - 0.5 + (j as f64 + 0.5) * h).clamp(0.0, self.max[a]) as f32
+            };
+            let mut values = Vec::with_capacity(s * s * s);
+            let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+            for z in 0..s {
+                for y in 0..s {
+                    for x in 0..s {
+                        let v = self.recon.sample([pos(0, x), pos(1, y), pos(2, z)]);
+                        lo = lo.min(v);
+                        hi = hi.max(v);
+                        values.push(v);
+                    }
+                }
+            }
+            Tile { values, clear: self.tables.empty(lo, hi) }
+        })
+    }
+
+    /// [`Kernel::at_gather`], fast: the sample positions from each direction's table of
+    /// offsets ([`Ray`]), the reconstruction by [`Recon`] (the same values as
+    /// [`MultiresSampler::sample`]), the home block found once where the adaptive march's
+    /// block test and the sample share a position, and a ray left as soon as its
+    /// transmittance is exactly 0 (every later term is then `0·G = 0`). The same sum in the
+    /// same order as the definition, so the same value.
     fn at(&self, x: [f32; 3]) -> f32 {
+        let x = DVec3::new(x[0] as f64, x[1] as f64, x[2] as f64);
+        let m = self.params.samples;
+        let inv_m = 1.0 / m as f32;
+        let trans = &self.tables.trans[..];
+        let glow = self.tables.glow.as_deref();
+        let adaptive = self.march == March::Adaptive;
+        let r = &self.recon;
+        let at = |o: DVec3| (x + o).clamp(DVec3::ZERO, self.max).as_vec3().to_array();
+        let mut total = 0f32;
+        for (&(_, w, _), ray) in self.dirs.iter().zip(&self.rays) {
+            let (mut sum, mut t) = (0f32, 1f32);
+            let mut i = 0usize;
+            while i < m {
+                // Step 1: the block of sample i; clear blocks add the light as is, coarse ones
+                // take the next n samples as one (Kernel::at_gather, steps 2–3).
+                let mut n = 1usize;
+                let raw = if adaptive {
+                    let p = at(ray.off[2 * i + 1]);
+                    let (b, bi) = r.home(p);
+                    let slot = r.slot(bi);
+                    if slot.clear {
+                        sum += t;
+                        i += 1;
+                        continue;
+                    }
+                    n = ray.group[slot.level as usize].min(m - i);
+                    if n == 1 {
+                        r.sample_home(b, slot, p)
+                    } else {
+                        r.sample(at(ray.off[2 * i + n]))
+                    }
+                } else {
+                    r.sample(at(ray.off[2 * i + 1]))
+                };
+                let e = self.tables.index(raw);
+                let (bt, g) = (trans[e], glow.map_or(1.0, |g| g[e]));
+                for _ in 0..n {
+                    sum += t * g;
+                    t *= bt;
+                }
+                i += n;
+                if t == 0.0 {
+                    break;
+                }
+            }
+            total += w * (sum * inv_m);
+        }
+        self.params.bias as f32 + total / self.dirs.len() as f32
+    }
+
+    /// `I(x) = I_bias + (1/K)·Σ_k w_k·I_k(x)` at voxel-index position `x` (Hernell 2007 eq. 2):
+    /// the readable definition.
+    fn at_gather(&self, x: [f32; 3]) -> f32 {
         let x = DVec3::new(x[0] as f64, x[1] as f64, x[2] as f64);
         let (m, a, delta) = (self.params.samples, self.params.offset, self.params.spacing());
         let inv_m = 1.0 / m as f32;
@@ -367,5 +618,152 @@ impl<'a> Kernel<'a> {
             }
         }
         out
+    }
+}
+
+/// What the fast path precomputes per direction.
+struct Ray {
+    /// `v·(a + (j/2)·Δ)` for `j = 0 ..= 2M`: sample `i`'s offset is `off[2i + 1]`, the middle
+    /// of the group of `n` samples from `i` is `off[2i + n]` (the definition's
+    /// `v·(a + (i + ½n)·Δ)`, the same f64 operations).
+    off: Vec<DVec3>,
+    /// Per level `l`, the samples the adaptive march takes as one (≥ 1, before the cut at the
+    /// samples left): `⌊2ˡ/(Δ·|v|)⌋`, 1 at level 0.
+    group: [usize; MAX_LEVELS],
+}
+
+impl Ray {
+    fn all(dirs: &[(DVec3, f32, f64)], params: &LaoParams) -> Vec<Ray> {
+        let (m, a, delta) = (params.samples, params.offset, params.spacing());
+        dirs.iter()
+            .map(|&(v, _, vlen)| Ray {
+                off: (0..=2 * m).map(|j| v * (a + (j as f64 * 0.5) * delta)).collect(),
+                group: std::array::from_fn(|l| {
+                    if l == 0 {
+                        1
+                    } else {
+                        (((1u32 << l) as f64 / (delta * vlen)).floor() as usize).max(1)
+                    }
+                }),
+            })
+            .collect()
+    }
+}
+
+/// The data around one block at the block's level: the reconstruction
+/// ([`MultiresSampler::sample`], clamped into the data box) at every point of a regular grid of
+/// spacing `h = 2ˡ` through the block's slot samples, `pad` points beyond them on every side,
+/// enough for every ray sample of every slot sample and its trilinear cell.
+struct Neighbourhood {
+    values: Vec<f32>,
+    dims: [usize; 3],
+    pad: usize,
+    /// Position of grid point 0 per axis (before clamping), and h.
+    origin: [f64; 3],
+    h: f64,
+    /// τ maps every value of the grid to no attenuation and no emission.
+    clear: bool,
+    /// `(n + 1)³` prefix sums of the points τ does not map to nothing (empty when `clear`).
+    active: Vec<u32>,
+}
+
+/// The reconstruction at level `l`'s grid points in one block (`(B/2ˡ)³`, x fastest; positions
+/// clamped into the data box) and whether τ maps every one to no attenuation and no emission.
+struct Tile {
+    values: Vec<f32>,
+    clear: bool,
+}
+
+impl Neighbourhood {
+    fn new(k: &Kernel, b: usize, l: usize) -> Neighbourhood {
+        let lay = k.mr.layout();
+        let h = (1u32 << l) as f64;
+        let s = lay.samples(l);
+        // The farthest ray sample from its slot sample, in grid units, over every direction
+        // and axis; + 2 so that the cell's upper corner of a padded slot's border fits.
+        let far = k.rays.iter().flat_map(|r| r.off.iter()).map(|o| o.abs().max_element()).fold(0.0, f64::max);
+        let pad = (far / h).floor() as usize + 2;
+        let c = lay.coords(b);
+        let origin = [0, 1, 2].map(|a| (c[a] * lay.block) as f64 - 0.5 + 0.5 * h - pad as f64 * h);
+        let n = s + 2 * pad;
+        let dims = [n, n, n];
+        let mut values = Vec::with_capacity(n * n * n);
+        let max = k.max;
+        let grid = lay.grid;
+        // Global grid index of neighbourhood index j on axis a, if inside the blocks' grid.
+        let global = |a: usize, j: usize| {
+            let g = (c[a] * s + j) as i64 - pad as i64;
+            (g >= 0 && g < (grid[a] * s) as i64).then_some(g as usize)
+        };
+        let mut clear = true;
+        for z in 0..n {
+            let pz = (origin[2] + z as f64 * h).clamp(0.0, max.z) as f32;
+            let gz = global(2, z);
+            for y in 0..n {
+                let py = (origin[1] + y as f64 * h).clamp(0.0, max.y) as f32;
+                let gy = global(1, y);
+                let mut x = 0usize;
+                while x < n {
+                    // A run of the row inside one tile is copied; the rest reconstructed.
+                    if let (Some(gx), Some(gy), Some(gz)) = (global(0, x), gy, gz) {
+                        let tc = [gx / s, gy / s, gz / s];
+                        let tile = k.tile(lay.linear(tc), l);
+                        clear &= tile.clear;
+                        let (lx, ly, lz) = (gx % s, gy % s, gz % s);
+                        let run = (s - lx).min(n - x);
+                        let o = lx + s * (ly + s * lz);
+                        values.extend_from_slice(&tile.values[o..o + run]);
+                        x += run;
+                    } else {
+                        let px = (origin[0] + x as f64 * h).clamp(0.0, max.x) as f32;
+                        let v = k.recon.sample([px, py, pz]);
+                        let e = k.tables.index(v);
+                        clear &=
+                            k.tables.trans[e] == 1.0 && k.tables.glow.as_ref().is_none_or(|g| g[e] == 1.0);
+                        values.push(v);
+                        x += 1;
+                    }
+                }
+            }
+        }
+        // Counts of the grid points τ attenuates or makes glow, as 3D prefix sums, so that a
+        // row of look-ups whose cells are all clear is told in O(1).
+        let m = n + 1;
+        let mut active = vec![0u32; m * m * m];
+        if !clear {
+            for z in 0..n {
+                for y in 0..n {
+                    let mut run = 0u32;
+                    for x in 0..n {
+                        let e = k.tables.index(values[x + n * (y + n * z)]);
+                        run += (k.tables.trans[e] != 1.0
+                            || k.tables.glow.as_ref().is_some_and(|g| g[e] != 1.0))
+                            as u32;
+                        let i = (x + 1) + m * ((y + 1) + m * (z + 1));
+                        active[i] = run + active[i - m] + active[i - m * m] - active[i - m - m * m];
+                    }
+                }
+            }
+        }
+        Neighbourhood { values, dims, pad, origin, h, clear, active }
+    }
+
+    /// True if τ maps every grid point of the box `[lo, hi)` to no attenuation and no emission.
+    #[inline]
+    fn clear_box(&self, lo: [usize; 3], hi: [usize; 3]) -> bool {
+        let m = self.dims[0] + 1;
+        let p = |x: usize, y: usize, z: usize| self.active[x + m * (y + m * z)] as i64;
+        let c =
+            p(hi[0], hi[1], hi[2]) - p(lo[0], hi[1], hi[2]) - p(hi[0], lo[1], hi[2]) - p(hi[0], hi[1], lo[2])
+                + p(lo[0], lo[1], hi[2])
+                + p(lo[0], hi[1], lo[2])
+                + p(hi[0], lo[1], lo[2])
+                - p(lo[0], lo[1], lo[2]);
+        c == 0
+    }
+
+    /// The position of grid index `j` on axis `a`, as the slot positions compute it.
+    fn position(&self, a: usize, j: usize) -> f32 {
+        (self.origin[a] + j as f64 * self.h) as f32
     }
 }
