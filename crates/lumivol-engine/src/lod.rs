@@ -209,8 +209,7 @@ impl LodState {
                 }
             }
         }
-        let grid =
-            lumivol_core::illum::IllumVolume { dims: d, channels: 1, data, geometry: vol.geometry.clone() };
+        let grid = lumivol_core::illum::IllumVolume { dims: d, channels: 1, data, geometry: vol.geometry };
         Ok(BlockIllum { blocks, grid, ms })
     }
 }
