@@ -183,6 +183,20 @@ pub fn ao_scene(n: usize) -> Result<Volume> {
     Ok(Volume::new([n; 3], VoxelData::U8(data), cube_geometry(n, 100.0))?.with_name("ao-scene"))
 }
 
+/// An f32 volume of `dims` voxels (unit spacing) holding `f(x, y, z)` at every voxel centre:
+/// the analytic fields tests and benchmarks check known answers on.
+pub fn from_fn(dims: [usize; 3], f: impl Fn(f32, f32, f32) -> f32) -> Result<Volume> {
+    let mut v = Vec::with_capacity(dims.iter().product());
+    for z in 0..dims[2] {
+        for y in 0..dims[1] {
+            for x in 0..dims[0] {
+                v.push(f(x as f32, y as f32, z as f32));
+            }
+        }
+    }
+    Volume::new(dims, crate::volume::VoxelData::F32(v), crate::volume::Geometry::default())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -194,6 +194,26 @@ impl Default for RenderParams {
 }
 
 impl RenderParams {
+    /// Checks that a frame's shading gets the illumination it samples: `channels` is the
+    /// channel count of the illumination volume the renderer holds (`None`: none). MIP and the
+    /// local shadings need none.
+    pub fn check_illumination(&self, channels: Option<usize>) -> crate::Result<()> {
+        if !self.shading.needs_illumination() || self.mode == Mode::Mip {
+            return Ok(());
+        }
+        match channels {
+            None => Err(crate::CoreError::InvalidParameter(format!(
+                "shading {:?} needs an illumination volume (compute one with an illumination pass)",
+                self.shading
+            ))),
+            Some(c) if !self.shading.accepts_channels(c) => Err(crate::CoreError::InvalidParameter(format!(
+                "shading {:?} cannot use an illumination volume with {c} channels",
+                self.shading
+            ))),
+            Some(_) => Ok(()),
+        }
+    }
+
     /// Checks the parameters a user can get wrong.
     pub fn validate(&self) -> crate::Result<()> {
         let bad = |m: String| Err(crate::CoreError::InvalidParameter(m));

@@ -169,20 +169,7 @@ impl Renderer for CpuRenderer {
             .lut
             .as_ref()
             .ok_or_else(|| CoreError::InvalidParameter("no transfer function set before rendering".into()))?;
-        if params.shading.needs_illumination() && self.illum.is_none() && params.mode != Mode::Mip {
-            return Err(CoreError::InvalidParameter(format!(
-                "shading {:?} needs an illumination volume (compute one with an illumination pass)",
-                params.shading
-            )));
-        }
-        if let Some(i) = self.illum.as_deref() {
-            if params.shading.needs_illumination() && !params.shading.accepts_channels(i.channels) {
-                return Err(CoreError::InvalidParameter(format!(
-                    "shading {:?} cannot use an illumination volume with {} channels",
-                    params.shading, i.channels
-                )));
-            }
-        }
+        params.check_illumination(self.illum.as_ref().map(|i| i.channels))?;
         let illum = self.illum.as_deref();
         let (image, stats) = with_voxels!(self.volume.data(), v => {
             render_typed(v.as_slice(), &self.volume, &self.grid, lut, &self.occupancy, normals, illum, camera, params, progress)

@@ -15,7 +15,7 @@ use lumivol_core::multires::{select, Atlas, BlockSize, Interblock, LodBudget, Mu
 use lumivol_core::progress::{Counter, NoProgress};
 use lumivol_core::render::{Image, Mode, RenderParams, Shading};
 use lumivol_core::tf::{TfLut, TfSpace, TransferFunction};
-use lumivol_core::{phantom, presets, CoreError, Geometry, Volume, VoxelData};
+use lumivol_core::{phantom, presets, CoreError, Volume, VoxelData};
 use lumivol_cpu::illum::{glp, lao};
 use lumivol_cpu::multires::{
     self, glp_blocks_with, lao_blocks, lao_blocks_gather, lao_blocks_with, BlockLao, March, MultiresIllum,
@@ -30,15 +30,7 @@ use std::time::Instant;
 // ---------------------------------------------------------------------------------------------
 
 fn field(dims: [usize; 3], f: impl Fn(f32, f32, f32) -> f32) -> Arc<Volume> {
-    let mut v = Vec::with_capacity(dims.iter().product());
-    for z in 0..dims[2] {
-        for y in 0..dims[1] {
-            for x in 0..dims[0] {
-                v.push(f(x as f32, y as f32, z as f32));
-            }
-        }
-    }
-    Arc::new(Volume::new(dims, VoxelData::F32(v), Geometry::default()).unwrap())
+    Arc::new(lumivol_core::phantom::from_fn(dims, f).unwrap())
 }
 
 /// Two soft spheres and a ripple, with partial blocks at the far faces (B = 16).

@@ -290,25 +290,7 @@ impl GpuMultires {
     ) -> Result<Image, GpuError> {
         p.validate()?;
         let shading = crate::shading_code(p.shading)?;
-        if p.shading.needs_illumination() && p.mode != Mode::Mip {
-            match self.illum {
-                None => {
-                    return Err(CoreError::InvalidParameter(format!(
-                        "shading {:?} needs an illumination volume (compute one with an illumination pass)",
-                        p.shading
-                    ))
-                    .into())
-                }
-                Some((_, c)) if !p.shading.accepts_channels(c) => {
-                    return Err(CoreError::InvalidParameter(format!(
-                        "shading {:?} cannot use an illumination volume with {c} channels",
-                        p.shading
-                    ))
-                    .into())
-                }
-                _ => {}
-            }
-        }
+        p.check_illumination(self.illum.map(|(_, c)| c))?;
         self.gpu.check()?;
         // Step 1: τ as set and per level corrected for the level's step (MarchCtx::new).
         let step_bits = (p.step as f32).to_bits();

@@ -13,7 +13,7 @@ use lumivol_core::multires::{select, Atlas, BlockSize, Interblock, LodBudget, Mu
 use lumivol_core::progress::NoProgress;
 use lumivol_core::render::{Gradient, Image, Mode, RenderParams, Shading};
 use lumivol_core::tf::{TfLut, TfSpace, TransferFunction};
-use lumivol_core::{Geometry, Volume, VoxelData};
+use lumivol_core::Volume;
 use lumivol_cpu::multires::{self as cpu, MultiresIllum, MultiresScene};
 use lumivol_gpu::{check_volume_fits, plan_atlas, GpuContext, GpuError, GpuMultires, VolumeLimits};
 use std::sync::Arc;
@@ -22,15 +22,7 @@ use std::sync::Arc;
 const MIN_PSNR: f64 = 45.0;
 
 fn field(dims: [usize; 3], f: impl Fn(f32, f32, f32) -> f32) -> Arc<Volume> {
-    let mut v = Vec::with_capacity(dims.iter().product());
-    for z in 0..dims[2] {
-        for y in 0..dims[1] {
-            for x in 0..dims[0] {
-                v.push(f(x as f32, y as f32, z as f32));
-            }
-        }
-    }
-    Arc::new(Volume::new(dims, VoxelData::F32(v), Geometry::default()).unwrap())
+    Arc::new(lumivol_core::phantom::from_fn(dims, f).unwrap())
 }
 
 /// Two soft spheres and a ripple; 44×36×28 leaves partial 8³ blocks at every far face.

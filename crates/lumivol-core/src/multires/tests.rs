@@ -1,18 +1,9 @@
 use super::*;
 use crate::tf::{TfLut, TfSpace, TransferFunction};
-use crate::volume::{Geometry, VoxelData};
 
 /// An f32 volume of `dims` with `f(x, y, z)` at voxel centres.
 pub(crate) fn field(dims: [usize; 3], f: impl Fn(f32, f32, f32) -> f32) -> Arc<Volume> {
-    let mut v = Vec::with_capacity(dims.iter().product());
-    for z in 0..dims[2] {
-        for y in 0..dims[1] {
-            for x in 0..dims[0] {
-                v.push(f(x as f32, y as f32, z as f32));
-            }
-        }
-    }
-    Arc::new(Volume::new(dims, VoxelData::F32(v), Geometry::default()).unwrap())
+    Arc::new(crate::phantom::from_fn(dims, f).unwrap())
 }
 
 /// A τ over raw values: transparent below `from`, a colour ramp with opacity above.

@@ -21,7 +21,7 @@ use lumivol_core::camera::Camera;
 use lumivol_core::illum::IllumVolume;
 use lumivol_core::multires::{build_block, Atlas, BlockLayout, BlockSize, MultiresVolume};
 use lumivol_core::progress::Progress;
-use lumivol_core::render::{Image, Light, Mode, RenderParams};
+use lumivol_core::render::{Image, Light, RenderParams};
 use lumivol_core::tf::TfLut;
 use lumivol_core::{CoreError, Result, Volume};
 use rayon::prelude::*;
@@ -94,31 +94,20 @@ pub fn render(
     if scene.atlas.index().len() != mr.layout().block_count() {
         return Err(CoreError::InvalidParameter("an atlas of another volume".into()));
     }
-    if p.shading.needs_illumination() && p.mode != Mode::Mip {
-        match scene.illum {
-            None => {
-                return Err(CoreError::InvalidParameter(format!(
-                    "shading {:?} needs an illumination volume (compute one with an illumination pass)",
-                    p.shading
-                )))
-            }
-            Some(MultiresIllum::Grid(i)) => {
-                i.validate()?;
-                if !p.shading.accepts_channels(i.channels) {
-                    return Err(CoreError::InvalidParameter(format!(
-                        "shading {:?} cannot use an illumination volume with {} channels",
-                        p.shading, i.channels
-                    )));
-                }
-            }
-            Some(MultiresIllum::Blocks(d)) => {
-                if d.len() != scene.atlas.data().len() || !p.shading.accepts_channels(1) {
-                    return Err(CoreError::InvalidParameter(
-                        "a block illumination volume must hold one channel per atlas sample".into(),
-                    ));
-                }
-            }
+    match scene.illum {
+        Some(MultiresIllum::Grid(i)) => {
+            i.validate()?;
+            p.check_illumination(Some(i.channels))?;
         }
+        Some(MultiresIllum::Blocks(d)) => {
+            if d.len() != scene.atlas.data().len() {
+                return Err(CoreError::InvalidParameter(
+                    "a block illumination volume must hold one channel per atlas sample".into(),
+                ));
+            }
+            p.check_illumination(Some(1))?;
+        }
+        None => p.check_illumination(None)?,
     }
     let geo = &vol.geometry;
     let (_, _, forward) = camera.basis();

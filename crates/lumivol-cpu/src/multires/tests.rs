@@ -4,21 +4,13 @@ use crate::CpuRenderer;
 use lumivol_core::camera::Orbit;
 use lumivol_core::multires::{select, Interblock, LodBudget, Selection};
 use lumivol_core::progress::{Counter, NoProgress};
-use lumivol_core::render::{Gradient, Renderer, Shading};
+use lumivol_core::render::{Gradient, Mode, Renderer, Shading};
 use lumivol_core::tf::{TfSpace, TransferFunction};
-use lumivol_core::volume::{Geometry, VoxelData};
+use lumivol_core::volume::VoxelData;
 use std::sync::atomic::Ordering;
 
 fn field(dims: [usize; 3], f: impl Fn(f32, f32, f32) -> f32) -> Arc<Volume> {
-    let mut v = Vec::with_capacity(dims.iter().product());
-    for z in 0..dims[2] {
-        for y in 0..dims[1] {
-            for x in 0..dims[0] {
-                v.push(f(x as f32, y as f32, z as f32));
-            }
-        }
-    }
-    Arc::new(Volume::new(dims, VoxelData::F32(v), Geometry::default()).unwrap())
+    Arc::new(lumivol_core::phantom::from_fn(dims, f).unwrap())
 }
 
 /// Two soft spheres and a ripple, with partial blocks at the far faces.
