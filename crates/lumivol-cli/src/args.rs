@@ -297,6 +297,11 @@ pub struct LodArgs {
     /// level l (adaptive sampling, the default).
     #[arg(long)]
     pub lod_fixed_step: bool,
+    /// Colour each sample by its block's level (level 0, full resolution, red; then yellow,
+    /// green, cyan, blue, magenta) at its shaded brightness, to see where the budget went.
+    /// Drawn on the CPU.
+    #[arg(long)]
+    pub lod_overlay: bool,
 }
 
 /// Vicinity shading's parameters (Stewart 2003).

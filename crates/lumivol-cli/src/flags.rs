@@ -196,8 +196,8 @@ pub fn lod(a: &LodArgs) -> Result<Option<LodParams>> {
         (Some(s), _) => LodBudget::parse_bytes(s)?,
         (None, Some(r)) => LodBudget::ratio(r)?,
         (None, None) => {
-            if a.lod_block.is_some() || a.interblock.is_some() || a.lod_fixed_step {
-                bail!("--lod-block, --interblock and --lod-fixed-step shape a multiresolution frame: add --lod-budget SIZE or --lod-ratio R");
+            if a.lod_block.is_some() || a.interblock.is_some() || a.lod_fixed_step || a.lod_overlay {
+                bail!("--lod-block, --interblock, --lod-fixed-step and --lod-overlay shape a multiresolution frame: add --lod-budget SIZE or --lod-ratio R");
             }
             return Ok(None);
         }
@@ -207,6 +207,7 @@ pub fn lod(a: &LodArgs) -> Result<Option<LodParams>> {
         block: a.lod_block.unwrap_or(d.block),
         interblock: a.interblock.unwrap_or(d.interblock),
         adaptive: !a.lod_fixed_step,
+        overlay: a.lod_overlay,
         ..d
     }))
 }

@@ -478,6 +478,7 @@ fn block_lao_renders() {
         lut: &l,
         illum: Some(MultiresIllum::Blocks(&blocks)),
         adaptive: true,
+        overlay: false,
     };
     let cam = camera(&vol);
     let (lit, _) = multires::render(&scene, &cam, &rp(Shading::Lao), &NoProgress).unwrap();

@@ -217,6 +217,7 @@ impl Frames {
             lut: &lut,
             illum: illum.as_deref().map(lumivol_cpu::multires::MultiresIllum::Grid),
             adaptive: lod.adaptive,
+            overlay: lod.overlay,
         };
         let (img, stats) = lumivol_cpu::multires::render(&scene, camera, params, progress)?;
         if self.gpu.is_some() {

@@ -85,7 +85,8 @@ impl LodState {
         lut: &TfLut,
         progress: &dyn Progress,
     ) -> Result<LodState> {
-        let key = (tf, hash_of(lod));
+        // The overlay recolours the frame and selects nothing: toggling it keeps the selection.
+        let key = (tf, hash_of(&LodParams { overlay: false, ..*lod }));
         let mr = ctx.multires(lod.block, progress)?;
         let prev = match prev.filter(|p| Arc::ptr_eq(&p.mr, &mr)) {
             Some(p) if p.key == key => return Ok(p),

@@ -37,7 +37,9 @@ use atlas::AtlasBuffers;
 use bytemuck::{Pod, Zeroable};
 use lumivol_core::camera::Camera;
 use lumivol_core::illum::IllumVolume;
-use lumivol_core::multires::{Atlas, AtlasUpdate, BlockLayout, Interblock, MultiresVolume, MAX_LEVELS};
+use lumivol_core::multires::{
+    Atlas, AtlasUpdate, BlockLayout, Interblock, LodParams, MultiresVolume, MAX_LEVELS,
+};
 use lumivol_core::progress::Progress;
 use lumivol_core::render::{Image, Mode, RenderParams};
 use lumivol_core::tf::{TfLut, TF_LUT_SIZE};
@@ -230,6 +232,21 @@ impl GpuMultires {
         self.atlas_bytes += bytes;
         self.index_bytes += atlas.index().len() as u64 * 8;
         self.blocks = blocks_group(&self.gpu, &self.pipes, &self.mr_uniforms, &self.buffers)?;
+        Ok(())
+    }
+
+    /// Whether this caster draws what `lod` asks for: everything but the level overlay
+    /// (`LodParams::overlay`, colour by level), which only the CPU's march implements; a
+    /// caller renders an overlay frame on the CPU (`lumivol_cpu::multires::render`).
+    pub fn supports(lod: &LodParams) -> Result<(), GpuError> {
+        if lod.overlay {
+            return Err(CoreError::InvalidParameter(
+                "the GPU multiresolution caster does not colour blocks by level (the overlay): \
+                 render the overlay on the CPU"
+                    .into(),
+            )
+            .into());
+        }
         Ok(())
     }
 

@@ -9,7 +9,7 @@ mod common;
 use common::{diff, gpu_context};
 use lumivol_core::camera::{Camera, Orbit};
 use lumivol_core::illum::IllumVolume;
-use lumivol_core::multires::{select, Atlas, BlockSize, Interblock, LodBudget, MultiresVolume};
+use lumivol_core::multires::{select, Atlas, BlockSize, Interblock, LodBudget, LodParams, MultiresVolume};
 use lumivol_core::progress::NoProgress;
 use lumivol_core::render::{Gradient, Image, Mode, RenderParams, Shading};
 use lumivol_core::tf::{TfLut, TfSpace, TransferFunction};
@@ -82,7 +82,7 @@ fn scene(vol: Arc<Volume>, size: BlockSize) -> Scene {
 }
 
 fn cpu_render(s: &Scene, atlas: &Atlas, p: &RenderParams, illum: Option<MultiresIllum>) -> Image {
-    let sc = MultiresScene { volume: &s.mr, atlas, lut: &s.lut, illum, adaptive: true };
+    let sc = MultiresScene { volume: &s.mr, atlas, lut: &s.lut, illum, adaptive: true, overlay: false };
     cpu::render(&sc, &camera(&s.vol), p, &NoProgress).unwrap().0
 }
 
@@ -253,4 +253,13 @@ fn a_volume_beyond_the_3d_texture_limit_renders_from_its_atlas() {
     let d = diff(&cpu_render(&s, &atlas, &p, None), &gpu_render(&mut g, &s, &p));
     println!("264×20×18 at 4:1: PSNR {:.1} dB, max {:.2e}", d.psnr, d.max);
     assert!(d.psnr >= MIN_PSNR, "{d:?}");
+}
+
+/// The level overlay is the CPU's only: the GPU caster says so (no adapter needed).
+#[test]
+fn the_gpu_caster_refuses_the_level_overlay() {
+    let lod = LodParams::with_budget(LodBudget::Ratio(4.0));
+    assert!(GpuMultires::supports(&lod).is_ok());
+    let e = GpuMultires::supports(&LodParams { overlay: true, ..lod }).unwrap_err().to_string();
+    assert!(e.contains("overlay") && e.contains("CPU"), "{e}");
 }

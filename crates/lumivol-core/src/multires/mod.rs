@@ -36,6 +36,17 @@ use std::sync::Arc;
 pub const HIST_BINS: usize = 64;
 /// The most levels a block has (32³ … 1³).
 pub const MAX_LEVELS: usize = 6;
+/// The overlay's colour of each level (linear RGB), finest first: level 0 (B³) red, then
+/// yellow, green, cyan, level 4 blue, level 5 magenta: hues about 60° apart, so a picture's
+/// hue says the level. Every backend's overlay takes these.
+pub const LEVEL_COLORS: [[f32; 3]; MAX_LEVELS] = [
+    [1.0, 0.1, 0.1],
+    [0.95, 0.9, 0.1],
+    [0.1, 0.9, 0.15],
+    [0.1, 0.85, 0.95],
+    [0.15, 0.3, 1.0],
+    [0.9, 0.15, 0.9],
+];
 /// A block's index entry flag: the block and its neighbours are fully transparent under τ; it
 /// is not stored (its 1³ mean stands in) and rays skip it.
 pub const EMPTY_FLAG: u32 = 1 << 8;
@@ -57,6 +68,10 @@ pub struct LodParams {
     /// The step along the ray follows the block's level (Ljung 2006b); off: the frame's step
     /// everywhere.
     pub adaptive: bool,
+    /// Colour each sample by its block's level ([`LEVEL_COLORS`]) instead of τ's colour, to see
+    /// where the budget went (the viewer's overlay, `--lod-overlay`). Scenes without it read
+    /// false.
+    pub overlay: bool,
 }
 
 impl Default for LodParams {
@@ -79,7 +94,13 @@ impl LodParams {
 
     /// The defaults with `budget`: 16³ blocks, interblock interpolation, adaptive steps.
     pub fn with_budget(budget: LodBudget) -> LodParams {
-        LodParams { budget, block: BlockSize::B16, interblock: Interblock::Blend, adaptive: true }
+        LodParams {
+            budget,
+            block: BlockSize::B16,
+            interblock: Interblock::Blend,
+            adaptive: true,
+            overlay: false,
+        }
     }
 }
 

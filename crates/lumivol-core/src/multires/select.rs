@@ -128,8 +128,9 @@ impl Selection {
     /// slots: for tests and benchmarks that need given levels side by side.
     pub fn forced(mr: &MultiresVolume, layout: Interblock, level: impl Fn([usize; 3]) -> u8) -> Selection {
         let lay = mr.layout();
-        let levels: Vec<u8> =
-            (0..lay.block_count()).map(|b| (level(lay.coords(b)) as usize).min(lay.levels - 1) as u8).collect();
+        let levels: Vec<u8> = (0..lay.block_count())
+            .map(|b| (level(lay.coords(b)) as usize).min(lay.levels - 1) as u8)
+            .collect();
         let n = levels.len();
         let mut per_level = [0usize; MAX_LEVELS];
         for &l in &levels {

@@ -208,3 +208,30 @@ fn padded_slots_hold_the_neighbours_samples_at_their_own_level() {
     assert_eq!(d2[6 * (1 + 6)], left[3]);
     assert_eq!(d2[6 * (2 + 6 * 3)], left[3 + 4 * (1 + 4 * 2)]);
 }
+
+/// A scene written before the overlay existed reads it as off; the overlay round-trips.
+#[test]
+fn the_overlay_defaults_to_off_and_round_trips() {
+    let mut old = serde_json::to_value(LodParams::with_budget(LodBudget::Ratio(8.0))).unwrap();
+    old.as_object_mut().unwrap().remove("overlay").expect("the field is written");
+    let p: LodParams = serde_json::from_value(old).unwrap();
+    assert_eq!(p, LodParams::with_budget(LodBudget::Ratio(8.0)));
+    assert!(!p.overlay);
+    let on = LodParams { overlay: true, ..p };
+    assert_eq!(serde_json::from_str::<LodParams>(&serde_json::to_string(&on).unwrap()).unwrap(), on);
+}
+
+/// The palette's hues are distinct: no two levels' colours are within 40° of hue.
+#[test]
+fn level_colors_have_distinct_hues() {
+    let hue = |c: [f32; 3]| {
+        let (r, g, b) = (c[0], c[1], c[2]);
+        (3f32.sqrt() * (g - b)).atan2(2.0 * r - g - b).to_degrees()
+    };
+    for i in 0..MAX_LEVELS {
+        for j in 0..i {
+            let d = (hue(LEVEL_COLORS[i]) - hue(LEVEL_COLORS[j])).rem_euclid(360.0);
+            assert!(d.min(360.0 - d) > 40.0, "levels {i} and {j}: {d}°");
+        }
+    }
+}

@@ -1,6 +1,8 @@
 //! The rays through a packed multiresolution volume: DVR with adaptive sampling and empty
 //! blocks skipped, isosurfaces and MIP, all reconstructing with [`MultiresSampler::sample`].
-//! `march_multires` in `multires.wgsl` mirrors [`MarchCtx::cast`]'s DVR loop step by step.
+//! `march_multires` in `multires.wgsl` mirrors [`MarchCtx::cast`]'s DVR loop step by step;
+//! the level overlay ([`MarchCtx::shade`]'s overlay mode) is the CPU's only (the GPU caster
+//! refuses it: `lumivol_gpu::multires::GpuMultires::supports`).
 
 use super::{MultiresIllum, MultiresSampler, MultiresScene};
 use crate::raycast::{IndexRay, RayResult};
@@ -8,7 +10,7 @@ use crate::sample::IllumSampler;
 use crate::shading::{combine, terms};
 use glam::{Mat3, Vec3, Vec4};
 use lumivol_core::correct_opacity;
-use lumivol_core::multires::MAX_LEVELS;
+use lumivol_core::multires::{LEVEL_COLORS, MAX_LEVELS};
 use lumivol_core::render::{Material, Mode, RenderParams, Shading};
 use lumivol_core::tf::TfLut;
 use lumivol_core::Result;
@@ -29,6 +31,7 @@ pub(super) struct MarchCtx<'a> {
     dt: f32,
     step_vox: f32,
     adaptive: bool,
+    overlay: bool,
     skip: bool,
     ert: f32,
     raw_iso: f32,
@@ -79,6 +82,7 @@ impl<'a> MarchCtx<'a> {
             dt: (p.step * geo.spacing.min_element()) as f32,
             step_vox: p.step as f32,
             adaptive: sc.adaptive,
+            overlay: sc.overlay,
             skip: p.empty_space_skipping,
             ert: p.ert_threshold,
             raw_iso,
@@ -182,7 +186,8 @@ impl<'a> MarchCtx<'a> {
         RayResult { rgba: acc.to_array(), depth, samples }
     }
 
-    /// Shades a premultiplied sample at `p` with the frame's model.
+    /// Shades a premultiplied sample at `p` with the frame's model; with the overlay, in its
+    /// block's level colour.
     fn shade(&self, p: Vec3, c: [f32; 4], ray: &IndexRay) -> [f32; 4] {
         let (d, sp) = if self.shading.needs_gradient() {
             let g = self.grad_to_world * Vec3::from(self.s.gradient(p.to_array()));
@@ -195,7 +200,22 @@ impl<'a> MarchCtx<'a> {
             Some((MultiresIllumSampler::Blocks(s), _)) => [s.sample(p.to_array()); 4],
             None => [1.0; 4],
         };
-        combine(c, self.shading, illum, d, sp, &self.material)
+        let c = combine(c, self.shading, illum, d, sp, &self.material);
+        // Overlay mode: the shaded sample tinted by its block's level.
+        if self.overlay {
+            return self.tint(p, c);
+        }
+        c
+    }
+
+    /// The overlay: a premultiplied sample at `p` recoloured to its block's level colour
+    /// ([`LEVEL_COLORS`]) at the sample's brightness (its largest channel), its opacity kept;
+    /// so a pixel composited from blocks of one level has exactly that level's hue.
+    fn tint(&self, p: Vec3, c: [f32; 4]) -> [f32; 4] {
+        let (l, _) = self.s.level_of(self.s.block_of(p.to_array()));
+        let k = LEVEL_COLORS[l.min(MAX_LEVELS - 1)];
+        let v = c[0].max(c[1]).max(c[2]);
+        [k[0] * v, k[1] * v, k[2] * v, c[3]]
     }
 
     /// Isosurface: the first sample at or beyond the iso-value, refined by bisection, shaded
@@ -261,6 +281,11 @@ impl<'a> MarchCtx<'a> {
             return RayResult { rgba: [0.0; 4], depth, samples };
         }
         let e = self.lut.rgba[self.lut.index(sign * best)];
-        RayResult { rgba: [e[0] * e[3], e[1] * e[3], e[2] * e[3], e[3]], depth, samples }
+        let mut rgba = [e[0] * e[3], e[1] * e[3], e[2] * e[3], e[3]];
+        // Overlay mode: the maximum's colour tinted by the level of its block.
+        if self.overlay {
+            rgba = self.tint(ray.o + ray.d * depth, rgba);
+        }
+        RayResult { rgba, depth, samples }
     }
 }

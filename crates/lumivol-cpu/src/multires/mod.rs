@@ -69,6 +69,9 @@ pub struct MultiresScene<'a> {
     /// Step along the ray follows the block's level (Ljung 2006b); off: every block at the
     /// frame's step.
     pub adaptive: bool,
+    /// Colour each sample by its block's level (`lumivol_core::multires::LEVEL_COLORS`): the
+    /// shaded sample's brightness in the level's colour, its opacity kept (`LodParams::overlay`).
+    pub overlay: bool,
 }
 
 /// An illumination volume for a multiresolution frame.

@@ -162,7 +162,14 @@ fn an_unlimited_budget_renders_the_full_resolution_picture() {
     ] {
         let p = RenderParams { empty_space_skipping: skip, ..params(shading, mode) };
         let want = cpu.render(&cam, &p, &NoProgress).unwrap();
-        let scene = MultiresScene { volume: &mr, atlas: &atlas, lut: &lut, illum: None, adaptive: true };
+        let scene = MultiresScene {
+            volume: &mr,
+            atlas: &atlas,
+            lut: &lut,
+            illum: None,
+            adaptive: true,
+            overlay: false,
+        };
         let (got, _) = render(&scene, &cam, &p, &NoProgress).unwrap();
         let c = lumivol_core::metrics::compare(&rgb(&got), &rgb(&want)).unwrap();
         eprintln!("{shading:?} {mode:?} skip {skip}: {:.1} dB, max {:.2e}", c.psnr, c.max_abs);
@@ -183,7 +190,8 @@ fn adaptive_sampling_takes_fewer_samples_at_a_reduction() {
     let cam = camera(&vol);
     let p = params(Shading::Phong, Mode::Dvr);
     let run = |adaptive| {
-        let scene = MultiresScene { volume: &mr, atlas: &atlas, lut: &lut, illum: None, adaptive };
+        let scene =
+            MultiresScene { volume: &mr, atlas: &atlas, lut: &lut, illum: None, adaptive, overlay: false };
         render(&scene, &cam, &p, &NoProgress).unwrap()
     };
     let ((fixed, sf), (adapt, sa)) = (run(false), run(true));
@@ -222,6 +230,7 @@ fn a_block_illumination_volume_must_match_the_atlas() {
         lut: &lut,
         illum: Some(MultiresIllum::Blocks(&short)),
         adaptive: true,
+        overlay: false,
     };
     let e = render(&scene, &camera(&vol), &params(Shading::Lao, Mode::Dvr), &NoProgress).unwrap_err();
     assert!(e.to_string().contains("one channel per atlas sample"), "{e}");
@@ -233,5 +242,88 @@ fn a_block_illumination_volume_must_match_the_atlas() {
     let (plain, _) = render(&scene, &camera(&vol), &params(Shading::None, Mode::Dvr), &NoProgress).unwrap();
     for (a, b) in lit.pixels.iter().zip(&plain.pixels) {
         assert!((a[0] - 0.5 * b[0]).abs() < 1e-5);
+    }
+}
+
+/// The hue of an RGB colour in degrees (−180..180; red 0, green 120, blue −120).
+fn hue(c: [f32; 3]) -> f32 {
+    (3f32.sqrt() * (c[1] - c[2])).atan2(2.0 * c[0] - c[1] - c[2]).to_degrees()
+}
+
+fn hue_gap(a: f32, b: f32) -> f32 {
+    let d = (a - b).rem_euclid(360.0);
+    d.min(360.0 - d)
+}
+
+/// The overlay colours each block by its level: blocks forced to level 0 on the left (x < 32)
+/// and level 2 on the right, seen orthographically along +y (so each ray stays in one column
+/// of blocks), give lit pixels of exactly `LEVEL_COLORS[0]`'s hue on the left and
+/// `LEVEL_COLORS[2]`'s on the right, in DVR, iso and MIP; the opacity is the one without the
+/// overlay, and without it the picture has τ's colours.
+#[test]
+fn the_overlay_colours_each_block_by_its_level() {
+    use lumivol_core::multires::LEVEL_COLORS;
+    let vol = blobs();
+    let mr = build(vol.clone(), BlockSize::B16, &NoProgress).unwrap();
+    let lut = TfLut::for_volume(&tf(), &vol).unwrap();
+    let atlas = Atlas::new(&mr, &forced(&mr, |b| if b[0] < 2 { 0 } else { 2 }), Interblock::Blend).unwrap();
+    let (c, r) = (vol.world_center(), (vol.world_bounds().1 - vol.world_bounds().0).length() * 0.5);
+    let orbit = Orbit { azimuth: 0.0, elevation: 0.0, orthographic: true, ..Orbit::default() };
+    let cam = Camera::orbit(&orbit, c, r, 1.0);
+    assert!((cam.basis().2 - glam::DVec3::Y).length() < 1e-9, "the view looks along +y");
+    let (want_left, want_right) = (hue(LEVEL_COLORS[0]), hue(LEVEL_COLORS[2]));
+    for mode in [Mode::Dvr, Mode::Iso, Mode::Mip] {
+        // An iso-value that meets both spheres.
+        let shading = if mode == Mode::Mip { Shading::None } else { Shading::Phong };
+        let p = RenderParams { iso: 20.0, ..params(shading, mode) };
+        let scene = MultiresScene {
+            volume: &mr,
+            atlas: &atlas,
+            lut: &lut,
+            illum: None,
+            adaptive: true,
+            overlay: true,
+        };
+        let (on, _) = render(&scene, &cam, &p, &NoProgress).unwrap();
+        let (off, _) = render(&MultiresScene { overlay: false, ..scene }, &cam, &p, &NoProgress).unwrap();
+        let (mut left, mut right, mut off_far) = (0, 0, 0);
+        for y in 0..p.height {
+            for x in 0..p.width {
+                let i = x + p.width * y;
+                let (a, b) = (on.pixels[i], off.pixels[i]);
+                assert!(
+                    (a[3] - b[3]).abs() < 1e-6,
+                    "{mode:?}: the overlay changed the opacity at ({x}, {y})"
+                );
+                if a[0].max(a[1]).max(a[2]) < 0.02 {
+                    continue;
+                }
+                let ray = cam.ray(x as f64 + 0.5, y as f64 + 0.5, p.width, p.height);
+                let vx = vol.geometry.world_to_index(ray.origin).x;
+                let h = hue([a[0], a[1], a[2]]);
+                let want = if vx < 30.0 {
+                    want_left
+                } else if vx > 33.0 {
+                    want_right
+                } else {
+                    continue;
+                };
+                assert!(
+                    hue_gap(h, want) < 1.0,
+                    "{mode:?}: pixel ({x}, {y}) at x {vx:.1} has hue {h:.1}, not {want:.1}"
+                );
+                if vx < 30.0 {
+                    left += 1;
+                } else {
+                    right += 1;
+                }
+                if hue_gap(hue([b[0], b[1], b[2]]), want) > 5.0 {
+                    off_far += 1;
+                }
+            }
+        }
+        eprintln!("{mode:?}: {left} pixels of level 0's hue, {right} of level 2's; {off_far} of them differ without the overlay");
+        assert!(left > 30 && right > 30, "{mode:?}: {left} left, {right} right");
+        assert!(off_far * 2 > left + right, "{mode:?}: τ's colours should differ from the palette's");
     }
 }
