@@ -54,7 +54,7 @@ pub const SHADE_TABLE_WORKGROUP: u32 = 64;
 /// The `const` lines put before every WGSL file: the constants Rust and WGSL share, written
 /// once here.
 pub fn prelude() -> String {
-    let consts: [(&str, u32); 25] = [
+    let consts: &[(&str, u32)] = &[
         ("WORKGROUP_SIZE", WORKGROUP_SIZE),
         ("BRICK", BRICK as u32),
         ("FINE", FINE as u32),
