@@ -310,6 +310,7 @@ impl ViewerApp {
                     self.render_ms.push(f.render_ms);
                     self.last_frame = Some(f);
                 }
+                WorkerReport::Cancelled(_) => {}
                 WorkerReport::Error(e) => self.message = e,
             }
         }
@@ -332,6 +333,12 @@ impl ViewerApp {
             self.worker.set_transfer_function(self.state.tf().clone());
         }
         self.need_frame |= ch.frame;
+        // A multiresolution build for a block size no longer asked for is given up (its frame
+        // comes back cancelled, and the state's is asked for).
+        let building = self.worker.in_flight_block();
+        if ch.frame && building.is_some() && self.state.lod().map(|l| l.block) != building {
+            self.worker.cancel_preparation();
+        }
         if let Err(e) = self.illum.sync(&self.state) {
             self.message = e.to_string();
         }
@@ -353,7 +360,7 @@ impl ViewerApp {
                     p.height = ((p.height as f64 * s).round() as usize).max(16);
                 }
                 self.reduced = s < 1.0;
-                self.worker.request(cam, p);
+                self.worker.request(cam, p, self.state.lod().copied());
                 self.need_frame = false;
             }
         }
@@ -383,7 +390,11 @@ impl ViewerApp {
             }
         });
         egui::Panel::left("lumivol-controls").default_size(230.0).show(ui, |ui| {
-            if let Some(m) = crate::controls::show(ui, &mut self.state, &mut self.light_angles) {
+            let lod = crate::controls::LodStatus {
+                preparing: self.worker.preparing(),
+                report: self.last_frame.as_ref().and_then(|f| f.lod.as_ref()),
+            };
+            if let Some(m) = crate::controls::show(ui, &mut self.state, &mut self.light_angles, &lod) {
                 self.message = m;
             }
         });
@@ -561,6 +572,10 @@ impl ViewerApp {
             } else if !self.volume_ready && self.state.volume().is_some() {
                 ui.spinner();
                 ui.label("uploading…");
+                ui.separator();
+            } else if let Some((stage, done)) = self.worker.preparing() {
+                ui.spinner();
+                ui.label(format!("{stage} {:.0} %", done * 100.0));
                 ui.separator();
             }
             if let Some(f) = &self.last_frame {

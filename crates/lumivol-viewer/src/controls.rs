@@ -1,8 +1,10 @@
 //! The left panel: technique, mode (DVR, isosurface with its iso-value, MIP), camera, light,
 //! and the parameters of LAO (Hernell et al. 2007), "global + ambient" GLP (Hernell et al.
 //! 2008), DAO (Ropinski et al. 2008) and vicinity shading (Stewart 2003, isosurfaces only:
-//! choosing it switches to iso mode). Every edit goes through a [`ViewerState`] setter
-//! (validated; what it invalidates is the state's business).
+//! choosing it switches to iso mode), and the multiresolution volume (Ljung et al.: the budget,
+//! the block size, the interblock sampling, adaptive steps, the overlay colouring blocks by
+//! level). Every edit goes through a [`ViewerState`] setter (validated; what it invalidates is
+//! the state's business).
 
 use crate::state::ViewerState;
 use crate::tf_widget;
@@ -10,16 +12,29 @@ use lumivol_core::illum::dao::{DaoParams, Falloff};
 use lumivol_core::illum::glp::GlpScattering;
 use lumivol_core::illum::vicinity::VicinityParams;
 use lumivol_core::illum::Resolution;
+use lumivol_core::multires::{BlockSize, Interblock, LodBudget, LodParams, LEVEL_COLORS};
 use lumivol_core::render::{Light, Mode};
 use lumivol_core::scene::Technique;
 
 const RESOLUTIONS: [Resolution; 3] = [Resolution::Full, Resolution::Half, Resolution::Quarter];
+
+/// The data-reduction ratios the budget slider spans (logarithmic).
+const RATIOS: std::ops::RangeInclusive<f64> = 1.0..=64.0;
+
+/// What the render thread says of the multiresolution volume, for the panel.
+pub(crate) struct LodStatus<'a> {
+    /// The preparation under way (the blocked volume's build): stage and fraction done.
+    pub preparing: Option<(String, f64)>,
+    /// The level of detail of the last frame and its selection.
+    pub report: Option<&'a (LodParams, lumivol_engine::LodReport)>,
+}
 
 /// Draws the panel; returns an error message when an edit was refused.
 pub(crate) fn show(
     ui: &mut egui::Ui,
     state: &mut ViewerState,
     light_angles: &mut (f64, f64),
+    lod: &LodStatus,
 ) -> Option<String> {
     let mut msg = None;
     let mut report = |r: lumivol_core::Result<()>| {
@@ -80,6 +95,10 @@ pub(crate) fn show(
             ui.heading("Vicinity shading");
             report(vicinity(ui, state));
         }
+
+        ui.separator();
+        ui.heading("Multiresolution");
+        report(multires(ui, state, lod));
     });
     msg
 }
@@ -225,4 +244,96 @@ fn vicinity(ui: &mut egui::Ui, state: &mut ViewerState) -> lumivol_core::Result<
         return state.set_vicinity_params(p);
     }
     Ok(())
+}
+
+/// The level of detail (Ljung et al.): on or off (the parameters kept while off), the budget
+/// as a data-reduction ratio (1:1 … 64:1, logarithmic), a size in MiB or unlimited, the block
+/// size (a new size builds its blocked volume once, on the render thread), interblock blend
+/// or padded, adaptive steps, the overlay with its palette, and the last frame's selection.
+fn multires(ui: &mut egui::Ui, state: &mut ViewerState, status: &LodStatus) -> lumivol_core::Result<()> {
+    let kept_id = ui.scope_id().with("lumivol-lod-kept");
+    let kept: LodParams =
+        ui.data(|d| d.get_temp(kept_id)).unwrap_or_else(|| LodParams::with_budget(LodBudget::Ratio(8.0)));
+    let mut on = state.lod().is_some();
+    ui.checkbox(&mut on, "render from the multiresolution volume");
+    let Some(mut p) = on.then(|| state.lod().copied().unwrap_or(kept)) else {
+        return state.set_lod(None);
+    };
+    // The budget: a ratio, a size or unlimited.
+    let full_mib = state.volume().map_or(64.0, |v| {
+        let b = p.block.voxels();
+        let blocks: usize = v.dims().iter().map(|n| n.div_ceil(b)).product();
+        (blocks * b.pow(3) * 4) as f64 / 1048576.0
+    });
+    let (mut ratio, mut mib) = match p.budget {
+        LodBudget::Ratio(r) => (r, full_mib / r),
+        LodBudget::Bytes(n) => (full_mib * 1048576.0 / n.max(1) as f64, n as f64 / 1048576.0),
+        LodBudget::Unlimited => (1.0, full_mib),
+    };
+    let old = match p.budget {
+        LodBudget::Ratio(_) => 0,
+        LodBudget::Bytes(_) => 1,
+        LodBudget::Unlimited => 2,
+    };
+    let mut kind = old;
+    ui.horizontal(|ui| {
+        ui.label("budget");
+        ui.radio_value(&mut kind, 0, "ratio");
+        ui.radio_value(&mut kind, 1, "MiB");
+        ui.radio_value(&mut kind, 2, "unlimited");
+    });
+    // The budget changes only when the user changes it (a scene's budget outside the
+    // sliders' ranges stays as it is).
+    let lo = (full_mib / RATIOS.end()).max(0.01);
+    let mib_range = lo..=full_mib.max(lo);
+    let changed = match kind {
+        0 => {
+            let s = egui::Slider::new(&mut ratio, RATIOS).logarithmic(true).text(": 1 reduction");
+            ui.add(s).changed()
+        }
+        1 => ui.add(egui::Slider::new(&mut mib, mib_range.clone()).logarithmic(true).text("MiB")).changed(),
+        _ => false,
+    };
+    if changed || kind != old {
+        p.budget = match kind {
+            0 => LodBudget::Ratio(ratio.clamp(*RATIOS.start(), *RATIOS.end())),
+            1 => LodBudget::Bytes(
+                ((mib.clamp(*mib_range.start(), *mib_range.end()) * 1048576.0) as u64).max(1),
+            ),
+            _ => LodBudget::Unlimited,
+        };
+    }
+    egui::ComboBox::new("lod-block", "block size").selected_text(format!("{}³", p.block.voxels())).show_ui(
+        ui,
+        |ui| {
+            for b in [BlockSize::B8, BlockSize::B16, BlockSize::B32] {
+                ui.selectable_value(&mut p.block, b, format!("{}³", b.voxels()));
+            }
+        },
+    );
+    ui.horizontal(|ui| {
+        ui.label("between blocks");
+        ui.radio_value(&mut p.interblock, Interblock::Blend, "blend");
+        ui.radio_value(&mut p.interblock, Interblock::Padded, "padded");
+    });
+    ui.checkbox(&mut p.adaptive, "adaptive steps (longer in coarser blocks)");
+    ui.checkbox(&mut p.overlay, "colour blocks by level");
+    if p.overlay {
+        ui.horizontal_wrapped(|ui| {
+            for (l, c) in LEVEL_COLORS.iter().enumerate().take(p.block.levels()) {
+                let c = egui::Rgba::from_rgb(c[0], c[1], c[2]);
+                ui.colored_label(egui::Color32::from(c), format!("■ {}³", p.block.voxels() >> l));
+            }
+        });
+    }
+    if let Some((stage, done)) = &status.preparing {
+        ui.horizontal(|ui| {
+            ui.spinner();
+            ui.label(format!("{stage} {:.0} %", done * 100.0));
+        });
+    } else if let Some((at, r)) = status.report {
+        ui.weak(r.line(at.block.voxels()));
+    }
+    ui.data_mut(|d| d.insert_temp(kept_id, p));
+    state.set_lod(Some(p))
 }

@@ -9,18 +9,27 @@
 //! storage-binding limit, say) is drawn by the CPU, under `gpu` too (`Frames::set_fallback`):
 //! the viewer keeps showing pictures.
 //!
+//! A multiresolution frame (a level of detail in the request) first brings the level
+//! selection to τ and the budget (`Frames::prepare_lod`). The first frame at a block size
+//! builds the blocked volume, seconds for a big volume: on this thread, with its progress
+//! readable from the UI ([`RenderWorker::preparing`]) and cancelled when the request that
+//! needs it is superseded by one at another block size or a new volume
+//! ([`RenderWorker::cancel_preparation`]). A budget change only reselects levels.
+//!
 //! The image is shown as an egui texture (copied to the CPU and uploaded again each frame):
 //! simple and robust; rendering straight into a texture the UI samples (zero copy) is future
 //! work.
 
+use crate::job::RunProgress;
 use lumivol_core::camera::Camera;
+use lumivol_core::multires::{BlockSize, LodParams};
 use lumivol_core::progress::NoProgress;
 use lumivol_core::render::{Image, RenderParams};
 use lumivol_core::TransferFunction;
 use lumivol_engine::frames::Frames;
-use lumivol_engine::{BackendRequest, EngineError, Illum, VolumeContext};
+use lumivol_engine::{BackendRequest, EngineError, Illum, LodReport, VolumeContext};
 use std::sync::mpsc::{self, Receiver, Sender};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 /// A rendered frame.
@@ -34,6 +43,9 @@ pub struct Frame {
     pub render_ms: f64,
     /// Which renderer drew it.
     pub renderer: String,
+    /// The level of detail it was drawn at and what the selection made of it (`None`: full
+    /// resolution).
+    pub lod: Option<(LodParams, LodReport)>,
 }
 
 /// The viewer's renderer of `ctx`'s volume: `Frames::open` under `request`, the CPU drawing
@@ -48,8 +60,11 @@ enum Msg {
     Volume(Arc<VolumeContext>, BackendRequest),
     Tf(TransferFunction),
     Illum(Option<Illum>),
-    Render(u64, Camera, RenderParams),
+    Render(u64, Camera, RenderParams, Option<LodParams>),
 }
+
+/// The progress of the multiresolution preparation under way, shared with the UI.
+type Preparing = Arc<Mutex<Option<Arc<RunProgress>>>>;
 
 /// What the render thread says.
 #[derive(Debug, Clone)]
@@ -61,6 +76,8 @@ pub enum WorkerReport {
     },
     /// A frame.
     Frame(Frame),
+    /// The request `id` was given up (its preparation cancelled); ask again.
+    Cancelled(u64),
     /// Something failed (the message says what).
     Error(String),
 }
@@ -72,6 +89,9 @@ pub struct RenderWorker {
     thread: Option<std::thread::JoinHandle<()>>,
     next_id: u64,
     in_flight: Option<u64>,
+    /// The block size the request in flight renders at.
+    in_flight_block: Option<BlockSize>,
+    preparing: Preparing,
 }
 
 impl RenderWorker {
@@ -79,11 +99,21 @@ impl RenderWorker {
     pub fn new(wake: impl Fn() + Send + 'static) -> RenderWorker {
         let (tx, msg_rx) = mpsc::channel::<Msg>();
         let (out, rx) = mpsc::channel();
+        let preparing = Preparing::default();
+        let prep = preparing.clone();
         let thread = std::thread::Builder::new()
             .name("lumivol-render".into())
-            .spawn(move || render_thread(msg_rx, out, wake))
+            .spawn(move || render_thread(msg_rx, out, prep, wake))
             .ok();
-        RenderWorker { tx: Some(tx), rx, thread, next_id: 0, in_flight: None }
+        RenderWorker {
+            tx: Some(tx),
+            rx,
+            thread,
+            next_id: 0,
+            in_flight: None,
+            in_flight_block: None,
+            preparing,
+        }
     }
 
     fn send(&self, m: Msg) {
@@ -94,6 +124,7 @@ impl RenderWorker {
 
     /// A new renderer for the volume of `ctx` (opened, and the volume uploaded, on the thread).
     pub fn set_volume(&mut self, ctx: Arc<VolumeContext>, request: BackendRequest) {
+        self.cancel_preparation();
         self.send(Msg::Volume(ctx, request));
     }
 
@@ -107,12 +138,34 @@ impl RenderWorker {
         self.send(Msg::Illum(illum));
     }
 
-    /// Asks for a frame; returns its id.
-    pub fn request(&mut self, camera: Camera, params: RenderParams) -> u64 {
+    /// Asks for a frame, from the multiresolution volume at `lod` if given; returns its id.
+    pub fn request(&mut self, camera: Camera, params: RenderParams, lod: Option<LodParams>) -> u64 {
         self.next_id += 1;
         self.in_flight = Some(self.next_id);
-        self.send(Msg::Render(self.next_id, camera, params));
+        self.in_flight_block = lod.map(|l| l.block);
+        self.send(Msg::Render(self.next_id, camera, params, lod));
         self.next_id
+    }
+
+    /// The multiresolution preparation under way (building the blocked volume, selecting
+    /// levels): its stage and fraction done.
+    pub fn preparing(&self) -> Option<(String, f64)> {
+        let p = self.preparing.lock().ok()?.clone()?;
+        Some(p.stage())
+    }
+
+    /// The block size the request in flight renders at, while one is in flight.
+    pub fn in_flight_block(&self) -> Option<BlockSize> {
+        self.in_flight.and(self.in_flight_block)
+    }
+
+    /// Cancels the multiresolution preparation under way, if any: its request comes back as
+    /// [`WorkerReport::Cancelled`]. For a request no longer wanted (another block size, full
+    /// resolution, a new volume); a budget change needs none (the build is kept).
+    pub fn cancel_preparation(&self) {
+        if let Some(p) = self.preparing.lock().ok().and_then(|p| p.clone()) {
+            p.cancel();
+        }
     }
 
     /// True while the newest request has not come back.
@@ -130,8 +183,10 @@ impl RenderWorker {
                 }
                 out.retain(|x| !matches!(x, WorkerReport::Frame(_)));
             }
-            if let WorkerReport::Error(_) = &r {
-                self.in_flight = None;
+            match &r {
+                WorkerReport::Error(_) => self.in_flight = None,
+                WorkerReport::Cancelled(id) if Some(*id) == self.in_flight => self.in_flight = None,
+                _ => {}
             }
             out.push(r);
         }
@@ -151,6 +206,10 @@ impl RenderWorker {
                     self.in_flight = None;
                     return Err(EngineError::Usage(e));
                 }
+                Ok(WorkerReport::Cancelled(c)) if c >= id => {
+                    self.in_flight = None;
+                    return Err(EngineError::Usage(format!("frame {id} was cancelled")));
+                }
                 _ => {}
             }
         }
@@ -167,7 +226,7 @@ impl Drop for RenderWorker {
     }
 }
 
-fn render_thread(rx: Receiver<Msg>, out: Sender<WorkerReport>, wake: impl Fn()) {
+fn render_thread(rx: Receiver<Msg>, out: Sender<WorkerReport>, preparing: Preparing, wake: impl Fn()) {
     let mut frames: Option<Frames> = None;
     let mut tf: Option<TransferFunction> = None;
     while let Ok(first) = rx.recv() {
@@ -204,11 +263,38 @@ fn render_thread(rx: Receiver<Msg>, out: Sender<WorkerReport>, wake: impl Fn()) 
                         f.set_illumination(i);
                     }
                 }
-                Msg::Render(id, cam, params) => request = Some((id, cam, params)),
+                Msg::Render(id, cam, params, lod) => request = Some((id, cam, params, lod)),
             }
         }
-        // Step 2: render the newest request.
-        if let (Some((id, cam, params)), Some(f)) = (request, frames.as_mut()) {
+        // Step 2: a multiresolution request brings the blocked volume (built once per block
+        // size) and the level selection to τ and the budget, with progress the UI shows.
+        if let (Some((id, _, _, lod)), Some(f)) = (&request, frames.as_mut()) {
+            f.set_lod(*lod);
+            if lod.is_some() {
+                let progress = Arc::new(RunProgress::default());
+                if let Ok(mut p) = preparing.lock() {
+                    *p = Some(progress.clone());
+                }
+                let prepared = f.prepare_lod(progress.as_ref());
+                if let Ok(mut p) = preparing.lock() {
+                    *p = None;
+                }
+                match prepared {
+                    Ok(_) => {}
+                    Err(e) => {
+                        let _ = out.send(if e.is_cancelled() {
+                            WorkerReport::Cancelled(*id)
+                        } else {
+                            WorkerReport::Error(e.to_string())
+                        });
+                        wake();
+                        continue;
+                    }
+                }
+            }
+        }
+        // Step 3: render the newest request.
+        if let (Some((id, cam, params, lod)), Some(f)) = (request, frames.as_mut()) {
             let t0 = Instant::now();
             let report = match f.render(&cam, &params, &NoProgress) {
                 Ok(image) => WorkerReport::Frame(Frame {
@@ -216,6 +302,7 @@ fn render_thread(rx: Receiver<Msg>, out: Sender<WorkerReport>, wake: impl Fn()) 
                     image,
                     render_ms: t0.elapsed().as_secs_f64() * 1e3,
                     renderer: f.name(),
+                    lod: lod.zip(f.lod_report()),
                 }),
                 Err(e) => WorkerReport::Error(e.to_string()),
             };

@@ -51,7 +51,7 @@ impl RunProgress {
     }
 
     /// Asks the run to stop.
-    fn cancel(&self) {
+    pub(crate) fn cancel(&self) {
         self.counter.cancel.store(true, Ordering::Relaxed);
     }
 }

@@ -29,6 +29,7 @@ use lumivol_core::illum::dao::DaoParams;
 use lumivol_core::illum::glp::{GlpParams, LightSource};
 use lumivol_core::illum::lao::LaoParams;
 use lumivol_core::illum::vicinity::VicinityParams;
+use lumivol_core::multires::LodParams;
 use lumivol_core::render::{Light, Mode, RenderParams};
 use lumivol_core::scene::{Scene, SceneInput, Technique, ViewCamera, SCENE_VERSION};
 use lumivol_core::{CoreError, Histogram, Result, TransferFunction, Volume};
@@ -82,7 +83,7 @@ pub struct ViewerState {
     glp_ambient: bool,
     /// Render from the multiresolution volume at this level of detail (`None`: full
     /// resolution).
-    pub lod: Option<lumivol_core::multires::LodParams>,
+    lod: Option<LodParams>,
     changes: Changes,
 }
 
@@ -452,6 +453,26 @@ impl ViewerState {
         }
     }
 
+    /// The level of detail frames render at (`None`: full resolution).
+    pub fn lod(&self) -> Option<&LodParams> {
+        self.lod.as_ref()
+    }
+
+    /// Renders from the multiresolution volume at `lod` (validated; `None`: full resolution).
+    /// A change redraws the frame and keeps every illumination volume (no key holds the level
+    /// of detail): the renderer reselects levels, and builds the blocked volume only for a
+    /// block size it has not built yet.
+    pub fn set_lod(&mut self, lod: Option<LodParams>) -> Result<()> {
+        if let Some(l) = &lod {
+            l.validate()?;
+        }
+        if lod != self.lod {
+            self.lod = lod;
+            self.touch(Self::FRAME);
+        }
+        Ok(())
+    }
+
     /// The camera for the current volume and image size.
     pub fn frame_camera(&self) -> Option<lumivol_core::camera::Camera> {
         let v = self.volume()?;
@@ -476,9 +497,9 @@ impl ViewerState {
         })
     }
 
-    /// Takes a scene's τ, camera, technique, render parameters (its image size and mode too)
-    /// and its LAO, GLP, DAO and vicinity parameters; its input is loaded by the caller, before
-    /// (τ is resolved over the volume).
+    /// Takes a scene's τ, camera, technique, render parameters (its image size and mode too),
+    /// its LAO, GLP, DAO and vicinity parameters and its level of detail; its input is loaded
+    /// by the caller, before (τ is resolved over the volume).
     pub fn apply_scene(&mut self, scene: &Scene) -> Result<()> {
         scene.validate()?;
         // The technique before the render parameters, so the scene's mode and iso-value are
@@ -500,7 +521,7 @@ impl ViewerState {
             self.set_vicinity_params(scene.vicinity)?;
         }
         self.set_glp_ambient(scene.glp_ambient);
-        self.lod = scene.lod;
+        self.set_lod(scene.lod)?;
         Ok(())
     }
 

@@ -319,3 +319,37 @@ fn light_angles_invert_light_from_angles() {
     let (a, e) = s.light_angles().unwrap();
     assert!((a - 45.0).abs() < 1e-9 && e.abs() < 1e-9, "({a}, {e})");
 }
+
+/// The level of detail: its setter redraws the frame and keeps every illumination key (the
+/// renderer only reselects levels), the view carries it, a bad budget is refused, the same
+/// level again changes nothing, and scenes save and restore it (the overlay with it).
+#[test]
+fn the_level_of_detail_redraws_and_keeps_the_illumination() {
+    use lumivol_core::multires::{BlockSize, LodBudget, LodParams};
+    let mut s = loaded(Technique::LaoDiffuse);
+    s.take_changes();
+    let lao = s.lao_key();
+    assert!(lao.is_some() && s.lod().is_none() && s.view().unwrap().lod.is_none());
+    let lod = LodParams::with_budget(LodBudget::Ratio(8.0));
+    s.set_lod(Some(lod)).unwrap();
+    assert_eq!(s.take_changes(), FRAME_ONLY);
+    assert_eq!(s.view().unwrap().lod, Some(lod));
+    assert_eq!(s.lao_key(), lao, "a level of detail keeps the LAO volume");
+    s.set_lod(Some(lod)).unwrap();
+    assert_eq!(s.take_changes(), Changes::default(), "the same level of detail again");
+    let coarser = LodParams { budget: LodBudget::Ratio(32.0), block: BlockSize::B8, overlay: true, ..lod };
+    s.set_lod(Some(coarser)).unwrap();
+    assert_eq!(s.take_changes(), FRAME_ONLY);
+    assert_eq!((s.view().unwrap().lod, s.lao_key()), (Some(coarser), lao));
+    let e = s.set_lod(Some(LodParams::with_budget(LodBudget::Ratio(0.5)))).unwrap_err();
+    assert!(e.to_string().contains("ratio"), "{e}");
+    assert_eq!(s.take_changes(), Changes::default(), "refused: nothing changed");
+    assert_eq!(s.lod(), Some(&coarser));
+    let scene = s.scene().unwrap();
+    assert_eq!(scene.lod, Some(coarser));
+    let mut t = loaded(Technique::LaoDiffuse);
+    t.apply_scene(&lumivol_core::scene::Scene::from_json_str(&scene.to_json_string()).unwrap()).unwrap();
+    assert_eq!(t.lod(), Some(&coarser));
+    s.set_lod(None).unwrap();
+    assert_eq!((s.take_changes(), s.view().unwrap().lod), (FRAME_ONLY, None));
+}
