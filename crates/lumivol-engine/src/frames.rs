@@ -240,6 +240,7 @@ impl Frames {
             lut: &lut,
             illum: illum.as_deref().map(lumivol_cpu::multires::MultiresIllum::Grid),
             adaptive: lod.adaptive,
+            overlay: lod.overlay,
         };
         let (img, stats) = lumivol_cpu::multires::render(&scene, camera, params, progress)?;
         self.lod_samples = Some(stats.samples);
