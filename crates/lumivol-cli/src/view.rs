@@ -19,6 +19,7 @@ pub fn run(a: &ViewArgs) -> Result<()> {
         passes: lumivol_engine::PassBackends { lao: a.lao_backend, glp: a.glp_backend },
         exit_after_frames: a.frames,
         screenshot: a.screenshot.clone(),
+        lod: crate::flags::lod(&a.lod)?,
         ..Default::default()
     };
     Ok(lumivol_viewer::run(options)?)

@@ -46,6 +46,9 @@ pub struct ViewerOptions {
     pub exit_after_frames: Option<u64>,
     /// Diagnostics: where [`ViewerOptions::exit_after_frames`] writes the window's picture.
     pub screenshot: Option<PathBuf>,
+    /// The starting level of detail (`lumivol view --lod-ratio …`; `None`: full resolution;
+    /// a scene's own replaces it).
+    pub lod: Option<lumivol_core::multires::LodParams>,
 }
 
 impl Default for ViewerOptions {
@@ -59,6 +62,7 @@ impl Default for ViewerOptions {
             dao_cache: DaoCache::Default,
             exit_after_frames: None,
             screenshot: None,
+            lod: None,
         }
     }
 }
@@ -160,6 +164,9 @@ impl ViewerApp {
             screenshot_to: options.screenshot.clone(),
             shot: None,
         };
+        if let Err(e) = app.state.set_lod(options.lod) {
+            app.message = e.to_string();
+        }
         let source = options.source.unwrap_or(Source::Builtin { name: "shepp-logan".into(), size: 128 });
         if let Source::File(p) = &source {
             app.paths.open = p.display().to_string();
@@ -308,7 +315,7 @@ impl ViewerApp {
                     self.ms_per_pixel = Some(f.render_ms / (f.image.width * f.image.height).max(1) as f64);
                     self.frames_shown += 1;
                     self.render_ms.push(f.render_ms);
-                    self.last_frame = Some(f);
+                    self.last_frame = Some(*f);
                 }
                 WorkerReport::Cancelled(_) => {}
                 WorkerReport::Error(e) => self.message = e,

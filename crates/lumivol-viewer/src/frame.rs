@@ -74,8 +74,8 @@ pub enum WorkerReport {
         /// Why the backend policy chose the renderer it chose (`auto`), if it did.
         reason: Option<String>,
     },
-    /// A frame.
-    Frame(Frame),
+    /// A frame (boxed: it carries the image and its level-of-detail report).
+    Frame(Box<Frame>),
     /// The request `id` was given up (its preparation cancelled); ask again.
     Cancelled(u64),
     /// Something failed (the message says what).
@@ -200,7 +200,7 @@ impl RenderWorker {
             match self.rx.recv_timeout(std::time::Duration::from_millis(20)) {
                 Ok(WorkerReport::Frame(f)) if f.id >= id => {
                     self.in_flight = None;
-                    return Ok(f);
+                    return Ok(*f);
                 }
                 Ok(WorkerReport::Error(e)) => {
                     self.in_flight = None;
@@ -297,13 +297,13 @@ fn render_thread(rx: Receiver<Msg>, out: Sender<WorkerReport>, preparing: Prepar
         if let (Some((id, cam, params, lod)), Some(f)) = (request, frames.as_mut()) {
             let t0 = Instant::now();
             let report = match f.render(&cam, &params, &NoProgress) {
-                Ok(image) => WorkerReport::Frame(Frame {
+                Ok(image) => WorkerReport::Frame(Box::new(Frame {
                     id,
                     image,
                     render_ms: t0.elapsed().as_secs_f64() * 1e3,
                     renderer: f.name(),
                     lod: lod.zip(f.lod_report()),
-                }),
+                })),
                 Err(e) => WorkerReport::Error(e.to_string()),
             };
             let _ = out.send(report);

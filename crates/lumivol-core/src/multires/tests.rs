@@ -219,9 +219,9 @@ fn level_colors_have_distinct_hues() {
         let (r, g, b) = (c[0], c[1], c[2]);
         (3f32.sqrt() * (g - b)).atan2(2.0 * r - g - b).to_degrees()
     };
-    for i in 0..MAX_LEVELS {
-        for j in 0..i {
-            let d = (hue(LEVEL_COLORS[i]) - hue(LEVEL_COLORS[j])).rem_euclid(360.0);
+    for (i, &ci) in LEVEL_COLORS.iter().enumerate().take(MAX_LEVELS) {
+        for (j, &cj) in LEVEL_COLORS.iter().enumerate().take(i) {
+            let d = (hue(ci) - hue(cj)).rem_euclid(360.0);
             assert!(d.min(360.0 - d) > 40.0, "levels {i} and {j}: {d}°");
         }
     }
