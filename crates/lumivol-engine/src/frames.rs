@@ -275,6 +275,9 @@ impl Frames {
         lut: &TfLut,
         progress: &dyn Progress,
     ) -> Result<Image> {
+        // What the device's caster cannot draw (the level overlay) is refused here, before
+        // any upload, so the CPU takes the frame (or the refusal is the error).
+        GpuMultires::supports(lod)?;
         let illum = if needs { self.illum.clone() } else { None };
         let host = self.lod_illum_host(needs)?;
         let state =

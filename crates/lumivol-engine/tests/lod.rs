@@ -150,4 +150,9 @@ fn gpu_multiresolution_frames_upload_only_what_changed() {
     let b = c.render(&v, &NoProgress).unwrap();
     let q = compare(&rgb(&a), &rgb(&b)).unwrap();
     assert!(q.psnr >= 45.0, "after the update: {q:?}");
+    // The level overlay is drawn on the CPU only: an explicit GPU session refuses it clearly
+    // instead of drawing the frame without it.
+    v.lod = v.lod.map(|l| LodParams { overlay: true, ..l });
+    let e = g.render(&v, &NoProgress).unwrap_err().to_string();
+    assert!(e.contains("overlay"), "{e}");
 }
