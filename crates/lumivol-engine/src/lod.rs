@@ -108,13 +108,7 @@ impl LodState {
             }
             _ => {
                 let atlas = Atlas::new(&mr, &selection, lod.interblock)?;
-                let n = selection.levels.len();
-                let up = AtlasUpdate {
-                    repacked: n,
-                    index_changed: n,
-                    ranges: vec![(0, atlas.data().len())],
-                    full: true,
-                };
+                let up = atlas.full_update();
                 (atlas, up)
             }
         };

@@ -135,7 +135,7 @@ impl Atlas {
                     if o + n_new > u32::MAX as usize {
                         // Packing anew drops the free slots.
                         *self = Atlas::new(mr, sel, self.layout)?;
-                        return Ok(self.full_update(sel.levels.len()));
+                        return Ok(self.full_update());
                     }
                     self.data.resize(o + n_new, 0.0);
                     o
@@ -150,12 +150,14 @@ impl Atlas {
         }
         if self.data.len() > 2 * self.live + (1 << 20) {
             *self = Atlas::new(mr, sel, self.layout)?;
-            return Ok(self.full_update(sel.levels.len()));
+            return Ok(self.full_update());
         }
         Ok(up)
     }
 
-    fn full_update(&self, blocks: usize) -> AtlasUpdate {
+    /// What packing the whole atlas anew writes: every block, every sample.
+    pub fn full_update(&self) -> AtlasUpdate {
+        let blocks = self.index.len();
         AtlasUpdate {
             repacked: blocks,
             index_changed: blocks,
