@@ -337,3 +337,19 @@ pub(crate) fn read_f32(
     read.map_err(|e| GpuError::Readback(e.to_string()))?;
     Ok(data)
 }
+
+/// The values of an illumination volume to upload for a ray caster, checked (its layout, the
+/// device's storage-binding limit), or four zeros standing in for none.
+pub(crate) fn illum_values<'a>(
+    illum: Option<&'a IllumVolume>,
+    limits: &wgpu::Limits,
+) -> Result<&'a [f32], GpuError> {
+    match illum {
+        Some(i) => {
+            i.validate()?;
+            check_illum_binding(i.dims, i.channels, limits)?;
+            Ok(&i.data)
+        }
+        None => Ok(&[0.0; 4]),
+    }
+}

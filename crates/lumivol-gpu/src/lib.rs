@@ -399,14 +399,7 @@ impl GpuRenderer {
     /// it); it stays across camera moves. Refused when its layout is invalid or it exceeds
     /// the device's storage-buffer limit (use a lower illumination resolution then).
     pub fn set_illumination_gpu(&mut self, illum: Option<&IllumVolume>) -> Result<(), GpuError> {
-        let values: &[f32] = match illum {
-            Some(i) => {
-                i.validate()?;
-                context::check_illum_binding(i.dims, i.channels, &self.gpu.limits)?;
-                &i.data
-            }
-            None => &[0.0; 4],
-        };
+        let values = context::illum_values(illum, &self.gpu.limits)?;
         let size = std::mem::size_of_val(values) as u64;
         // A resident volume's buffer is never written: it gets a buffer of its own back.
         if self.resident_illum.take().is_some() || self.illum_buffer.size() != size {

@@ -270,14 +270,7 @@ impl GpuMultires {
     /// Uploads a regular illumination volume over the data's box for the LAO, vicinity, DAO
     /// and GLP shadings (or frees it), as `GpuRenderer::set_illumination_gpu` does.
     pub fn set_illumination(&mut self, illum: Option<&IllumVolume>) -> Result<(), GpuError> {
-        let values: &[f32] = match illum {
-            Some(i) => {
-                i.validate()?;
-                context::check_illum_binding(i.dims, i.channels, &self.gpu.limits)?;
-                &i.data
-            }
-            None => &[0.0; 4],
-        };
+        let values = context::illum_values(illum, &self.gpu.limits)?;
         let buffer = self.gpu.scoped("GpuMultires::illum upload", || {
             let b = self.gpu.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("GpuMultires::illum"),
