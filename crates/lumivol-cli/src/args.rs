@@ -289,8 +289,10 @@ pub struct LodArgs {
     #[arg(long, value_parser = names!(BlockSize), value_name = "B")]
     pub lod_block: Option<BlockSize>,
     /// Sampling between blocks of different levels: blend (Ljung's interblock interpolation,
-    /// no seams; default) or padded (nearest block with a border of its neighbours' samples:
-    /// seams where levels differ, for comparison).
+    /// no seams; default), baked (the blend baked into each block's border when it is packed:
+    /// one lookup a sample, continuous across faces, within the bilinear error along them) or
+    /// padded (nearest block with a border of its neighbours' samples: seams where levels
+    /// differ, for comparison).
     #[arg(long, value_parser = names!(Interblock))]
     pub interblock: Option<Interblock>,
     /// Keep the frame's step in every block instead of stepping 2ˡ times farther in blocks at

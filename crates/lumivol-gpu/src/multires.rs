@@ -358,7 +358,7 @@ impl GpuMultires {
             grid: [g[0] as u32, g[1] as u32, g[2] as u32, self.layout.levels as u32],
             interblock: match self.interblock {
                 Interblock::Blend => INTERBLOCK_BLEND,
-                Interblock::Padded => INTERBLOCK_PADDED,
+                Interblock::Padded | Interblock::Baked => INTERBLOCK_PADDED,
             },
             adaptive: adaptive as u32,
             page_shift: self.buffers.plan.page_shift(),

@@ -112,7 +112,7 @@ fn cpu_and_gpu_multiresolution_pictures_agree() {
     let Some(ctx) = gpu_context("cpu_and_gpu_multiresolution_pictures_agree") else { return };
     let s = scene(blobs(), BlockSize::B8);
     for budget in [LodBudget::Unlimited, LodBudget::Ratio(8.0)] {
-        for layout in [Interblock::Blend, Interblock::Padded] {
+        for layout in [Interblock::Blend, Interblock::Padded, Interblock::Baked] {
             agree(&ctx, &s, budget, layout);
         }
     }

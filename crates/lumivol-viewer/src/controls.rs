@@ -315,6 +315,7 @@ fn multires(ui: &mut egui::Ui, state: &mut ViewerState, status: &LodStatus) -> l
         ui.label("between blocks");
         ui.radio_value(&mut p.interblock, Interblock::Blend, "blend");
         ui.radio_value(&mut p.interblock, Interblock::Padded, "padded");
+        ui.radio_value(&mut p.interblock, Interblock::Baked, "baked");
     });
     ui.checkbox(&mut p.adaptive, "adaptive steps (longer in coarser blocks)");
     ui.checkbox(&mut p.overlay, "colour blocks by level");

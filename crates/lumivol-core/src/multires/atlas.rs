@@ -13,9 +13,10 @@
 //! transparent), the layout
 //! `sample_multires` (CPU) and `multires.wgsl` (GPU) read.
 
-use super::{MultiresVolume, Selection};
+use super::{blend, MultiresVolume, Selection};
 use crate::volume::Voxel;
 use crate::{with_voxels, CoreError, Result};
+use std::borrow::Cow;
 
 /// How samples between blocks of different levels are reconstructed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
@@ -30,11 +31,17 @@ pub enum Interblock {
     /// samples at its own level: seamless between blocks of one level, a seam where levels
     /// differ. The fallback to compare against.
     Padded,
+    /// [`Interblock::Blend`] baked into a padded slot: each block's one-sample border set
+    /// when it is packed so that one trilinear lookup gives the blend at the block's faces
+    /// (exact across a face, within the bilinear error along it; [`super::blend`]). Sampled
+    /// as [`Interblock::Padded`] (one lookup a sample); a level change rewrites the
+    /// neighbours' borders too.
+    Baked,
 }
 crate::named_enum!(
     Interblock,
     "interblock interpolation",
-    [(Interblock::Blend, "blend"), (Interblock::Padded, "padded")]
+    [(Interblock::Blend, "blend"), (Interblock::Padded, "padded"), (Interblock::Baked, "baked")]
 );
 
 impl Interblock {
@@ -42,8 +49,13 @@ impl Interblock {
     pub fn slot_edge(self, s: usize) -> usize {
         match self {
             Interblock::Blend => s,
-            Interblock::Padded => s + 2,
+            Interblock::Padded | Interblock::Baked => s + 2,
         }
+    }
+
+    /// True for the layouts with a one-sample border, sampled by the nearest block alone.
+    pub fn padded(self) -> bool {
+        self != Interblock::Blend
     }
 
     /// Samples of a slot holding `s` samples per edge.
@@ -94,9 +106,24 @@ impl Atlas {
         let mut data = vec![0f32; total];
         let mut index = Vec::with_capacity(sel.levels.len());
         let mut off = 0usize;
+        // Baking reads every block's own samples 27 times: the full-resolution ones once.
+        let level0: Vec<Option<Vec<f32>>> = match layout {
+            Interblock::Baked => (0..sel.levels.len())
+                .map(|b| (sel.levels[b] == 0).then(|| blend::own_samples(mr, b, 0)))
+                .collect(),
+            _ => Vec::new(),
+        };
+        let own = |n: usize| match level0.get(n) {
+            Some(Some(v)) => Cow::Borrowed(v.as_slice()),
+            _ => own_at(mr, n, sel.levels[n] as usize),
+        };
         for (b, &l) in sel.levels.iter().enumerate() {
             let n = layout.slot_samples(lay.samples(l as usize));
-            write_block(mr, b, l as usize, layout, &mut data[off..off + n]);
+            let dst = &mut data[off..off + n];
+            match layout {
+                Interblock::Baked => blend::write_baked(lay, &sel.levels, b, dst, &own),
+                _ => write_block(mr, &sel.levels, b, l as usize, layout, dst),
+            }
             index.push([off as u32, l as u32 | sel.flags(b)]);
             off += n;
         }
@@ -111,6 +138,7 @@ impl Atlas {
             return Err(CoreError::InvalidParameter("a selection of another volume".into()));
         }
         let mut up = AtlasUpdate::default();
+        let mut changed = Vec::new();
         for (b, &l) in sel.levels.iter().enumerate() {
             let [off, entry] = self.index[b];
             let old = (entry & 0xff) as usize;
@@ -141,18 +169,57 @@ impl Atlas {
                     o
                 }
             };
-            write_block(mr, b, l as usize, self.layout, &mut self.data[start..start + n_new]);
+            write_block(mr, &sel.levels, b, l as usize, self.layout, &mut self.data[start..start + n_new]);
             self.live += n_new;
             self.index[b] = [start as u32, l as u32 | flag];
             up.repacked += 1;
             up.index_changed += 1;
             up.ranges.push((start, start + n_new));
+            changed.push(b);
         }
         if self.data.len() > 2 * self.live + (1 << 20) {
             *self = Atlas::new(mr, sel, self.layout)?;
             return Ok(self.full_update());
         }
+        if self.layout == Interblock::Baked {
+            self.rebake_neighbours(mr, sel, &changed, &mut up);
+        }
         Ok(up)
+    }
+
+    /// [`Interblock::Baked`]: a block's border depends on its neighbours' levels, so the
+    /// unchanged neighbours of the blocks whose level changed are written again in place.
+    fn rebake_neighbours(
+        &mut self,
+        mr: &MultiresVolume,
+        sel: &Selection,
+        changed: &[usize],
+        up: &mut AtlasUpdate,
+    ) {
+        let lay = mr.layout();
+        let changed: std::collections::HashSet<usize> = changed.iter().copied().collect();
+        let mut again = std::collections::BTreeSet::new();
+        for &b in &changed {
+            let c = lay.coords(b);
+            for k in 0..27usize {
+                let n = [k % 3, (k / 3) % 3, k / 9].map(|v| v as i64 - 1);
+                let q = [0, 1, 2].map(|a| c[a] as i64 + n[a]);
+                if (0..3).all(|a| q[a] >= 0 && q[a] < lay.grid[a] as i64) {
+                    let nb = lay.linear(q.map(|v| v as usize));
+                    if !changed.contains(&nb) {
+                        again.insert(nb);
+                    }
+                }
+            }
+        }
+        for nb in again {
+            let [off, e] = self.index[nb];
+            let l = (e & 0xff) as usize;
+            let (start, n) = (off as usize, self.layout.slot_samples(lay.samples(l)));
+            write_block(mr, &sel.levels, nb, l, self.layout, &mut self.data[start..start + n]);
+            up.repacked += 1;
+            up.ranges.push((start, start + n));
+        }
     }
 
     /// What packing the whole atlas anew writes: every block, every sample.
@@ -192,14 +259,31 @@ impl Atlas {
     }
 }
 
+/// Block `n`'s own samples at level `l`, borrowed from the pyramid where it holds them.
+fn own_at(mr: &MultiresVolume, n: usize, l: usize) -> Cow<'_, [f32]> {
+    match l {
+        0 => Cow::Owned(blend::own_samples(mr, n, 0)),
+        l => Cow::Borrowed(mr.level(n, l)),
+    }
+}
+
 /// Writes block `b` at level `l` into `dst` (one slot of `layout`): its samples, x fastest,
 /// and for [`Interblock::Padded`] a border of the neighbours' level-`l` samples (clamped at the
-/// volume's faces).
-pub fn write_block(mr: &MultiresVolume, b: usize, l: usize, layout: Interblock, dst: &mut [f32]) {
+/// volume's faces), for [`Interblock::Baked`] a border baked from the blend of the selection
+/// `levels` (one level per block; only [`Interblock::Baked`] reads it).
+pub fn write_block(
+    mr: &MultiresVolume,
+    levels: &[u8],
+    b: usize,
+    l: usize,
+    layout: Interblock,
+    dst: &mut [f32],
+) {
     let lay = mr.layout();
     let s = lay.samples(l);
     let c = lay.coords(b);
     match layout {
+        Interblock::Baked => blend::write_baked(lay, levels, b, dst, &|n| own_at(mr, n, levels[n] as usize)),
         Interblock::Blend if l > 0 => dst.copy_from_slice(mr.level(b, l)),
         Interblock::Blend => {
             with_voxels!(mr.volume().data(), v => copy_level0(v, lay.dims, c.map(|c| c * s), s, dst))

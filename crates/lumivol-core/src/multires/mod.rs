@@ -23,6 +23,7 @@
 //! (`lumivol_cpu::multires::build`), from [`build_block`] here.
 
 pub mod atlas;
+pub mod blend;
 pub mod select;
 
 pub use atlas::{Atlas, AtlasUpdate, Interblock};

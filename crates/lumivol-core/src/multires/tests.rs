@@ -189,12 +189,12 @@ fn padded_slots_hold_the_neighbours_samples_at_their_own_level() {
     let lay = *mr.layout();
     let mut dst = vec![0f32; 18usize.pow(3)];
     let b = lay.linear([1, 1, 1]);
-    atlas::write_block(&mr, b, 0, Interblock::Padded, &mut dst);
+    atlas::write_block(&mr, &[], b, 0, Interblock::Padded, &mut dst);
     // Slot sample (0, 5, 5) is the voxel (15, 20, 20) of the left neighbour.
     assert_eq!(dst[18 * (5 + 18 * 5)], mr.volume().value(15, 20, 20) as f32);
     // At level 2 (4 samples per edge), the border is the neighbour's level-2 sample.
     let mut d2 = vec![0f32; 6usize.pow(3)];
-    atlas::write_block(&mr, b, 2, Interblock::Padded, &mut d2);
+    atlas::write_block(&mr, &[], b, 2, Interblock::Padded, &mut d2);
     let left = mr.level(lay.linear([0, 1, 1]), 2);
     assert_eq!(d2[6 * (1 + 6)], left[3]);
     assert_eq!(d2[6 * (2 + 6 * 3)], left[3 + 4 * (1 + 4 * 2)]);

@@ -357,7 +357,7 @@ impl<'a> Kernel<'a> {
         }
         let (edge, first) = match self.atlas.layout() {
             Interblock::Blend => (lay.samples(l), 0usize),
-            Interblock::Padded => (lay.samples(l) + 2, 1usize),
+            Interblock::Padded | Interblock::Baked => (lay.samples(l) + 2, 1usize),
         };
         debug_assert_eq!(pos.len(), edge * edge * edge);
         let m = self.params.samples;

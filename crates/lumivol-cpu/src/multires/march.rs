@@ -4,7 +4,7 @@
 //! the level overlay ([`MarchCtx::shade`]'s overlay mode) is the CPU's only (the GPU caster
 //! refuses it: `lumivol_gpu::multires::GpuMultires::supports`).
 
-use super::{MultiresIllum, MultiresSampler, MultiresScene};
+use super::{cells, MultiresIllum, MultiresSampler, MultiresScene};
 use crate::raycast::{IndexRay, RayResult};
 use crate::sample::IllumSampler;
 use crate::shading::{combine, terms};
@@ -19,6 +19,11 @@ use lumivol_core::Result;
 pub(super) struct MarchCtx<'a> {
     s: MultiresSampler<'a>,
     ranges: Vec<[f32; 2]>,
+    /// Per block, its occupied cells ([`cells::occupancy`]); empty without skipping.
+    cells: Vec<u64>,
+    /// Cell width in voxels, and its inverse.
+    cell_w: f32,
+    inv_cell_w: f32,
     lut: &'a TfLut,
     /// Per level, τ premultiplied and corrected for that level's step.
     lut_steps: Vec<Vec<[f32; 4]>>,
@@ -47,7 +52,12 @@ enum MultiresIllumSampler<'a> {
 }
 
 impl<'a> MarchCtx<'a> {
-    pub fn new(sc: &MultiresScene<'a>, p: &RenderParams, to_light: Vec3) -> Result<MarchCtx<'a>> {
+    pub fn new(
+        sc: &MultiresScene<'a>,
+        p: &RenderParams,
+        to_light: Vec3,
+        cells: bool,
+    ) -> Result<MarchCtx<'a>> {
         let vol = sc.volume.volume();
         let lay = sc.volume.layout();
         let d = vol.dims();
@@ -68,9 +78,18 @@ impl<'a> MarchCtx<'a> {
             )),
             None => None,
         };
+        let s = MultiresSampler::new(sc.volume, sc.atlas);
+        let cells = match cells && p.empty_space_skipping && p.mode == Mode::Dvr {
+            true => cells::occupancy(&s, sc.lut),
+            false => Vec::new(),
+        };
+        let cell_w = lay.block as f32 / cells::CELLS as f32;
         Ok(MarchCtx {
-            s: MultiresSampler::new(sc.volume, sc.atlas),
+            s,
             ranges: sc.volume.stats().iter().map(|s| s.range).collect(),
+            cells,
+            cell_w,
+            inv_cell_w: 1.0 / cell_w,
             lut: sc.lut,
             lut_steps,
             illum,
@@ -106,16 +125,36 @@ impl<'a> MarchCtx<'a> {
     /// The ray parameter where `ray` leaves block `b`'s box `[b·B − ½, (b+1)·B − ½]`.
     fn block_exit(&self, ray: &IndexRay, b: [usize; 3]) -> f32 {
         let bs = self.s.layout().block as f32;
+        Self::box_exit(ray, b.map(|c| c as f32 * bs - 0.5), bs)
+    }
+
+    /// The ray parameter where `ray` leaves the box `[lo, lo + w]` (per axis).
+    fn box_exit(ray: &IndexRay, lo: [f32; 3], w: f32) -> f32 {
         let mut far = f32::INFINITY;
-        for (a, &ba) in b.iter().enumerate() {
+        for (a, &l) in lo.iter().enumerate() {
             if ray.d[a] == 0.0 {
                 continue;
             }
-            let lo = ba as f32 * bs - 0.5;
-            let (t0, t1) = ((lo - ray.o[a]) * ray.inv_d[a], (lo + bs - ray.o[a]) * ray.inv_d[a]);
+            let (t0, t1) = ((l - ray.o[a]) * ray.inv_d[a], (l + w - ray.o[a]) * ray.inv_d[a]);
             far = far.min(t0.max(t1));
         }
         far
+    }
+
+    /// The unoccupied cell of block `b` holding `p`, as its lower corner, if it is one.
+    #[inline(always)]
+    fn empty_cell(&self, b: [usize; 3], p: [f32; 3]) -> Option<[f32; 3]> {
+        let mask = *self.cells.get(self.s.layout().linear(b))?;
+        let bs = self.s.layout().block as f32;
+        let n = cells::CELLS;
+        let i = [0, 1, 2].map(|a| {
+            let local = p[a] + 0.5 - b[a] as f32 * bs;
+            ((local * self.inv_cell_w).max(0.0) as usize).min(n - 1)
+        });
+        if mask >> (i[0] + n * (i[1] + n * i[2])) & 1 == 1 {
+            return None;
+        }
+        Some([0, 1, 2].map(|a| b[a] as f32 * bs - 0.5 + i[a] as f32 * self.cell_w))
     }
 
     /// Samples to advance in block `b` at level `l`: 2ˡ with adaptive sampling, else 1.
@@ -148,9 +187,17 @@ impl<'a> MarchCtx<'a> {
                 k = (next as u32).max(k + 1);
                 continue;
             }
+            // Step 1b: skip an unoccupied cell of the block to its exit, by whole strides
+            // (the samples taken are those the march takes without it; the GPU's march has
+            // no cells).
+            let m = self.stride(l);
+            if let Some(lo) = self.empty_cell(b, p.to_array()) {
+                let past = (Self::box_exit(ray, lo, self.cell_w) - t0) / self.dt - k as f32;
+                k += m * (((past - 1e-3).max(0.0) / m as f32) as u32).max(1);
+                continue;
+            }
             // Step 2: reconstruct with interblock interpolation and classify, the opacity
             // corrected for the block's step (2ˡ·Δt with adaptive sampling).
-            let m = self.stride(l);
             let v = self.s.sample_in(&self.s.slot(b), p.to_array());
             samples += 1;
             let i = self.lut.index(v);

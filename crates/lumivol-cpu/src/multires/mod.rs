@@ -7,6 +7,7 @@
 //! that sample the atlas and store one value per atlas sample in the same slots, which the ray
 //! caster reads as [`MultiresIllum::Blocks`].
 
+pub mod cells;
 pub mod glp;
 pub mod lao;
 mod march;
@@ -91,6 +92,18 @@ pub fn render(
     p: &RenderParams,
     progress: &dyn Progress,
 ) -> Result<(Image, RenderStats)> {
+    render_with(scene, camera, p, progress, true)
+}
+
+/// [`render`], skipping unoccupied cells inside blocks ([`cells`]) when `cells` (and empty-space
+/// skipping) is on: the tests compare the two.
+pub(crate) fn render_with(
+    scene: &MultiresScene,
+    camera: &Camera,
+    p: &RenderParams,
+    progress: &dyn Progress,
+    cells: bool,
+) -> Result<(Image, RenderStats)> {
     p.validate()?;
     let mr = scene.volume;
     let vol = mr.volume();
@@ -119,7 +132,7 @@ pub fn render(
         Light::Directional { direction } => direction.normalize(),
     }
     .as_vec3();
-    let ctx = march::MarchCtx::new(scene, p, to_light)?;
+    let ctx = march::MarchCtx::new(scene, p, to_light, cells)?;
     let rays = camera.rays(p.width, p.height);
     let d = vol.dims();
     let box_max = Vec3::new((d[0] - 1) as f32, (d[1] - 1) as f32, (d[2] - 1) as f32);

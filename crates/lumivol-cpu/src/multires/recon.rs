@@ -8,7 +8,7 @@
 //! the home block's interior (one trilinear interpolation) is split from the blend near faces so
 //! that a caller that already knows the home block does not look it up again.
 
-use lumivol_core::multires::{Atlas, BlockLayout, Interblock, MultiresVolume};
+use lumivol_core::multires::{Atlas, BlockLayout, MultiresVolume};
 use lumivol_core::{CoreError, Result};
 
 /// One block's slot, decoded from its index entry.
@@ -35,7 +35,7 @@ pub(crate) struct Recon<'a> {
     grid: [usize; 3],
     bs: f32,
     inv_bs: f32,
-    /// [`Interblock::Padded`]: the nearest block's padded slot, no blend.
+    /// A padded layout (`Interblock::Padded`, `Baked`): the nearest block's padded slot, no blend.
     padded: bool,
 }
 
@@ -48,7 +48,7 @@ impl<'a> Recon<'a> {
         clear: impl Fn(usize) -> bool,
     ) -> Result<Recon<'a>> {
         let lay: &BlockLayout = mr.layout();
-        let padded = atlas.layout() == Interblock::Padded;
+        let padded = atlas.layout().padded();
         let data = atlas.data();
         let mut slots = Vec::with_capacity(atlas.index().len());
         for (b, &[off, e]) in atlas.index().iter().enumerate() {
@@ -192,7 +192,7 @@ impl<'a> Recon<'a> {
 mod tests {
     use super::super::MultiresSampler;
     use super::*;
-    use lumivol_core::multires::{BlockSize, Selection};
+    use lumivol_core::multires::{BlockSize, Interblock, Selection};
     use lumivol_core::progress::NoProgress;
     use lumivol_core::{Geometry, Volume, VoxelData};
     use std::sync::Arc;
@@ -212,7 +212,7 @@ mod tests {
         }
         let vol = Arc::new(Volume::new(dims, VoxelData::F32(v), Geometry::default()).unwrap());
         let mr = super::super::build(vol, BlockSize::B8, &NoProgress).unwrap();
-        for layout in [Interblock::Blend, Interblock::Padded] {
+        for layout in [Interblock::Blend, Interblock::Padded, Interblock::Baked] {
             let sel = Selection::forced(&mr, layout, |b| ((b[0] + 2 * b[1] + 3 * b[2]) % 4) as u8);
             let atlas = Atlas::new(&mr, &sel, layout).unwrap();
             let s = MultiresSampler::new(&mr, &atlas);

@@ -6,6 +6,7 @@
 //! Block `b` covers `[b·B − ½, (b+1)·B − ½]` per axis; its level-`l` sample `i` sits at
 //! `b·B − ½ + (i + ½)·h` with `h = 2ˡ` (lumivol_core::multires).
 
+use lumivol_core::multires::blend::blend;
 use lumivol_core::multires::{Atlas, BlockLayout, Interblock, MultiresVolume, EMPTY_FLAG, TRANSPARENT_FLAG};
 
 /// A packed multiresolution volume for sampling: the atlas index and one array laid out in
@@ -74,7 +75,7 @@ impl<'a> MultiresSampler<'a> {
     pub fn sample(&self, p: [f32; 3]) -> f32 {
         match self.interblock {
             Interblock::Blend => self.sample_multires(p),
-            Interblock::Padded => self.sample_block(self.block_of(p), p),
+            Interblock::Padded | Interblock::Baked => self.sample_block(self.block_of(p), p),
         }
     }
 
@@ -94,46 +95,10 @@ impl<'a> MultiresSampler<'a> {
         if let Some(v) = self.sample_inner(&hs, p) {
             return v;
         }
-        // Step 2: the (up to) 8 blocks whose centres surround p: lo and lo + 1 per axis, each
-        // looked up once.
-        let lo = [0, 1, 2].map(|a| ((p[a] + 0.5) * self.inv_block - 0.5).floor() as i64);
-        let g = self.layout.grid.map(|n| n as i64);
-        let exists = |b: [i64; 3]| (0..3).all(|a| b[a] >= 0 && b[a] < g[a]);
-        let mut slots: [Option<Slot>; 8] = [None; 8];
-        for (k, s) in slots.iter_mut().enumerate() {
-            let b = [lo[0] + (k & 1) as i64, lo[1] + ((k >> 1) & 1) as i64, lo[2] + (k >> 2) as i64];
-            if exists(b) {
-                *s = Some(self.slot(b.map(|v| v as usize)));
-            }
-        }
-        let bs = self.layout.block as f32;
-        let (mut sum, mut wsum) = (0f32, 0f32);
-        for k in 0..8 {
-            let Some(sk) = slots[k] else { continue };
-            // Step 3: the weight, a product over axes of a ramp across the face between b and
-            // its partner along that axis: from the lower block's last sample (x_f − δ_L) to the
-            // upper block's first (x_f + δ_U), δ half a sample spacing of each.
-            let mut w = 1f32;
-            for a in 0..3 {
-                let bit = (k >> a) & 1;
-                let Some(partner) = slots[k ^ (1 << a)] else { continue };
-                let (lower, upper) = if bit == 0 { (sk, partner) } else { (partner, sk) };
-                let (dl, du) = (0.5 * lower.h, 0.5 * upper.h);
-                let face = (lo[a] + 1) as f32 * bs - 0.5;
-                let t = ((p[a] - (face - dl)) / (dl + du)).clamp(0.0, 1.0);
-                w *= if bit == 1 { t } else { 1.0 - t };
-            }
-            if w > 0.0 {
-                // Step 4: each block sampled at p clamped to its own samples.
-                sum += w * self.sample_slot(&sk, p);
-                wsum += w;
-            }
-        }
-        if wsum > 0.0 {
-            sum / wsum
-        } else {
-            self.sample_slot(&hs, p)
-        }
+        // Steps 2–4 (lumivol_core::multires::blend): the surrounding blocks, their weights,
+        // each sampled clamped to its own samples.
+        blend(&self.layout, p, |b| self.slot(b), |sl| sl.h, |sl, p| self.sample_slot(sl, p))
+            .unwrap_or_else(|| self.sample_slot(&hs, p))
     }
 
     /// Block `b`'s slot: where its samples are and how positions map into them.
@@ -146,7 +111,7 @@ impl<'a> MultiresSampler<'a> {
         let bs = self.layout.block as f32;
         let (edge, shift, inner) = match self.interblock {
             Interblock::Blend => (s, -0.5, [0.0, (s - 1) as f32]),
-            Interblock::Padded => (s + 2, 0.5, [0.5, s as f32 + 0.5]),
+            Interblock::Padded | Interblock::Baked => (s + 2, 0.5, [0.5, s as f32 + 0.5]),
         };
         Slot {
             inner,
@@ -170,6 +135,36 @@ impl<'a> MultiresSampler<'a> {
             return None;
         }
         Some(self.trilinear(sl, u))
+    }
+
+    /// The range `[min, max]` of the values [`MultiresSampler::sample_slot`] can return for a
+    /// point of the index-space box `[lo, hi]` (clamped to the slot's samples as it clamps):
+    /// the extremes of the slot samples its trilinear interpolation reads there.
+    pub fn slot_range(&self, sl: &Slot, lo: [f32; 3], hi: [f32; 3]) -> [f32; 2] {
+        let e = sl.edge;
+        let top = (e - 1) as f32;
+        let span = [0, 1, 2].map(|a| {
+            let u = |x: f32| ((x - sl.origin[a]) * sl.inv_h + sl.shift).clamp(0.0, top);
+            let cell = |v: f32| (v as usize).min(e.saturating_sub(2));
+            (cell(u(lo[a])), (cell(u(hi[a])) + 1).min(e - 1))
+        });
+        let slot = &self.data[sl.off..sl.off + e * e * e];
+        let (mut mn, mut mx) = (f32::INFINITY, f32::NEG_INFINITY);
+        for z in span[2].0..=span[2].1 {
+            for y in span[1].0..=span[1].1 {
+                let row = &slot[e * (y + e * z)..];
+                for &v in &row[span[0].0..=span[0].1] {
+                    mn = mn.min(v);
+                    mx = mx.max(v);
+                }
+            }
+        }
+        [mn, mx]
+    }
+
+    /// The atlas's layout.
+    pub fn interblock(&self) -> Interblock {
+        self.interblock
     }
 
     /// Block `b` alone at `p`: trilinear in its own samples, clamped to them
@@ -229,9 +224,9 @@ pub struct Slot {
     off: usize,
     edge: usize,
     /// Index-space position of the block's lower faces, `b·B − ½`.
-    origin: [f32; 3],
+    pub(crate) origin: [f32; 3],
     /// Sample spacing 2ˡ and its inverse.
-    h: f32,
+    pub(crate) h: f32,
     inv_h: f32,
     /// From `(p − origin)/h` to the slot's grid: −½ (own samples), +½ (padded).
     shift: f32,

@@ -18,7 +18,7 @@ pub(crate) fn slot_positions(lay: &BlockLayout, interblock: Interblock, b: usize
     let c = lay.coords(b);
     let (edge, first) = match interblock {
         Interblock::Blend => (s, 0i64),
-        Interblock::Padded => (s + 2, -1i64),
+        Interblock::Padded | Interblock::Baked => (s + 2, -1i64),
     };
     // Per axis, the positions of the slot's samples along it.
     let axis = |a: usize| -> Vec<f32> {

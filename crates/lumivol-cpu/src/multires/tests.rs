@@ -51,7 +51,7 @@ fn full_resolution_blocks_sample_like_the_volume() {
     let full = Sampler::new(data, vol.dims()).unwrap();
     let mr = build(vol.clone(), BlockSize::B16, &NoProgress).unwrap();
     let mut r = rng(3);
-    for layout in [Interblock::Blend, Interblock::Padded] {
+    for layout in [Interblock::Blend, Interblock::Padded, Interblock::Baked] {
         let atlas = Atlas::new(&mr, &forced(&mr, |_| 0), layout).unwrap();
         let s = MultiresSampler::new(&mr, &atlas);
         let mut worst = 0f32;
@@ -99,7 +99,54 @@ fn interblock_interpolation_is_continuous_and_padding_shows_the_seam() {
     // 4.5 voxels adds the levels' difference (< 60) over 450 steps.
     assert!(blend < 0.125 + 60.0 / 450.0 + 0.05, "interblock interpolation jumps by {blend}");
     assert!(padded > 5.0, "the padded fallback should show a seam, jumps only {padded}");
-    eprintln!("largest step: blend {blend:.3}, padded {padded:.3}");
+    // Baked: the two sides agree at their own anchors on the face and differ between them by
+    // the bilinear interpolation error of the blend along the face: at most
+    // max|∂²f/∂y²|·h²/8 = (20/81)·8²/8 ≈ 1.98 on the 2³ block's 8-voxel grid (z is linear).
+    let baked = jumps(Interblock::Baked);
+    assert!(baked < 0.125 + 60.0 / 450.0 + 1.98, "the baked blend jumps by {baked}");
+    eprintln!("largest step: blend {blend:.3}, baked {baked:.3}, padded {padded:.3}");
+}
+
+/// Where the field varies across the face only, the baked border reproduces the blend
+/// exactly: the slot's ramp from the block's last sample to the border is the blend's ramp
+/// from the block's last sample to its neighbour's first (the anchor rule).
+#[test]
+fn the_baked_border_is_the_blend_across_a_face() {
+    let vol = field([48, 16, 16], |x, _, _| 40.0 * (x / 5.0).sin() + 0.02 * x * x + 60.0);
+    let mr = build(vol, BlockSize::B16, &NoProgress).unwrap();
+    // 16³ | 2³ | 4³ along x.
+    let sel = forced(&mr, |b| [0, 3, 2][b[0]]);
+    let (ab, ak) = (
+        Atlas::new(&mr, &sel, Interblock::Blend).unwrap(),
+        Atlas::new(&mr, &sel, Interblock::Baked).unwrap(),
+    );
+    let (sb, sk) = (MultiresSampler::new(&mr, &ab), MultiresSampler::new(&mr, &ak));
+    let mut worst = 0f32;
+    for i in 0..=4700 {
+        let p = [i as f32 * 0.01, 6.3, 9.7];
+        worst = worst.max((sb.sample(p) - sk.sample(p)).abs());
+    }
+    assert!(worst < 2e-4, "baked and blend differ by {worst} across the faces");
+}
+
+/// An update that changes some blocks' levels leaves a baked atlas equal to one packed anew:
+/// the unchanged neighbours' borders are baked again.
+#[test]
+fn a_baked_update_rebakes_the_neighbours() {
+    let f = |x: f32, y: f32, z: f32| 50.0 * (x / 4.0).sin() + 20.0 * (y / 9.0).cos() + 0.5 * z + 80.0;
+    let mr = build(field([48, 32, 32], f), BlockSize::B16, &NoProgress).unwrap();
+    let (a, b) = (forced(&mr, |_| 1), forced(&mr, |c| if c == [1, 1, 0] { 3 } else { 1 }));
+    let mut atlas = Atlas::new(&mr, &a, Interblock::Baked).unwrap();
+    let up = atlas.update(&mr, &b).unwrap();
+    // One block changed, its 11 neighbours in the 3×2×2 grid baked again.
+    assert_eq!(up.repacked, 12);
+    let fresh = Atlas::new(&mr, &b, Interblock::Baked).unwrap();
+    let (s1, s2) = (MultiresSampler::new(&mr, &atlas), MultiresSampler::new(&mr, &fresh));
+    let mut r = rng(9);
+    for _ in 0..5000 {
+        let p = [r() * 47.0, r() * 31.0, r() * 31.0];
+        assert_eq!(s1.sample(p), s2.sample(p), "at {p:?}");
+    }
 }
 
 fn camera(vol: &Volume) -> Camera {
@@ -166,6 +213,83 @@ fn an_unlimited_budget_renders_the_full_resolution_picture() {
         let c = lumivol_core::metrics::compare(&rgb(&got), &rgb(&want)).unwrap();
         eprintln!("{shading:?} {mode:?} skip {skip}: {:.1} dB, max {:.2e}", c.psnr, c.max_abs);
         assert!(c.psnr >= 100.0 && c.max_abs < 1e-3, "{shading:?} {mode:?} skip {skip}: {c:?}");
+    }
+}
+
+/// Empty-space skipping inside blocks (cells::occupancy): the same picture bit for bit as
+/// marching every sample of the blocks, for every layout at a mixed selection, at a fixed and
+/// an adaptive step, with fewer samples; no visible value lies in a cell marked unoccupied.
+#[test]
+fn skipping_unoccupied_cells_changes_no_pixel() {
+    let vol = blobs();
+    let mr = build(vol.clone(), BlockSize::B16, &NoProgress).unwrap();
+    let lut = TfLut::for_volume(&tf(), &vol).unwrap();
+    let cam = camera(&vol);
+    for layout in [Interblock::Blend, Interblock::Padded, Interblock::Baked] {
+        let sel = select(&mr, &lut, LodBudget::Ratio(3.0), layout).unwrap();
+        assert!(sel.per_level[0] > 0 && sel.per_level[1..].iter().sum::<usize>() > 0, "{:?}", sel.per_level);
+        let atlas = Atlas::new(&mr, &sel, layout).unwrap();
+        for adaptive in [false, true] {
+            let scene = MultiresScene {
+                volume: &mr,
+                atlas: &atlas,
+                lut: &lut,
+                illum: None,
+                adaptive,
+                overlay: false,
+            };
+            let run = |cells| {
+                render_with(&scene, &cam, &params(Shading::Phong, Mode::Dvr), &NoProgress, cells).unwrap()
+            };
+            let ((on, s_on), (off, s_off)) = (run(true), run(false));
+            let differ: Vec<usize> =
+                (0..on.pixels.len()).filter(|&i| on.pixels[i] != off.pixels[i]).collect();
+            if let Some(&i) = differ.first() {
+                panic!(
+                    "{layout}: skipping changed {} pixels, e.g. {i}: {:?} vs {:?}",
+                    differ.len(),
+                    on.pixels[i],
+                    off.pixels[i]
+                );
+            }
+            assert!(
+                s_on.samples * 10 < s_off.samples * 9,
+                "{layout}: {} vs {} samples",
+                s_on.samples,
+                s_off.samples
+            );
+        }
+        // The mask is conservative and not vacuous: a brute-force scan of each cell's samples.
+        let sampler = MultiresSampler::new(&mr, &atlas);
+        let masks = cells::occupancy(&sampler, &lut);
+        let (mut empty_cells, w) = (0, 16.0 / cells::CELLS as f32);
+        let mut r = rng(5);
+        for (b, &m) in masks.iter().enumerate() {
+            let c = mr.layout().coords(b);
+            if sampler.march_entry(c, true).1 {
+                continue;
+            }
+            for bit in 0..64 {
+                if m >> bit & 1 == 1 {
+                    continue;
+                }
+                empty_cells += 1;
+                let i = [bit % 4, (bit / 4) % 4, bit / 16];
+                for _ in 0..40 {
+                    let p = [0, 1, 2].map(|a| {
+                        (c[a] as f32 * 16.0 - 0.5 + (i[a] as f32 + r()) * w)
+                            .clamp(0.0, (vol.dims()[a] - 1) as f32)
+                    });
+                    let v = sampler.sample(p);
+                    assert_eq!(
+                        lut.rgba[lut.index(v)][3],
+                        0.0,
+                        "{layout}: a visible value {v} in an unoccupied cell"
+                    );
+                }
+            }
+        }
+        assert!(empty_cells > 0, "{layout}: no unoccupied cell in a block with occupied ones");
     }
 }
 
