@@ -5,7 +5,7 @@ use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Args, Parser, Subcommand};
 use lumivol_core::illum::dao::Falloff;
 use lumivol_core::illum::Resolution;
-use lumivol_core::multires::{BlockSize, Interblock};
+use lumivol_core::multires::{BlockSize, Interblock, LodIllum};
 use lumivol_core::render::{Gradient, Mode, Shading};
 use lumivol_engine::BackendRequest;
 use std::path::PathBuf;
@@ -304,6 +304,10 @@ pub struct LodArgs {
     /// Drawn on the CPU.
     #[arg(long)]
     pub lod_overlay: bool,
+    /// Where a multiresolution frame's LAO runs: full (the full-resolution pass, default) or
+    /// blocks (on the selected blocks at their levels, no full-resolution pass; CPU frames).
+    #[arg(long, value_parser = names!(LodIllum), value_name = "WHERE")]
+    pub lod_illum: Option<LodIllum>,
 }
 
 /// Vicinity shading's parameters (Stewart 2003).

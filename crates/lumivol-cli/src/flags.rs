@@ -196,8 +196,13 @@ pub fn lod(a: &LodArgs) -> Result<Option<LodParams>> {
         (Some(s), _) => LodBudget::parse_bytes(s)?,
         (None, Some(r)) => LodBudget::ratio(r)?,
         (None, None) => {
-            if a.lod_block.is_some() || a.interblock.is_some() || a.lod_fixed_step || a.lod_overlay {
-                bail!("--lod-block, --interblock, --lod-fixed-step and --lod-overlay shape a multiresolution frame: add --lod-budget SIZE or --lod-ratio R");
+            if a.lod_block.is_some()
+                || a.interblock.is_some()
+                || a.lod_fixed_step
+                || a.lod_overlay
+                || a.lod_illum.is_some()
+            {
+                bail!("--lod-block, --interblock, --lod-fixed-step, --lod-overlay and --lod-illum shape a multiresolution frame: add --lod-budget SIZE or --lod-ratio R");
             }
             return Ok(None);
         }
@@ -208,6 +213,7 @@ pub fn lod(a: &LodArgs) -> Result<Option<LodParams>> {
         interblock: a.interblock.unwrap_or(d.interblock),
         adaptive: !a.lod_fixed_step,
         overlay: a.lod_overlay,
+        illumination: a.lod_illum.unwrap_or(d.illumination),
         ..d
     }))
 }

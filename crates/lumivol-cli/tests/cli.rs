@@ -761,3 +761,34 @@ fn data_files_outside_the_header_folder_need_a_flag() {
     );
     assert_success(&o, "--allow-data-outside");
 }
+
+/// `--lod-illum blocks`: an LAO frame of the multiresolution volume lit by LAO on its blocks
+/// (the one pass a block pass, in `--timings`); the flag alone, without a budget, is refused.
+#[test]
+fn render_lod_illum_blocks_runs_lao_on_the_blocks() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("l.png");
+    let args = [
+        "--size",
+        "48x48",
+        "--shading",
+        "lao",
+        "--lod-ratio",
+        "4",
+        "--lod-block",
+        "8",
+        "--lod-illum",
+        "blocks",
+    ];
+    let mut more = args.to_vec();
+    more.extend(["--backend", "cpu", "--timings", "--lao-directions", "4"]);
+    let out = lumivol_path(&["render", "--out"], &png, &more);
+    assert_success(&out, "render --lod-illum blocks");
+    let t: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(t["passes"].as_array().map(|p| p.len()), Some(1), "{t}");
+    assert_eq!(t["passes"][0]["pass"], "LAO", "{t}");
+    let (_, _, px) = decode_png(&png);
+    assert!(px.chunks(4).any(|p| p[..3].iter().any(|&v| v > 0)), "a black picture");
+    let out = lumivol(&["render", "--out", png.to_str().unwrap(), "--lod-illum", "blocks"]);
+    assert_clean_error(&out, "--lod-illum without a budget");
+}

@@ -44,6 +44,9 @@ pub struct Counters {
     /// Bytes of multiresolution atlases uploaded to the device (the first upload whole, then
     /// the ranges each update wrote).
     pub lod_atlas_bytes_uploaded: u64,
+    /// Illumination passes run on the blocks of a multiresolution frame (`LodIllum::Blocks`;
+    /// also counted as their pass).
+    pub lod_block_passes: u64,
 }
 
 impl Counters {

@@ -42,6 +42,8 @@ pub struct Frames {
     lod_state: Option<LodState>,
     /// The illumination a multiresolution frame samples, on the host.
     lod_illum: Option<(Illum, Arc<IllumVolume>)>,
+    /// An illumination pass run on the blocks, at the [`LodState::generation`] of its atlas.
+    block_illum: Option<(u64, Arc<Vec<f32>>)>,
     lod_samples: Option<u64>,
     /// The policy chose the GPU (a multiresolution frame uses it even where the full-resolution
     /// volume did not fit).
@@ -84,6 +86,7 @@ impl Frames {
             lod: None,
             lod_state: None,
             lod_illum: None,
+            block_illum: None,
             lod_samples: None,
             gpu_chosen: choice.device == Device::Gpu,
             gpu_lod: None,
@@ -146,6 +149,13 @@ impl Frames {
     /// Sets (or clears) the illumination volume the next frames sample.
     pub fn set_illumination(&mut self, illum: Option<Illum>) {
         self.illum = illum;
+    }
+
+    /// Sets (or clears) the illumination on the blocks the next multiresolution frames
+    /// sample instead of a full-resolution volume: one value per atlas sample of the atlas at
+    /// `generation` ([`LodState::generation`]).
+    pub fn set_block_illumination(&mut self, illum: Option<(u64, Arc<Vec<f32>>)>) {
+        self.block_illum = illum;
     }
 
     /// Renders a frame with what was set. A frame that samples an illumination volume the
@@ -216,7 +226,8 @@ impl Frames {
         progress: &dyn Progress,
     ) -> Result<Image> {
         let lut = self.prepare_lod(progress)?;
-        if self.gpu_chosen {
+        let blocks = self.block_illum.clone().filter(|_| needs);
+        if self.gpu_chosen && blocks.is_none() {
             match self.render_lod_gpu(lod, camera, params, needs, &lut, progress) {
                 Ok(img) => {
                     self.last = Device::Gpu;
@@ -230,15 +241,34 @@ impl Frames {
                 Err(e) => return Err(e),
             }
         }
-        let illum = self.lod_illum_host(needs)?;
+        if self.gpu_chosen && blocks.is_some() {
+            let why = "the GPU's multiresolution caster samples no illumination on blocks";
+            if !self.fallback {
+                return Err(EngineError::Usage(format!("{why}: use --lod-illum full or the CPU")));
+            }
+            self.reason = Some(format!("the CPU drew this multiresolution frame: {why}"));
+        }
+        let illum = match blocks {
+            Some(_) => None,
+            None => self.lod_illum_host(needs)?,
+        };
         let Some(state) = self.lod_state.as_ref() else {
             return Err(EngineError::Usage("no level of detail set".into()));
+        };
+        if let Some((gen, _)) = &blocks {
+            if *gen != state.generation() {
+                return Err(EngineError::Usage("block illumination of another level selection".into()));
+            }
+        }
+        let illum = match &blocks {
+            Some((_, b)) => Some(lumivol_cpu::multires::MultiresIllum::Blocks(b.as_slice())),
+            None => illum.as_deref().map(lumivol_cpu::multires::MultiresIllum::Grid),
         };
         let scene = lumivol_cpu::multires::MultiresScene {
             volume: state.volume(),
             atlas: state.atlas(),
             lut: &lut,
-            illum: illum.as_deref().map(lumivol_cpu::multires::MultiresIllum::Grid),
+            illum,
             adaptive: lod.adaptive,
             overlay: lod.overlay,
         };

@@ -89,7 +89,9 @@ impl LodState {
         progress: &dyn Progress,
     ) -> Result<LodState> {
         // The overlay recolours the frame and selects nothing: toggling it keeps the selection.
-        let key = (tf, hash_of(&LodParams { overlay: false, ..*lod }));
+        // What shapes the selection and the atlas (not the overlay, nor where passes run).
+        let shape = LodParams { overlay: false, illumination: Default::default(), ..*lod };
+        let key = (tf, hash_of(&shape));
         let mr = ctx.multires(lod.block, progress)?;
         let prev = match prev.filter(|p| Arc::ptr_eq(&p.mr, &mr)) {
             Some(p) if p.key == key => return Ok(p),
@@ -169,7 +171,8 @@ pub struct BlockIllum {
 }
 
 impl LodState {
-    /// Runs `kind` (LAO or GLP's light) on the blocks under τ `lut` with `params`.
+    /// Runs `kind` (LAO or GLP's light) on the blocks under τ `lut` with `params`, and
+    /// reconstructs the result at the voxels.
     pub fn illumination(
         &self,
         kind: crate::PassKind,
@@ -178,20 +181,7 @@ impl LodState {
         progress: &dyn Progress,
     ) -> Result<BlockIllum> {
         let t = Instant::now();
-        let blocks = match kind {
-            crate::PassKind::Lao => {
-                lumivol_cpu::multires::lao_blocks(&self.mr, &self.atlas, lut, &params.lao, progress)?
-            }
-            crate::PassKind::GlpLight => {
-                lumivol_cpu::multires::glp_blocks(&self.mr, &self.atlas, lut, &params.glp, progress)?
-            }
-            k => {
-                return Err(crate::EngineError::Usage(format!(
-                    "{} does not run on the multiresolution volume (LAO and GLP's light do)",
-                    k.name()
-                )))
-            }
-        };
+        let blocks = self.illumination_blocks(kind, lut, params, progress)?;
         let ms = t.elapsed().as_secs_f64() * 1e3;
         let s = lumivol_cpu::multires::MultiresSampler::with_data(self.mr.layout(), &self.atlas, &blocks);
         let vol = self.mr.volume();
@@ -206,5 +196,30 @@ impl LodState {
         }
         let grid = lumivol_core::illum::IllumVolume { dims: d, channels: 1, data, geometry: vol.geometry };
         Ok(BlockIllum { blocks, grid, ms })
+    }
+
+    /// [`LodState::illumination`]'s values on the blocks alone: one per atlas sample, what a
+    /// multiresolution frame samples (`LodIllum::Blocks`).
+    pub fn illumination_blocks(
+        &self,
+        kind: crate::PassKind,
+        lut: &TfLut,
+        params: &crate::IllumParams,
+        progress: &dyn Progress,
+    ) -> Result<Vec<f32>> {
+        Ok(match kind {
+            crate::PassKind::Lao => {
+                lumivol_cpu::multires::lao_blocks(&self.mr, &self.atlas, lut, &params.lao, progress)?
+            }
+            crate::PassKind::GlpLight => {
+                lumivol_cpu::multires::glp_blocks(&self.mr, &self.atlas, lut, &params.glp, progress)?
+            }
+            k => {
+                return Err(crate::EngineError::Usage(format!(
+                    "{} does not run on the multiresolution volume (LAO and GLP's light do)",
+                    k.name()
+                )))
+            }
+        })
     }
 }

@@ -13,6 +13,7 @@ use crate::passes::dao::{DaoCache, DaoModulation, Precomputed};
 use crate::passes::{self, PassBackends};
 use crate::view::View;
 use crate::{EngineError, Result};
+use lumivol_core::multires::LodIllum;
 use lumivol_core::progress::Progress;
 use lumivol_core::render::Image;
 use lumivol_core::Volume;
@@ -53,6 +54,9 @@ pub struct Session {
     cache: IllumCache,
     combined: Option<((PassKey, Option<PassKey>), Illum)>,
     dao: Option<(PassKey, Precomputed)>,
+    /// LAO on the blocks of a multiresolution view: its pass key, the atlas generation, the
+    /// values.
+    block_illum: Option<(PassKey, u64, Arc<Vec<f32>>)>,
     counters: Counters,
     runs: Vec<PassRun>,
     notes: Vec<String>,
@@ -68,6 +72,7 @@ impl Session {
             cache: IllumCache::default(),
             combined: None,
             dao: None,
+            block_illum: None,
             counters: Counters::default(),
             runs: Vec::new(),
             notes: Vec::new(),
@@ -94,6 +99,7 @@ impl Session {
         self.cache.clear();
         self.combined = None;
         self.dao = None;
+        self.block_illum = None;
         Ok(())
     }
 
@@ -121,12 +127,48 @@ impl Session {
     pub fn prepare(&mut self, view: &View, progress: &dyn Progress) -> Result<()> {
         view.validate()?;
         self.runs.clear();
-        let illum = self.illumination(view, progress)?;
+        let on_blocks =
+            view.lod.is_some_and(|l| l.illumination == LodIllum::Blocks) && !view.passes().is_empty();
+        let illum = if on_blocks { None } else { self.illumination(view, progress)? };
         let frames = self.frames()?;
         frames.set_transfer_function(&view.tf);
         frames.set_illumination(illum);
         frames.set_lod(view.lod);
+        let blocks = if on_blocks { Some(self.block_illumination(view, progress)?) } else { None };
+        self.frames()?.set_block_illumination(blocks);
         Ok(())
+    }
+
+    /// A multiresolution view's LAO run on its blocks (`LodIllum::Blocks`), kept while τ, the
+    /// pass's parameters and the level selection stay: a camera move reruns nothing, a budget
+    /// change that changes levels runs it again.
+    fn block_illumination(&mut self, view: &View, progress: &dyn Progress) -> Result<(u64, Arc<Vec<f32>>)> {
+        if view.passes() != [PassKind::Lao] {
+            return Err(EngineError::Usage(format!(
+                "{} shading does not sample illumination on blocks (the LAO shadings do): use --lod-illum full",
+                view.params.shading
+            )));
+        }
+        let key = self.key(PassKind::Lao, view)?;
+        let lut = self.frames()?.prepare_lod(progress)?;
+        let no_lod = || EngineError::Usage("no level of detail".into());
+        let gen = self.frames()?.lod_state().ok_or_else(no_lod)?.generation();
+        if let Some((k, g, v)) = &self.block_illum {
+            if *k == key && *g == gen {
+                let v = v.clone();
+                self.runs.push(PassRun { kind: PassKind::Lao, ms: 0.0, cached: true, device: Device::Cpu });
+                return Ok((gen, v));
+            }
+        }
+        let t = Instant::now();
+        let state = self.frames()?.lod_state().ok_or_else(no_lod)?;
+        let v = Arc::new(state.illumination_blocks(PassKind::Lao, &lut, &view.illum, progress)?);
+        let ms = t.elapsed().as_secs_f64() * 1e3;
+        self.counters.count(PassKind::Lao);
+        self.counters.lod_block_passes += 1;
+        self.runs.push(PassRun { kind: PassKind::Lao, ms, cached: false, device: Device::Cpu });
+        self.block_illum = Some((key, gen, v.clone()));
+        Ok((gen, v))
     }
 
     /// Renders `view`: [`Session::prepare`], then the frame. A camera move between two calls

@@ -155,4 +155,49 @@ fn gpu_multiresolution_frames_upload_only_what_changed() {
     v.lod = v.lod.map(|l| LodParams { overlay: true, ..l });
     let e = g.render(&v, &NoProgress).unwrap_err().to_string();
     assert!(e.contains("overlay"), "{e}");
+    // So is LAO on the blocks.
+    v.lod = v.lod.map(|l| LodParams {
+        overlay: false,
+        illumination: lumivol_core::multires::LodIllum::Blocks,
+        ..l
+    });
+    v.params.shading = Shading::LaoDiffuse;
+    let e = g.render(&v, &NoProgress).unwrap_err().to_string();
+    assert!(e.contains("--lod-illum full"), "{e}");
+}
+
+/// `LodIllum::Blocks`: a multiresolution LAO frame samples LAO run on its blocks instead of a
+/// full-resolution pass; a camera move reruns nothing, a budget change that changes levels
+/// runs it again, and the picture stays close to the one lit by the full-resolution pass.
+#[test]
+fn lao_on_the_blocks_lights_a_multiresolution_frame() {
+    use lumivol_core::multires::LodIllum;
+    let vol = volume();
+    let mut s = session(&vol, BackendRequest::Cpu).unwrap();
+    let mut v = view(&vol, lod(LodBudget::Ratio(4.0)));
+    v.params.shading = Shading::LaoDiffuse;
+    let lit_full = s.render(&v, &NoProgress).unwrap();
+    assert_eq!((s.counters().lao, s.counters().lod_block_passes), (1, 0));
+    v.lod = v.lod.map(|l| LodParams { illumination: LodIllum::Blocks, ..l });
+    let lit_blocks = s.render(&v, &NoProgress).unwrap();
+    let c = s.counters();
+    assert_eq!((c.lao, c.lod_block_passes), (2, 1), "one pass on the blocks, no full one");
+    // The same selection either way (where the pass runs does not reselect).
+    assert_eq!(c.lod_selections, 1);
+    let q = compare(&rgb(&lit_blocks), &rgb(&lit_full)).unwrap();
+    // Two estimates of the same occlusion (the blocks' at their levels): close, not equal
+    // (measured 47 dB at 4:1 on this scene).
+    eprintln!("LAO on the blocks against the full-resolution pass, 4:1: {:.1} dB", q.psnr);
+    assert!(q.psnr > 30.0 && q.psnr < 200.0, "{q:?}");
+    // A camera move: nothing runs.
+    s.render(&View { camera: common::camera(&vol, 100.0), ..v.clone() }, &NoProgress).unwrap();
+    assert_eq!(s.counters(), c);
+    // A budget change: the levels change, the pass on the blocks runs again.
+    v.lod = v.lod.map(|l| LodParams { budget: LodBudget::Ratio(8.0), ..l });
+    s.render(&v, &NoProgress).unwrap();
+    assert_eq!(s.counters().lod_block_passes, 2);
+    // A shading that does not sample one channel on blocks is refused with the way out.
+    v.params.shading = Shading::Glp;
+    let e = s.render(&v, &NoProgress).unwrap_err().to_string();
+    assert!(e.contains("--lod-illum full"), "{e}");
 }

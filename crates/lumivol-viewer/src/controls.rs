@@ -12,7 +12,7 @@ use lumivol_core::illum::dao::{DaoParams, Falloff};
 use lumivol_core::illum::glp::GlpScattering;
 use lumivol_core::illum::vicinity::VicinityParams;
 use lumivol_core::illum::Resolution;
-use lumivol_core::multires::{BlockSize, Interblock, LodBudget, LodParams, LEVEL_COLORS};
+use lumivol_core::multires::{BlockSize, Interblock, LodBudget, LodIllum, LodParams, LEVEL_COLORS};
 use lumivol_core::render::{Light, Mode};
 use lumivol_core::scene::Technique;
 
@@ -318,6 +318,11 @@ fn multires(ui: &mut egui::Ui, state: &mut ViewerState, status: &LodStatus) -> l
         ui.radio_value(&mut p.interblock, Interblock::Baked, "baked");
     });
     ui.checkbox(&mut p.adaptive, "adaptive steps (longer in coarser blocks)");
+    ui.horizontal(|ui| {
+        ui.label("LAO computed");
+        ui.radio_value(&mut p.illumination, LodIllum::Full, "at full resolution");
+        ui.radio_value(&mut p.illumination, LodIllum::Blocks, "on the blocks");
+    });
     ui.checkbox(&mut p.overlay, "colour blocks by level");
     if p.overlay {
         ui.horizontal_wrapped(|ui| {

@@ -73,7 +73,24 @@ pub struct LodParams {
     /// where the budget went (the viewer's overlay, `--lod-overlay`). Scenes without it read
     /// false.
     pub overlay: bool,
+    /// Where a frame's illumination volume (LAO) is computed: at full resolution, or on the
+    /// selected blocks at their levels (`--lod-illum`). Scenes without it read `full`.
+    pub illumination: LodIllum,
 }
+
+/// Where a multiresolution frame's illumination pass runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LodIllum {
+    /// The full-resolution pass, which the frame samples (needs the full volume in memory).
+    #[default]
+    Full,
+    /// The pass on the atlas's blocks, one value per slot sample at the block's level
+    /// (`lumivol_cpu::multires::lao_blocks`), sampled as the volume is: no full-resolution
+    /// pass, fewer samples where the data is coarse.
+    Blocks,
+}
+crate::named_enum!(LodIllum, "illumination", [(LodIllum::Full, "full"), (LodIllum::Blocks, "blocks")]);
 
 impl Default for LodParams {
     fn default() -> Self {
@@ -101,6 +118,7 @@ impl LodParams {
             interblock: Interblock::Blend,
             adaptive: true,
             overlay: false,
+            illumination: LodIllum::Full,
         }
     }
 }
