@@ -169,7 +169,7 @@ fn run_dao(a: &IllumDaoArgs) -> Result<()> {
     let modulate_ms = t.elapsed().as_secs_f64() * 1e3;
     if let Some(ids) = &a.ids {
         let g: Geometry = v.geometry;
-        let ids_vol = Volume::new(pre.precomp.dims(), VoxelData::U16(pre.precomp.ids().to_vec()), g)?;
+        let ids_vol = Volume::new(pre.precomp.dims(), VoxelData::U16(pre.precomp.ids().to_vec().into()), g)?;
         lumivol_io::nrrd::write(ids, &ids_vol, a.out.gzip)?;
     }
     let what = format!(

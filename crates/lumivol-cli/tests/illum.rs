@@ -263,7 +263,7 @@ fn illum_lao_on_the_gpu_agrees_with_the_cpu() {
         return;
     }
     let read = |p: &Path| match lumivol_io::load(p, &Default::default()).unwrap().data() {
-        lumivol_core::VoxelData::F32(v) => v.clone(),
+        lumivol_core::VoxelData::F32(v) => v.to_vec(),
         _ => panic!("not f32"),
     };
     let (a, b) = (read(&c), read(&g));

@@ -216,7 +216,7 @@ mod tests {
         let mut data = vec![0u8; n * n * n];
         // One bright voxel on a brick boundary (x = 8) must be in both bricks that touch it.
         data[8 + n * (3 + n * 3)] = 200;
-        let v = Volume::new([n, n, n], VoxelData::U8(data), Geometry::default()).unwrap();
+        let v = Volume::new([n, n, n], VoxelData::U8(data.into()), Geometry::default()).unwrap();
         let g = BrickGrid::new(&v);
         assert_eq!(g.dims, [3, 3, 3]);
         assert_eq!(g.ranges[g.linear([0, 0, 0])], [0.0, 200.0]);

@@ -35,9 +35,12 @@ pub mod progress;
 pub mod render;
 pub mod resample;
 pub mod scene;
+pub mod store;
 pub mod tf;
 pub mod volume;
 
 pub use error::{CoreError, Result};
 pub use tf::{correct_opacity, TfLut, TransferFunction};
-pub use volume::{Geometry, Histogram, Limits, Range, Rescale, ScalarType, Volume, Voxel, VoxelData};
+pub use volume::{
+    Geometry, Histogram, Limits, Range, Rescale, ScalarType, Volume, Voxel, VoxelData, VoxelStore,
+};

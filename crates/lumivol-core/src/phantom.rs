@@ -105,7 +105,7 @@ pub fn shepp_logan(n: usize) -> Result<Volume> {
         }
         (v.clamp(0.0, 1.0) * 250.0).round() as u8
     });
-    Volume::new([n; 3], VoxelData::U8(data), cube_geometry(n, 180.0))?
+    Volume::new([n; 3], VoxelData::U8(data.into()), cube_geometry(n, 180.0))?
         .with_rescale(Rescale { slope: 1.0 / 250.0, intercept: 0.0 })
         .map(|v| v.with_name("shepp-logan"))
 }
@@ -115,7 +115,7 @@ pub fn shepp_logan(n: usize) -> Result<Volume> {
 pub fn marschner_lobb(n: usize) -> Result<Volume> {
     let (fm, alpha) = (6.0, 0.25);
     let data = sample_cube(n, |p| marschner_lobb_at(p, fm, alpha) as f32);
-    Ok(Volume::new([n; 3], VoxelData::F32(data), cube_geometry(n, 2.0))?.with_name("marschner-lobb"))
+    Ok(Volume::new([n; 3], VoxelData::F32(data.into()), cube_geometry(n, 2.0))?.with_name("marschner-lobb"))
 }
 
 /// The Marschner–Lobb function at `p` ∈ [−1, 1]³.
@@ -180,7 +180,7 @@ pub fn ao_scene(n: usize) -> Result<Volume> {
             (best.1 as f64 * cover).round() as u8
         }
     });
-    Ok(Volume::new([n; 3], VoxelData::U8(data), cube_geometry(n, 100.0))?.with_name("ao-scene"))
+    Ok(Volume::new([n; 3], VoxelData::U8(data.into()), cube_geometry(n, 100.0))?.with_name("ao-scene"))
 }
 
 /// An f32 volume of `dims` voxels (unit spacing) holding `f(x, y, z)` at every voxel centre:
@@ -194,7 +194,7 @@ pub fn from_fn(dims: [usize; 3], f: impl Fn(f32, f32, f32) -> f32) -> Result<Vol
             }
         }
     }
-    Volume::new(dims, crate::volume::VoxelData::F32(v), crate::volume::Geometry::default())
+    Volume::new(dims, crate::volume::VoxelData::F32(v.into()), crate::volume::Geometry::default())
 }
 
 #[cfg(test)]

@@ -80,7 +80,7 @@ mod tests {
             origin: DVec3::new(4.0, 5.0, 6.0),
             ..Default::default()
         };
-        let vol = Volume::new(n, VoxelData::F32(data), geo).unwrap().with_name("affine");
+        let vol = Volume::new(n, VoxelData::F32(data.into()), geo).unwrap().with_name("affine");
         let m = [9, 7, 5];
         let r = resampled(&vol, m).unwrap();
         assert_eq!((r.dims(), r.name.as_str(), r.geometry.origin), (m, "affine", geo.origin));
@@ -95,9 +95,10 @@ mod tests {
             }
         }
         let u =
-            Volume::new([2, 2, 2], VoxelData::U8(vec![0, 3, 0, 3, 0, 3, 0, 3]), Geometry::default()).unwrap();
+            Volume::new([2, 2, 2], VoxelData::U8(vec![0, 3, 0, 3, 0, 3, 0, 3].into()), Geometry::default())
+                .unwrap();
         let r = resampled(&u, [3, 2, 2]).unwrap();
-        assert_eq!(r.data(), &VoxelData::U8(vec![0, 2, 3, 0, 2, 3, 0, 2, 3, 0, 2, 3]));
+        assert_eq!(r.data(), &VoxelData::U8(vec![0, 2, 3, 0, 2, 3, 0, 2, 3, 0, 2, 3].into()));
         assert!(resampled(&u, [1, 2, 2]).is_err());
         let up = upsampled(u.clone().with_name("u"), 2).unwrap();
         assert_eq!((up.dims(), up.name.as_str()), ([4, 4, 4], "u ×2"));

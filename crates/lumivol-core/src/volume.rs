@@ -10,6 +10,7 @@
 //! with `D` the orthonormal-ish direction matrix whose columns are the index axes.
 
 use crate::error::{CoreError, Result};
+pub use crate::store::VoxelStore;
 use glam::{DMat3, DVec3};
 use serde::{Deserialize, Serialize};
 
@@ -90,7 +91,11 @@ pub trait Voxel: Copy + Send + Sync + 'static {
     /// types.
     fn from_f64(v: f64) -> Self;
     /// Voxels of this type as [`VoxelData`].
-    fn into_data(v: Vec<Self>) -> VoxelData;
+    fn into_data(v: Vec<Self>) -> VoxelData {
+        Self::store_into_data(VoxelStore::owned(v))
+    }
+    /// Voxels of this type, owned or shared, as [`VoxelData`].
+    fn store_into_data(v: VoxelStore<Self>) -> VoxelData;
     /// The voxels themselves as bytes when the type is `u8` (a sampler then loads a cell's
     /// corners two at a time), `None` for every other type.
     #[inline(always)]
@@ -117,7 +122,7 @@ macro_rules! impl_voxel {
             fn to_f64(self) -> f64 {
                 self as f64
             }
-            fn into_data(v: Vec<Self>) -> VoxelData {
+            fn store_into_data(v: VoxelStore<Self>) -> VoxelData {
                 VoxelData::$st(v)
             }
             #[inline(always)]
@@ -147,21 +152,22 @@ impl_voxel!(i32, I32);
 impl_voxel!(f32, F32);
 impl_voxel!(f64, F64);
 
-/// Voxels in their own type.
+/// Voxels in their own type, owned or shared with an owner kept alive ([`VoxelStore`]: it
+/// dereferences to a slice, `VoxelData::U8(vec.into())` makes one from a `Vec`).
 #[derive(Debug, Clone, PartialEq)]
 #[allow(missing_docs)]
 pub enum VoxelData {
-    U8(Vec<u8>),
-    I8(Vec<i8>),
-    U16(Vec<u16>),
-    I16(Vec<i16>),
-    U32(Vec<u32>),
-    I32(Vec<i32>),
-    F32(Vec<f32>),
-    F64(Vec<f64>),
+    U8(VoxelStore<u8>),
+    I8(VoxelStore<i8>),
+    U16(VoxelStore<u16>),
+    I16(VoxelStore<i16>),
+    U32(VoxelStore<u32>),
+    I32(VoxelStore<i32>),
+    F32(VoxelStore<f32>),
+    F64(VoxelStore<f64>),
 }
 
-/// Runs `$body` with `$v` bound to the typed `Vec` inside a [`VoxelData`].
+/// Runs `$body` with `$v` bound to the typed [`VoxelStore`] (a slice) inside a [`VoxelData`].
 #[macro_export]
 macro_rules! with_voxels {
     ($data:expr, $v:ident => $body:expr) => {
@@ -203,6 +209,11 @@ impl VoxelData {
         self.len() == 0
     }
 
+    /// True if the voxels are borrowed from an owner (a numpy array, say) rather than owned.
+    pub fn is_shared(&self) -> bool {
+        with_voxels!(self, v => v.is_shared())
+    }
+
     /// Raw value of voxel `i` as f64 (no rescale). Panics if `i` is out of range; for tests and
     /// one-off lookups, not for inner loops.
     pub fn get_f64(&self, i: usize) -> f64 {
@@ -221,21 +232,21 @@ impl VoxelData {
             Some(bytes[..need].chunks_exact(s).map(|c| T::from_bytes(c, le)).collect())
         }
         Some(match ty {
-            ScalarType::U8 => VoxelData::U8(bytes.get(..count)?.to_vec()),
+            ScalarType::U8 => VoxelData::U8(bytes.get(..count)?.to_vec().into()),
             ScalarType::I8 => VoxelData::I8(bytes.get(..count)?.iter().map(|&b| b as i8).collect()),
-            ScalarType::U16 => VoxelData::U16(decode(bytes, count, little_endian)?),
-            ScalarType::I16 => VoxelData::I16(decode(bytes, count, little_endian)?),
-            ScalarType::U32 => VoxelData::U32(decode(bytes, count, little_endian)?),
-            ScalarType::I32 => VoxelData::I32(decode(bytes, count, little_endian)?),
-            ScalarType::F32 => VoxelData::F32(decode(bytes, count, little_endian)?),
-            ScalarType::F64 => VoxelData::F64(decode(bytes, count, little_endian)?),
+            ScalarType::U16 => VoxelData::U16(decode(bytes, count, little_endian)?.into()),
+            ScalarType::I16 => VoxelData::I16(decode(bytes, count, little_endian)?.into()),
+            ScalarType::U32 => VoxelData::U32(decode(bytes, count, little_endian)?.into()),
+            ScalarType::I32 => VoxelData::I32(decode(bytes, count, little_endian)?.into()),
+            ScalarType::F32 => VoxelData::F32(decode(bytes, count, little_endian)?.into()),
+            ScalarType::F64 => VoxelData::F64(decode(bytes, count, little_endian)?.into()),
         })
     }
 
     /// Little-endian bytes of the voxels (for writers).
     pub fn to_le_bytes(&self) -> Vec<u8> {
         match self {
-            VoxelData::U8(v) => v.clone(),
+            VoxelData::U8(v) => v.to_vec(),
             VoxelData::I8(v) => v.iter().map(|&x| x as u8).collect(),
             VoxelData::U16(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
             VoxelData::I16(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
@@ -610,10 +621,10 @@ mod tests {
 
     #[test]
     fn rejects_wrong_count_and_nan() {
-        assert!(Volume::new([2, 2, 2], VoxelData::U8(vec![0; 7]), Geometry::default()).is_err());
+        assert!(Volume::new([2, 2, 2], VoxelData::U8(vec![0; 7].into()), Geometry::default()).is_err());
         let mut v = vec![0.0f32; 8];
         v[3] = f32::NAN;
-        let e = Volume::new([2, 2, 2], VoxelData::F32(v), Geometry::default()).unwrap_err();
+        let e = Volume::new([2, 2, 2], VoxelData::F32(v.into()), Geometry::default()).unwrap_err();
         assert!(e.to_string().contains("NaN"), "{e}");
     }
 
@@ -641,7 +652,7 @@ mod tests {
 
     #[test]
     fn histogram_and_range_use_rescale() {
-        let v = Volume::new([4, 1, 1], VoxelData::U8(vec![0, 1, 2, 3]), Geometry::default())
+        let v = Volume::new([4, 1, 1], VoxelData::U8(vec![0, 1, 2, 3].into()), Geometry::default())
             .unwrap()
             .with_rescale(Rescale { slope: 2.0, intercept: -1000.0 })
             .unwrap();

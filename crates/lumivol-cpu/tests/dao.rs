@@ -30,7 +30,7 @@ fn volume_u8(dims: [usize; 3], geometry: Geometry, f: impl Fn(usize, usize, usiz
             }
         }
     }
-    Volume::new(dims, VoxelData::U8(v), geometry).unwrap()
+    Volume::new(dims, VoxelData::U8(v.into()), geometry).unwrap()
 }
 
 /// A deterministic hash of a voxel position in [0, 256).

@@ -30,7 +30,7 @@ fn volume_f32(dims: [usize; 3], geometry: Geometry, f: impl Fn(usize, usize, usi
             }
         }
     }
-    Volume::new(dims, VoxelData::F32(v), geometry).unwrap()
+    Volume::new(dims, VoxelData::F32(v.into()), geometry).unwrap()
 }
 
 fn tf(opacity: &[[f64; 2]]) -> TransferFunction {

@@ -34,7 +34,7 @@ fn volume_f32(dims: [usize; 3], geometry: Geometry, f: impl Fn(usize, usize, usi
             }
         }
     }
-    Volume::new(dims, VoxelData::F32(v), geometry).unwrap()
+    Volume::new(dims, VoxelData::F32(v.into()), geometry).unwrap()
 }
 
 fn geometry(spacing: [f64; 3], origin: [f64; 3], direction: DMat3) -> Geometry {
@@ -967,7 +967,7 @@ fn bad_parameters_are_errors() {
     // Volumes that cannot be ray-cast.
     for dims in [[1, 16, 16], [16, 1, 16], [16, 16, 1], [1, 1, 1]] {
         let n = dims.iter().product();
-        let v = Volume::new(dims, VoxelData::F32(vec![1.0; n]), Geometry::default()).unwrap();
+        let v = Volume::new(dims, VoxelData::F32(vec![1.0; n].into()), Geometry::default()).unwrap();
         assert!(
             matches!(CpuRenderer::new(Arc::new(v)), Err(CoreError::InvalidVolume(_))),
             "{dims:?} accepted"

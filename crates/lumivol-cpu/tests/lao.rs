@@ -36,7 +36,7 @@ fn volume_f32(dims: [usize; 3], geometry: Geometry, f: impl Fn(usize, usize, usi
             }
         }
     }
-    Arc::new(Volume::new(dims, VoxelData::F32(v), geometry).unwrap())
+    Arc::new(Volume::new(dims, VoxelData::F32(v.into()), geometry).unwrap())
 }
 
 fn tf(opacity: &[[f64; 2]], emission: &[[f64; 2]]) -> TransferFunction {

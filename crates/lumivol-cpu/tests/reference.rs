@@ -14,7 +14,7 @@ const COLOR: f32 = 0.8;
 /// A 24³ volume of one value, τ constant: a homogeneous medium filling the box.
 fn medium() -> (Volume, TfLut) {
     let n = 24;
-    let v = Volume::new([n; 3], VoxelData::U8(vec![100; n * n * n]), Geometry::default()).unwrap();
+    let v = Volume::new([n; 3], VoxelData::U8(vec![100; n * n * n].into()), Geometry::default()).unwrap();
     let tf = TransferFunction {
         name: "medium".into(),
         space: TfSpace::Value,
@@ -124,7 +124,7 @@ fn slab_under_a_directional_light_has_the_exact_shadow() {
 #[test]
 fn an_empty_volume_is_the_background_and_seeds_make_it_deterministic() {
     let n = 8;
-    let v = Volume::new([n; 3], VoxelData::U8(vec![0; n * n * n]), Geometry::default()).unwrap();
+    let v = Volume::new([n; 3], VoxelData::U8(vec![0; n * n * n].into()), Geometry::default()).unwrap();
     let (_, lut) = medium();
     let tf = TransferFunction {
         opacity: vec![[0.0, 0.0], [255.0, 0.0]],

@@ -49,13 +49,13 @@ fn build<T: Copy>(dims: [usize; 3], f: impl Fn(usize, usize, usize) -> T) -> Vec
 }
 
 fn u8_volume(dims: [usize; 3], f: impl Fn(usize, usize, usize) -> u8) -> Volume {
-    Volume::new(dims, VoxelData::U8(build(dims, f)), Geometry::default()).unwrap()
+    Volume::new(dims, VoxelData::U8(build(dims, f).into()), Geometry::default()).unwrap()
 }
 
 fn random_u8(dims: [usize; 3], levels: u32, seed: u64) -> Volume {
     let mut r = Lcg(seed);
     let v: Vec<u8> = (0..dims.iter().product::<usize>()).map(|_| (r.next() % levels) as u8).collect();
-    Volume::new(dims, VoxelData::U8(v), Geometry::default()).unwrap()
+    Volume::new(dims, VoxelData::U8(v.into()), Geometry::default()).unwrap()
 }
 
 fn idx(dims: [usize; 3], v: [usize; 3]) -> usize {
@@ -202,7 +202,7 @@ fn sweep_matches_brute_force_march() {
     cases.push(("u8 9×14×7 anisotropic".into(), aniso));
     let mut r = Lcg(4);
     let i16s: Vec<i16> = (0..10 * 8 * 11).map(|_| (r.next() % 9) as i16 - 4).collect();
-    let inv = Volume::new([10, 8, 11], VoxelData::I16(i16s), Geometry::default())
+    let inv = Volume::new([10, 8, 11], VoxelData::I16(i16s.into()), Geometry::default())
         .unwrap()
         .with_rescale(Rescale { slope: -2.0, intercept: 5.0 })
         .unwrap();
@@ -210,7 +210,7 @@ fn sweep_matches_brute_force_march() {
     let f32s: Vec<f32> = (0..11 * 11 * 6).map(|_| (r.next() % 1000) as f32 / 7.0 - 50.0).collect();
     cases.push((
         "f32 11×11×6".into(),
-        Volume::new([11, 11, 6], VoxelData::F32(f32s), Geometry::default()).unwrap(),
+        Volume::new([11, 11, 6], VoxelData::F32(f32s.into()), Geometry::default()).unwrap(),
     ));
     let mut checked = 0usize;
     for (name, vol) in &cases {
@@ -302,10 +302,14 @@ fn pair_pass_matches_single_direction_sweeps() {
     let vols = [
         random_u8([14, 11, 9], 5, 11),
         oblique,
-        Volume::new([9, 13, 10], VoxelData::I16(i16s), Geometry::with_spacing(DVec3::new(1.0, 1.0, 1.7)))
-            .unwrap()
-            .with_rescale(Rescale { slope: -1.0, intercept: 0.0 })
-            .unwrap(),
+        Volume::new(
+            [9, 13, 10],
+            VoxelData::I16(i16s.into()),
+            Geometry::with_spacing(DVec3::new(1.0, 1.0, 1.7)),
+        )
+        .unwrap()
+        .with_rescale(Rescale { slope: -1.0, intercept: 0.0 })
+        .unwrap(),
     ];
     let mut worst = 0f64;
     for vol in &vols {

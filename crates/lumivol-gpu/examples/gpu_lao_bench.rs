@@ -60,7 +60,7 @@ fn halved(v: &Volume) -> Result<Volume, Error> {
     });
     let data = match v.data() {
         VoxelData::U8(_) => VoxelData::U8(out.iter().map(|&x| x.round() as u8).collect()),
-        _ => VoxelData::F32(out),
+        _ => VoxelData::F32(out.into()),
     };
     let geometry = lumivol_core::Geometry { spacing: v.geometry.spacing * 2.0, ..v.geometry };
     Ok(Volume::new(m, data, geometry)?.with_rescale(v.rescale)?)

@@ -54,7 +54,8 @@ fn top_camera() -> Camera {
 }
 
 fn slab(l: usize) -> Volume {
-    Volume::new([16, 16, l + 1], VoxelData::U8(vec![100; 16 * 16 * (l + 1)]), Geometry::default()).unwrap()
+    Volume::new([16, 16, l + 1], VoxelData::U8(vec![100; 16 * 16 * (l + 1)].into()), Geometry::default())
+        .unwrap()
 }
 
 on_every_backend!(homogeneous_slab_matches_beer_lambert, slab(10), |r| {
@@ -82,7 +83,7 @@ on_every_backend!(homogeneous_slab_matches_beer_lambert, slab(10), |r| {
 
 on_every_backend!(
     an_empty_volume_is_the_background_in_every_mode,
-    Volume::new([8, 8, 8], VoxelData::U8(vec![0; 512]), Geometry::default()).unwrap(),
+    Volume::new([8, 8, 8], VoxelData::U8(vec![0; 512].into()), Geometry::default()).unwrap(),
     |r| {
         let mut tf = constant_tf(0.0, 1.0);
         tf.opacity = vec![[0.0, 0.0], [255.0, 0.0]];
@@ -106,13 +107,13 @@ on_every_backend!(
 fn sphere() -> Volume {
     let n = 48;
     let c = DVec3::splat(23.5);
-    let data = (0..n * n * n)
+    let data: Vec<f32> = (0..n * n * n)
         .map(|i| {
             let p = DVec3::new((i % n) as f64, ((i / n) % n) as f64, (i / (n * n)) as f64);
             (15.0 - (p - c).length()) as f32
         })
         .collect();
-    Volume::new([n; 3], VoxelData::F32(data), Geometry::default()).unwrap()
+    Volume::new([n; 3], VoxelData::F32(data.into()), Geometry::default()).unwrap()
 }
 
 on_every_backend!(isosurface_hits_lie_on_the_analytic_sphere, sphere(), |r| {

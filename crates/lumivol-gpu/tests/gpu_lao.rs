@@ -34,7 +34,7 @@ fn volume_f32(dims: [usize; 3], geometry: Geometry, f: impl Fn(usize, usize, usi
             }
         }
     }
-    Arc::new(Volume::new(dims, VoxelData::F32(v), geometry).unwrap())
+    Arc::new(Volume::new(dims, VoxelData::F32(v.into()), geometry).unwrap())
 }
 
 fn tf(opacity: &[[f64; 2]], emission: &[[f64; 2]]) -> TransferFunction {
@@ -459,7 +459,8 @@ fn a_volume_beyond_the_device_limits_is_refused() {
     let max = pass.volume_limits().max_texture_dimension_3d as usize;
     drop(pass);
     let vol = Arc::new(
-        Volume::new([max + 1, 2, 2], VoxelData::U8(vec![7; (max + 1) * 4]), Geometry::default()).unwrap(),
+        Volume::new([max + 1, 2, 2], VoxelData::U8(vec![7; (max + 1) * 4].into()), Geometry::default())
+            .unwrap(),
     );
     let l = lut(&vol, &tf(&[[0.0, 0.1]], &[]));
     match GpuLaoPass::new(vol, &l, p) {

@@ -102,7 +102,7 @@ fn a_real_volume_wider_than_the_device_allows_is_refused() {
     drop(r);
     // max + 1 voxels along x, 2 along y and z: a few KiB, one texel too wide.
     let n = (max + 1) * 4;
-    let vol = Volume::new([max + 1, 2, 2], VoxelData::U8(vec![7; n]), Geometry::default()).unwrap();
+    let vol = Volume::new([max + 1, 2, 2], VoxelData::U8(vec![7; n].into()), Geometry::default()).unwrap();
     match GpuRenderer::new(Arc::new(vol)) {
         Err(GpuError::VolumeTooLarge { max: m, .. }) => assert_eq!(m as usize, max),
         Err(e) => panic!("wrong error: {e}"),
@@ -132,7 +132,7 @@ fn bad_use_is_an_error_not_a_panic() {
     c.cancel.store(true, Ordering::Relaxed);
     assert!(matches!(r.render(&cam, &p, &c), Err(CoreError::Cancelled)));
     // A one-voxel-thin volume cannot be ray-cast.
-    let thin = Volume::new([4, 4, 1], VoxelData::U8(vec![0; 16]), Geometry::default()).unwrap();
+    let thin = Volume::new([4, 4, 1], VoxelData::U8(vec![0; 16].into()), Geometry::default()).unwrap();
     assert!(matches!(GpuRenderer::new(Arc::new(thin)), Err(GpuError::Core(CoreError::InvalidVolume(_)))));
     // And the renderer still works afterwards.
     assert!(r.render(&cam, &p, &NoProgress).is_ok());

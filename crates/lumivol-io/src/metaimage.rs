@@ -400,7 +400,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let vals: Vec<u16> = (0..24).map(|i| i * 2731).collect();
         let le: Vec<u8> = vals.iter().flat_map(|v| v.to_le_bytes()).collect();
-        let want = VoxelData::U16(vals.clone());
+        let want = VoxelData::U16(vals.clone().into());
         let base = "NDims = 3\nDimSize = 4 3 2\nElementType = MET_USHORT\nElementSize = 1.5 1.5 2\n";
         let check = |name: &str, header: String, data: Option<(&str, Vec<u8>)>| {
             if let Some((f, d)) = data {

@@ -474,7 +474,7 @@ mod tests {
         h.scl = [0.5, -3.0];
         let data: Vec<u8> = [-2i16, 300, 32767].iter().flat_map(|v| v.to_be_bytes()).collect();
         let v = read_bytes(&h.bytes(false, &data)).unwrap();
-        assert_eq!(v.data(), &lumivol_core::VoxelData::I16(vec![-2, 300, 32767]));
+        assert_eq!(v.data(), &lumivol_core::VoxelData::I16(vec![-2, 300, 32767].into()));
         assert_eq!(v.rescale, Rescale { slope: 0.5, intercept: -3.0 });
         for slope in [0.0, f32::NAN] {
             h.scl = [slope, 5.0];

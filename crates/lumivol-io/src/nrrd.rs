@@ -541,7 +541,7 @@ pub fn write_f32_volume(
     geometry: &Geometry,
     gzip: bool,
 ) -> Result<()> {
-    let vol = Volume::new(dims, VoxelData::F32(data.to_vec()), *geometry)?;
+    let vol = Volume::new(dims, VoxelData::F32(data.to_vec().into()), *geometry)?;
     write(path, &vol, gzip)
 }
 

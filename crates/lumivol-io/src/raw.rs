@@ -155,14 +155,14 @@ pub(crate) fn parse_ascii(
     }
     let s = ty.size();
     Ok(match ty {
-        ScalarType::U8 => VoxelData::U8(take(format, text, count, s)?),
-        ScalarType::I8 => VoxelData::I8(take(format, text, count, s)?),
-        ScalarType::U16 => VoxelData::U16(take(format, text, count, s)?),
-        ScalarType::I16 => VoxelData::I16(take(format, text, count, s)?),
-        ScalarType::U32 => VoxelData::U32(take(format, text, count, s)?),
-        ScalarType::I32 => VoxelData::I32(take(format, text, count, s)?),
-        ScalarType::F32 => VoxelData::F32(take(format, text, count, s)?),
-        ScalarType::F64 => VoxelData::F64(take(format, text, count, s)?),
+        ScalarType::U8 => VoxelData::U8(take(format, text, count, s)?.into()),
+        ScalarType::I8 => VoxelData::I8(take(format, text, count, s)?.into()),
+        ScalarType::U16 => VoxelData::U16(take(format, text, count, s)?.into()),
+        ScalarType::I16 => VoxelData::I16(take(format, text, count, s)?.into()),
+        ScalarType::U32 => VoxelData::U32(take(format, text, count, s)?.into()),
+        ScalarType::I32 => VoxelData::I32(take(format, text, count, s)?.into()),
+        ScalarType::F32 => VoxelData::F32(take(format, text, count, s)?.into()),
+        ScalarType::F64 => VoxelData::F64(take(format, text, count, s)?.into()),
     })
 }
 
@@ -332,7 +332,7 @@ mod tests {
         };
         for (name, b) in [("v.raw", bytes.clone()), ("v.raw.gz", gz(&bytes))] {
             let v = read(&put(dir.path(), name, &b), &spec, &Limits::default()).unwrap();
-            assert_eq!(v.data(), &VoxelData::I16(vals.clone()), "{name}");
+            assert_eq!(v.data(), &VoxelData::I16(vals.clone().into()), "{name}");
             assert_eq!(v.geometry.spacing.to_array(), [0.5, 2.0, 3.0]);
             assert_eq!(v.dims(), [4, 3, 2]);
         }
@@ -371,12 +371,12 @@ mod tests {
         assert!(numbered_files("t", "a%s", &["1", "3", "1"]).is_err());
         assert!(numbered_files("t", "a%d", &["-9223372036854775808", "9223372036854775807", "1"]).is_err());
         let v = parse_ascii("t", ScalarType::I8, b" -3 4,\n 127 ", 3).unwrap();
-        assert_eq!(v, VoxelData::I8(vec![-3, 4, 127]));
+        assert_eq!(v, VoxelData::I8(vec![-3, 4, 127].into()));
         assert!(matches!(parse_ascii("t", ScalarType::I8, b"1 2", 3), Err(IoError::Truncated { .. })));
         assert!(matches!(parse_ascii("t", ScalarType::U8, b"1 256 2", 3), Err(IoError::Format { .. })));
         assert_eq!(
             parse_ascii("t", ScalarType::F64, b"1e3 -0.5", 2).unwrap(),
-            VoxelData::F64(vec![1e3, -0.5])
+            VoxelData::F64(vec![1e3, -0.5].into())
         );
     }
 }

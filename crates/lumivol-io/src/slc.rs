@@ -97,7 +97,7 @@ pub(crate) fn parse(bytes: &[u8], limits: &Limits) -> Result<Volume> {
         }
         out
     };
-    Ok(Volume::new(dims, VoxelData::U8(voxels), geometry(spacing, [0.0; 3], IDENTITY))?)
+    Ok(Volume::new(dims, VoxelData::U8(voxels.into()), geometry(spacing, [0.0; 3], IDENTITY))?)
 }
 
 const IDENTITY: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
@@ -230,13 +230,13 @@ mod tests {
         for rle in [false, true] {
             let v = parse(&write(dims, &data, rle), &L).unwrap();
             assert_eq!(v.dims(), dims);
-            assert_eq!(v.data(), &VoxelData::U8(data.clone()));
+            assert_eq!(v.data(), &VoxelData::U8(data.clone().into()));
             assert_eq!(v.geometry.spacing.to_array(), [0.5, 1.25, 2.0]);
         }
         // Runs of 127 and literals with bytes that look like markers or whitespace.
         let dims = [200, 3, 1];
         let data: Vec<u8> = (0..600).map(|i| if i < 300 { 7 } else { b"X \n\x80\x00"[i % 5] }).collect();
-        assert_eq!(parse(&write(dims, &data, true), &L).unwrap().data(), &VoxelData::U8(data));
+        assert_eq!(parse(&write(dims, &data, true), &L).unwrap().data(), &VoxelData::U8(data.into()));
     }
 
     #[test]

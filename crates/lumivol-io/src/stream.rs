@@ -36,14 +36,14 @@ impl Voxels {
     ) -> Voxels {
         let n = count.min(reserve);
         let data = match ty {
-            ScalarType::U8 => VoxelData::U8(Vec::with_capacity(n)),
-            ScalarType::I8 => VoxelData::I8(Vec::with_capacity(n)),
-            ScalarType::U16 => VoxelData::U16(Vec::with_capacity(n)),
-            ScalarType::I16 => VoxelData::I16(Vec::with_capacity(n)),
-            ScalarType::U32 => VoxelData::U32(Vec::with_capacity(n)),
-            ScalarType::I32 => VoxelData::I32(Vec::with_capacity(n)),
-            ScalarType::F32 => VoxelData::F32(Vec::with_capacity(n)),
-            ScalarType::F64 => VoxelData::F64(Vec::with_capacity(n)),
+            ScalarType::U8 => VoxelData::U8(Vec::with_capacity(n).into()),
+            ScalarType::I8 => VoxelData::I8(Vec::with_capacity(n).into()),
+            ScalarType::U16 => VoxelData::U16(Vec::with_capacity(n).into()),
+            ScalarType::I16 => VoxelData::I16(Vec::with_capacity(n).into()),
+            ScalarType::U32 => VoxelData::U32(Vec::with_capacity(n).into()),
+            ScalarType::I32 => VoxelData::I32(Vec::with_capacity(n).into()),
+            ScalarType::F32 => VoxelData::F32(Vec::with_capacity(n).into()),
+            ScalarType::F64 => VoxelData::F64(Vec::with_capacity(n).into()),
         };
         Voxels { format, data, count, le, buf: Vec::new() }
     }
@@ -115,14 +115,15 @@ fn append(data: &mut VoxelData, bytes: &[u8], le: bool) {
         v.extend(bytes.chunks_exact(std::mem::size_of::<T>()).map(|c| T::from_bytes(c, le)));
     }
     match data {
-        VoxelData::U8(v) => v.extend_from_slice(bytes),
-        VoxelData::I8(v) => v.extend(bytes.iter().map(|&b| b as i8)),
-        VoxelData::U16(v) => typed(v, bytes, le),
-        VoxelData::I16(v) => typed(v, bytes, le),
-        VoxelData::U32(v) => typed(v, bytes, le),
-        VoxelData::I32(v) => typed(v, bytes, le),
-        VoxelData::F32(v) => typed(v, bytes, le),
-        VoxelData::F64(v) => typed(v, bytes, le),
+        // A reader's buffer is always owned: `make_owned` copies nothing here.
+        VoxelData::U8(v) => v.make_owned().extend_from_slice(bytes),
+        VoxelData::I8(v) => v.make_owned().extend(bytes.iter().map(|&b| b as i8)),
+        VoxelData::U16(v) => typed(v.make_owned(), bytes, le),
+        VoxelData::I16(v) => typed(v.make_owned(), bytes, le),
+        VoxelData::U32(v) => typed(v.make_owned(), bytes, le),
+        VoxelData::I32(v) => typed(v.make_owned(), bytes, le),
+        VoxelData::F32(v) => typed(v.make_owned(), bytes, le),
+        VoxelData::F64(v) => typed(v.make_owned(), bytes, le),
     }
 }
 

@@ -473,7 +473,7 @@ mod tests {
 
     fn check(v: &Volume) {
         assert_eq!(v.dims(), [3, 2, 2]);
-        assert_eq!(v.data(), &VoxelData::I16(VALS.to_vec()));
+        assert_eq!(v.data(), &VoxelData::I16(VALS.to_vec().into()));
         assert_eq!(v.geometry.spacing.to_array(), [0.5, 2.0, 3.0]);
         // Direction rows "0 -1 0 / 1 0 0 / 0 0 1": index x runs along world +y.
         assert_eq!(v.geometry.direction.col(0).to_array(), [0.0, 1.0, 0.0]);

@@ -188,14 +188,14 @@ pub(crate) fn parse_ascii_voxels(
     }
     let w = &mut words;
     Ok(match ty {
-        ScalarType::U8 => VoxelData::U8(ints(format, w, count, room)?),
-        ScalarType::I8 => VoxelData::I8(ints(format, w, count, room)?),
-        ScalarType::U16 => VoxelData::U16(ints(format, w, count, room)?),
-        ScalarType::I16 => VoxelData::I16(ints(format, w, count, room)?),
-        ScalarType::U32 => VoxelData::U32(ints(format, w, count, room)?),
-        ScalarType::I32 => VoxelData::I32(ints(format, w, count, room)?),
-        ScalarType::F32 => VoxelData::F32(floats(format, w, count, room, |x| x as f32)?),
-        ScalarType::F64 => VoxelData::F64(floats(format, w, count, room, |x| x)?),
+        ScalarType::U8 => VoxelData::U8(ints(format, w, count, room)?.into()),
+        ScalarType::I8 => VoxelData::I8(ints(format, w, count, room)?.into()),
+        ScalarType::U16 => VoxelData::U16(ints(format, w, count, room)?.into()),
+        ScalarType::I16 => VoxelData::I16(ints(format, w, count, room)?.into()),
+        ScalarType::U32 => VoxelData::U32(ints(format, w, count, room)?.into()),
+        ScalarType::I32 => VoxelData::I32(ints(format, w, count, room)?.into()),
+        ScalarType::F32 => VoxelData::F32(floats(format, w, count, room, |x| x as f32)?.into()),
+        ScalarType::F64 => VoxelData::F64(floats(format, w, count, room, |x| x)?.into()),
     })
 }
 
@@ -275,7 +275,7 @@ mod tests {
         let text = header("ASCII", "short", " 1") + "-5 0 1 2 3 4\n5 6 7 8 9 32767\n";
         let v = parse(text.as_bytes(), &L).unwrap();
         check_shape(&v);
-        assert_eq!(v.data(), &VoxelData::I16(vec![-5, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 32767]));
+        assert_eq!(v.data(), &VoxelData::I16(vec![-5, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 32767].into()));
         let text =
             header("ascii", "double", "").replace("DATASET STRUCTURED_POINTS", "dataset structured_points");
         let v = parse((text + "0.5 1e3 2 3 4 5 6 7 8 9 10 -11.25").as_bytes(), &L).unwrap();
@@ -290,7 +290,7 @@ mod tests {
         bytes.extend(vals.iter().flat_map(|x| x.to_be_bytes()));
         let v = parse(&bytes, &L).unwrap();
         check_shape(&v);
-        assert_eq!(v.data(), &VoxelData::F32(vals));
+        assert_eq!(v.data(), &VoxelData::F32(vals.into()));
         // u16 whose first data byte is whitespace (0x0a), without a LOOKUP_TABLE line.
         let mut bytes =
             header("BINARY", "unsigned_short", "").replace("LOOKUP_TABLE default\n", "").into_bytes();

@@ -117,7 +117,7 @@ fn nrrd_write_f32_volume_round_trips_and_checks_length() {
     let data: Vec<f32> = (0..60).map(|i| i as f32 / 60.0).collect();
     nrrd::write_f32_volume(&p, [5, 4, 3], &data, &oblique(), true).unwrap();
     let v = nrrd::read(&p, &Limits::default()).unwrap();
-    assert_eq!(v.data(), &VoxelData::F32(data.clone()));
+    assert_eq!(v.data(), &VoxelData::F32(data.clone().into()));
     assert_geometry_close(&v.geometry, &oblique(), 1e-12);
     assert!(nrrd::write_f32_volume(&p, [5, 4, 4], &data, &oblique(), false).is_err());
 }
@@ -143,7 +143,7 @@ fn nrrd_detached_big_endian_raw_and_gzip() {
         assert_eq!(nrrd::read(&p, &Limits::default()).is_err(), outside, "{name}");
         let v = nrrd::read_with(&p, &ReadOptions { allow_outside_dir: outside, ..ReadOptions::default() })
             .unwrap();
-        assert_eq!(v.data(), &VoxelData::I16(vals.clone()), "{name}");
+        assert_eq!(v.data(), &VoxelData::I16(vals.clone().into()), "{name}");
         assert_eq!(v.geometry.spacing.to_array(), [0.5, 0.75, 2.0]);
         assert_eq!(v.geometry.origin.to_array(), [0.0; 3]);
     }
@@ -192,7 +192,7 @@ fn nrrd_skips_encodings_and_multi_file_forms() {
     let dir = tempfile::tempdir().unwrap();
     let vals: Vec<u16> = (0..8).map(|i| i * 8191).collect();
     let le: Vec<u8> = vals.iter().flat_map(|v| v.to_le_bytes()).collect();
-    let want = VoxelData::U16(vals.clone());
+    let want = VoxelData::U16(vals.clone().into());
     let base = "type: uint16\ndimension: 3\nsizes: 2 2 2\nendian: little";
     let cases: Vec<(String, Vec<u8>)> = vec![
         (format!("{base}\nencoding: raw\nbyte skip: -1"), [b"junk before".as_slice(), &le].concat()),

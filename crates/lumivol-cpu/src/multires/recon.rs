@@ -210,7 +210,7 @@ mod tests {
                 }
             }
         }
-        let vol = Arc::new(Volume::new(dims, VoxelData::F32(v), Geometry::default()).unwrap());
+        let vol = Arc::new(Volume::new(dims, VoxelData::F32(v.into()), Geometry::default()).unwrap());
         let mr = super::super::build(vol, BlockSize::B8, &NoProgress).unwrap();
         for layout in [Interblock::Blend, Interblock::Padded] {
             let sel = Selection::forced(&mr, layout, |b| ((b[0] + 2 * b[1] + 3 * b[2]) % 4) as u8);

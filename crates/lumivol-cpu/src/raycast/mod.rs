@@ -413,7 +413,7 @@ pub(crate) mod test_util {
 
     /// The brick grid of an empty n³ byte volume.
     pub fn grid(n: usize) -> BrickGrid {
-        let v = Volume::new([n; 3], VoxelData::U8(vec![0; n * n * n]), Geometry::default()).unwrap();
+        let v = Volume::new([n; 3], VoxelData::U8(vec![0; n * n * n].into()), Geometry::default()).unwrap();
         BrickGrid::new(&v)
     }
 

@@ -312,7 +312,7 @@ mod tests {
                 (x > 9 && y < 7 && z > 9) as u8 as f32
             })
             .collect();
-        let vol = Volume::new([n; 3], VoxelData::F32(v), Geometry::default()).unwrap();
+        let vol = Volume::new([n; 3], VoxelData::F32(v.into()), Geometry::default()).unwrap();
         let grid = BrickGrid::new(&vol);
         let tf = lumivol_core::TransferFunction {
             name: "t".into(),

@@ -185,7 +185,7 @@ mod tests {
     fn inert_bricks_are_those_tau_leaves_empty() {
         let n = 9;
         let v: Vec<f32> = (0..n * n * n).map(|i| if i % n >= 4 { 200.0 } else { 0.0 }).collect();
-        let vol = Volume::new([n; 3], lumivol_core::VoxelData::F32(v), Geometry::default()).unwrap();
+        let vol = Volume::new([n; 3], lumivol_core::VoxelData::F32(v.into()), Geometry::default()).unwrap();
         let grid = BrickGrid::new(&vol);
         assert_eq!(grid.fine_dims, [4, 4, 4]);
         let tf = |opacity: Vec<[f64; 2]>| lumivol_core::TransferFunction {

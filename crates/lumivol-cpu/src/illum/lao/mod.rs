@@ -172,14 +172,14 @@ impl LaoPass {
         if plane_axis_x {
             let n = pass.volume.dims();
             pass.yzx = Some(Arc::new(match pass.volume.data() {
-                VoxelData::U8(v) => VoxelData::U8(transpose_yzx(v, n)),
-                VoxelData::I8(v) => VoxelData::I8(transpose_yzx(v, n)),
-                VoxelData::U16(v) => VoxelData::U16(transpose_yzx(v, n)),
-                VoxelData::I16(v) => VoxelData::I16(transpose_yzx(v, n)),
-                VoxelData::U32(v) => VoxelData::U32(transpose_yzx(v, n)),
-                VoxelData::I32(v) => VoxelData::I32(transpose_yzx(v, n)),
-                VoxelData::F32(v) => VoxelData::F32(transpose_yzx(v, n)),
-                VoxelData::F64(v) => VoxelData::F64(transpose_yzx(v, n)),
+                VoxelData::U8(v) => VoxelData::U8(transpose_yzx(v, n).into()),
+                VoxelData::I8(v) => VoxelData::I8(transpose_yzx(v, n).into()),
+                VoxelData::U16(v) => VoxelData::U16(transpose_yzx(v, n).into()),
+                VoxelData::I16(v) => VoxelData::I16(transpose_yzx(v, n).into()),
+                VoxelData::U32(v) => VoxelData::U32(transpose_yzx(v, n).into()),
+                VoxelData::I32(v) => VoxelData::I32(transpose_yzx(v, n).into()),
+                VoxelData::F32(v) => VoxelData::F32(transpose_yzx(v, n).into()),
+                VoxelData::F64(v) => VoxelData::F64(transpose_yzx(v, n).into()),
             }));
         }
         Ok(pass)
