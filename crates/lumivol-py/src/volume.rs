@@ -79,7 +79,7 @@ fn voxels_of<T: Element + Copy + lumivol_core::Voxel>(
     let shape = arr.shape();
     let dims = [shape[2], shape[1], shape[0]];
     let ptr = arr.data() as *const T;
-    let aligned = (ptr as usize) % std::mem::align_of::<T>() == 0;
+    let aligned = ptr.is_aligned();
     if !copy && arr.is_c_contiguous() && aligned && !ptr.is_null() {
         let owner = std::sync::Arc::new(KeepAlive(arr.clone().into_any().unbind()));
         // SAFETY: a C-contiguous, aligned array of `len` values of `T` at `ptr`; the memory
