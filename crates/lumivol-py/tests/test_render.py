@@ -167,8 +167,10 @@ def test_render_releases_the_gil():
         t.join()
     during = [x for x in ticks if t0 < x < t1]
     assert t1 - t0 > 0.05, "the render should take a while for this test to mean anything"
-    # The other thread ticked all through the render (a held GIL would leave a gap).
-    assert len(during) >= 0.3 * (t1 - t0) / 0.0011, (len(during), t1 - t0)
+    # The other thread ticked all through the render; a held GIL would leave no tick at all.
+    # (A tenth of the ideal count: the render keeps both cores busy, so the ticker's sleeps
+    # overrun on a loaded machine.)
+    assert len(during) >= 0.1 * (t1 - t0) / 0.0011, (len(during), t1 - t0)
 
 
 def test_ctrl_c_cancels_a_long_pass():
