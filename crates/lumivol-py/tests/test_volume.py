@@ -175,3 +175,27 @@ def test_volumes_pickle_by_array_path_and_name(tmp_path, zyx):
     np.testing.assert_array_equal(pickle.loads(by_path).to_numpy(), zyx)
     b = pickle.loads(pickle.dumps(lumivol.builtin("ao-scene", 24)))
     assert b.builtin == ("ao-scene", 24) and b.shape == (24, 24, 24)
+
+
+@pytest.mark.parametrize("ext", [".nrrd", ".nii.gz", ".mha"])
+def test_axis_order_matches_simpleitk(tmp_path, zyx, tfd, ext):
+    sitk = pytest.importorskip("SimpleITK")
+    # SimpleITK's arrays are indexed [z, y, x] like lumivol's, its geometry is LPS along x, y, z.
+    img = sitk.GetImageFromArray(zyx)
+    img.SetSpacing((0.8, 1.0, 1.5))
+    img.SetOrigin((5.0, -7.0, 12.0))
+    direction = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # x → +y, y → −x
+    img.SetDirection(direction.ravel().tolist())
+    p = tmp_path / f"blobs{ext}"
+    sitk.WriteImage(img, str(p))
+    vol = lumivol.open(p)
+    np.testing.assert_array_equal(vol.to_numpy(), zyx)
+    assert vol.spacing == pytest.approx(img.GetSpacing())
+    assert vol.origin == pytest.approx(img.GetOrigin())
+    assert np.allclose(vol.direction, np.reshape(img.GetDirection(), (3, 3)))
+    # The same arguments give lumivol.Volume the same volume and picture.
+    back = sitk.ReadImage(str(p))
+    same = lumivol.Volume(sitk.GetArrayFromImage(back), spacing=back.GetSpacing(), origin=back.GetOrigin(),
+                          direction=np.reshape(back.GetDirection(), (3, 3)))
+    np.testing.assert_array_equal(lumivol.render(same, tf=tfd, size=(48, 40), backend="cpu"),
+                                  lumivol.render(vol, tf=tfd, size=(48, 40), backend="cpu"))
