@@ -211,3 +211,17 @@ def test_reference_and_metrics():
     assert lumivol.psnr(a, b) == pytest.approx(20 * np.log10(255 / 10), rel=1e-5)
     with pytest.raises(ValueError, match="images differ in size"):
         lumivol.compare(a, np.zeros((8, 8, 3), np.uint8))
+
+
+def test_a_scene_of_an_array_needs_a_file_to_be_saved(tmp_path, zyx, tfd):
+    nib = pytest.importorskip("nibabel")
+    vol = lumivol.Volume(zyx)
+    scene = lumivol.Session(vol).scene(tf=tfd, size=SIZE)
+    with pytest.raises(ValueError, match="in-memory array"):
+        scene.save(tmp_path / "x.json")
+    nib.save(nib.Nifti1Image(zyx.T, np.eye(4)), str(tmp_path / "z.nii.gz"))
+    scene.input = tmp_path / "z.nii.gz"
+    scene.save(tmp_path / "x.json")
+    back = lumivol.Scene.load(tmp_path / "x.json")
+    assert back.input == {"kind": "file", "path": str(tmp_path / "z.nii.gz")}
+    np.testing.assert_array_equal(back.volume().to_numpy(), zyx)
