@@ -23,6 +23,7 @@
 //! | VolVis SLC | [`slc`] | `.slc` |
 //! | DICOM series | [`dicom`] | a directory of slices, `.dcm` |
 //! | raw | [`raw`] | anything, with [`RawSpec`] |
+//! | OME-Zarr (NGFF 0.4, 0.5) | `lumivol-zarr` (feature `zarr`, default) | a store folder, `.zarr` |
 //!
 //! This crate depends on the core only; it must never depend on a renderer.
 #![warn(missing_docs)]
@@ -41,6 +42,7 @@ pub mod testdata;
 mod util;
 pub mod vti;
 pub mod vtk_legacy;
+mod zarr;
 
 use lumivol_core::{CoreError, Limits, Volume};
 use std::path::{Path, PathBuf};
@@ -87,7 +89,7 @@ pub enum IoError {
         msg: String,
     },
     /// The file's extension names no format lumivol reads.
-    #[error("{0}: unknown volume format (expected .nii, .nii.gz, .nrrd, .nhdr, .mhd, .mha, .vtk, .vti, .slc, a DICOM directory, or raw with --raw-dims)")]
+    #[error("{0}: unknown volume format (expected .nii, .nii.gz, .nrrd, .nhdr, .mhd, .mha, .vtk, .vti, .slc, a DICOM directory, an OME-Zarr store, or raw with --raw-dims)")]
     UnknownFormat(PathBuf),
     /// The volume the file describes is invalid (bad dims, NaNs, over the limits).
     #[error(transparent)]
@@ -127,6 +129,22 @@ pub struct ReadOptions {
     /// default: a header from an upload could otherwise make the reader read and render any
     /// file the process can read, such as `/etc/passwd`.
     pub allow_outside_dir: bool,
+    /// Which level, channel and time point of a multiscale store (OME-Zarr) to read.
+    pub store: StoreSelection,
+}
+
+/// Which part of a multiscale store (OME-Zarr) a read takes: one level, read whole, of one
+/// channel at one time point.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct StoreSelection {
+    /// The pyramid level (0: full resolution).
+    pub level: usize,
+    /// The channel (default 0, with a warning when the store has several).
+    pub channel: Option<usize>,
+    /// The time point (default 0, likewise).
+    pub time: Option<usize>,
+    /// Refuse a store with missing chunks instead of reading them as its fill value.
+    pub strict_chunks: bool,
 }
 
 /// The formats [`load`] recognises.
@@ -146,14 +164,21 @@ pub enum Format {
     Slc,
     /// DICOM series (directory) or single file
     Dicom,
+    /// OME-Zarr multiscale image (a store folder)
+    OmeZarr,
 }
 
-/// Guesses the format from the path: a directory is a DICOM series, otherwise the extension.
+/// Guesses the format from the path: a folder holding Zarr metadata (`zarr.json`, `.zattrs`,
+/// `.zgroup`) or named `*.zarr` is an OME-Zarr store, another directory a DICOM series,
+/// otherwise the extension decides.
 pub fn detect_format(path: &Path) -> Option<Format> {
+    let name = path.file_name().map(|n| n.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
+    if zarr::looks_like_store(path) || (path.is_dir() && name.ends_with(".zarr")) {
+        return Some(Format::OmeZarr);
+    }
     if path.is_dir() {
         return Some(Format::Dicom);
     }
-    let name = path.file_name()?.to_string_lossy().to_ascii_lowercase();
     let f = if name.ends_with(".nii") || name.ends_with(".nii.gz") {
         Format::Nifti
     } else if name.ends_with(".nrrd") || name.ends_with(".nhdr") {
@@ -177,12 +202,18 @@ pub fn detect_format(path: &Path) -> Option<Format> {
 /// Reads a volume from `path`, choosing the reader by [`detect_format`] (or raw, when
 /// `opts.raw` is set). The volume's name is set to the file name.
 pub fn load(path: &Path, opts: &ReadOptions) -> Result<Volume> {
-    let vol = load_unnamed(path, opts).map_err(|e| e.in_file(path))?;
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    Ok(vol.with_name(name))
+    load_with_warnings(path, opts).map(|(v, _)| v)
 }
 
-fn load_unnamed(path: &Path, opts: &ReadOptions) -> Result<Volume> {
+/// [`load`], with what the reader warns about besides (for a store: chunks missing and read as
+/// the fill value, a channel chosen by default, an unknown unit), one line each.
+pub fn load_with_warnings(path: &Path, opts: &ReadOptions) -> Result<(Volume, Vec<String>)> {
+    let (vol, warnings) = load_unnamed(path, opts).map_err(|e| e.in_file(path))?;
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    Ok((vol.with_name(name), warnings))
+}
+
+fn load_unnamed(path: &Path, opts: &ReadOptions) -> Result<(Volume, Vec<String>)> {
     let vol = if let Some(spec) = &opts.raw {
         raw::read(path, spec, &opts.limits)?
     } else {
@@ -200,7 +231,8 @@ fn load_unnamed(path: &Path, opts: &ReadOptions) -> Result<Volume> {
             Format::Vti => vti::read(path, &opts.limits)?,
             Format::Slc => slc::read(path, &opts.limits)?,
             Format::Dicom => dicom::read(path, &opts.limits)?,
+            Format::OmeZarr => return zarr::read(path, opts),
         }
     };
-    Ok(vol)
+    Ok((vol, Vec::new()))
 }

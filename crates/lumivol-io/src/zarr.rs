@@ -1,0 +1,36 @@
+//! OME-Zarr stores, read through `lumivol-zarr` (feature `zarr`): the selected level whole,
+//! checked against the limits before it is read.
+
+use crate::{IoError, ReadOptions, Result};
+use lumivol_core::Volume;
+use std::path::Path;
+
+/// True for a folder holding Zarr metadata.
+pub(crate) fn looks_like_store(path: &Path) -> bool {
+    path.is_dir() && ["zarr.json", ".zattrs", ".zgroup"].iter().any(|f| path.join(f).is_file())
+}
+
+/// Reads the level, channel and time point `opts.store` selects, with the store's warnings.
+#[cfg(feature = "zarr")]
+pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<(Volume, Vec<String>)> {
+    use lumivol_zarr::{OmeZarr, Selection, ZarrError};
+    let convert = |e: ZarrError| match e {
+        ZarrError::Core(c) => IoError::Core(c),
+        ZarrError::Io { path, err } => IoError::Io { path, err },
+        ZarrError::Unsupported(msg) => IoError::Unsupported { format: "OME-Zarr", msg },
+        other => IoError::Format { format: "OME-Zarr", msg: other.to_string() },
+    };
+    let z = OmeZarr::open(path).map_err(convert)?;
+    let s = &opts.store;
+    let sel = Selection { level: s.level, channel: s.channel, time: s.time, strict: s.strict_chunks };
+    let (vol, report) = z.read_level(&sel, &opts.limits).map_err(convert)?;
+    let mut warnings = z.warnings.clone();
+    warnings.extend(report.warnings);
+    Ok((vol, warnings))
+}
+
+/// Without the `zarr` feature a store is refused with the reason.
+#[cfg(not(feature = "zarr"))]
+pub(crate) fn read(_path: &Path, _opts: &ReadOptions) -> Result<(Volume, Vec<String>)> {
+    Err(IoError::Unsupported { format: "OME-Zarr", msg: "lumivol-io was built without its zarr feature".into() })
+}
