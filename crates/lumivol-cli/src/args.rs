@@ -58,8 +58,11 @@ pub struct Cli {
 pub enum Command {
     /// Render a volume (or a built-in one) to a PNG image.
     Render(Box<RenderArgs>),
-    /// Print a volume's dimensions, type, spacing, orientation, value range and histogram.
+    /// Print a volume's dimensions, type, spacing, orientation, value range and histogram
+    /// (for an OME-Zarr store also its levels, chunks, codecs, sizes and transforms).
     Info(InfoArgs),
+    /// Write a volume (any format lumivol reads) as a multiscale OME-Zarr store.
+    Convert(ConvertArgs),
     /// Compute an illumination volume and write it as NRRD, to inspect in other tools.
     Illum(IllumArgs),
     /// List the built-in transfer-function presets and volumes.
@@ -73,8 +76,8 @@ pub enum Command {
 /// Where the volume comes from.
 #[derive(Debug, Args, Clone)]
 pub struct InputArgs {
-    /// Volume file or DICOM directory (.nii, .nii.gz, .nrrd, .nhdr, .mhd, .mha, .vtk, .vti,
-    /// .slc, DICOM). Without it, a built-in volume is rendered.
+    /// Volume file, DICOM directory or OME-Zarr store (.nii, .nii.gz, .nrrd, .nhdr, .mhd, .mha,
+    /// .vtk, .vti, .slc, DICOM, .zarr). Without it, a built-in volume is rendered.
     pub input: Option<PathBuf>,
     /// Built-in volume when no INPUT is given: shepp-logan, marschner-lobb, ao-scene.
     #[arg(long, default_value = "shepp-logan")]
@@ -105,6 +108,19 @@ pub struct InputArgs {
     /// that an uploaded header cannot make lumivol read other files).
     #[arg(long)]
     pub allow_data_outside: bool,
+    /// The OME-Zarr pyramid level to read (0: full resolution).
+    #[arg(long, default_value_t = 0)]
+    pub level: usize,
+    /// The channel of an OME-Zarr store with a channel axis (default 0).
+    #[arg(long)]
+    pub channel: Option<usize>,
+    /// The time point of an OME-Zarr store with a time axis (default 0).
+    #[arg(long)]
+    pub time: Option<usize>,
+    /// Refuse an OME-Zarr store with missing chunks (by default they read as its fill value,
+    /// with a warning).
+    #[arg(long)]
+    pub strict_chunks: bool,
 }
 
 /// The transfer function, from a file or a built-in preset.
@@ -546,6 +562,32 @@ pub struct InfoArgs {
     /// The level of detail, for --lod.
     #[command(flatten)]
     pub lod_args: LodArgs,
+}
+
+/// `lumivol convert`.
+#[derive(Debug, Args)]
+pub struct ConvertArgs {
+    /// The volume to convert (INPUT), and the store to write (OUTPUT, e.g. out.ome.zarr).
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// The OME-Zarr store to write (must not exist, or be an empty folder).
+    #[arg(value_name = "OUTPUT")]
+    pub output: Option<PathBuf>,
+    /// OME-NGFF version: 0.5 (Zarr v3) or 0.4 (Zarr v2).
+    #[arg(long, default_value = "0.5", value_parser = ["0.4", "0.5"])]
+    pub ngff: String,
+    /// Chunk edge in voxels.
+    #[arg(long, default_value_t = 64)]
+    pub chunk: usize,
+    /// Shards of N³ chunks (NGFF 0.5 only).
+    #[arg(long, value_name = "N")]
+    pub shard: Option<usize>,
+    /// zstd compression level, 1 to 22.
+    #[arg(long, default_value_t = 3)]
+    pub zstd_level: i32,
+    /// Pyramid levels to write (default: halve until the coarsest fits one chunk).
+    #[arg(long)]
+    pub levels: Option<usize>,
 }
 
 /// `lumivol view`.

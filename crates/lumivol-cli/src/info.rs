@@ -3,12 +3,17 @@
 use crate::args::InfoArgs;
 use crate::input;
 use crate::out::outln;
-use anyhow::Result;
+use anyhow::{Context, Result};
 use lumivol_core::phantom::Builtin;
 use lumivol_core::presets::PRESETS;
 
 /// Runs `info`.
 pub fn run(a: &InfoArgs) -> Result<()> {
+    if let Some(path) = a.input.input.as_deref() {
+        if lumivol_io::detect_format(path) == Some(lumivol_io::Format::OmeZarr) && !store(a, path)? {
+            return Ok(());
+        }
+    }
     let v = input::load(&a.input)?;
     let d = v.dims();
     let g = &v.geometry;
@@ -46,6 +51,22 @@ pub fn run(a: &InfoArgs) -> Result<()> {
         lod(a, std::sync::Arc::new(v))?;
     }
     Ok(())
+}
+
+/// An OME-Zarr store's description; true when the selected level fits the limits, so that the
+/// volume's own description can follow.
+fn store(a: &InfoArgs, path: &std::path::Path) -> Result<bool> {
+    let z = lumivol_zarr::OmeZarr::open(path).with_context(|| path.display().to_string())?;
+    for line in lumivol_zarr::info::describe(&z).lines() {
+        outln!("{line}");
+    }
+    let level = z.level(a.input.level)?;
+    if input::limits(&a.input).check(level.dims, level.meta.dtype).is_err() {
+        outln!("(level {} is over the memory limit: not read; choose one with --level)", a.input.level);
+        return Ok(false);
+    }
+    outln!("level {} read:", a.input.level);
+    Ok(true)
 }
 
 /// `--lod`: the multiresolution volume's blocks per level under τ at the budget.

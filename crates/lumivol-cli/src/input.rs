@@ -5,7 +5,7 @@ use anyhow::{bail, Context, Result};
 use lumivol_core::phantom::Builtin;
 use lumivol_core::presets::{self, PRESETS};
 use lumivol_core::{Limits, ScalarType, TransferFunction, Volume};
-use lumivol_io::{RawSpec, ReadOptions};
+use lumivol_io::{RawSpec, ReadOptions, StoreSelection};
 
 /// Parses `a,b,c` into three numbers.
 pub fn triplet<T: std::str::FromStr>(s: &str, what: &str) -> Result<[T; 3]> {
@@ -20,6 +20,11 @@ pub fn triplet<T: std::str::FromStr>(s: &str, what: &str) -> Result<[T; 3]> {
     }
 }
 
+/// The read limits the flags set.
+pub fn limits(a: &InputArgs) -> Limits {
+    Limits { max_voxels: a.max_voxels, ..Limits::default() }
+}
+
 /// Loads the volume the flags name.
 pub fn load(a: &InputArgs) -> Result<Volume> {
     let Some(path) = &a.input else {
@@ -28,7 +33,7 @@ pub fn load(a: &InputArgs) -> Result<Volume> {
         })?;
         return Ok(b.generate(a.builtin_size)?);
     };
-    let limits = Limits { max_voxels: a.max_voxels, ..Limits::default() };
+    let limits = limits(a);
     let raw = match &a.raw_dims {
         None => None,
         Some(d) => {
@@ -44,9 +49,15 @@ pub fn load(a: &InputArgs) -> Result<Volume> {
         }
     };
     let spinner = crate::progress::spinner(&format!("loading {}", path.display()));
-    let vol = lumivol_io::load(path, &ReadOptions { limits, raw, allow_outside_dir: a.allow_data_outside });
+    let store = StoreSelection { level: a.level, channel: a.channel, time: a.time, strict: a.strict_chunks };
+    let opts = ReadOptions { limits, raw, allow_outside_dir: a.allow_data_outside, store };
+    let read = lumivol_io::load_with_warnings(path, &opts);
     spinner.finish_and_clear();
-    Ok(vol?)
+    let (vol, warnings) = read?;
+    for w in warnings {
+        eprintln!("warning: {w}");
+    }
+    Ok(vol)
 }
 
 /// The transfer function: `--tf FILE`, else `--preset NAME`, else the built-in volume's own

@@ -2,6 +2,7 @@
 
 mod args;
 mod compare;
+mod convert;
 mod flags;
 mod illum;
 mod info;
@@ -37,6 +38,7 @@ fn main() {
     let result = match cli.command {
         args::Command::Render(a) => render::run(&a),
         args::Command::Info(a) => info::run(&a),
+        args::Command::Convert(a) => convert::run(&a),
         args::Command::Illum(a) => illum::run(&a.pass),
         args::Command::Compare(a) => compare::run(&a.image, &a.reference, a.diff.as_deref(), a.gain),
         args::Command::View(a) => view::run(&a),

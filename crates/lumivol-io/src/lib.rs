@@ -130,22 +130,14 @@ pub struct ReadOptions {
     /// file the process can read, such as `/etc/passwd`.
     pub allow_outside_dir: bool,
     /// Which level, channel and time point of a multiscale store (OME-Zarr) to read.
+    #[cfg(feature = "zarr")]
     pub store: StoreSelection,
 }
 
-/// Which part of a multiscale store (OME-Zarr) a read takes: one level, read whole, of one
-/// channel at one time point.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct StoreSelection {
-    /// The pyramid level (0: full resolution).
-    pub level: usize,
-    /// The channel (default 0, with a warning when the store has several).
-    pub channel: Option<usize>,
-    /// The time point (default 0, likewise).
-    pub time: Option<usize>,
-    /// Refuse a store with missing chunks instead of reading them as its fill value.
-    pub strict_chunks: bool,
-}
+/// Which part of an OME-Zarr store a read takes: one level, read whole, of one channel at one
+/// time point.
+#[cfg(feature = "zarr")]
+pub use lumivol_zarr::Selection as StoreSelection;
 
 /// The formats [`load`] recognises.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -13,7 +13,7 @@ pub(crate) fn looks_like_store(path: &Path) -> bool {
 /// Reads the level, channel and time point `opts.store` selects, with the store's warnings.
 #[cfg(feature = "zarr")]
 pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<(Volume, Vec<String>)> {
-    use lumivol_zarr::{OmeZarr, Selection, ZarrError};
+    use lumivol_zarr::{OmeZarr, ZarrError};
     let convert = |e: ZarrError| match e {
         ZarrError::Core(c) => IoError::Core(c),
         ZarrError::Io { path, err } => IoError::Io { path, err },
@@ -21,9 +21,7 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<(Volume, Vec<Strin
         other => IoError::Format { format: "OME-Zarr", msg: other.to_string() },
     };
     let z = OmeZarr::open(path).map_err(convert)?;
-    let s = &opts.store;
-    let sel = Selection { level: s.level, channel: s.channel, time: s.time, strict: s.strict_chunks };
-    let (vol, report) = z.read_level(&sel, &opts.limits).map_err(convert)?;
+    let (vol, report) = z.read_level(&opts.store, &opts.limits).map_err(convert)?;
     let mut warnings = z.warnings.clone();
     warnings.extend(report.warnings);
     Ok((vol, warnings))
@@ -32,5 +30,8 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<(Volume, Vec<Strin
 /// Without the `zarr` feature a store is refused with the reason.
 #[cfg(not(feature = "zarr"))]
 pub(crate) fn read(_path: &Path, _opts: &ReadOptions) -> Result<(Volume, Vec<String>)> {
-    Err(IoError::Unsupported { format: "OME-Zarr", msg: "lumivol-io was built without its zarr feature".into() })
+    Err(IoError::Unsupported {
+        format: "OME-Zarr",
+        msg: "lumivol-io was built without its zarr feature".into(),
+    })
 }

@@ -6,7 +6,8 @@ use lumivol_io::{detect_format, load, load_with_warnings, Format, ReadOptions, S
 
 fn volume() -> Volume {
     let v: Vec<i16> = (0..20 * 12 * 9).map(|i| (i % 1000) as i16 - 300).collect();
-    Volume::new([20, 12, 9], VoxelData::I16(v), Geometry::with_spacing(glam::DVec3::new(0.5, 0.5, 2.0))).unwrap()
+    Volume::new([20, 12, 9], VoxelData::I16(v), Geometry::with_spacing(glam::DVec3::new(0.5, 0.5, 2.0)))
+        .unwrap()
 }
 
 #[test]
@@ -26,7 +27,8 @@ fn a_store_loads_like_a_file() {
     assert_eq!(v.name, "scan.ome.zarr");
     assert_eq!(v.data(), volume().data());
     assert_eq!(v.geometry, volume().geometry);
-    let coarse = ReadOptions { store: StoreSelection { level: 1, ..Default::default() }, ..Default::default() };
+    let coarse =
+        ReadOptions { store: StoreSelection { level: 1, ..Default::default() }, ..Default::default() };
     let (v, warnings) = load_with_warnings(&out, &coarse).unwrap();
     assert_eq!(v.dims(), [10, 6, 5]);
     assert!(warnings.is_empty(), "{warnings:?}");

@@ -98,7 +98,8 @@ fn check_chunk_sizes(m: &ArrayMeta) -> std::result::Result<(), String> {
         if m.chunks.iter().zip(inner).any(|(s, i)| s % i != 0) {
             return Err(format!("shard shape {:?} is not a multiple of its chunk shape {inner:?}", m.chunks));
         }
-        let per_shard: Option<u64> = m.chunks.iter().zip(inner).try_fold(1u64, |a, (s, i)| a.checked_mul(s / i));
+        let per_shard: Option<u64> =
+            m.chunks.iter().zip(inner).try_fold(1u64, |a, (s, i)| a.checked_mul(s / i));
         if per_shard.is_none_or(|n| n > MAX_CHUNKS_PER_SHARD) {
             return Err(format!("shards of {:?} hold more than {MAX_CHUNKS_PER_SHARD} chunks", m.chunks));
         }
@@ -111,7 +112,10 @@ fn dims(v: Option<&Value>, ndim: usize, what: &str) -> std::result::Result<Vec<u
     let list = v.and_then(Value::as_array).ok_or_else(|| format!("no {what}"))?;
     let d: Vec<u64> = list.iter().filter_map(Value::as_u64).collect();
     if d.len() != list.len() || d.len() != ndim {
-        return Err(format!("{what} {} does not give {ndim} non-negative integers (one per axis)", Value::Array(list.clone())));
+        return Err(format!(
+            "{what} {} does not give {ndim} non-negative integers (one per axis)",
+            Value::Array(list.clone())
+        ));
     }
     if what != "shape" && d.contains(&0) {
         return Err(format!("{what} {d:?} has a zero"));
@@ -158,9 +162,7 @@ fn v2_dtype(v: Option<&Value>) -> Result<ScalarType> {
 
 fn unsupported_dtype(v: Option<&Value>) -> ZarrError {
     let shown = v.map_or("none".to_string(), |v| v.to_string());
-    ZarrError::Unsupported(format!(
-        "data type {shown} (u8, i8, u16, i16, u32, i32, f32 and f64 are read)"
-    ))
+    ZarrError::Unsupported(format!("data type {shown} (u8, i8, u16, i16, u32, i32, f32 and f64 are read)"))
 }
 
 /// Name of a v3 codec entry.
@@ -190,12 +192,19 @@ fn v3_codecs(j: &Value, ndim: usize) -> std::result::Result<Codecs, String> {
         return Ok((names, None, comp));
     };
     let inner = dims(shard.pointer("/configuration/chunk_shape"), ndim, "inner chunk shape")?;
-    let inner_list = shard.pointer("/configuration/codecs").and_then(Value::as_array).ok_or("sharding without codecs")?;
+    let inner_list =
+        shard.pointer("/configuration/codecs").and_then(Value::as_array).ok_or("sharding without codecs")?;
     let inner_names: Vec<String> = inner_list.iter().map(codec_name).collect();
     let comp = compression_of(&inner_names);
     let shown = names
         .iter()
-        .map(|n| if n == "sharding_indexed" { format!("sharding_indexed({})", inner_names.join(", ")) } else { n.clone() })
+        .map(|n| {
+            if n == "sharding_indexed" {
+                format!("sharding_indexed({})", inner_names.join(", "))
+            } else {
+                n.clone()
+            }
+        })
         .collect();
     Ok((shown, Some(inner), comp))
 }

@@ -35,6 +35,9 @@ pub enum ZarrError {
         /// Chunks the read needed.
         total: u64,
     },
+    /// The level asked for is over the memory limits (the message names one that fits).
+    #[error("{0}")]
+    TooLarge(String),
     /// The volume is invalid or over the limits.
     #[error(transparent)]
     Core(#[from] CoreError),

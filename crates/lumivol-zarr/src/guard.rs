@@ -80,7 +80,10 @@ impl GuardedStore {
         }
         let real = path.canonicalize()?;
         if !real.starts_with(&self.root) {
-            return Err(StorageError::Other(format!("{}: leads outside the store (refused)", path.display())));
+            return Err(StorageError::Other(format!(
+                "{}: leads outside the store (refused)",
+                path.display()
+            )));
         }
         let md = std::fs::metadata(&real)?;
         if !md.is_file() {
@@ -92,12 +95,17 @@ impl GuardedStore {
     /// Refuses compressed bytes whose header declares more than a chunk can hold.
     fn check_declared_size(&self, key: &StoreKey, b: &[u8]) -> Result<(), StorageError> {
         let declared = match self.compression {
-            Compression::Zstd => zstd_content_size(b).map_err(|m| StorageError::Other(format!("{key}: {m}")))?,
+            Compression::Zstd => {
+                zstd_content_size(b).map_err(|m| StorageError::Other(format!("{key}: {m}")))?
+            }
             Compression::Gzip if b.len() >= 18 && b[..2] == [0x1f, 0x8b] => {
-                Some(u32::from_le_bytes([b[b.len() - 4], b[b.len() - 3], b[b.len() - 2], b[b.len() - 1]]) as u64)
+                Some(u32::from_le_bytes([b[b.len() - 4], b[b.len() - 3], b[b.len() - 2], b[b.len() - 1]])
+                    as u64)
             }
             // A blosc buffer's header: nbytes at 4..8, cbytes (its own length) at 12..16.
-            Compression::Blosc if b.len() >= 16 && u32::from_le_bytes([b[12], b[13], b[14], b[15]]) as usize == b.len() => {
+            Compression::Blosc
+                if b.len() >= 16 && u32::from_le_bytes([b[12], b[13], b[14], b[15]]) as usize == b.len() =>
+            {
                 Some(u32::from_le_bytes([b[4], b[5], b[6], b[7]]) as u64)
             }
             _ => None,
@@ -121,7 +129,9 @@ fn zstd_content_size(b: &[u8]) -> Result<Option<u64>, String> {
     let fhd = b[4];
     let single_segment = fhd & 0x20 != 0;
     let fcs_len = match (fhd >> 6, single_segment) {
-        (0, false) => return Err("zstd frame without a content size (refused: it could decompress to any size)".into()),
+        (0, false) => {
+            return Err("zstd frame without a content size (refused: it could decompress to any size)".into())
+        }
         (0, true) => 1,
         (1, _) => 2,
         (2, _) => 4,

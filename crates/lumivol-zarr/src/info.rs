@@ -54,7 +54,11 @@ pub fn describe(z: &OmeZarr) -> String {
         let stored = stored_bytes(&z.root().join(&l.path));
         let ratio = if stored > 0 { m.decoded_bytes() as f64 / stored as f64 } else { 0.0 };
         let _ = writeln!(s, "level {i}      path {:?}", l.path);
-        let _ = writeln!(s, "  shape      {:?}  (x, y, z: {} x {} x {})", m.shape, l.dims[0], l.dims[1], l.dims[2]);
+        let _ = writeln!(
+            s,
+            "  shape      {:?}  (x, y, z: {} x {} x {})",
+            m.shape, l.dims[0], l.dims[1], l.dims[2]
+        );
         match &m.inner_chunks {
             Some(inner) => {
                 let _ = writeln!(s, "  chunks     {inner:?} in shards of {:?}", m.chunks);

@@ -177,9 +177,9 @@ pub(crate) fn parse_multiscale(version: NgffVersion, ms: &Value) -> Result<Multi
             .and_then(Value::as_str)
             .ok_or_else(|| ZarrError::Metadata(format!("dataset {i} has no path")))?;
         check_path(path)?;
-        let t = d
-            .get("coordinateTransformations")
-            .ok_or_else(|| ZarrError::Metadata(format!("dataset {path:?} has no coordinateTransformations")))?;
+        let t = d.get("coordinateTransformations").ok_or_else(|| {
+            ZarrError::Metadata(format!("dataset {path:?} has no coordinateTransformations"))
+        })?;
         let (s, t) = parse_transforms(t, n, path)?;
         // world = s_out·(s·i + t) + t_out
         let scale = s.iter().zip(&outer_scale).map(|(a, b)| a * b).collect();
@@ -192,7 +192,8 @@ pub(crate) fn parse_multiscale(version: NgffVersion, ms: &Value) -> Result<Multi
 
 /// The axes: 2 to 5, unique names, two or three of type space.
 fn parse_axes(v: Option<&Value>) -> Result<Vec<Axis>> {
-    let list = v.and_then(Value::as_array).ok_or_else(|| ZarrError::Metadata("multiscales has no axes".into()))?;
+    let list =
+        v.and_then(Value::as_array).ok_or_else(|| ZarrError::Metadata("multiscales has no axes".into()))?;
     if !(2..=5).contains(&list.len()) {
         return Err(ZarrError::Metadata(format!("{} axes (OME-NGFF allows 2 to 5)", list.len())));
     }
@@ -235,7 +236,9 @@ fn parse_transforms(v: &Value, n: usize, what: &str) -> Result<(Vec<f64>, Vec<f6
             continue;
         }
         if t.get("path").is_some() {
-            return Err(ZarrError::Unsupported(format!("{what}: transforms stored in a file ({kind} with a path)")));
+            return Err(ZarrError::Unsupported(format!(
+                "{what}: transforms stored in a file ({kind} with a path)"
+            )));
         }
         let values = t
             .get(kind)
@@ -336,7 +339,8 @@ mod tests {
         }
         let one_axis = json!({"axes": [{"name": "x", "type": "space"}], "datasets": []});
         assert!(parse_multiscale(NgffVersion::V04, &one_axis).is_err());
-        let twice = json!({"axes": [{"name": "x", "type": "space"}, {"name": "x", "type": "space"}], "datasets": []});
+        let twice =
+            json!({"axes": [{"name": "x", "type": "space"}, {"name": "x", "type": "space"}], "datasets": []});
         assert!(parse_multiscale(NgffVersion::V04, &twice).unwrap_err().to_string().contains("twice"));
     }
 }

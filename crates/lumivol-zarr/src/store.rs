@@ -113,17 +113,26 @@ impl OmeZarr {
             let dir = root.join(&d.path);
             let meta = read_array_meta(&dir, multiscale.version, n)?;
             if dtype.is_some_and(|t| t != meta.dtype) {
-                return Err(ZarrError::Metadata(format!("level {:?} has another data type than level 0", d.path)));
+                return Err(ZarrError::Metadata(format!(
+                    "level {:?} has another data type than level 0",
+                    d.path
+                )));
             }
             dtype = Some(meta.dtype);
             let dims = spatial.map(|s| s.map_or(Some(1), |s| usize::try_from(meta.shape[s]).ok()));
             let [Some(i), Some(j), Some(k)] = dims else {
-                return Err(ZarrError::Metadata(format!("level {:?}: shape {:?} too large", d.path, meta.shape)));
+                return Err(ZarrError::Metadata(format!(
+                    "level {:?}: shape {:?} too large",
+                    d.path, meta.shape
+                )));
             };
             let pick = |v: &[f64], k: usize, default: f64| spatial[k].map_or(default, |s| v[s] * mm[k]);
             let scale = DVec3::new(pick(&d.scale, 0, 1.0), pick(&d.scale, 1, 1.0), pick(&d.scale, 2, 1.0));
-            let origin =
-                DVec3::new(pick(&d.translation, 0, 0.0), pick(&d.translation, 1, 0.0), pick(&d.translation, 2, 0.0));
+            let origin = DVec3::new(
+                pick(&d.translation, 0, 0.0),
+                pick(&d.translation, 1, 0.0),
+                pick(&d.translation, 2, 0.0),
+            );
             let direction = DMat3::from_diagonal(scale.signum());
             let geometry = Geometry { spacing: scale.abs(), origin, direction };
             geometry.validate()?;
@@ -151,11 +160,12 @@ impl OmeZarr {
     pub fn read_level(&self, sel: &Selection, limits: &Limits) -> Result<(Volume, ReadReport)> {
         let level = self.level(sel.level)?;
         if let Err(e) = limits.check(level.dims, level.meta.dtype) {
-            return Err(ZarrError::Core(lumivol_core::CoreError::InvalidVolume(format!(
-                "level {} {e}; {}",
-                sel.level,
-                self.coarser_hint(limits)
-            ))));
+            let msg = match e {
+                lumivol_core::CoreError::InvalidVolume(m) => m,
+                other => other.to_string(),
+            };
+            let hint = self.coarser_hint(limits);
+            return Err(ZarrError::TooLarge(format!("level {} of the store: {msg}; {hint}", sel.level)));
         }
         let [nx, ny, nz] = level.dims.map(|d| d as u64);
         let (data, report) = self.read_box(sel, [0, 0, 0], [nx, ny, nz])?;
@@ -166,7 +176,10 @@ impl OmeZarr {
     /// The level, or an error naming how many there are.
     pub fn level(&self, l: usize) -> Result<&Level> {
         self.levels.get(l).ok_or_else(|| {
-            ZarrError::Unsupported(format!("level {l} asked for; the store has levels 0 to {}", self.levels.len() - 1))
+            ZarrError::Unsupported(format!(
+                "level {l} asked for; the store has levels 0 to {}",
+                self.levels.len() - 1
+            ))
         })
     }
 
@@ -183,7 +196,12 @@ impl OmeZarr {
 
     /// Reads the box `origin .. origin + size` (in lumivol's i, j, k voxels) of the selected
     /// level, x fastest.
-    pub fn read_box(&self, sel: &Selection, origin: [u64; 3], size: [u64; 3]) -> Result<(VoxelData, ReadReport)> {
+    pub fn read_box(
+        &self,
+        sel: &Selection,
+        origin: [u64; 3],
+        size: [u64; 3],
+    ) -> Result<(VoxelData, ReadReport)> {
         let level = self.level(sel.level)?;
         let meta = &level.meta;
         let mut report = ReadReport::default();
@@ -205,11 +223,18 @@ impl OmeZarr {
             let len = meta.shape[d];
             let i = chosen.unwrap_or(0) as u64;
             if i >= len {
-                return Err(ZarrError::Unsupported(format!("{} {i} asked for; axis {:?} has {len}", axis_word(axis.kind), axis.name)));
+                return Err(ZarrError::Unsupported(format!(
+                    "{} {i} asked for; axis {:?} has {len}",
+                    axis_word(axis.kind),
+                    axis.name
+                )));
             }
             if chosen.is_none() && len > 1 {
                 if axis.kind == AxisKind::Other {
-                    return Err(ZarrError::Unsupported(format!("axis {:?} of length {len} (only c and t can be chosen)", axis.name)));
+                    return Err(ZarrError::Unsupported(format!(
+                        "axis {:?} of length {len} (only c and t can be chosen)",
+                        axis.name
+                    )));
                 }
                 report.warnings.push(format!(
                     "{len} {}s on axis {:?}: reading {} 0 (choose with --{})",
@@ -235,10 +260,12 @@ impl OmeZarr {
             )));
         }
         let store = Arc::new(
-            GuardedStore::new(&self.root, meta.compression, meta.decoded_chunk_bytes()).map_err(ZarrError::Zarr)?,
+            GuardedStore::new(&self.root, meta.compression, meta.decoded_chunk_bytes())
+                .map_err(ZarrError::Zarr)?,
         );
         let path = format!("/{}", level.path);
-        let array = Array::open(store.clone(), &path).zarr_ctx(|| format!("level {}: opening {path}", sel.level))?;
+        let array =
+            Array::open(store.clone(), &path).zarr_ctx(|| format!("level {}: opening {path}", sel.level))?;
         store.reset();
         let what = || format!("level {}: reading", sel.level);
         let data = match meta.dtype {
@@ -257,7 +284,11 @@ impl OmeZarr {
         report.bytes_read = store.bytes_read();
         if report.missing > 0 {
             if sel.strict {
-                return Err(ZarrError::MissingChunks { level: sel.level, missing: report.missing, total: chunks });
+                return Err(ZarrError::MissingChunks {
+                    level: sel.level,
+                    missing: report.missing,
+                    total: chunks,
+                });
             }
             report.warnings.push(format!(
                 "{} of {chunks} chunks of level {} are missing: read as the fill value",
@@ -308,7 +339,8 @@ fn fetch<T: ElementOwned + Voxel>(
 /// The array dimensions of lumivol's i, j, k: the spatial axes named x, y, z, or else by order.
 fn spatial_dims(ms: &Multiscale) -> [Option<usize>; 3] {
     let space: Vec<usize> = (0..ms.axes.len()).filter(|&d| ms.axes[d].kind == AxisKind::Space).collect();
-    let by_name = ["x", "y", "z"].map(|n| space.iter().copied().find(|&d| ms.axes[d].name.eq_ignore_ascii_case(n)));
+    let by_name =
+        ["x", "y", "z"].map(|n| space.iter().copied().find(|&d| ms.axes[d].name.eq_ignore_ascii_case(n)));
     let named = by_name.iter().flatten().count();
     if named == space.len() {
         return by_name;

@@ -61,9 +61,14 @@ impl WriteOptions {
             return bad(format!("chunk edge {} (1 to 512)", self.chunk));
         }
         match self.shard {
-            Some(_) if self.version == NgffVersion::V04 => return bad("sharding needs Zarr v3 (NGFF 0.5)".into()),
+            Some(_) if self.version == NgffVersion::V04 => {
+                return bad("sharding needs Zarr v3 (NGFF 0.5)".into())
+            }
             Some(s) if s == 0 || s * self.chunk > 1024 => {
-                return bad(format!("{s} chunks of {} per shard edge (shards of at most 1024 voxels an edge)", self.chunk))
+                return bad(format!(
+                    "{s} chunks of {} per shard edge (shards of at most 1024 voxels an edge)",
+                    self.chunk
+                ))
             }
             _ => {}
         }
@@ -133,7 +138,8 @@ fn storable(vol: &Volume, notes: &mut Vec<String>) -> Result<Volume> {
     let mut flips = [false; 3];
     for (k, flip) in flips.iter_mut().enumerate() {
         let c = g.direction.col(k).to_array();
-        let aligned = (0..3).all(|i| if i == k { (c[i].abs() - 1.0).abs() < 1e-6 } else { c[i].abs() < 1e-6 });
+        let aligned =
+            (0..3).all(|i| if i == k { (c[i].abs() - 1.0).abs() < 1e-6 } else { c[i].abs() < 1e-6 });
         if !aligned {
             return Err(ZarrError::Unsupported(format!(
                 "the volume's axes are rotated in the world (direction {:?}); OME-Zarr stores only scale and translation (resample it first)",

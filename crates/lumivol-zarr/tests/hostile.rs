@@ -31,20 +31,35 @@ fn err(root: &Path) -> String {
     }
 }
 
-/// Edits level 0's `zarr.json`.
-fn edit_array(root: &Path, f: impl FnOnce(&mut Value)) {
-    let p = root.join("0/zarr.json");
+/// Edits the JSON value at `pointer` in the store's file `file`.
+fn edit_json(root: &Path, file: &str, pointer: &str, f: &dyn Fn(&mut Value)) {
+    let p = root.join(file);
     let mut j: Value = serde_json::from_slice(&std::fs::read(&p).unwrap()).unwrap();
-    f(&mut j);
+    f(j.pointer_mut(pointer).unwrap());
     std::fs::write(&p, serde_json::to_vec(&j).unwrap()).unwrap();
 }
 
-/// Edits the group's `zarr.json` multiscales entry.
-fn edit_group(root: &Path, f: impl FnOnce(&mut Value)) {
-    let p = root.join("zarr.json");
-    let mut j: Value = serde_json::from_slice(&std::fs::read(&p).unwrap()).unwrap();
-    f(&mut j["attributes"]["ome"]["multiscales"][0]);
-    std::fs::write(&p, serde_json::to_vec(&j).unwrap()).unwrap();
+/// Edits level 0's `zarr.json`.
+fn edit_array(root: &Path, f: &dyn Fn(&mut Value)) {
+    edit_json(root, "0/zarr.json", "", f)
+}
+
+/// Edits the group's `multiscales` entry.
+fn edit_group(root: &Path, f: &dyn Fn(&mut Value)) {
+    edit_json(root, "zarr.json", "/attributes/ome/multiscales/0", f)
+}
+
+/// An edit of a fresh store and the words its error must hold.
+type Case = (Box<dyn Fn(&mut Value)>, &'static str);
+
+/// Applies each case's edit through `edit` to a fresh store and checks the error.
+fn check_cases(dir: &Path, prefix: &str, edit: fn(&Path, &dyn Fn(&mut Value)), cases: Vec<Case>) {
+    for (i, (f, want)) in cases.into_iter().enumerate() {
+        let root = store(dir, &format!("{prefix}{i}"), small());
+        edit(&root, &*f);
+        let e = err(&root);
+        assert!(e.contains(want), "{prefix} case {i}: {e}");
+    }
 }
 
 #[test]
@@ -99,10 +114,13 @@ fn decompression_bomb_is_refused_before_decoding() {
 #[test]
 fn huge_shapes_and_absurd_chunks_are_refused_without_allocating() {
     let dir = tempfile::tempdir().unwrap();
-    let cases: Vec<(Box<dyn Fn(&mut Value)>, &str)> = vec![
+    let cases: Vec<Case> = vec![
         (Box::new(|j| j["shape"] = json!([1u64 << 40, 1u64 << 40, 1u64 << 40])), "overflows"),
         (Box::new(|j| j["shape"] = json!([100000, 100000, 100000])), "exceed the limit"),
-        (Box::new(|j| j["chunk_grid"]["configuration"]["chunk_shape"] = json!([1 << 20, 1 << 20, 1])), "MiB decoded"),
+        (
+            Box::new(|j| j["chunk_grid"]["configuration"]["chunk_shape"] = json!([1 << 20, 1 << 20, 1])),
+            "MiB decoded",
+        ),
         (Box::new(|j| j["chunk_grid"]["configuration"]["chunk_shape"] = json!([1, 0, 1])), "has a zero"),
         (Box::new(|j| j["chunk_grid"]["configuration"]["chunk_shape"] = json!([1, 1])), "one per axis"),
         (Box::new(|j| j["shape"] = json!([-1, 4, 4])), "non-negative integers"),
@@ -112,15 +130,10 @@ fn huge_shapes_and_absurd_chunks_are_refused_without_allocating() {
         (Box::new(|j| j["chunk_grid"]["name"] = json!("rectangular")), "chunk grid"),
         (Box::new(|j| j["node_type"] = json!("group")), "not an array"),
     ];
-    for (i, (edit, want)) in cases.into_iter().enumerate() {
-        let root = store(dir.path(), &format!("h{i}"), small());
-        edit_array(&root, edit);
-        let e = err(&root);
-        assert!(e.contains(want), "case {i}: {e}");
-    }
+    check_cases(dir.path(), "h", edit_array, cases);
     // One chunk per voxel over a huge level: too many chunks to read.
     let root = store(dir.path(), "tiny", small());
-    edit_array(&root, |j| {
+    edit_array(&root, &|j| {
         j["shape"] = json!([1000, 1000, 1000]);
         j["chunk_grid"]["configuration"]["chunk_shape"] = json!([1, 1, 1]);
     });
@@ -132,25 +145,24 @@ fn huge_shapes_and_absurd_chunks_are_refused_without_allocating() {
 #[test]
 fn wrong_group_metadata_is_refused() {
     let dir = tempfile::tempdir().unwrap();
-    let cases: Vec<(Box<dyn Fn(&mut Value)>, &str)> = vec![
+    let cases: Vec<Case> = vec![
         (Box::new(|m| m["datasets"][0]["path"] = json!("../../etc")), "not a plain relative path"),
         (Box::new(|m| m["datasets"][0]["path"] = json!("/etc")), "not a plain relative path"),
         (Box::new(|m| m["datasets"][0]["path"] = json!("nothere")), "nothere"),
         (Box::new(|m| m["datasets"] = json!([])), "no datasets"),
         (Box::new(|m| m["axes"] = json!([{"name": "x", "type": "space"}])), "axes"),
         (Box::new(|m| m["datasets"][0]["coordinateTransformations"][0]["scale"] = json!([1, 2])), "3 axes"),
-        (Box::new(|m| m["datasets"][0]["coordinateTransformations"][0]["scale"] = json!([1, 2, "x"])), "finite"),
+        (
+            Box::new(|m| m["datasets"][0]["coordinateTransformations"][0]["scale"] = json!([1, 2, "x"])),
+            "finite",
+        ),
     ];
-    for (i, (edit, want)) in cases.into_iter().enumerate() {
-        let root = store(dir.path(), &format!("g{i}"), small());
-        edit_group(&root, edit);
-        let e = err(&root);
-        assert!(e.contains(want), "case {i}: {e}");
-    }
+    check_cases(dir.path(), "g", edit_group, cases);
     let root = store(dir.path(), "garbage", small());
     std::fs::write(root.join("zarr.json"), b"{not json").unwrap();
     assert!(err(&root).contains("zarr.json"));
-    std::fs::write(root.join("zarr.json"), br#"{"zarr_format": 3, "node_type": "group", "attributes": {}}"#).unwrap();
+    std::fs::write(root.join("zarr.json"), br#"{"zarr_format": 3, "node_type": "group", "attributes": {}}"#)
+        .unwrap();
     assert!(err(&root).contains("not an OME-Zarr"));
     let empty = dir.path().join("empty");
     std::fs::create_dir(&empty).unwrap();

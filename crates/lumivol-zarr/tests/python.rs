@@ -82,9 +82,15 @@ fn stores_written_by_python_read_back() {
                     assert!(report.warnings.is_empty(), "{variant}: {:?}", report.warnings);
                     let step = 1 << level;
                     let [nx, ny, nz] = v.dims();
-                    for (x, y, zz) in (0..nz).flat_map(|zz| (0..ny).flat_map(move |y| (0..nx).map(move |x| (x, y, zz)))) {
+                    for (x, y, zz) in
+                        (0..nz).flat_map(|zz| (0..ny).flat_map(move |y| (0..nx).map(move |x| (x, y, zz))))
+                    {
                         let want = py_value(t, c, step * x, step * y, step * zz);
-                        assert_eq!(v.value(x, y, zz), want, "{variant} t{t} c{c} level {level} at {x},{y},{zz}");
+                        assert_eq!(
+                            v.value(x, y, zz),
+                            want,
+                            "{variant} t{t} c{c} level {level} at {x},{y},{zz}"
+                        );
                     }
                 }
             }
@@ -110,17 +116,22 @@ fn stores_written_by_lumivol_read_in_python() {
     ];
     for (name, opts, version) in variants {
         let z = written(&vol, dir.path(), name, &opts);
-        let json: Value = serde_json::from_str(&run(&py, &[script("check_store.py").as_os_str(), z.root().as_os_str()])).unwrap();
+        let json: Value =
+            serde_json::from_str(&run(&py, &[script("check_store.py").as_os_str(), z.root().as_os_str()]))
+                .unwrap();
         assert_eq!(json["version"].as_str().unwrap(), format!("{version}"), "{name}");
-        let axes: Vec<&str> = json["axes"].as_array().unwrap().iter().map(|a| a["name"].as_str().unwrap()).collect();
+        let axes: Vec<&str> =
+            json["axes"].as_array().unwrap().iter().map(|a| a["name"].as_str().unwrap()).collect();
         assert_eq!(axes, ["z", "y", "x"]);
         let levels = json["levels"].as_array().unwrap();
         assert_eq!(levels.len(), z.levels.len(), "{name}");
         for (l, (py_level, level)) in levels.iter().zip(&z.levels).enumerate() {
             let d = level.dims;
-            let shape: Vec<u64> = py_level["shape"].as_array().unwrap().iter().map(|s| s.as_u64().unwrap()).collect();
+            let shape: Vec<u64> =
+                py_level["shape"].as_array().unwrap().iter().map(|s| s.as_u64().unwrap()).collect();
             assert_eq!(shape, vec![d[2] as u64, d[1] as u64, d[0] as u64], "{name} level {l}");
-            let (v, _) = z.read_level(&Selection { level: l, ..Selection::default() }, &Limits::default()).unwrap();
+            let (v, _) =
+                z.read_level(&Selection { level: l, ..Selection::default() }, &Limits::default()).unwrap();
             let sum: f64 = (0..v.voxel_count()).map(|i| v.data().get_f64(i)).sum();
             assert_eq!(py_level["sum"].as_f64().unwrap(), sum, "{name} level {l}");
             if l == 0 {
@@ -129,8 +140,10 @@ fn stores_written_by_lumivol_read_in_python() {
             }
             let t = &py_level["transforms"];
             let g = &level.geometry;
-            let scale: Vec<f64> = t[0]["scale"].as_array().unwrap().iter().map(|s| s.as_f64().unwrap()).collect();
-            let shift: Vec<f64> = t[1]["translation"].as_array().unwrap().iter().map(|s| s.as_f64().unwrap()).collect();
+            let scale: Vec<f64> =
+                t[0]["scale"].as_array().unwrap().iter().map(|s| s.as_f64().unwrap()).collect();
+            let shift: Vec<f64> =
+                t[1]["translation"].as_array().unwrap().iter().map(|s| s.as_f64().unwrap()).collect();
             assert_near(DVec3::new(scale[2], scale[1], scale[0]), g.spacing, name);
             assert_near(DVec3::new(shift[2], shift[1], shift[0]), g.origin, name);
         }

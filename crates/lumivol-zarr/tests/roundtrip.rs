@@ -138,13 +138,15 @@ fn refused_writes() {
     let mut vol = generated();
     let a = std::f64::consts::FRAC_PI_6;
     vol.geometry.direction = DMat3::from_rotation_z(a);
-    let e = write(&vol, &dir.path().join("rot"), &WriteOptions::default(), &lumivol_core::progress::NoProgress)
-        .unwrap_err();
+    let e =
+        write(&vol, &dir.path().join("rot"), &WriteOptions::default(), &lumivol_core::progress::NoProgress)
+            .unwrap_err();
     assert!(e.to_string().contains("rotated"), "{e}");
     let full = dir.path().join("full");
     std::fs::create_dir(&full).unwrap();
     std::fs::write(full.join("x"), b"keep me").unwrap();
-    let e = write(&generated(), &full, &WriteOptions::default(), &lumivol_core::progress::NoProgress).unwrap_err();
+    let e = write(&generated(), &full, &WriteOptions::default(), &lumivol_core::progress::NoProgress)
+        .unwrap_err();
     assert!(e.to_string().contains("refusing to overwrite"), "{e}");
     for bad in [
         WriteOptions { shard: Some(2), version: NgffVersion::V04, ..WriteOptions::default() },
@@ -152,7 +154,10 @@ fn refused_writes() {
         WriteOptions { shard: Some(64), ..WriteOptions::default() },
         WriteOptions { zstd_level: 0, ..WriteOptions::default() },
     ] {
-        assert!(write(&generated(), &dir.path().join("b"), &bad, &lumivol_core::progress::NoProgress).is_err(), "{bad:?}");
+        assert!(
+            write(&generated(), &dir.path().join("b"), &bad, &lumivol_core::progress::NoProgress).is_err(),
+            "{bad:?}"
+        );
     }
 }
 
@@ -160,7 +165,8 @@ fn refused_writes() {
 fn progress_counts_every_chunk_and_cancel_stops() {
     let dir = tempfile::tempdir().unwrap();
     let c = Counter::default();
-    write(&generated(), &dir.path().join("p"), &WriteOptions { chunk: 16, ..WriteOptions::default() }, &c).unwrap();
+    write(&generated(), &dir.path().join("p"), &WriteOptions { chunk: 16, ..WriteOptions::default() }, &c)
+        .unwrap();
     // 3·2·2 + 2·1·1 + 1 chunks over the three levels.
     assert_eq!(c.done.load(std::sync::atomic::Ordering::Relaxed), 15);
     assert_eq!(c.total.load(std::sync::atomic::Ordering::Relaxed), 15);

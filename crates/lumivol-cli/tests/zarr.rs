@@ -1,0 +1,118 @@
+//! `lumivol convert`, `lumivol info` and `lumivol render` on OME-Zarr stores, end to end:
+//! a converted volume renders to the same picture as the volume itself, `info` describes the
+//! store's levels, and bad stores or flags give one `error:` line, never a panic.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn lumivol(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_lumivol")).args(args).output().expect("could not run lumivol")
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = lumivol(args);
+    assert!(out.status.success(), "{args:?}: {}", text(&out.stderr));
+    text(&out.stdout)
+}
+
+/// Fails with exactly one `error:` line on stderr, no panic; returns it.
+fn one_error(args: &[&str]) -> String {
+    let out = lumivol(args);
+    let stderr = text(&out.stderr);
+    assert!(!out.status.success() && !stderr.contains("panicked"), "{args:?}: {stderr}");
+    let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert!(lines.len() == 1 && lines[0].starts_with("error: "), "{args:?}: {stderr}");
+    lines[0].to_string()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// A raw u8 file of n³ voxels (a sphere with a gradient); the flags that read it.
+fn raw_volume(dir: &Path, n: usize) -> (std::path::PathBuf, String) {
+    let c = n as f64 / 2.0;
+    let mut v = Vec::with_capacity(n * n * n);
+    for z in 0..n {
+        for y in 0..n {
+            for x in 0..n {
+                let r = ((x as f64 - c).powi(2) + (y as f64 - c).powi(2) + (z as f64 - c).powi(2)).sqrt();
+                v.push(if r < 0.4 * n as f64 { (100 + 3 * x) as u8 } else { 0 });
+            }
+        }
+    }
+    let p = dir.join("vol.raw");
+    std::fs::write(&p, v).unwrap();
+    (p, format!("{n},{n},{n}"))
+}
+
+#[test]
+fn converted_store_renders_the_same_picture_and_describes_itself() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("head.ome.zarr");
+    let (raw, dims) = raw_volume(dir.path(), 48);
+    let input = [s(&raw), "--raw-dims", dims.as_str()];
+    let out = ok(&[&["convert"][..], &input, &[s(&store), "--chunk", "16"]].concat());
+    assert!(out.contains("OME-NGFF 0.5, 3 levels"), "{out}");
+    let info = ok(&["info", s(&store)]);
+    for want in [
+        "OME-NGFF 0.5 on Zarr v3",
+        "levels       3",
+        "level 2",
+        "[16, 16, 16]",
+        "bytes, zstd",
+        "x, y, z: 12 x 12 x 12",
+    ] {
+        assert!(info.contains(want), "{want:?} not in\n{info}");
+    }
+    // The store's level 0 is the volume: the same picture, byte for byte.
+    let a = dir.path().join("a.png");
+    let b = dir.path().join("b.png");
+    ok(&[&["render"][..], &input, &["--preset", "auto", "--size", "48x48", "--out", s(&a)]].concat());
+    ok(&["render", s(&store), "--preset", "auto", "--size", "48x48", "--out", s(&b)]);
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    // A coarser level renders too, and info reads it.
+    ok(&["render", s(&store), "--level", "1", "--size", "32x32", "--out", s(&b)]);
+    assert!(ok(&["info", s(&store), "--level", "2"]).contains("dims         12 x 12 x 12"));
+
+    let v2 = dir.path().join("v2.zarr");
+    ok(&["convert", s(&store), s(&v2), "--ngff", "0.4", "--level", "1"]);
+    assert!(ok(&["info", s(&v2)]).contains("OME-NGFF 0.4 on Zarr v2"));
+    let sharded = dir.path().join("sh.zarr");
+    ok(&[&["convert"][..], &input, &[s(&sharded), "--chunk", "8", "--shard", "2"]].concat());
+    assert!(ok(&["info", s(&sharded)]).contains("in shards of [16, 16, 16]"));
+}
+
+#[test]
+fn bad_stores_and_flags_give_one_error_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("s.zarr");
+    let (raw, dims) = raw_volume(dir.path(), 32);
+    let input = [s(&raw), "--raw-dims", dims.as_str()];
+    ok(&[&["convert"][..], &input, &[s(&store), "--chunk", "16"]].concat());
+    let e = one_error(&[&["convert"][..], &input, &[s(&store)]].concat());
+    assert!(e.contains("refusing to overwrite"), "{e}");
+    assert!(one_error(&[&["convert"][..], &input].concat()).contains("OUTPUT"));
+    let x = dir.path().join("x.zarr");
+    let e = one_error(&[&["convert"][..], &input, &[s(&x), "--ngff", "0.4", "--shard", "2"]].concat());
+    assert!(e.contains("sharding needs Zarr v3"), "{e}");
+    assert!(one_error(&["render", s(&store), "--level", "7"]).contains("levels 0 to 1"));
+    let e = one_error(&["render", s(&store), "--max-voxels", "5000"]);
+    assert!(e.contains("--level 1"), "{e}");
+    // A missing chunk renders with a warning, and is an error with --strict-chunks.
+    std::fs::remove_file(store.join("0/c/0/0/0")).unwrap();
+    let png = dir.path().join("m.png");
+    let out = lumivol(&["render", s(&store), "--size", "16x16", "--out", s(&png)]);
+    assert!(
+        out.status.success() && text(&out.stderr).contains("warning: 1 of 8 chunks"),
+        "{}",
+        text(&out.stderr)
+    );
+    assert!(one_error(&["render", s(&store), "--strict-chunks"]).contains("1 of 8 chunks"));
+    std::fs::write(store.join("zarr.json"), b"{").unwrap();
+    assert!(one_error(&["info", s(&store)]).contains("invalid OME-Zarr metadata"));
+}
