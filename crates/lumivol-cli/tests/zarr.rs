@@ -50,13 +50,22 @@ fn raw_volume(dir: &Path, n: usize) -> (std::path::PathBuf, String) {
     (p, format!("{n},{n},{n}"))
 }
 
+/// An n³ raw volume converted (16³ chunks) to the store `dir/name`, with the flags that read
+/// the raw volume, and `convert`'s output.
+fn converted(dir: &Path, n: usize, name: &str) -> (std::path::PathBuf, [String; 3], String) {
+    let store = dir.join(name);
+    let (raw, dims) = raw_volume(dir, n);
+    let input = [s(&raw).to_string(), "--raw-dims".to_string(), dims];
+    let input_str: Vec<&str> = input.iter().map(String::as_str).collect();
+    let out = ok(&[&["convert"][..], &input_str, &[s(&store), "--chunk", "16"]].concat());
+    (store, input, out)
+}
+
 #[test]
 fn converted_store_renders_the_same_picture_and_describes_itself() {
     let dir = tempfile::tempdir().unwrap();
-    let store = dir.path().join("head.ome.zarr");
-    let (raw, dims) = raw_volume(dir.path(), 48);
-    let input = [s(&raw), "--raw-dims", dims.as_str()];
-    let out = ok(&[&["convert"][..], &input, &[s(&store), "--chunk", "16"]].concat());
+    let (store, input, out) = converted(dir.path(), 48, "head.ome.zarr");
+    let input: Vec<&str> = input.iter().map(String::as_str).collect();
     assert!(out.contains("OME-NGFF 0.5, 3 levels"), "{out}");
     let info = ok(&["info", s(&store)]);
     for want in [
@@ -90,10 +99,8 @@ fn converted_store_renders_the_same_picture_and_describes_itself() {
 #[test]
 fn bad_stores_and_flags_give_one_error_line() {
     let dir = tempfile::tempdir().unwrap();
-    let store = dir.path().join("s.zarr");
-    let (raw, dims) = raw_volume(dir.path(), 32);
-    let input = [s(&raw), "--raw-dims", dims.as_str()];
-    ok(&[&["convert"][..], &input, &[s(&store), "--chunk", "16"]].concat());
+    let (store, input, _) = converted(dir.path(), 32, "s.zarr");
+    let input: Vec<&str> = input.iter().map(String::as_str).collect();
     let e = one_error(&[&["convert"][..], &input, &[s(&store)]].concat());
     assert!(e.contains("refusing to overwrite"), "{e}");
     assert!(one_error(&[&["convert"][..], &input].concat()).contains("OUTPUT"));

@@ -6,8 +6,10 @@
 //! claims gigabytes: `zarrs` would allocate the range before reading it), and compressed data
 //! whose header declares more bytes than a chunk of the array can hold (a decompression bomb:
 //! zstd's frame content size, gzip's ISIZE, blosc's nbytes). It also counts the chunk files
-//! that are absent (read as the fill value) and the bytes read.
+//! that are absent (read as the fill value) and the bytes read. Metadata files over 16 MiB are
+//! not read.
 
+use crate::meta::MAX_METADATA_BYTES;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use zarrs::filesystem::FilesystemStore;
@@ -166,6 +168,13 @@ impl ReadableStorageTraits for GuardedStore {
             self.missing.fetch_add(1, Ordering::Relaxed);
             return Ok(None);
         };
+        let name = key.as_str().rsplit('/').next().unwrap_or("");
+        if [".zarray", ".zattrs", ".zgroup", "zarr.json"].contains(&name) && size > MAX_METADATA_BYTES {
+            return Err(StorageError::Other(format!(
+                "{key}: {size} bytes of metadata, more than the {} MiB a metadata file may have",
+                MAX_METADATA_BYTES >> 20
+            )));
+        }
         let ranges: Vec<ByteRange> = byte_ranges.collect();
         if let Some(r) = ranges.iter().find(|r| !in_file(**r, size)) {
             return Err(StorageError::Other(format!(

@@ -7,7 +7,7 @@ use serde_json::Value;
 use std::path::Path;
 
 /// Largest metadata file read (a hostile store could name a huge one).
-const MAX_METADATA_BYTES: u64 = 16 << 20;
+pub(crate) const MAX_METADATA_BYTES: u64 = 16 << 20;
 /// Most levels a pyramid may have.
 const MAX_LEVELS: usize = 64;
 

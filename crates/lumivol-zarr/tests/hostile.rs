@@ -51,9 +51,11 @@ fn edit_group(root: &Path, f: &dyn Fn(&mut Value)) {
 
 /// An edit of a fresh store and the words its error must hold.
 type Case = (Box<dyn Fn(&mut Value)>, &'static str);
+/// Applies an edit to one of a store's metadata files.
+type Editor = fn(&Path, &dyn Fn(&mut Value));
 
 /// Applies each case's edit through `edit` to a fresh store and checks the error.
-fn check_cases(dir: &Path, prefix: &str, edit: fn(&Path, &dyn Fn(&mut Value)), cases: Vec<Case>) {
+fn check_cases(dir: &Path, prefix: &str, edit: Editor, cases: Vec<Case>) {
     for (i, (f, want)) in cases.into_iter().enumerate() {
         let root = store(dir, &format!("{prefix}{i}"), small());
         edit(&root, &*f);
@@ -194,4 +196,9 @@ fn metadata_file_that_is_huge_is_not_read() {
     let f = std::fs::File::create(root.join("zarr.json")).unwrap();
     f.set_len(1 << 30).unwrap(); // sparse: no disk used
     assert!(err(&root).contains("more than the 16 MiB"));
+    // A level's own attributes file, which only zarrs reads (Zarr v2).
+    let root = store(dir.path(), "v2", WriteOptions { version: lumivol_zarr::NgffVersion::V04, ..small() });
+    let f = std::fs::File::create(root.join("0/.zattrs")).unwrap();
+    f.set_len(1 << 30).unwrap();
+    assert!(err(&root).contains("more than the 16 MiB"), "{}", err(&root));
 }

@@ -6,7 +6,7 @@ mod common;
 use common::{assert_near, generated, value, written, DIMS};
 use glam::{DMat3, DVec3};
 use lumivol_core::progress::Counter;
-use lumivol_core::{Geometry, Limits, Rescale, Volume, VoxelData};
+use lumivol_core::{Geometry, Limits, Rescale, Volume};
 use lumivol_zarr::{write, NgffVersion, Selection, WriteOptions};
 
 fn variants() -> Vec<(&'static str, WriteOptions)> {
@@ -200,5 +200,31 @@ fn box_reads_match_the_level() {
     assert_eq!(v.value(0, 0, 0), value(5, 3, 7) as f64);
     assert_eq!(v.value(9, 8, 3), value(14, 11, 10) as f64);
     assert!(z.read_box(&Selection::default(), [30, 0, 0], [10, 1, 1]).is_err());
-    let _ = VoxelData::U8(vec![]);
+}
+
+#[test]
+fn axes_in_another_order_are_permuted_to_x_fastest() {
+    let dir = tempfile::tempdir().unwrap();
+    let z = written(
+        &generated(),
+        dir.path(),
+        "p",
+        &WriteOptions { chunk: 16, levels: Some(1), ..Default::default() },
+    );
+    // Name the stored axes x, y, z instead of z, y, x: the first array dimension is now x.
+    let p = z.root().join("zarr.json");
+    let mut j: serde_json::Value = serde_json::from_slice(&std::fs::read(&p).unwrap()).unwrap();
+    let axes = &mut j["attributes"]["ome"]["multiscales"][0]["axes"];
+    for (k, name) in ["x", "y", "z"].iter().enumerate() {
+        axes[k]["name"] = serde_json::json!(name);
+    }
+    std::fs::write(&p, serde_json::to_vec(&j).unwrap()).unwrap();
+    let z = lumivol_zarr::OmeZarr::open(z.root()).unwrap();
+    let (v, _) = z.read_level(&Selection::default(), &Limits::default()).unwrap();
+    assert_eq!(v.dims(), [23, 29, 37]);
+    // Stored scale (z, y, x) = (1.25, 0.75, 0.5) now reads as (x, y, z).
+    assert_near(v.geometry.spacing, DVec3::new(1.25, 0.75, 0.5), "spacing");
+    for (a, b, c) in [(0, 0, 0), (22, 28, 36), (5, 17, 30), (11, 3, 1)] {
+        assert_eq!(v.value(a, b, c), value(c, b, a) as f64, "{a},{b},{c}");
+    }
 }
