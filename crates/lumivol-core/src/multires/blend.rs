@@ -72,6 +72,31 @@ pub(crate) fn own_samples(mr: &MultiresVolume, b: usize, l: usize) -> Vec<f32> {
     v
 }
 
+/// [`blend`] where the (up to) 8 blocks it weighs are all at level `l` (the caller checked):
+/// every ramp then spans one sample spacing and the weights are the trilinear ones, so the
+/// value is the trilinear interpolation of the 8 samples around `p` on level `l`'s grid over
+/// the whole volume (clamped to it); `sample(j, s)` reads the sample at that grid's index `j`
+/// (block `j / s`, its own sample `j % s`).
+#[inline(always)]
+pub fn one_level(
+    layout: &BlockLayout,
+    l: usize,
+    p: [f32; 3],
+    sample: impl Fn([usize; 3], usize) -> f32,
+) -> f32 {
+    let s = layout.block >> l;
+    let n = layout.grid.map(|g| g * s);
+    let inv_h = 1.0 / (1u32 << l) as f32;
+    // u = (p + ½)/h − ½, written so that at level 0 it is p itself (no rounding).
+    let shift = 0.5 * inv_h - 0.5;
+    let u = [0, 1, 2].map(|a| (p[a] * inv_h + shift).clamp(0.0, (n[a] - 1) as f32));
+    let c = [0, 1, 2].map(|a| (u[a] as usize).min(n[a].saturating_sub(2)));
+    let f = [0, 1, 2].map(|a| u[a] - c[a] as f32);
+    let v: [f32; 8] =
+        std::array::from_fn(|k| sample([0, 1, 2].map(|a| (c[a] + (k >> a & 1)).min(n[a] - 1)), s));
+    lerp_xyz(v, f)
+}
+
 /// A block's own samples at its selected level, gathered for baking.
 struct Own<'a> {
     samples: Cow<'a, [f32]>,

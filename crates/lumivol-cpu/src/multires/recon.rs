@@ -33,6 +33,7 @@ pub(crate) struct Recon<'a> {
     data: &'a [f32],
     slots: Vec<Slot>,
     grid: [usize; 3],
+    layout: BlockLayout,
     bs: f32,
     inv_bs: f32,
     /// A padded layout (`Interblock::Padded`, `Baked`): the nearest block's padded slot, no blend.
@@ -72,7 +73,7 @@ impl<'a> Recon<'a> {
             });
         }
         let bs = lay.block as f32;
-        Ok(Recon { data, slots, grid: lay.grid, bs, inv_bs: 1.0 / bs, padded })
+        Ok(Recon { data, slots, grid: lay.grid, layout: *lay, bs, inv_bs: 1.0 / bs, padded })
     }
 
     /// The block holding `p` (`p` in the data box), as [`super::MultiresSampler::block_of`], with its
@@ -127,10 +128,22 @@ impl<'a> Recon<'a> {
         let coords = |k: usize| [0, 1, 2].map(|a| (lo[a] + ((k >> a) & 1) as i64) as usize);
         let linear = |c: [usize; 3]| c[0] + self.grid[0] * (c[1] + self.grid[1] * c[2]);
         let mut half = [0f32; 8];
+        let mut one_level = true;
         for (k, h) in half.iter_mut().enumerate() {
             if exists(k) {
-                *h = self.slots[linear(coords(k))].half;
+                let sk = self.slots[linear(coords(k))];
+                *h = sk.half;
+                one_level &= sk.level == home_slot.level;
             }
+        }
+        // Step 1b of the sampler: one level around p, the trilinear interpolation of its grid.
+        if one_level {
+            let lay = &self.layout;
+            return lumivol_core::multires::blend::one_level(lay, home_slot.level as usize, p, |j, s| {
+                let slot = self.slots[linear(j.map(|x| x / s))];
+                let [x, y, z] = j.map(|x| x % s);
+                self.data[slot.off as usize + x + s * (y + s * z)]
+            });
         }
         let (mut sum, mut wsum) = (0f32, 0f32);
         for k in 0..8 {
@@ -213,20 +226,25 @@ mod tests {
         let vol = Arc::new(Volume::new(dims, VoxelData::F32(v.into()), Geometry::default()).unwrap());
         let mr = super::super::build(vol, BlockSize::B8, &NoProgress).unwrap();
         for layout in [Interblock::Blend, Interblock::Padded, Interblock::Baked] {
-            let sel = Selection::forced(&mr, layout, |b| ((b[0] + 2 * b[1] + 3 * b[2]) % 4) as u8);
-            let atlas = Atlas::new(&mr, &sel, layout).unwrap();
-            let s = MultiresSampler::new(&mr, &atlas);
-            let r = Recon::new(&mr, &atlas, |_| false).unwrap();
-            let mut seed = 7u64;
-            let mut next = || crate::raycast::test_util::lcg(&mut seed);
-            for _ in 0..20000 {
-                let p = [0, 1, 2].map(|a| next() * (dims[a] - 1) as f32);
-                assert_eq!(r.sample(p).to_bits(), s.sample(p).to_bits(), "{layout} at {p:?}");
-            }
-            for b in 0..mr.layout().block_count() {
-                let l = (atlas.index()[b][1] & 0xff) as usize;
-                for p in super::super::slots::slot_positions(mr.layout(), layout, b, l) {
+            // Neighbours of other levels everywhere, then pairs of one level.
+            let mixed: fn([usize; 3]) -> u8 = |b| ((b[0] + 2 * b[1] + 3 * b[2]) % 4) as u8;
+            let pairs: fn([usize; 3]) -> u8 = |b| ((b[0] / 2 + b[1] / 2) % 2) as u8;
+            for pick in [mixed, pairs] {
+                let sel = Selection::forced(&mr, layout, pick);
+                let atlas = Atlas::new(&mr, &sel, layout).unwrap();
+                let s = MultiresSampler::new(&mr, &atlas);
+                let r = Recon::new(&mr, &atlas, |_| false).unwrap();
+                let mut seed = 7u64;
+                let mut next = || crate::raycast::test_util::lcg(&mut seed);
+                for _ in 0..20000 {
+                    let p = [0, 1, 2].map(|a| next() * (dims[a] - 1) as f32);
                     assert_eq!(r.sample(p).to_bits(), s.sample(p).to_bits(), "{layout} at {p:?}");
+                }
+                for b in 0..mr.layout().block_count() {
+                    let l = (atlas.index()[b][1] & 0xff) as usize;
+                    for p in super::super::slots::slot_positions(mr.layout(), layout, b, l) {
+                        assert_eq!(r.sample(p).to_bits(), s.sample(p).to_bits(), "{layout} at {p:?}");
+                    }
                 }
             }
         }

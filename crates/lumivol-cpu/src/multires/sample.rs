@@ -6,7 +6,7 @@
 //! Block `b` covers `[b·B − ½, (b+1)·B − ½]` per axis; its level-`l` sample `i` sits at
 //! `b·B − ½ + (i + ½)·h` with `h = 2ˡ` (lumivol_core::multires).
 
-use lumivol_core::multires::blend::blend;
+use lumivol_core::multires::blend::{blend, one_level};
 use lumivol_core::multires::{Atlas, BlockLayout, Interblock, MultiresVolume, EMPTY_FLAG, TRANSPARENT_FLAG};
 
 /// A packed multiresolution volume for sampling: the atlas index and one array laid out in
@@ -95,10 +95,43 @@ impl<'a> MultiresSampler<'a> {
         if let Some(v) = self.sample_inner(&hs, p) {
             return v;
         }
+        // Step 1b: where the blocks around p all have the home block's level, the blend is
+        // the trilinear interpolation of their samples as one grid.
+        if let Some(v) = self.sample_one_level(&hs, p) {
+            return v;
+        }
         // Steps 2–4 (lumivol_core::multires::blend): the surrounding blocks, their weights,
         // each sampled clamped to its own samples.
         blend(&self.layout, p, |b| self.slot(b), |sl| sl.h, |sl, p| self.sample_slot(sl, p))
             .unwrap_or_else(|| self.sample_slot(&hs, p))
+    }
+
+    /// Interblock interpolation at `p` when the (up to) 8 blocks whose centres surround it
+    /// (those the blend weighs) are all at the home block's level ([`Interblock::Blend`] slots):
+    /// then every ramp of the blend spans one sample spacing, its weights are the trilinear
+    /// ones, and the value is the trilinear interpolation of the 8 samples around `p` on that
+    /// level's grid over the whole volume, read directly. `None` where a level differs.
+    #[inline]
+    fn sample_one_level(&self, hs: &Slot, p: [f32; 3]) -> Option<f32> {
+        if self.interblock != Interblock::Blend {
+            return None;
+        }
+        let g = self.layout.grid;
+        let lo = [0, 1, 2].map(|a| ((p[a] + 0.5) * self.inv_block - 0.5).floor() as i64);
+        for k in 0..8usize {
+            let b = [0, 1, 2].map(|a| lo[a] + (k >> a & 1) as i64);
+            if (0..3).all(|a| b[a] >= 0 && b[a] < g[a] as i64) {
+                let e = self.index[self.layout.linear(b.map(|v| v as usize))][1];
+                if (e & 0xff) as usize != hs.level {
+                    return None;
+                }
+            }
+        }
+        Some(one_level(&self.layout, hs.level, p, |j, s| {
+            let off = self.index[self.layout.linear(j.map(|x| x / s))][0] as usize;
+            let [x, y, z] = j.map(|x| x % s);
+            self.data[off + x + s * (y + s * z)]
+        }))
     }
 
     /// Block `b`'s slot: where its samples are and how positions map into them.
