@@ -37,6 +37,11 @@ fn forced(mr: &MultiresVolume, level: impl Fn([usize; 3]) -> u8) -> Selection {
     Selection::forced(mr, Interblock::Blend, level)
 }
 
+/// A scene of `atlas` without illumination or overlay.
+fn scene<'a>(mr: &'a MultiresVolume, atlas: &'a Atlas, lut: &'a TfLut, adaptive: bool) -> MultiresScene<'a> {
+    MultiresScene { volume: mr, atlas, lut, illum: None, adaptive, overlay: false }
+}
+
 fn rng(seed: u64) -> impl FnMut() -> f32 {
     let mut s = seed;
     move || crate::raycast::test_util::lcg(&mut s)
@@ -102,6 +107,7 @@ fn interblock_interpolation_is_continuous_and_padding_shows_the_seam() {
     // Baked: the two sides agree at their own anchors on the face and differ between them by
     // the bilinear interpolation error of the blend along the face: at most
     // max|∂²f/∂y²|·h²/8 = (20/81)·8²/8 ≈ 1.98 on the 2³ block's 8-voxel grid (z is linear).
+    // Measured: 1.20 (blend 0.125, padded 18.2).
     let baked = jumps(Interblock::Baked);
     assert!(baked < 0.125 + 60.0 / 450.0 + 1.98, "the baked blend jumps by {baked}");
     eprintln!("largest step: blend {blend:.3}, baked {baked:.3}, padded {padded:.3}");
@@ -126,6 +132,8 @@ fn the_baked_border_is_the_blend_across_a_face() {
         let p = [i as f32 * 0.01, 6.3, 9.7];
         worst = worst.max((sb.sample(p) - sk.sample(p)).abs());
     }
+    eprintln!("baked against blend across the faces: {worst:.2e}");
+    // Rounding only: measured 1.5e-5 on values up to ≈ 100; bound 2e-4 (13× margin).
     assert!(worst < 2e-4, "baked and blend differ by {worst} across the faces");
 }
 
@@ -201,15 +209,7 @@ fn an_unlimited_budget_renders_the_full_resolution_picture() {
     ] {
         let p = RenderParams { empty_space_skipping: skip, ..params(shading, mode) };
         let want = cpu.render(&cam, &p, &NoProgress).unwrap();
-        let scene = MultiresScene {
-            volume: &mr,
-            atlas: &atlas,
-            lut: &lut,
-            illum: None,
-            adaptive: true,
-            overlay: false,
-        };
-        let (got, _) = render(&scene, &cam, &p, &NoProgress).unwrap();
+        let (got, _) = render(&scene(&mr, &atlas, &lut, true), &cam, &p, &NoProgress).unwrap();
         let c = lumivol_core::metrics::compare(&rgb(&got), &rgb(&want)).unwrap();
         eprintln!("{shading:?} {mode:?} skip {skip}: {:.1} dB, max {:.2e}", c.psnr, c.max_abs);
         assert!(c.psnr >= 100.0 && c.max_abs < 1e-3, "{shading:?} {mode:?} skip {skip}: {c:?}");
@@ -230,14 +230,7 @@ fn skipping_unoccupied_cells_changes_no_pixel() {
         assert!(sel.per_level[0] > 0 && sel.per_level[1..].iter().sum::<usize>() > 0, "{:?}", sel.per_level);
         let atlas = Atlas::new(&mr, &sel, layout).unwrap();
         for adaptive in [false, true] {
-            let scene = MultiresScene {
-                volume: &mr,
-                atlas: &atlas,
-                lut: &lut,
-                illum: None,
-                adaptive,
-                overlay: false,
-            };
+            let scene = scene(&mr, &atlas, &lut, adaptive);
             let run = |cells| {
                 render_with(&scene, &cam, &params(Shading::Phong, Mode::Dvr), &NoProgress, cells).unwrap()
             };
@@ -306,8 +299,7 @@ fn adaptive_sampling_takes_fewer_samples_at_a_reduction() {
     let cam = camera(&vol);
     let p = params(Shading::Phong, Mode::Dvr);
     let run = |adaptive| {
-        let scene =
-            MultiresScene { volume: &mr, atlas: &atlas, lut: &lut, illum: None, adaptive, overlay: false };
+        let scene = scene(&mr, &atlas, &lut, adaptive);
         render(&scene, &cam, &p, &NoProgress).unwrap()
     };
     let ((fixed, sf), (adapt, sa)) = (run(false), run(true));
@@ -340,14 +332,8 @@ fn a_block_illumination_volume_must_match_the_atlas() {
     let lut = TfLut::for_volume(&tf(), &vol).unwrap();
     let atlas = Atlas::new(&mr, &forced(&mr, |_| 2), Interblock::Blend).unwrap();
     let short = vec![0.5; 3];
-    let scene = MultiresScene {
-        volume: &mr,
-        atlas: &atlas,
-        lut: &lut,
-        illum: Some(MultiresIllum::Blocks(&short)),
-        adaptive: true,
-        overlay: false,
-    };
+    let scene =
+        MultiresScene { illum: Some(MultiresIllum::Blocks(&short)), ..scene(&mr, &atlas, &lut, true) };
     let e = render(&scene, &camera(&vol), &params(Shading::Lao, Mode::Dvr), &NoProgress).unwrap_err();
     assert!(e.to_string().contains("one channel per atlas sample"), "{e}");
     // The right length renders, scaled by the illumination.
@@ -392,14 +378,7 @@ fn the_overlay_colours_each_block_by_its_level() {
         // An iso-value that meets both spheres.
         let shading = if mode == Mode::Mip { Shading::None } else { Shading::Phong };
         let p = RenderParams { iso: 20.0, ..params(shading, mode) };
-        let scene = MultiresScene {
-            volume: &mr,
-            atlas: &atlas,
-            lut: &lut,
-            illum: None,
-            adaptive: true,
-            overlay: true,
-        };
+        let scene = MultiresScene { overlay: true, ..scene(&mr, &atlas, &lut, true) };
         let (on, _) = render(&scene, &cam, &p, &NoProgress).unwrap();
         let (off, _) = render(&MultiresScene { overlay: false, ..scene }, &cam, &p, &NoProgress).unwrap();
         let (mut left, mut right, mut off_far) = (0, 0, 0);
