@@ -65,6 +65,10 @@ pub enum Command {
     Convert(ConvertArgs),
     /// Compute an illumination volume and write it as NRRD, to inspect in other tools.
     Illum(IllumArgs),
+    /// Render a turntable (the camera orbits the volume) or a flight through key-framed
+    /// scenes to MP4 (with ffmpeg), GIF, animated PNG or a folder of PNG frames; the
+    /// illumination is computed once, every frame equals `lumivol render` of its camera.
+    Animate(Box<AnimateArgs>),
     /// List the built-in transfer-function presets and volumes.
     Presets,
     /// Compare an image with a reference: RMSE, PSNR, SSIM, largest difference (one JSON line).
@@ -286,6 +290,33 @@ pub struct RenderArgs {
     /// or, left at `headlight` beside GLP, the direction of the first `--glp-light`.
     #[arg(long, value_parser = names!(Shading))]
     pub beside: Option<Shading>,
+}
+
+/// `lumivol animate`: every `render` flag for the first frame and the look, plus the path.
+#[derive(Debug, Args)]
+pub struct AnimateArgs {
+    /// The first frame and everything but the camera path (`--out`: .mp4, .gif, .png for an
+    /// animated PNG, or a folder/ for numbered PNG frames; default lumivol.gif).
+    #[command(flatten)]
+    pub render: RenderArgs,
+    /// Frames in the animation.
+    #[arg(long, default_value_t = 72)]
+    pub frames: usize,
+    /// Frames per second of the movie.
+    #[arg(long, default_value_t = 24.0)]
+    pub fps: f64,
+    /// Degrees the camera turns over the animation, from --azimuth/--elevation (or the
+    /// scene's camera); 360, a full turn, loops without repeating a frame. Negative: the other way.
+    #[arg(long, default_value_t = 360.0, allow_negative_numbers = true, value_name = "DEG")]
+    pub orbit: f64,
+    /// The angle that turns: azimuth (about the up axis, a turntable) or elevation (over the top).
+    #[arg(long, value_parser = ["azimuth", "elevation"], default_value = "azimuth")]
+    pub orbit_axis: String,
+    /// A flight instead of an orbit: scene files (saved by the viewer or written by hand) whose
+    /// cameras the frames pass through in order, evenly spaced, first and last included;
+    /// everything else comes from the first scene and must be the same in all.
+    #[arg(long, num_args = 2.., value_name = "SCENE", conflicts_with = "scene")]
+    pub keys: Vec<PathBuf>,
 }
 
 /// Multiresolution rendering (Ljung et al.): flat blocks at a level of detail chosen per block

@@ -226,23 +226,32 @@ pub fn camera(a: &RenderArgs, vol: &Volume, width: usize, height: usize) -> Resu
     if !a.roll.is_finite() {
         bail!("--roll {} must be a finite angle in degrees", a.roll);
     }
-    let orbit = Orbit {
+    Ok(camera_with_orbit(a, &orbit(a), vol, width, height))
+}
+
+/// The orbit the camera flags give.
+pub fn orbit(a: &RenderArgs) -> Orbit {
+    Orbit {
         azimuth: a.azimuth,
         elevation: a.elevation,
         distance: a.distance,
         fov_y_deg: a.fov,
         orthographic: a.ortho,
-    };
+    }
+}
+
+/// [`camera`] with another orbit (an animation's frame): `--roll` applied the same way.
+pub fn camera_with_orbit(a: &RenderArgs, orbit: &Orbit, vol: &Volume, width: usize, height: usize) -> Camera {
     let (lo, hi) = vol.world_bounds();
     let mut camera =
-        Camera::orbit(&orbit, vol.world_center(), (hi - lo).length() * 0.5, width as f64 / height as f64);
+        Camera::orbit(orbit, vol.world_center(), (hi - lo).length() * 0.5, width as f64 / height as f64);
     if a.roll != 0.0 {
         // The up vector turned about the forward axis f (into the screen), right-handed: the
         // camera turns clockwise as the viewer sees it, so the picture turns counter-clockwise.
         let (_, up, f) = camera.basis();
         camera.up = glam::DQuat::from_axis_angle(f, a.roll.to_radians()) * up;
     }
-    Ok(camera)
+    camera
 }
 
 /// The view a render's flags describe for `vol` under τ `tf`.

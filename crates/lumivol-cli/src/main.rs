@@ -1,5 +1,6 @@
 //! The `lumivol` command line. Thin: parsing and resolution here, the work in the library crates.
 
+mod animate;
 mod args;
 mod compare;
 mod convert;
@@ -12,8 +13,6 @@ mod progress;
 mod render;
 mod scene;
 mod view;
-
-use clap::Parser;
 
 /// Mesa's Vulkan drivers warn on every device when `XDG_RUNTIME_DIR` is unset (as on a
 /// headless server or in CI); give them a private one so that errors stay one line.
@@ -34,8 +33,18 @@ fn quiet_mesa() {
 
 fn main() {
     quiet_mesa();
-    let cli = args::Cli::parse();
+    let matches = <args::Cli as clap::CommandFactory>::command().get_matches();
+    let cli = match <args::Cli as clap::FromArgMatches>::from_arg_matches(&matches) {
+        Ok(c) => c,
+        Err(e) => e.exit(),
+    };
     let result = match cli.command {
+        args::Command::Animate(a) => {
+            // Whether --out was given: its default is the single picture's, lumivol.png.
+            let out_given = matches.subcommand_matches("animate").and_then(|m| m.value_source("out"))
+                == Some(clap::parser::ValueSource::CommandLine);
+            animate::run(&a, out_given)
+        }
         args::Command::Render(a) => render::run(&a),
         args::Command::Info(a) => info::run(&a),
         args::Command::Convert(a) => convert::run(&a),

@@ -28,6 +28,7 @@
 //! in through `lumivol_core::progress::Progress`, notes go out as strings.
 #![warn(missing_docs)]
 
+pub mod animate;
 pub mod backend;
 pub mod cache;
 pub mod context;

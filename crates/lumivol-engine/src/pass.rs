@@ -148,12 +148,21 @@ pub trait IllumPass: Send {
         let (done, all) = self.units();
         done >= all
     }
-    /// Runs the remaining units and returns the result.
+    /// Runs the remaining units and returns the result, as a progress stage named after the
+    /// pass over its units (LAO's directions advance it; a pass with stages of its own, such as
+    /// DAO's histograms and code book, starts them within it).
     fn run(&mut self, progress: &dyn Progress) -> Result<Illum> {
+        let (done, all) = self.units();
+        progress.start(self.kind().name(), all as u64);
+        progress.advance(done as u64);
         while !self.is_complete() {
             let (done, all) = self.units();
-            self.advance(all - done, progress)?;
+            if let Err(e) = self.advance(all - done, progress) {
+                progress.finish();
+                return Err(e);
+            }
         }
+        progress.finish();
         self.result()
     }
 }

@@ -28,6 +28,7 @@
 //! This crate depends on the core only; it must never depend on a renderer.
 #![warn(missing_docs)]
 
+pub mod anim;
 pub mod dicom;
 mod files;
 pub mod memory;

@@ -189,9 +189,9 @@ fn png_bytes<'py>(py: Python<'py>, image: PyReadonlyArray3<'py, u8>) -> PyResult
 /// The Monte Carlo ground truth (`lumivol render --shading reference`) of the scene's view:
 /// ambient light within `radius` from `offset` with `bias` and τ's emission, exact shadow rays
 /// toward `lights` (`[(direction, intensity)]`, at most two), `passes` passes of `spp`
-/// samples averaged. numpy `(H, W, 4)` uint8.
+/// samples averaged, `progress` told of them (as `Session.render`'s). numpy `(H, W, 4)` uint8.
 #[pyfunction]
-#[pyo3(signature = (volume, scene_json, spp=16, seed=1, radius=16.0, offset=1.0, bias=0.0, emission=true, lights=vec![], ambient_weight=1.0, passes=1))]
+#[pyo3(signature = (volume, scene_json, spp=16, seed=1, radius=16.0, offset=1.0, bias=0.0, emission=true, lights=vec![], ambient_weight=1.0, passes=1, progress=None))]
 #[allow(clippy::too_many_arguments)]
 fn reference<'py>(
     py: Python<'py>,
@@ -206,6 +206,7 @@ fn reference<'py>(
     lights: Vec<([f64; 3], f64)>,
     ambient_weight: f64,
     passes: u32,
+    progress: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyArray3<u8>>> {
     if lights.len() > 2 {
         return Err(error::value(format!("reference: at most 2 lights, got {}", lights.len())));
@@ -232,7 +233,7 @@ fn reference<'py>(
     let s = scene(scene_json)?;
     let vol: Arc<lumivol_core::Volume> = volume.get().vol.clone();
     let view = View::from_scene(&s, &vol);
-    let img = work::run(py, move |p| {
+    let img = work::run(py, progress, move |p| {
         let lut = VolumeContext::new(vol.clone()).lut(&view.tf)?;
         let img = lumivol_engine::reference::render_progressive(
             &vol,

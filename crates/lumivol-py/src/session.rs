@@ -82,29 +82,38 @@ impl PySession {
             dao_cache,
         };
         let vol = volume.get().vol.clone();
-        let session = work::run(py, move |_| Session::with_volume(options, vol))?;
+        let session = work::run(py, None, move |_| Session::with_volume(options, vol))?;
         Ok(PySession { session, volume: volume.unbind() })
     }
 
     /// Renders the scene (its JSON) of this session's volume: numpy `(H, W, 4)` uint8. The
-    /// illumination volumes the shading samples are kept for the next call.
-    fn render<'py>(&mut self, py: Python<'py>, scene_json: &str) -> PyResult<Bound<'py, PyArray3<u8>>> {
+    /// illumination volumes the shading samples are kept for the next call. `progress`: a
+    /// callable `progress(label, done, total)` told of each stage (a pass's directions…), or None.
+    #[pyo3(signature = (scene_json, progress=None))]
+    fn render<'py>(
+        &mut self,
+        py: Python<'py>,
+        scene_json: &str,
+        progress: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArray3<u8>>> {
         let s = scene(scene_json)?;
         let vol = self.volume.get().vol.clone();
         let view = View::from_scene(&s, &vol);
         let session = &mut self.session;
-        let img = work::run(py, move |p| session.render(&view, p))?;
+        let img = work::run(py, progress, move |p| session.render(&view, p))?;
         rgba8(py, &img)
     }
 
     /// The illumination volume of pass `kind` (`"lao"`, `"glp"`, `"dao"`, `"vicinity"`) for
     /// the scene: float32 indexed `[z, y, x]` (one channel) or `[z, y, x, c]` (several), at the
-    /// pass's resolution over the data's world box. Kept like a frame's.
+    /// pass's resolution over the data's world box. Kept like a frame's. `progress` as `render`'s.
+    #[pyo3(signature = (kind, scene_json, progress=None))]
     fn illumination<'py>(
         &mut self,
         py: Python<'py>,
         kind: &str,
         scene_json: &str,
+        progress: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArrayDyn<f32>>> {
         let kind = pass_kind(kind)?;
         let s = scene(scene_json)?;
@@ -112,7 +121,7 @@ impl PySession {
         let view = View::from_scene(&s, &vol);
         view.validate().map_err(error::engine)?;
         let session = &mut self.session;
-        let v = work::run(py, move |p| session.pass(kind, &view, p).and_then(|(_, v)| v.host()))?;
+        let v = work::run(py, progress, move |p| session.pass(kind, &view, p).and_then(|(_, v)| v.host()))?;
         let [nx, ny, nz] = v.dims;
         let shape = if v.channels == 1 { vec![nz, ny, nx] } else { vec![nz, ny, nx, v.channels] };
         let a =

@@ -26,16 +26,17 @@ from typing import Any
 import numpy as np
 
 from . import _lumivol as _native
-from . import illum, tf
+from . import illum, progress, tf
 from . import scene as _scene_mod
 from ._lumivol import SCENE_VERSION, Volume, builtin, open
 from .image import Image
 from .metrics import compare, psnr, ssim
+from .progress import resolve as _progress
 from .scene import Scene
 
 __all__ = [
     "Volume", "open", "builtin", "from_nibabel", "render", "reference", "Session", "Scene",
-    "Image", "illum", "tf", "compare", "psnr", "ssim", "SCENE_VERSION",
+    "Image", "illum", "progress", "tf", "compare", "psnr", "ssim", "SCENE_VERSION",
 ]
 
 
@@ -74,7 +75,8 @@ def _scene_of(volume, scene: Scene | None, kwargs: dict) -> Scene:
 
 
 def render(volume, tf: Any = None, shading: str = "phong", mode: str = "dvr", camera: Any = None,
-           size: tuple[int, int] = (512, 512), backend: str = "auto", **options: Any) -> Image:
+           size: tuple[int, int] = (512, 512), backend: str = "auto", progress: Any = None,
+           **options: Any) -> Image:
     """Renders ``volume`` (a :class:`Volume`, or a :class:`Scene`, whose volume is loaded) to
     a numpy ``(H, W, 4)`` uint8 :class:`Image`, through the engine as ``lumivol render``.
 
@@ -86,6 +88,8 @@ def render(volume, tf: Any = None, shading: str = "phong", mode: str = "dvr", ca
     - ``camera``: ``(azimuth, elevation)`` in degrees or a dict of ``azimuth``, ``elevation``,
       ``distance``, ``fov``, ``ortho``, ``zoom``, ``pan`` (VTK's orbit, as the CLI's flags).
     - ``size``: ``(width, height)``; ``backend``: ``auto``, ``cpu``, ``gpu``.
+    - ``progress``: a bar on a terminal (``None``), always (``True``), never (``False``), or a
+      callable ``progress(label, done, total)``: see :mod:`lumivol.progress`.
     - ``options``: ``step``, ``iso``, ``light`` (``"headlight"`` or a direction),
       ``background``, ``gradient``, ``material``, ``empty_space_skipping``, and the techniques'
       parameter dicts ``lao``, ``glp``, ``dao``, ``vicinity`` (the scene file's blocks),
@@ -98,9 +102,9 @@ def render(volume, tf: Any = None, shading: str = "phong", mode: str = "dvr", ca
         if tf is not None or camera is not None or options:
             raise ValueError("render(scene): the scene names its own settings; only backend applies")
         volume = scene.volume()
-        return Session(volume, backend=backend).render(scene)
+        return Session(volume, backend=backend).render(scene, progress=progress)
     scene = _scene_mod.make(volume, tf, shading, mode, camera, size, **options)
-    return Session(volume, backend=backend).render(scene)
+    return Session(volume, backend=backend).render(scene, progress=progress)
 
 
 class Session:
@@ -121,16 +125,21 @@ class Session:
         """The scene of :func:`render`'s arguments for this session's volume."""
         return _scene_mod.make(self.volume, tf, shading, mode, camera, size, **options)
 
-    def render(self, scene: Scene | None = None, **kwargs: Any) -> Image:
-        """Renders ``scene`` (or the scene of :func:`render`'s keyword arguments)."""
+    def render(self, scene: Scene | None = None, progress: Any = None, **kwargs: Any) -> Image:
+        """Renders ``scene`` (or the scene of :func:`render`'s keyword arguments);
+        ``progress`` as :func:`render`'s."""
         s = _scene_of(self.volume, scene, kwargs)
-        return self._native.render(s.to_json()).view(Image)
+        with _progress(progress) as cb:
+            return self._native.render(s.to_json(), cb).view(Image)
 
-    def illumination(self, kind: str, scene: Scene | None = None, **kwargs: Any) -> np.ndarray:
+    def illumination(self, kind: str, scene: Scene | None = None, progress: Any = None,
+                     **kwargs: Any) -> np.ndarray:
         """The illumination volume of ``kind`` (``lao``, ``glp``, ``dao``, ``vicinity``) for the
-        scene, kept like a frame's (see :mod:`lumivol.illum` for the layout)."""
+        scene, kept like a frame's (see :mod:`lumivol.illum` for the layout); ``progress`` as
+        :func:`render`'s."""
         s = _scene_of(self.volume, scene, kwargs)
-        return self._native.illumination(kind, s.to_json())
+        with _progress(progress) as cb:
+            return self._native.illumination(kind, s.to_json(), cb)
 
     def counters(self) -> dict:
         """What ran since the session began: passes by kind, uploads, τ tables baked."""
@@ -158,13 +167,15 @@ class Session:
 def reference(volume, tf: Any = None, camera: Any = None, size: tuple[int, int] = (256, 256), *,
               spp: int = 16, seed: int = 1, radius: float = 16.0, offset: float = 1.0, bias: float = 0.0,
               emission: bool = True, lights: Any = (), ambient_weight: float = 1.0, passes: int = 1,
-              **options: Any) -> Image:
+              progress: Any = None, **options: Any) -> Image:
     """The Monte Carlo ground truth (``lumivol render --shading reference``): ambient light
     over all directions within ``radius`` voxels (from ``offset``, plus ``bias``, with τ's
     emission), exact shadow rays toward ``lights`` (``[((x, y, z), intensity)]``, at most
-    two), ``passes`` × ``spp`` samples. Its error falls like 1/√spp."""
+    two), ``passes`` × ``spp`` samples. Its error falls like 1/√spp. ``progress`` as
+    :func:`render`'s."""
     s = _scene_mod.make(volume, tf, "none", "dvr", camera, size, **options)
     ls = [(tuple(float(v) for v in d), float(i)) for d, i in lights]
-    img = _native.reference(volume, s.to_json(), spp, seed, radius, offset, bias, emission, ls,
-                            ambient_weight, passes)
+    with _progress(progress) as cb:
+        img = _native.reference(volume, s.to_json(), spp, seed, radius, offset, bias, emission, ls,
+                                ambient_weight, passes, cb)
     return img.view(Image)
