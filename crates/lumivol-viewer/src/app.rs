@@ -11,6 +11,7 @@ use crate::browser::{self, FileBrowser, Outcome};
 use crate::frame::{Frame, RenderWorker, WorkerReport};
 use crate::illum::{DaoCache, Illumination};
 use crate::load::{Loader, Source};
+use crate::record::{Recorder, Turntable};
 use crate::state::{LaoKey, ViewerState};
 use crate::tf_widget::{self, EditorState};
 use crate::ViewerError;
@@ -73,6 +74,7 @@ struct Paths {
     open: String,
     scene: String,
     screenshot: String,
+    movie: String,
 }
 
 /// The viewer application (see the module documentation).
@@ -115,6 +117,12 @@ pub struct ViewerApp {
     screenshot_to: Option<PathBuf>,
     /// The window screenshot asked for, and what came of it once written.
     shot: Option<std::sync::Arc<std::sync::Mutex<Option<String>>>>,
+    /// Where recordings run their passes, and their DAO cache (the options').
+    pass_backends: PassBackends,
+    dao_cache: DaoCache,
+    /// The turntable to record, and the recording under way.
+    turntable: Turntable,
+    recorder: Option<Recorder>,
 }
 
 impl ViewerApp {
@@ -146,6 +154,7 @@ impl ViewerApp {
                 open: String::new(),
                 scene: "scene.json".into(),
                 screenshot: "screenshot.png".into(),
+                movie: "turntable.gif".into(),
             },
             builtin: ("shepp-logan".into(), 128),
             editor: EditorState::default(),
@@ -163,6 +172,10 @@ impl ViewerApp {
             exit_after_frames: options.exit_after_frames,
             screenshot_to: options.screenshot.clone(),
             shot: None,
+            pass_backends: options.passes,
+            dao_cache: options.dao_cache.clone(),
+            turntable: Turntable::default(),
+            recorder: None,
         };
         if let Err(e) = app.state.set_lod(options.lod) {
             app.message = e.to_string();
@@ -245,6 +258,63 @@ impl ViewerApp {
             ViewerError::Core(lumivol_core::CoreError::InvalidParameter("no volume loaded".into()))
         })?;
         std::fs::write(path, scene.to_json_string()).map_err(|e| ViewerError::File(path.into(), e))
+    }
+
+    /// Starts recording a turntable of the scene on screen to the movie field's file (see
+    /// [`crate::record`]); the status line follows it.
+    pub fn record_turntable(&mut self, ctx: &egui::Context) {
+        let (Some(scene), Some(vc)) = (self.state.scene(), self.state.context()) else {
+            self.message = "no volume loaded".into();
+            return;
+        };
+        let t = Turntable { out: PathBuf::from(self.paths.movie.trim()), ..self.turntable.clone() };
+        let c = ctx.clone();
+        let started = Recorder::start(
+            scene,
+            vc.volume().clone(),
+            self.backend,
+            self.pass_backends,
+            self.dao_cache.clone(),
+            &t,
+            move || c.request_repaint(),
+        );
+        match started {
+            Ok(r) => {
+                self.message = format!("recording {}", t.out.display());
+                self.recorder = Some(r);
+            }
+            Err(e) => self.message = e.to_string(),
+        }
+    }
+
+    /// The recording under way.
+    pub fn recorder(&self) -> Option<&Recorder> {
+        self.recorder.as_ref()
+    }
+
+    /// Step 1b: the recording's progress or its end, on the status line.
+    fn poll_recorder(&mut self, ctx: &egui::Context) {
+        let Some(r) = self.recorder.as_mut() else { return };
+        let out = r.out().display().to_string();
+        match r.poll() {
+            None => {
+                let (stage, f) = r.stage();
+                self.message = format!("recording {out}: {stage} {:.0} %", f * 100.0);
+                ctx.request_repaint_after(Duration::from_millis(200));
+            }
+            Some(done) => {
+                self.message = match done {
+                    Ok(rec) => format!(
+                        "wrote {out} ({} frames, {:.1} frames/s)",
+                        rec.frame_ms.len(),
+                        rec.frame_ms.len() as f64 / rec.frames_s.max(1e-9)
+                    ),
+                    Err(e) if e.is_cancelled() => format!("recording stopped; {out} not written"),
+                    Err(e) => e.to_string(),
+                };
+                self.recorder = None;
+            }
+        }
     }
 
     /// Writes the last frame as a PNG.
@@ -388,6 +458,7 @@ impl ViewerApp {
     pub fn show(&mut self, ui: &mut egui::Ui) {
         let ctx = ui.ctx().clone();
         self.poll_background(&ctx);
+        self.poll_recorder(&ctx);
         self.handle_drops(&ctx);
         egui::Panel::top("lumivol-top").show(ui, |ui| self.top_bar(ui));
         egui::Panel::bottom("lumivol-status").show(ui, |ui| self.status_line(ui));
@@ -499,6 +570,17 @@ impl ViewerApp {
                     Ok(()) => format!("wrote {}", p.display()),
                     Err(e) => e.to_string(),
                 };
+            }
+            ui.separator();
+            let l = ui.label("Movie:");
+            ui.add(egui::TextEdit::singleline(&mut self.paths.movie).desired_width(110.0)).labelled_by(l.id);
+            ui.add(egui::DragValue::new(&mut self.turntable.frames).range(2..=3600).suffix(" frames"));
+            if let Some(r) = &self.recorder {
+                if ui.button("Stop recording").clicked() {
+                    r.cancel();
+                }
+            } else if ui.button("Record turntable").clicked() {
+                self.record_turntable(&ctx);
             }
         });
     }

@@ -45,6 +45,7 @@ pub mod frame;
 pub mod illum;
 pub mod job;
 pub mod load;
+pub mod record;
 pub mod refine;
 pub mod state;
 pub mod tf_edit;
