@@ -143,6 +143,7 @@ def main():
     p.add_argument("--backend", default="cpu", help="lumivol's frame backend")
     p.add_argument("--out", default="bench/runs", help="folder for the stored run and pictures")
     args = p.parse_args()
+    load_before = os.getloadavg()
 
     src = lumivol.open(args.input)
     arr = np.ascontiguousarray(src.to_numpy())
@@ -175,7 +176,7 @@ def main():
         "cpu": next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")),
                     platform.processor()),
         "cores": len(os.sched_getaffinity(0)),
-        "load_before": os.getloadavg(),
+        "load_before": load_before,
         "pyvista": pv.__version__, "vtk": vtk.vtkVersion.GetVTKVersion(),
         "input": args.input, "size": list(args.size), "step": args.step,
         "camera": [args.azimuth, args.elevation], "frames": args.frames * args.rounds,
