@@ -176,9 +176,10 @@ pub fn check_applies(a: &RenderArgs) -> Result<()> {
     if lod && a.gradient == Some(Gradient::Precomputed) {
         bail!("--gradient precomputed is for full-resolution frames: a multiresolution frame shades from central differences of its blocks");
     }
-    if a.mode == Mode::Mip && shading.needs_illumination() {
+    if a.mode.is_projection() && shading.needs_illumination() {
         bail!(
-            "--shading {shading} samples an illumination volume, which --mode mip does not use: use --shading none (or phong) with MIP"
+            "--shading {shading} samples an illumination volume, which --mode {} does not use: use --shading none (or phong) with a projection",
+            a.mode
         );
     }
     if let Some(b) = a.beside {

@@ -792,3 +792,54 @@ fn render_lod_illum_blocks_runs_lao_on_the_blocks() {
     let out = lumivol(&["render", "--out", png.to_str().unwrap(), "--lod-illum", "blocks"]);
     assert_clean_error(&out, "--lod-illum without a budget");
 }
+
+/// The projections MinIP and average render (each its own picture, not MIP's), and what they
+/// cannot do is refused: illumination (they composite nothing) and multiresolution volumes
+/// (which keep no samples of the empty space these read).
+#[test]
+fn minip_and_average_render_and_refuse_what_they_cannot_do() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut pictures = vec![];
+    for mode in ["mip", "minip", "average"] {
+        let out = dir.path().join(format!("{mode}.png"));
+        let o = lumivol_path(
+            &["render", "--builtin-size", "32", "--size", "48x48", "--shading", "none", "--mode", mode, "-o"],
+            &out,
+            &[],
+        );
+        assert_success(&o, mode);
+        let (_, _, px) = decode_png(&out);
+        // (MinIP of the phantom is τ of the air around it, black: the minimum of every ray.)
+        if mode != "minip" {
+            assert!(px.chunks_exact(4).any(|p| p[..3] != [0, 0, 0]), "{mode}: a black picture");
+        }
+        pictures.push(px);
+    }
+    assert!(pictures[0] != pictures[1] && pictures[1] != pictures[2] && pictures[0] != pictures[2]);
+    let out = dir.path().join("x.png");
+    let o = lumivol_path(
+        &["render", "--builtin-size", "32", "--mode", "minip", "--shading", "lao", "-o"],
+        &out,
+        &[],
+    );
+    assert_clean_error(&o, "minip with lao");
+    assert!(text(&o.stderr).contains("which --mode minip does not use"), "{}", text(&o.stderr));
+    let o = lumivol_path(
+        &[
+            "render",
+            "--builtin-size",
+            "32",
+            "--mode",
+            "average",
+            "--shading",
+            "none",
+            "--lod-ratio",
+            "8",
+            "-o",
+        ],
+        &out,
+        &[],
+    );
+    assert_clean_error(&o, "average with --lod-ratio");
+    assert!(text(&o.stderr).contains("drop --lod-budget / --lod-ratio"), "{}", text(&o.stderr));
+}

@@ -15,6 +15,33 @@ pub enum Mode {
     Iso,
     /// Maximum intensity projection, coloured by τ at the maximum.
     Mip,
+    /// Minimum intensity projection (airways, vessels in contrast-free CT), coloured by τ at
+    /// the minimum along the ray through the volume's box.
+    #[serde(rename = "minip")]
+    MinIp,
+    /// Average intensity projection (a radiograph-like picture): the mean of the samples
+    /// along the ray through the box, coloured by τ at that mean.
+    Average,
+}
+
+impl Mode {
+    /// True for the projections (MIP, MinIP, average), which composite nothing: they sample no
+    /// illumination and use no gradient.
+    pub fn is_projection(self) -> bool {
+        matches!(self, Mode::Mip | Mode::MinIp | Mode::Average)
+    }
+
+    /// The sign that orders raw values for MIP and MinIP: a projection maximises sign·raw.
+    /// MIP maximises the data value (slope · raw + intercept), so its sign is the rescale
+    /// slope's; MinIP minimises it, the opposite sign.
+    pub fn projection_sign(self, slope: f64) -> f32 {
+        let s = slope.signum() as f32;
+        if self == Mode::MinIp {
+            -s
+        } else {
+            s
+        }
+    }
 }
 
 /// The illumination model.
@@ -49,7 +76,17 @@ pub enum Shading {
     Glp,
 }
 
-crate::named_enum!(Mode, "mode", [(Mode::Dvr, "dvr"), (Mode::Iso, "iso"), (Mode::Mip, "mip")]);
+crate::named_enum!(
+    Mode,
+    "mode",
+    [
+        (Mode::Dvr, "dvr"),
+        (Mode::Iso, "iso"),
+        (Mode::Mip, "mip"),
+        (Mode::MinIp, "minip"),
+        (Mode::Average, "average")
+    ]
+);
 crate::named_enum!(
     Shading,
     "shading",
@@ -198,7 +235,7 @@ impl RenderParams {
     /// channel count of the illumination volume the renderer holds (`None`: none). MIP and the
     /// local shadings need none.
     pub fn check_illumination(&self, channels: Option<usize>) -> crate::Result<()> {
-        if !self.shading.needs_illumination() || self.mode == Mode::Mip {
+        if !self.shading.needs_illumination() || self.mode.is_projection() {
             return Ok(());
         }
         match channels {

@@ -116,7 +116,7 @@ impl CpuRenderer {
     /// precomputed-gradient shading), so that the first frame's time is the ray casting alone.
     /// Render calls it too; calling it again is free.
     pub fn prepare(&mut self, params: &RenderParams) {
-        let shaded = params.shading.needs_gradient() && params.mode != Mode::Mip;
+        let shaded = params.shading.needs_gradient() && !params.mode.is_projection();
         if shaded && params.gradient == Gradient::Precomputed && self.normals.is_none() {
             let vol = &self.volume;
             let g2w = lumivol_core::normals::grad_to_world(&vol.geometry);
@@ -215,7 +215,7 @@ fn render_typed<T: Voxel>(
             iso_occupancy = grid.classify_iso(raw_iso, rs.slope.signum() as f32);
             &iso_occupancy
         }
-        Mode::Mip => dvr_occupancy,
+        Mode::Mip | Mode::MinIp | Mode::Average => dvr_occupancy,
     };
     let lut_step = lut.for_step(p.step as f32);
     let ic = lut.rgba[lut.index(raw_iso)];
@@ -224,8 +224,11 @@ fn render_typed<T: Voxel>(
     let occupied_box = occupancy
         .bounding_box(grid, box_max.to_array())
         .map(|(lo, hi)| (Vec3::from_array(lo), Vec3::from_array(hi)));
-    let walk =
-        raycast::WalkGrid::new(grid, occupancy, (p.mode == Mode::Mip).then_some(rs.slope.signum() as f32));
+    let walk = raycast::WalkGrid::new(
+        grid,
+        occupancy,
+        matches!(p.mode, Mode::Mip | Mode::MinIp).then(|| p.mode.projection_sign(rs.slope)),
+    );
     let table;
     let normals = match normals {
         Some(n) if p.shading.needs_gradient() => {
@@ -263,7 +266,11 @@ fn render_typed<T: Voxel>(
         to_light,
         ert: p.ert_threshold,
         raw_iso,
-        iso_sign: rs.slope.signum() as f32,
+        iso_sign: if p.mode.is_projection() {
+            p.mode.projection_sign(rs.slope)
+        } else {
+            rs.slope.signum() as f32
+        },
         iso_color: [ic[0], ic[1], ic[2], 1.0],
     };
     // Step 2: cast the rays of every tile in parallel.

@@ -12,7 +12,7 @@ use lumivol_core::camera::Camera;
 use lumivol_core::illum::IllumVolume;
 use lumivol_core::multires::LodParams;
 use lumivol_core::progress::Progress;
-use lumivol_core::render::{Image, Mode, RenderParams, Renderer};
+use lumivol_core::render::{Image, RenderParams, Renderer};
 use lumivol_core::tf::TfLut;
 use lumivol_core::TransferFunction;
 use lumivol_cpu::CpuRenderer;
@@ -167,7 +167,7 @@ impl Frames {
         params: &RenderParams,
         progress: &dyn Progress,
     ) -> Result<Image> {
-        let needs = params.shading.needs_illumination() && params.mode != Mode::Mip;
+        let needs = params.shading.needs_illumination() && !params.mode.is_projection();
         if let Some(lod) = self.lod {
             return self.render_lod(&lod, camera, params, needs, progress);
         }

@@ -45,12 +45,12 @@ impl View {
         }
     }
 
-    /// The passes the shading samples, in the order they run: none in MIP mode (which samples
-    /// no illumination), LAO for the LAO shadings, GLP's light volume and (unless
+    /// The passes the shading samples, in the order they run: none in the projections (MIP,
+    /// MinIP, average: they sample no illumination), LAO for the LAO shadings, GLP's light volume and (unless
     /// `glp_no_ambient`) LAO for "global + ambient", DAO's preprocessing then its modulation,
     /// vicinity shading.
     pub fn passes(&self) -> Vec<PassKind> {
-        if self.params.mode == Mode::Mip {
+        if self.params.mode.is_projection() {
             return vec![];
         }
         match self.params.shading {
@@ -91,6 +91,12 @@ impl View {
         self.tf.clone().validated()?;
         if let Some(l) = &self.lod {
             l.validate()?;
+            if matches!(self.params.mode, Mode::MinIp | Mode::Average) {
+                return Err(EngineError::Usage(format!(
+                    "--mode {} reads every sample, empty space too, which a multiresolution volume does not keep: drop --lod-budget / --lod-ratio",
+                    self.params.mode
+                )));
+            }
         }
         let p = &self.illum;
         for kind in self.passes() {

@@ -368,7 +368,7 @@ impl GpuRenderer {
         match p.mode {
             Mode::Dvr => self.upload_occupancy(OccupancyKey::Dvr, raw_iso)?,
             Mode::Iso => self.upload_occupancy(OccupancyKey::Iso(raw_iso.to_bits()), raw_iso)?,
-            Mode::Mip => {}
+            Mode::Mip | Mode::MinIp | Mode::Average => {}
         }
         let u = self.frame_uniforms(camera, p, raw_iso, [ic[0], ic[1], ic[2], 1.0], lut_raw_min, lut_scale);
         // (The precomputed normals, uploaded once, and this frame's table of their terms.)
@@ -380,7 +380,8 @@ impl GpuRenderer {
         let mode = match p.mode {
             Mode::Dvr => raycast::MODE_DVR,
             Mode::Iso => raycast::MODE_ISO,
-            Mode::Mip => raycast::MODE_MIP,
+            Mode::Mip | Mode::MinIp => raycast::MODE_MIP,
+            Mode::Average => raycast::MODE_AVERAGE,
         };
         let pipeline = self.rc.pipeline(&self.gpu, mode, shading, gradient)?.clone();
         let bands = raycast::Bands {
@@ -515,7 +516,7 @@ pub(crate) fn shading_code(s: Shading) -> Result<u32, GpuError> {
 /// gradient), else central differences (which unshaded pipelines never take).
 fn gradient_code(p: &RenderParams) -> u32 {
     match p.gradient {
-        Gradient::Precomputed if p.shading.needs_gradient() && p.mode != Mode::Mip => {
+        Gradient::Precomputed if p.shading.needs_gradient() && !p.mode.is_projection() => {
             raycast::GRADIENT_PRECOMPUTED
         }
         _ => raycast::GRADIENT_CENTRAL,

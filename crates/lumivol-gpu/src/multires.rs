@@ -339,6 +339,13 @@ impl GpuMultires {
             Mode::Dvr => raycast::MODE_DVR,
             Mode::Iso => raycast::MODE_ISO,
             Mode::Mip => raycast::MODE_MIP,
+            Mode::MinIp | Mode::Average => {
+                return Err(lumivol_core::CoreError::InvalidParameter(format!(
+                    "--mode {}: a multiresolution volume keeps no samples of empty space, which this projection reads",
+                    p.mode
+                ))
+                .into())
+            }
         };
         let pipeline = self.pipes.pipeline(&self.gpu, mode, shading)?;
         let bands = Bands {

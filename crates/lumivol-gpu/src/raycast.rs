@@ -28,8 +28,10 @@ pub const BISECTION_STEPS: u32 = 12;
 pub const MODE_DVR: u32 = 0;
 /// Isosurface.
 pub const MODE_ISO: u32 = 1;
-/// Maximum intensity projection.
+/// Maximum intensity projection (and MinIP: the same march with `iso_sign` negated).
 pub const MODE_MIP: u32 = 2;
+/// Average intensity projection.
+pub const MODE_AVERAGE: u32 = 3;
 /// `FrameUniforms::shading` values.
 pub const SHADING_NONE: u32 = 0;
 /// Blinn-Phong.
@@ -63,6 +65,7 @@ pub fn prelude() -> String {
         ("MODE_DVR", MODE_DVR),
         ("MODE_ISO", MODE_ISO),
         ("MODE_MIP", MODE_MIP),
+        ("MODE_AVERAGE", MODE_AVERAGE),
         ("SHADING_NONE", SHADING_NONE),
         ("SHADING_PHONG", SHADING_PHONG),
         ("SHADING_LAO", SHADING_LAO),
@@ -132,7 +135,9 @@ const SHADINGS: u32 = SHADING_GLP + 1;
 /// Gradients (`GRADIENT_*` values are 0..GRADIENTS).
 const GRADIENTS: u32 = GRADIENT_PRECOMPUTED + 1;
 /// Mode × shading × gradient combinations, each its own pipeline.
-const VARIANTS: usize = 3 * (SHADINGS * GRADIENTS) as usize;
+/// Modes (`MODE_*` values are 0..MODES).
+const MODES: u32 = MODE_AVERAGE + 1;
+const VARIANTS: usize = (MODES * SHADINGS * GRADIENTS) as usize;
 
 /// The shader module, its layouts, one pipeline per mode, shading model and gradient (the WGSL
 /// override constants `MODE`, `SHADING` and `GRADIENT`) and the shade table's pipeline, each

@@ -322,6 +322,22 @@ fn march_mip(ray: IndexRay, t0: f32, t1: f32) -> RayResult {
     return RayResult(vec4<f32>(e.xyz * e.w, e.w), depth, true);
 }
 
+// Average intensity projection: the mean data value of the samples t0 + k·Δt (k = 0…n, the
+// last at t1) through the box, coloured by τ there (α uncorrected, as MIP's). Every sample
+// counts, empty space too, so nothing is skipped.
+fn march_average(ray: IndexRay, t0: f32, t1: f32) -> RayResult {
+    let n = ceil_pos((t1 - t0) / frame.dt);
+    // Step 1: the sum of the raw samples (the rescale is linear: the mean commutes with it).
+    var sum = 0.0;
+    for (var k = 0u; k <= n; k++) {
+        let t = min(t0 + f32(k) * frame.dt, t1);
+        sum += trilinear(ray.o + ray.d * t);
+    }
+    // Step 2: τ at the mean.
+    let e = lut[lut_index(sum / f32(n + 1u))];
+    return RayResult(vec4<f32>(e.xyz * e.w, e.w), t0, true);
+}
+
 // cast (a reserved word in WGSL): the ray of one mode through the volume.
 fn cast_ray(ray: IndexRay) -> RayResult {
     let c = clip(ray.o, ray, frame.box_max.xyz);
@@ -335,7 +351,11 @@ fn cast_ray(ray: IndexRay) -> RayResult {
             return march_iso(ray, t0, t1);
         }
         case MODE_MIP: {
+            // MinIP too: the uniforms' iso_sign is negated for it.
             return march_mip(ray, t0, t1);
+        }
+        case MODE_AVERAGE: {
+            return march_average(ray, t0, t1);
         }
         default: {
             // Walk only the box around the occupied bricks; samples keep their places on the

@@ -159,7 +159,11 @@ pub(crate) fn view_uniforms(
         step_vox: p.step as f32,
         ert: p.ert_threshold,
         raw_iso,
-        iso_sign: vol.rescale.slope.signum() as f32,
+        iso_sign: if p.mode.is_projection() {
+            p.mode.projection_sign(vol.rescale.slope)
+        } else {
+            vol.rescale.slope.signum() as f32
+        },
         lut_raw_min,
         lut_scale,
         ..FrameUniforms::zeroed()

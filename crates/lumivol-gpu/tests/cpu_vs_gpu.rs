@@ -50,7 +50,7 @@ fn compare(
     cpu.set_transfer_function(t).unwrap();
     gpu.set_transfer_function(t).unwrap();
     let mut out = Vec::new();
-    for mode in [Mode::Dvr, Mode::Iso, Mode::Mip] {
+    for mode in [Mode::Dvr, Mode::Iso, Mode::Mip, Mode::MinIp, Mode::Average] {
         for shading in [Shading::None, Shading::Phong] {
             let p = RenderParams {
                 width: SIZE,
@@ -210,7 +210,7 @@ fn same_gradients(name: &str, vol: Volume) -> Vec<(Mode, Shading, Gradient, Diff
     cpu.set_transfer_function(&t).unwrap();
     gpu.set_transfer_function(&t).unwrap();
     let mut out = Vec::new();
-    for mode in [Mode::Dvr, Mode::Iso, Mode::Mip] {
+    for mode in [Mode::Dvr, Mode::Iso, Mode::Mip, Mode::MinIp, Mode::Average] {
         for (shading, gradient) in [Shading::None, Shading::Phong]
             .into_iter()
             .flat_map(|s| [(s, Gradient::Central), (s, Gradient::Precomputed)])

@@ -123,7 +123,7 @@ fn light(ui: &mut egui::Ui, state: &mut ViewerState, angles: &mut (f64, f64)) ->
     state.set_light(l)
 }
 
-/// DVR, isosurface (with the iso-value over the volume's range) or MIP. Vicinity shading is
+/// DVR, isosurface (with the iso-value over the volume's range), MIP, MinIP or average. Vicinity shading is
 /// for isosurfaces: leaving iso mode under it switches to Phong (the state's rule).
 fn mode(ui: &mut egui::Ui, state: &mut ViewerState) -> lumivol_core::Result<()> {
     let mut m = state.render_params().mode;
@@ -131,6 +131,8 @@ fn mode(ui: &mut egui::Ui, state: &mut ViewerState) -> lumivol_core::Result<()> 
         ui.radio_value(&mut m, Mode::Dvr, "DVR");
         ui.radio_value(&mut m, Mode::Iso, "isosurface");
         ui.radio_value(&mut m, Mode::Mip, "MIP");
+        ui.radio_value(&mut m, Mode::MinIp, "MinIP");
+        ui.radio_value(&mut m, Mode::Average, "average");
     });
     state.set_mode(m);
     let range = state.volume().map(|v| v.value_range());

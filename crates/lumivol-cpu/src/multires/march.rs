@@ -119,6 +119,9 @@ impl<'a> MarchCtx<'a> {
             Mode::Dvr => self.march_dvr(ray, t0, t1),
             Mode::Iso => self.march_iso(ray, t0, t1),
             Mode::Mip => self.march_mip(ray, t0, t1),
+            // Refused for multiresolution frames (lumivol_engine's View::validate): τ-empty
+            // blocks keep no samples, and these projections read empty space too.
+            Mode::MinIp | Mode::Average => none,
         }
     }
 

@@ -59,8 +59,8 @@ pub(crate) struct FrameCtx<'a> {
     /// Unit vector toward the light, world.
     pub to_light: Vec3,
     pub ert: f32,
-    /// Raw iso-value and the sign of the rescale slope (inside: sign·(raw − iso) ≥ 0; MIP
-    /// maximises sign·raw).
+    /// Raw iso-value and the sign of the rescale slope (inside: sign·(raw − iso) ≥ 0); in the
+    /// projections [`Mode::projection_sign`] (MIP and MinIP maximise sign·raw).
     pub raw_iso: f32,
     pub iso_sign: f32,
     /// Premultiplied colour of the isosurface, `[r, g, b, 1]`.
@@ -143,7 +143,9 @@ pub(crate) fn cast<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, span:
             march(s, f, ray, t0, t1, t0, t1)
         }
         Mode::Iso => march_iso(s, f, ray, t0, t1, span),
-        Mode::Mip => march_mip(s, f, ray, t0, t1),
+        // MinIP is MIP of the opposite sign (the brick walk's bounds follow the sign).
+        Mode::Mip | Mode::MinIp => march_mip(s, f, ray, t0, t1),
+        Mode::Average => march_average(s, f, ray, t0, t1),
     }
 }
 
@@ -402,6 +404,23 @@ fn march_mip<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t0: f32, t1
     }
     let e = f.lut.rgba[f.lut.index(sign * best)];
     RayResult { rgba: [e[0] * e[3], e[1] * e[3], e[2] * e[3], e[3]], depth, samples }
+}
+
+/// Average intensity projection: the mean data value of the samples t0 + k·Δt (k = 0…n, the
+/// last at t1) through the box, coloured by τ there (α uncorrected, as MIP's). Every sample
+/// counts, empty space too, so nothing is skipped.
+fn march_average<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, t0: f32, t1: f32) -> RayResult {
+    let n = ceil_pos((t1 - t0) / f.dt);
+    // Step 1: the sum of the raw samples (the rescale is linear: the mean commutes with it).
+    let mut sum = 0f64;
+    for k in 0..=n {
+        let t = (t0 + k as f32 * f.dt).min(t1);
+        sum += s.trilinear((ray.o + ray.d * t).to_array()) as f64;
+    }
+    // Step 2: τ at the mean.
+    let mean = (sum / (n + 1) as f64) as f32;
+    let e = f.lut.rgba[f.lut.index(mean)];
+    RayResult { rgba: [e[0] * e[3], e[1] * e[3], e[2] * e[3], e[3]], depth: t0, samples: n + 1 }
 }
 
 #[cfg(test)]

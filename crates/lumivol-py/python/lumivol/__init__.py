@@ -84,7 +84,8 @@ def render(volume, tf: Any = None, shading: str = "phong", mode: str = "dvr", ca
       ``(colormap, opacity points)``; ``None``: ``auto``).
     - ``shading``: ``none``, ``phong``, ``lao``, ``lao-diffuse``, ``lao-phong``, ``vicinity``,
       ``vicinity-diffuse`` (with ``mode="iso"``), ``dao``, ``glp`` ("global + ambient").
-    - ``mode``: ``dvr``, ``iso`` (``iso=`` value, default where τ's opacity starts), ``mip``.
+    - ``mode``: ``dvr``, ``iso`` (``iso=`` value, default where τ's opacity starts), ``mip``,
+      ``minip``, ``average`` (maximum, minimum, mean intensity projection).
     - ``camera``: ``(azimuth, elevation)`` in degrees or a dict of ``azimuth``, ``elevation``,
       ``distance``, ``fov``, ``ortho``, ``zoom``, ``pan`` (VTK's orbit, as the CLI's flags).
     - ``size``: ``(width, height)``; ``backend``: ``auto``, ``cpu``, ``gpu``.

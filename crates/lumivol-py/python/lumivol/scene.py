@@ -30,7 +30,7 @@ SHADINGS = {
     "glp": "global-ambient",
     "global-ambient": "global-ambient",
 }
-MODES = ("dvr", "iso", "mip")
+MODES = ("dvr", "iso", "mip", "minip", "average")
 _CAMERA_KEYS = {"azimuth": "azimuth", "elevation": "elevation", "distance": "distance", "fov": "fov_y_deg",
                 "fov_y_deg": "fov_y_deg", "ortho": "orthographic", "orthographic": "orthographic"}
 
