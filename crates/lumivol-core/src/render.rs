@@ -1,6 +1,7 @@
 //! What a backend draws: mode, shading, light, material, step. Backend-independent; the CPU
 //! and GPU ray casters take the same [`RenderParams`].
 
+use crate::clip::Clip;
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
@@ -172,6 +173,10 @@ pub struct RenderParams {
     pub ert_threshold: f32,
     /// Skip bricks that τ maps to zero opacity.
     pub empty_space_skipping: bool,
+    /// Clipping planes and a crop box (world coordinates): the ray caster and the
+    /// illumination passes see only the kept part ([`crate::clip`]). None by default.
+    #[serde(default, skip_serializing_if = "Clip::is_none")]
+    pub clip: Clip,
 }
 
 impl Default for RenderParams {
@@ -189,6 +194,7 @@ impl Default for RenderParams {
             background: [0.0, 0.0, 0.0, 1.0],
             ert_threshold: 0.99,
             empty_space_skipping: true,
+            clip: Clip::NONE,
         }
     }
 }

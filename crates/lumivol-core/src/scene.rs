@@ -23,7 +23,8 @@
 //! Versions: 1 had the techniques `none`, `phong`, `lao`, `lao-diffuse` and the `lao` block;
 //! 2 adds `global-ambient` and `dao` with their `glp` and `dao` blocks; 3 adds `lao-phong`,
 //! `vicinity` and `vicinity-diffuse` with the `vicinity` block, and `glp_ambient` (false: global
-//! light without the LAO ambient term). Every field added since version 1 has a default, so an
+//! light without the LAO ambient term); 4 adds `lod`; 5 adds `render.clip` (clipping planes and a
+//! crop box, [`crate::clip`]). Every field added since version 1 has a default, so an
 //! older file reads as it did.
 //!
 //! A relative input path is read relative to the scene file's folder ([`SceneInput::resolve`]).
@@ -42,7 +43,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// The scene format's version; a file with a larger one is refused.
-pub const SCENE_VERSION: u32 = 4;
+pub const SCENE_VERSION: u32 = 5;
 
 /// Where the volume comes from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -402,6 +403,23 @@ mod tests {
         assert_eq!(back.render_params().shading, Shading::LaoDiffuse);
         let rel = SceneInput::File { path: "ct.nii.gz".into() }.resolve(Path::new("/data/scenes"));
         assert_eq!(rel, SceneInput::File { path: "/data/scenes/ct.nii.gz".into() });
+    }
+
+    #[test]
+    fn clipped_scenes_round_trip_and_bad_clips_are_refused() {
+        let mut s = scene();
+        s.render.clip =
+            crate::clip::Clip::new(&[[1.0, 0.0, 0.0, 12.5], [0.0, 1.0, 1.0, 30.0]], Some([0.0, 1.0, 2.0, 20.0, 21.0, 22.0]))
+                .unwrap();
+        let text = s.to_json_string();
+        assert!(text.contains("\"clip\"") && text.contains("\"crop\""), "{text}");
+        assert_eq!(Scene::from_json_str(&text).unwrap(), s);
+        // No clip: no field, and a file without one reads as unclipped.
+        assert!(!scene().to_json_string().contains("\"clip\""));
+        let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        v["render"]["clip"]["planes"][0] = serde_json::json!([0.0, 0.0, 0.0, 1.0]);
+        let e = Scene::from_json_str(&v.to_string()).unwrap_err().to_string();
+        assert!(e.contains("normal must not be zero"), "{e}");
     }
 
     #[test]

@@ -76,11 +76,11 @@ use crate::volume::Range;
 use serde::{Deserialize, Serialize};
 
 /// What the preprocessing (histograms, packing, code book, cluster ids) depends on: the data
-/// only. A τ, light or camera change keeps it.
-pub const PRECOMP_DEPENDS: Depends = Depends { data: true, tf: false, light: false, camera: false };
+/// and the clip (the histograms are of the clipped volume). A τ, light or camera change keeps it.
+pub const PRECOMP_DEPENDS: Depends = Depends { data: true, tf: false, light: false, camera: false, clip: true };
 
-/// What the DAO volume (the per-τ modulation) depends on: the data and τ.
-pub const DEPENDS: Depends = Depends { data: true, tf: true, light: false, camera: false };
+/// What the DAO volume (the per-τ modulation) depends on: the data, τ and the clip.
+pub const DEPENDS: Depends = Depends { data: true, tf: true, light: false, camera: false, clip: true };
 
 /// The cache file's magic bytes.
 pub const CACHE_MAGIC: [u8; 8] = *b"LUMIVDAO";
@@ -345,7 +345,8 @@ mod tests {
             tf: true,
             camera: true,
             light: true,
-            data: false
+            data: false,
+            clip: false
         }));
         assert!(DEPENDS.invalidated_by(Depends { tf: true, ..Default::default() }));
     }

@@ -58,9 +58,9 @@ use crate::illum::{Depends, Resolution};
 use crate::volume::Geometry;
 use serde::{Deserialize, Serialize};
 
-/// What the light volume depends on: the data, the transfer function and the lights, never the
-/// camera.
-pub const DEPENDS: Depends = Depends { data: true, tf: true, light: true, camera: false };
+/// What the light volume depends on: the data, the transfer function, the lights and the clip
+/// (shadows and scattering see only the kept part), never the camera.
+pub const DEPENDS: Depends = Depends { data: true, tf: true, light: true, camera: false, clip: true };
 
 /// Below this transmittance the chaining of segments stops (the light left out is less than
 /// this fraction of `I_0`).

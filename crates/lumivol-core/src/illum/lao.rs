@@ -65,9 +65,9 @@ use crate::error::{CoreError, Result};
 use crate::illum::{Depends, Resolution};
 use serde::{Deserialize, Serialize};
 
-/// What the LAO volume depends on: the data and the transfer function, never the camera or
-/// the lights.
-pub const DEPENDS: Depends = Depends { data: true, tf: true, light: false, camera: false };
+/// What the LAO volume depends on: the data, the transfer function and the clip, never the
+/// camera or the lights.
+pub const DEPENDS: Depends = Depends { data: true, tf: true, light: false, camera: false, clip: true };
 
 /// The parameters of local ambient occlusion (Hernell et al. 2007).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -32,6 +32,9 @@ pub struct Depends {
     pub light: bool,
     /// The camera.
     pub camera: bool,
+    /// The clipping planes and crop box ([`crate::clip::Clip`]): a pass that classifies
+    /// samples by τ sees only the kept part of the volume.
+    pub clip: bool,
 }
 
 impl Depends {
@@ -41,6 +44,7 @@ impl Depends {
             || (self.tf && changed.tf)
             || (self.light && changed.light)
             || (self.camera && changed.camera)
+            || (self.clip && changed.clip)
     }
 }
 

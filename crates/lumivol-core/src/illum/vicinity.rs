@@ -97,8 +97,8 @@ use crate::volume::Geometry;
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
-/// What the vicinity volume depends on: the data only (valid for every iso-value and τ).
-pub const DEPENDS: Depends = Depends { data: true, tf: false, light: false, camera: false };
+/// What the vicinity volume depends on: the data and the clip (valid for every iso-value and τ).
+pub const DEPENDS: Depends = Depends { data: true, tf: false, light: false, camera: false, clip: true };
 
 /// The paper's smaller direction set.
 pub const DIRECTIONS_SMALL: usize = 312;
@@ -437,7 +437,7 @@ mod tests {
 
     #[test]
     fn vicinity_depends_on_data_only() {
-        assert!(!DEPENDS.invalidated_by(Depends { tf: true, camera: true, light: true, data: false }));
+        assert!(!DEPENDS.invalidated_by(Depends { tf: true, camera: true, light: true, data: false, clip: false }));
         assert!(DEPENDS.invalidated_by(Depends { data: true, ..Default::default() }));
     }
 
