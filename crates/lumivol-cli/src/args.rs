@@ -268,6 +268,16 @@ pub struct RenderArgs {
     /// Background colour R,G,B in 0..1.
     #[arg(long, default_value = "0,0,0")]
     pub background: String,
+    /// A clipping plane NX,NY,NZ,D in world (LPS) millimetres, keeping the points x with
+    /// n·x ≤ D (repeatable: what every plane keeps is kept). The ray caster and every
+    /// illumination pass see only the kept part, so a cut surface is lit and shadowed as if
+    /// the removed part were gone.
+    #[arg(long = "clip", value_name = "NX,NY,NZ,D", allow_hyphen_values = true)]
+    pub clip: Vec<String>,
+    /// A crop box X0,Y0,Z0,X1,Y1,Z1 in world (LPS) millimetres: keeps its inside (with the
+    /// --clip planes, at most 16 half-spaces in all, the box counting 6).
+    #[arg(long, value_name = "X0,Y0,Z0,X1,Y1,Z1", allow_hyphen_values = true)]
+    pub crop: Option<String>,
     /// Turn empty-space skipping off (for comparisons; the picture is the same).
     #[arg(long)]
     pub no_skip: bool,

@@ -128,6 +128,7 @@ pub fn illum(a: &RenderArgs, vol: &Volume) -> Result<IllumParams> {
         glp_no_ambient: a.glp.glp_no_ambient,
         dao: dao(&a.dao),
         vicinity: vicinity(&a.vicinity),
+        clip: crate::clip::clip(a)?,
     })
 }
 
@@ -164,6 +165,9 @@ pub fn check_applies(a: &RenderArgs) -> Result<()> {
             if a.beside.is_some() {
                 bail!("--beside does not go with --shading reference");
             }
+            if !a.clip.is_empty() || a.crop.is_some() {
+                bail!("--shading reference does not clip: drop --clip / --crop");
+            }
             if a.lod.lod_budget.is_some() || a.lod.lod_ratio.is_some() {
                 bail!(
                     "--shading reference renders the full-resolution volume: drop --lod-budget / --lod-ratio"
@@ -173,6 +177,9 @@ pub fn check_applies(a: &RenderArgs) -> Result<()> {
         }
     };
     let lod = a.lod.lod_budget.is_some() || a.lod.lod_ratio.is_some();
+    if lod && (!a.clip.is_empty() || a.crop.is_some()) {
+        bail!("--clip and --crop apply to full-resolution frames: drop --lod-budget / --lod-ratio");
+    }
     if lod && a.gradient == Some(Gradient::Precomputed) {
         bail!("--gradient precomputed is for full-resolution frames: a multiresolution frame shades from central differences of its blocks");
     }
@@ -269,6 +276,7 @@ pub fn view(a: &RenderArgs, vol: &Volume, tf: lumivol_core::TransferFunction) ->
         light,
         background: [bg[0], bg[1], bg[2], 1.0],
         empty_space_skipping: !a.no_skip,
+        clip: crate::clip::clip(a)?,
         gradient: a.gradient.unwrap_or(if a.lod.lod_budget.is_some() || a.lod.lod_ratio.is_some() {
             Gradient::Central
         } else {

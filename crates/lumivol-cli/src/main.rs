@@ -1,6 +1,7 @@
 //! The `lumivol` command line. Thin: parsing and resolution here, the work in the library crates.
 
 mod args;
+mod clip;
 mod compare;
 mod convert;
 mod flags;

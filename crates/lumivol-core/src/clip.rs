@@ -17,7 +17,7 @@
 //! ray caster holds them in its frame uniforms.
 
 use crate::error::{CoreError, Result};
-use crate::volume::Geometry;
+use crate::volume::{Geometry, Volume, Voxel, VoxelData};
 use glam::{DVec3, Vec3};
 use serde::{Deserialize, Serialize};
 
@@ -195,6 +195,27 @@ impl Clip {
         }
         mask
     }
+
+    /// The volume with every voxel whose centre the clip removes set to the data's lowest value
+    /// (the smallest raw value, the largest with a negative rescale slope): for the passes that
+    /// precompute from the voxels alone (vicinity shading's occluders, DAO's local histograms),
+    /// where a removed voxel then occludes nothing, and is transparent under any τ that leaves the
+    /// lowest value transparent. The voxels are copied; an unclipped volume too.
+    pub fn clipped_volume(&self, volume: &Volume) -> Result<Volume> {
+        let mask = self.voxel_mask(volume.dims(), &volume.geometry);
+        let r = volume.raw_range();
+        let fill = if volume.rescale.slope >= 0.0 { r.min } else { r.max };
+        let data = crate::with_voxels!(volume.data(), v => fill_removed(v.as_slice(), &mask, fill));
+        Ok(Volume::new(volume.dims(), data, volume.geometry)?
+            .with_rescale(volume.rescale)?
+            .with_name(format!("{} (clipped)", volume.name)))
+    }
+}
+
+/// `v` with the voxels `mask` does not keep set to `fill`.
+fn fill_removed<T: Voxel>(v: &[T], mask: &[bool], fill: f64) -> VoxelData {
+    let f = T::from_f64(fill);
+    T::into_data(v.iter().zip(mask).map(|(&x, &k)| if k { x } else { f }).collect())
 }
 
 /// A [`Clip`]'s half-spaces in voxel-index space ([`Clip::in_index_space`]): `[n, d]` keeping
@@ -404,6 +425,9 @@ mod tests {
         assert_eq!(Clip::NONE.key(), 0);
         assert_ne!(a.key(), b.key());
         assert_eq!(a.key(), Clip::new(&[[1.0, 0.0, 0.0, 10.0]], None).unwrap().key());
+        let vol = Volume::new([4, 1, 1], VoxelData::U8(vec![9, 7, 5, 3].into()), Geometry::default()).unwrap();
+        let cut = Clip::new(&[[1.0, 0.0, 0.0, 1.5]], None).unwrap().clipped_volume(&vol).unwrap();
+        assert_eq!(cut.data(), &VoxelData::U8(vec![9, 7, 3, 3].into()));
         let json = serde_json::to_string(&a).unwrap();
         assert_eq!(serde_json::from_str::<Clip>(&json).unwrap(), a);
     }

@@ -265,6 +265,7 @@ fn render_typed<T: Voxel>(
         raw_iso,
         iso_sign: rs.slope.signum() as f32,
         iso_color: [ic[0], ic[1], ic[2], 1.0],
+        clip: p.clip.in_index_space(&vol.geometry).to_f32(),
     };
     // Step 2: cast the rays of every tile in parallel.
     let (w, h) = (p.width, p.height);

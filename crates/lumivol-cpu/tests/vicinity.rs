@@ -485,7 +485,7 @@ fn iso_rendering_reuses_one_vicinity_volume() {
     let cam = Camera::orbit(&Orbit { azimuth: 25.0, elevation: 35.0, ..Orbit::default() }, c, radius, 1.0);
     for iso in [45.0, 85.0, 135.0] {
         // An iso-value change (and τ, camera, light) is no change of the data.
-        assert!(!cache.changed(Depends { tf: true, camera: true, light: true, data: false }));
+        assert!(!cache.changed(Depends { tf: true, camera: true, light: true, data: false, clip: false }));
         let v = cache
             .get_or_compute(|| vicinity::compute(&vol, &VicinityParams::default(), &NoProgress))
             .unwrap();

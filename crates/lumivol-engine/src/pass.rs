@@ -17,16 +17,17 @@ use std::sync::Arc;
 /// The passes the engine runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum PassKind {
-    /// Local ambient occlusion (Hernell et al. 2007): data, τ.
+    /// Local ambient occlusion (Hernell et al. 2007): data, τ, clip.
     Lao,
-    /// Global light propagation's light volume (Hernell et al. 2008): data, τ, lights.
+    /// Global light propagation's light volume (Hernell et al. 2008): data, τ, lights, clip.
     GlpLight,
     /// Dynamic ambient occlusion's preprocessing, local histograms and their clusters
-    /// (Ropinski et al. 2008): data only.
+    /// (Ropinski et al. 2008): data and clip.
     DaoPrecompute,
-    /// Dynamic ambient occlusion's per-τ modulation into the ambient colour volume: data, τ.
+    /// Dynamic ambient occlusion's per-τ modulation into the ambient colour volume: data, τ,
+    /// clip.
     Dao,
-    /// Vicinity shading (Stewart 2003): data only.
+    /// Vicinity shading (Stewart 2003): data and clip.
     Vicinity,
 }
 
@@ -66,13 +67,16 @@ pub struct PassKey {
     pub tf: Option<TfKey>,
     /// The lights' hash, when it depends on the lights.
     pub light: Option<u64>,
+    /// The clip's key ([`lumivol_core::clip::Clip::key`]), when it depends on the clip.
+    pub clip: Option<u64>,
     /// The pass's own parameters (their hash; lights excluded).
     pub params: u64,
 }
 
 impl PassKey {
     /// The key of `kind` over `ctx` under τ `tf` and lights `light`, with parameters `params`;
-    /// what the pass does not depend on is left out.
+    /// what the pass does not depend on is left out. Unclipped ([`PassKey::clipped`] adds the
+    /// clip).
     pub fn new(kind: PassKind, ctx: &VolumeContext, tf: TfKey, light: u64, params: u64) -> PassKey {
         let d = kind.depends();
         PassKey {
@@ -80,8 +84,14 @@ impl PassKey {
             data: d.data.then_some(ctx.id()),
             tf: d.tf.then_some(tf),
             light: d.light.then_some(light),
+            clip: d.clip.then_some(0),
             params,
         }
+    }
+
+    /// The same key under the clip whose key is `clip` (0: none), if the pass depends on it.
+    pub fn clipped(self, clip: u64) -> PassKey {
+        PassKey { clip: self.kind.depends().clip.then_some(clip), ..self }
     }
 }
 

@@ -239,7 +239,7 @@ impl Session {
                     Box::new(DaoModulation::new(pre.precomp, &lut, view.illum.dao.bleeding));
                 (p, None)
             }
-            (_, None) => passes::make(kind, &ctx, &lut, &view.illum, self.options.passes.request(kind))?,
+            (_, None) => passes::make(kind, &ctx, &lut, &view.pass_params(), self.options.passes.request(kind))?,
         };
         if let Some(r) = reason {
             self.note(r);
@@ -276,7 +276,7 @@ impl Session {
         let t = Instant::now();
         let mut warnings = Vec::new();
         let pre =
-            passes::dao::precompute(&ctx, &view.illum.dao, &self.options.dao_cache, progress, &mut |w| {
+            passes::dao::precompute(&ctx, &view.illum.dao, &view.params.clip, &self.options.dao_cache, progress, &mut |w| {
                 warnings.push(w)
             })?;
         for w in warnings {

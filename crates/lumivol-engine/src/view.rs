@@ -40,6 +40,7 @@ impl View {
                 glp_no_ambient: !scene.glp_ambient,
                 dao: scene.dao,
                 vicinity: scene.vicinity,
+                clip: params.clip,
             },
             lod: scene.lod,
         }
@@ -81,7 +82,13 @@ impl View {
             PassKind::Dao => (hash_of(&p.dao), 0),
             PassKind::Vicinity => (hash_of(&p.vicinity), 0),
         };
-        PassKey::new(kind, ctx, TfKey::of(&self.tf), light, params)
+        PassKey::new(kind, ctx, TfKey::of(&self.tf), light, params).clipped(self.params.clip.key())
+    }
+
+    /// The techniques' parameters with the clip the passes see: the frame's
+    /// (`params.clip`), so that the ray caster and every pass cut the same region.
+    pub fn pass_params(&self) -> IllumParams {
+        IllumParams { clip: self.params.clip, ..self.illum.clone() }
     }
 
     /// Checks everything once: the render parameters, τ, and the parameters of each pass the
@@ -100,6 +107,12 @@ impl View {
                 PassKind::DaoPrecompute | PassKind::Dao => p.dao.validate()?,
                 PassKind::Vicinity => p.vicinity.validate()?,
             }
+        }
+        if self.lod.is_some() && !self.params.clip.is_none() {
+            return Err(EngineError::Usage(
+                "clipping is not applied to multiresolution frames: render at full resolution (without a level of detail)"
+                    .into(),
+            ));
         }
         let vicinity = matches!(self.params.shading, Shading::Vicinity | Shading::VicinityDiffuse);
         if vicinity && self.params.mode != Mode::Iso {

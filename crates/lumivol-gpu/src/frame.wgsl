@@ -48,8 +48,11 @@ struct Frame {
     raw_scale: f32,
     lut_raw_min: f32,
     lut_scale: f32,
-    _pad0: u32,
+    // The clip's half-spaces in use; the half-spaces [n, d] in index space, keeping n·p ≤ d
+    // (IndexClip from RenderParams::clip).
+    clip_count: u32,
     _pad1: u32,
+    clip_planes: array<vec4<f32>, MAX_CLIP_PLANES>,
 }
 
 @group(0) @binding(0) var<uniform> frame: Frame;

@@ -72,6 +72,30 @@ fn clip(o: vec3<f32>, ray: IndexRay, max_corner: vec3<f32>) -> vec3<f32> {
     return vec3<f32>(near, far, select(0.0, 1.0, hit));
 }
 
+// lumivol_core::clip::clip_segment_f32: the part of [t0, t1] where o + t·d is on the kept side
+// of every clip half-space n·p ≤ d' (each bounds t from above where n·d > 0, from below where
+// n·d < 0, and keeps all or nothing where n·d = 0); z is 1 where some part is kept, 0 where none
+// is.
+fn clip_segment(o: vec3<f32>, d: vec3<f32>, t0: f32, t1: f32) -> vec3<f32> {
+    var lo = t0;
+    var hi = t1;
+    for (var i = 0u; i < frame.clip_count; i++) {
+        let h = frame.clip_planes[i];
+        let nd = dot(h.xyz, d);
+        let room = h.w - dot(h.xyz, o);
+        if nd == 0.0 {
+            if room < 0.0 {
+                return vec3<f32>(0.0);
+            }
+        } else if nd > 0.0 {
+            hi = min(hi, room / nd);
+        } else {
+            lo = max(lo, room / nd);
+        }
+    }
+    return vec3<f32>(lo, hi, select(0.0, 1.0, hi > lo));
+}
+
 // RayGen::ray: the ray through the centre of pixel (px, py), row 0 at the top, in index space.
 fn pixel_ray(px: u32, py: u32) -> IndexRay {
     let sx = ((f32(px) + 0.5) / f32(frame.width)) * 2.0 - 1.0;

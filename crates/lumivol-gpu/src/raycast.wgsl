@@ -324,7 +324,13 @@ fn march_mip(ray: IndexRay, t0: f32, t1: f32) -> RayResult {
 
 // cast (a reserved word in WGSL): the ray of one mode through the volume.
 fn cast_ray(ray: IndexRay) -> RayResult {
-    let c = clip(ray.o, ray, frame.box_max.xyz);
+    // Step 0: the ray's segment inside the volume's box, cut to the clip's kept region (the
+    // samples start on the cut, so a cut surface is sampled where it lies).
+    let b = clip(ray.o, ray, frame.box_max.xyz);
+    if b.z == 0.0 {
+        return no_hit();
+    }
+    let c = clip_segment(ray.o, ray.d, b.x, b.y);
     if c.z == 0.0 {
         return no_hit();
     }

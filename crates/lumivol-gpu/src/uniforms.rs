@@ -7,6 +7,7 @@
 
 use bytemuck::{Pod, Zeroable};
 use lumivol_core::camera::{Camera, Projection};
+use lumivol_core::clip::MAX_HALFSPACES;
 use lumivol_core::render::{Light, RenderParams};
 use lumivol_core::Volume;
 
@@ -100,11 +101,18 @@ pub struct FrameUniforms {
     pub lut_raw_min: f32,
     /// `TfLut::scale`.
     pub lut_scale: f32,
-    /// Padding to the WGSL struct's 16-byte size.
-    pub _pad: [u32; 2],
+    /// The clip's half-spaces in use (`clip_planes`).
+    pub clip_count: u32,
+    /// Padding to a 16-byte boundary.
+    pub _pad: u32,
+    /// The clip's half-spaces `[n, d]` in index space, keeping `n·p ≤ d`
+    /// (`lumivol_core::clip::IndexClip`, from `RenderParams::clip`); the first `clip_count` are
+    /// used by the ray caster (`clip_segment` in ray.wgsl). The multiresolution caster does not
+    /// read them (the engine refuses a clip with a level of detail).
+    pub clip_planes: [[f32; 4]; MAX_HALFSPACES],
 }
 
-const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 400);
+const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 400 + 16 * MAX_HALFSPACES);
 
 /// Extends a 3-vector to a WGSL `vec4<f32>` with w = 0.
 pub(crate) fn v4(v: glam::DVec3) -> [f32; 4] {
@@ -133,6 +141,7 @@ pub(crate) fn view_uniforms(
     };
     let m = p.material;
     let b = vol.dims().map(|n| (n - 1) as f32);
+    let (clip_planes, clip_count) = p.clip.in_index_space(geo).to_f32();
     FrameUniforms {
         eye_index: v4(w2i * (rays.eye - geo.origin)),
         forward_world: v4(rays.forward),
@@ -162,6 +171,8 @@ pub(crate) fn view_uniforms(
         iso_sign: vol.rescale.slope.signum() as f32,
         lut_raw_min,
         lut_scale,
+        clip_count: clip_count as u32,
+        clip_planes,
         ..FrameUniforms::zeroed()
     }
 }

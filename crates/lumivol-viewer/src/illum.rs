@@ -203,7 +203,7 @@ impl Illumination {
         }
         // Step 2: the GLP light volume.
         if let Some(k) = state.glp_key().filter(|k| self.glp.key() != Some(k)) {
-            let params = IllumParams { glp: k.params.clone(), ..IllumParams::default() };
+            let params = IllumParams { glp: k.params.clone(), clip: k.clip, ..IllumParams::default() };
             let work = run_pass(PassKind::GlpLight, &ctx, tf, params, self.passes.glp)?;
             self.glp.start(k, work)?;
         }
@@ -213,7 +213,7 @@ impl Illumination {
             let (c, cache) = (ctx.clone(), self.dao_cache.clone());
             let work: Work<Pre> = Box::new(move |pr: &dyn Progress| {
                 let mut warnings = Vec::new();
-                let pre = passes::dao::precompute(&c, &k.params, &cache, pr, &mut |w| warnings.push(w))?;
+                let pre = passes::dao::precompute(&c, &k.params, &k.clip, &cache, pr, &mut |w| warnings.push(w))?;
                 Ok(Pre { pre, warnings })
             });
             self.dao_pre.start(k, work)?;
@@ -228,7 +228,7 @@ impl Illumination {
         }
         // Step 4: the vicinity volume (iso mode), on the CPU (its only backend).
         if let Some(k) = state.vicinity_key().filter(|k| self.vicinity.key() != Some(k)) {
-            let params = IllumParams { vicinity: k.params, ..IllumParams::default() };
+            let params = IllumParams { vicinity: k.params, clip: k.clip, ..IllumParams::default() };
             let work =
                 run_pass(PassKind::Vicinity, &ctx, tf, params, self.passes.request(PassKind::Vicinity))?;
             self.vicinity.start(k, work)?;

@@ -280,7 +280,7 @@ fn worker(
             // published at once.
             current = None;
             let t0 = Instant::now();
-            let params = IllumParams { lao: job.key.params, ..IllumParams::default() };
+            let params = IllumParams { lao: job.key.params, clip: job.key.clip, ..IllumParams::default() };
             match passes::make(PassKind::Lao, &job.ctx, &job.lut, &params, request) {
                 Ok((pass, reason)) => {
                     if let Some(note) = reason {

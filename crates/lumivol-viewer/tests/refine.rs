@@ -28,7 +28,7 @@ fn scene() -> (Arc<lumivol_core::Volume>, TransferFunction) {
 
 /// A key of the LAO pass over `ctx` with parameters `p`, τ's version standing in as `tf`.
 fn key(ctx: &VolumeContext, tf: u64, p: LaoParams) -> LaoKey {
-    LaoKey { pass: PassKey::new(PassKind::Lao, ctx, TfKey(tf), 0, 0), params: p }
+    LaoKey { pass: PassKey::new(PassKind::Lao, ctx, TfKey(tf), 0, 0), params: p, clip: Default::default() }
 }
 
 /// Under `CI=true` a GPU test must run: no adapter, or a GPU error, fails it; elsewhere it is

@@ -8,6 +8,7 @@ use crate::normals::{NormalVolume, ShadeTable};
 use crate::sample::{IllumSampler, Sampler};
 use crate::shading::{combine, terms};
 use glam::{Mat3, Vec3, Vec3A, Vec4};
+use lumivol_core::clip::{clip_segment_f32, MAX_HALFSPACES};
 use lumivol_core::correct_opacity;
 use lumivol_core::grid::Occupancy;
 use lumivol_core::render::{Material, Mode, Shading};
@@ -65,6 +66,9 @@ pub(crate) struct FrameCtx<'a> {
     pub iso_sign: f32,
     /// Premultiplied colour of the isosurface, `[r, g, b, 1]`.
     pub iso_color: [f32; 4],
+    /// The clip's half-spaces in index space and how many are used ([`lumivol_core::clip`];
+    /// `clip_planes` in frame.wgsl).
+    pub clip: ([[f32; 4]; MAX_HALFSPACES], usize),
 }
 
 /// What one ray returns.
@@ -123,7 +127,11 @@ fn ceil_pos(x: f32) -> u32 {
 #[inline(always)]
 pub(crate) fn cast<T: Voxel>(s: &Sampler<T>, f: &FrameCtx, ray: &IndexRay, span: [f32; 2]) -> RayResult {
     let none = RayResult { rgba: [0.0; 4], depth: f32::INFINITY, samples: 0 };
+    // Step 0: the ray's segment inside the volume's box, cut to the clip's kept region (the
+    // samples start on the cut, so a cut surface is sampled where it lies).
     let Some((t0, t1)) = ray.clip(f.box_max) else { return none };
+    let (planes, count) = &f.clip;
+    let Some((t0, t1)) = clip_segment_f32(&planes[..*count], ray.o, ray.d, t0, t1) else { return none };
     match f.mode {
         Mode::Dvr => {
             // One loop per way of shading, so that the common ones carry no tests of the others.

@@ -7,10 +7,12 @@ use crate::backend::Device;
 use crate::context::VolumeContext;
 use crate::pass::{Illum, IllumPass, PassKind};
 use crate::{EngineError, Result};
+use lumivol_core::clip::Clip;
 use lumivol_core::illum::dao::DaoParams;
 use lumivol_core::illum::IllumVolume;
 use lumivol_core::progress::Progress;
 use lumivol_core::tf::TfLut;
+use lumivol_core::Volume;
 use lumivol_cpu::illum::dao::{self as cpu_dao, DaoCacheError, DaoPrecomp};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -41,18 +43,30 @@ pub struct Precomputed {
     pub file: Option<PathBuf>,
 }
 
-/// The preprocessing of `ctx`'s volume under `params` (β aside), through `cache`: read when the
-/// file's key matches, else computed (reporting to `progress`) and written. A cache that
-/// cannot be used or written is only a warning (given to `warn`): the result is the same.
+/// The preprocessing of `ctx`'s volume clipped by `clip` under `params` (β aside), through
+/// `cache`: read when the file's key matches, else computed (reporting to `progress`) and
+/// written. A cache that cannot be used or written is only a warning (given to `warn`): the
+/// result is the same.
+///
+/// With a clip, the local histograms are those of the clipped volume
+/// ([`Clip::clipped_volume`]: removed voxels hold the data's lowest value, transparent under
+/// any τ that leaves it transparent); its voxels differ, so its cache file does too.
 pub fn precompute(
     ctx: &VolumeContext,
     params: &DaoParams,
+    clip: &Clip,
     cache: &DaoCache,
     progress: &dyn Progress,
     warn: &mut dyn FnMut(String),
 ) -> Result<Precomputed> {
     params.validate()?;
-    let vol = ctx.volume();
+    let cut;
+    let vol: &Volume = if clip.is_none() {
+        ctx.volume()
+    } else {
+        cut = clip.clipped_volume(ctx.volume())?;
+        &cut
+    };
     let file = match cache {
         DaoCache::Off => None,
         DaoCache::File(f) => Some(f.clone()),

@@ -8,6 +8,7 @@ use crate::backend::Device;
 use crate::context::VolumeContext;
 use crate::pass::{Illum, IllumPass, PassKind};
 use crate::{EngineError, Result};
+use lumivol_core::clip::Clip;
 use lumivol_core::illum::glp::GlpParams;
 use lumivol_core::illum::IllumVolume;
 use lumivol_core::progress::Progress;
@@ -19,14 +20,16 @@ pub struct CpuGlp {
     ctx: Arc<VolumeContext>,
     lut: TfLut,
     params: GlpParams,
+    clip: Clip,
     done: Option<Arc<IllumVolume>>,
 }
 
 impl CpuGlp {
-    /// The pass over `ctx`'s volume under τ `lut` (checks the parameters now).
-    pub fn new(ctx: &Arc<VolumeContext>, lut: &TfLut, params: &GlpParams) -> Result<CpuGlp> {
+    /// The pass over `ctx`'s volume under τ `lut`, clipped by `clip` (checks the parameters
+    /// now).
+    pub fn new(ctx: &Arc<VolumeContext>, lut: &TfLut, params: &GlpParams, clip: &Clip) -> Result<CpuGlp> {
         params.validate()?;
-        Ok(CpuGlp { ctx: ctx.clone(), lut: lut.clone(), params: params.clone(), done: None })
+        Ok(CpuGlp { ctx: ctx.clone(), lut: lut.clone(), params: params.clone(), clip: *clip, done: None })
     }
 }
 
@@ -42,11 +45,12 @@ impl IllumPass for CpuGlp {
     }
     fn advance(&mut self, _n: usize, progress: &dyn Progress) -> Result<usize> {
         let v = self.ctx.volume();
-        let light = lumivol_cpu::illum::glp::compute_with_grid(
+        let light = lumivol_cpu::illum::glp::compute_clipped(
             v,
             self.ctx.grid(),
             &self.lut,
             &self.params,
+            &self.clip,
             progress,
         )?;
         self.done = Some(Arc::new(light));
@@ -64,11 +68,13 @@ pub struct GpuGlp {
 }
 
 impl GpuGlp {
-    /// The pass over `ctx`'s volume under τ `lut` (checks the parameters before the device).
-    pub fn new(ctx: &VolumeContext, lut: &TfLut, params: &GlpParams) -> Result<GpuGlp> {
+    /// The pass over `ctx`'s volume under τ `lut`, clipped by `clip` (checks the parameters
+    /// before the device).
+    pub fn new(ctx: &VolumeContext, lut: &TfLut, params: &GlpParams, clip: &Clip) -> Result<GpuGlp> {
         params.validate()?;
         let (gpu, volume) = ctx.gpu()?;
-        let pass = lumivol_gpu::illum::glp::GpuGlpPass::with_volume(&gpu, volume, lut, params.clone())?;
+        let pass = lumivol_gpu::illum::glp::GpuGlpPass::with_volume(&gpu, volume, lut, params.clone())?
+            .clipped(clip)?;
         Ok(GpuGlp { pass, done: None })
     }
 }

@@ -7,6 +7,7 @@ use crate::backend::Device;
 use crate::context::VolumeContext;
 use crate::pass::{Illum, IllumPass, PassKind};
 use crate::Result;
+use lumivol_core::clip::Clip;
 use lumivol_core::illum::lao::LaoParams;
 use lumivol_core::progress::Progress;
 use lumivol_core::tf::TfLut;
@@ -16,9 +17,9 @@ use std::sync::Arc;
 pub struct CpuLao(lumivol_cpu::illum::lao::LaoPass);
 
 impl CpuLao {
-    /// The pass over `ctx`'s volume under τ `lut`.
-    pub fn new(ctx: &VolumeContext, lut: &TfLut, params: LaoParams) -> Result<CpuLao> {
-        Ok(CpuLao(lumivol_cpu::illum::lao::LaoPass::new(ctx.volume().clone(), lut, params)?))
+    /// The pass over `ctx`'s volume under τ `lut`, clipped by `clip`.
+    pub fn new(ctx: &VolumeContext, lut: &TfLut, params: LaoParams, clip: &Clip) -> Result<CpuLao> {
+        Ok(CpuLao(lumivol_cpu::illum::lao::LaoPass::new(ctx.volume().clone(), lut, params)?.clipped(clip)))
     }
 }
 
@@ -44,12 +45,14 @@ impl IllumPass for CpuLao {
 pub struct GpuLao(lumivol_gpu::illum::lao::GpuLaoPass);
 
 impl GpuLao {
-    /// The pass over `ctx`'s volume under τ `lut` (checks the parameters before the device).
-    pub fn new(ctx: &VolumeContext, lut: &TfLut, params: LaoParams) -> Result<GpuLao> {
+    /// The pass over `ctx`'s volume under τ `lut` clipped by `clip` (checks the parameters
+    /// before the device).
+    pub fn new(ctx: &VolumeContext, lut: &TfLut, params: LaoParams, clip: &Clip) -> Result<GpuLao> {
         params.validate()?;
         let (gpu, volume) = ctx.gpu()?;
         let dirs = lumivol_core::illum::lao::directions(params.directions);
-        Ok(GpuLao(lumivol_gpu::illum::lao::GpuLaoPass::with_volume(&gpu, volume, lut, params, dirs)?))
+        let pass = lumivol_gpu::illum::lao::GpuLaoPass::with_volume(&gpu, volume, lut, params, dirs)?;
+        Ok(GpuLao(pass.clipped(clip)?))
     }
 }
 

@@ -2,6 +2,8 @@
 //! backend policy ([`crate::backend::choose`]).
 //!
 //! | pass | CPU | GPU | depends on |
+//!
+//! Every pass depends on the clip too ([`IllumParams::clip`]): it sees only the kept part.
 //! |---|---|---|---|
 //! | [`lao`] | the line sweep, incremental | the per-voxel shader, incremental | data, τ |
 //! | [`glp`] | local piecewise integration, scattering by rows | the compute shader | data, τ, lights |
@@ -17,6 +19,7 @@ use crate::backend::{self, BackendRequest, Device};
 use crate::context::VolumeContext;
 use crate::pass::{IllumPass, PassKind};
 use crate::{EngineError, Result};
+use lumivol_core::clip::Clip;
 use lumivol_core::illum::dao::DaoParams;
 use lumivol_core::illum::glp::GlpParams;
 use lumivol_core::illum::lao::LaoParams;
@@ -38,6 +41,9 @@ pub struct IllumParams {
     pub dao: DaoParams,
     /// Vicinity shading.
     pub vicinity: VicinityParams,
+    /// The clip every pass sees (`lumivol_core::clip`; a [`crate::View`] sets the frame's, see
+    /// [`crate::View::pass_params`]).
+    pub clip: Clip,
 }
 
 /// Where the passes that have both backends run.
@@ -75,9 +81,9 @@ pub fn make(
     let choice = backend::choose(request, &what, backend::adapter());
     let cpu = || -> Result<Box<dyn IllumPass>> {
         Ok(match kind {
-            PassKind::Lao => Box::new(lao::CpuLao::new(ctx, lut, params.lao)?),
-            PassKind::GlpLight => Box::new(glp::CpuGlp::new(ctx, lut, &params.glp)?),
-            PassKind::Vicinity => Box::new(vicinity::CpuVicinity::new(ctx, params.vicinity)?),
+            PassKind::Lao => Box::new(lao::CpuLao::new(ctx, lut, params.lao, &params.clip)?),
+            PassKind::GlpLight => Box::new(glp::CpuGlp::new(ctx, lut, &params.glp, &params.clip)?),
+            PassKind::Vicinity => Box::new(vicinity::CpuVicinity::new(ctx, params.vicinity, &params.clip)?),
             PassKind::Dao | PassKind::DaoPrecompute => {
                 return Err(EngineError::Usage("DAO passes are made by passes::dao".into()))
             }
@@ -86,10 +92,10 @@ pub fn make(
     if choice.device == Device::Gpu {
         let gpu = match kind {
             PassKind::Lao => {
-                lao::GpuLao::new(ctx, lut, params.lao).map(|p| Box::new(p) as Box<dyn IllumPass>)
+                lao::GpuLao::new(ctx, lut, params.lao, &params.clip).map(|p| Box::new(p) as Box<dyn IllumPass>)
             }
             PassKind::GlpLight => {
-                glp::GpuGlp::new(ctx, lut, &params.glp).map(|p| Box::new(p) as Box<dyn IllumPass>)
+                glp::GpuGlp::new(ctx, lut, &params.glp, &params.clip).map(|p| Box::new(p) as Box<dyn IllumPass>)
             }
             // No GPU version: the CPU's, said as such.
             _ => {

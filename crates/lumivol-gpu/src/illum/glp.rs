@@ -67,6 +67,7 @@ use crate::context::{same_device, GpuContext, GpuIllum, GpuVolume};
 use crate::device::Gpu;
 use crate::error::GpuError;
 use glam::{DMat3, DVec3};
+use lumivol_core::clip::{Clip, MAX_HALFSPACES};
 use lumivol_core::grid::BrickGrid;
 use lumivol_core::illum::glp::{GlpLight, GlpParams, LightSource};
 use lumivol_core::illum::lao::directions;
@@ -267,7 +268,7 @@ impl GpuGlpPass {
             bricks_x: grid.dims[0] as u32,
             bricks_y: grid.dims[1] as u32,
             bricks_z: grid.dims[2] as u32,
-            _pad0: 0,
+            clip_count: 0,
             segment: params.segment_length as f32,
             step: params.spacing() as f32,
             raw_scale: plan.raw_scale,
@@ -276,6 +277,7 @@ impl GpuGlpPass {
             lut_top: (table.len() - 1) as f32,
             scatter_bias: params.scattering.map_or(0.0, |s| s.bias as f32),
             scatter_norm: 1.0 / (k.max(1) * m) as f32,
+            clip_planes: [[0.0; 4]; MAX_HALFSPACES],
         };
         // Step 3: the pipelines, the buffers, one uniform buffer and bind group per slab.
         let voxels: u64 = dims.iter().map(|&d| d as u64).product();
@@ -547,6 +549,16 @@ impl GpuGlpPass {
             (0..voxels).flat_map(|i| [r[i], g[i], b[i]]).collect()
         };
         Ok(IllumVolume { dims: self.dims, channels: 3, data, geometry: self.geometry })
+    }
+
+    /// The same pass over the volume clipped by `clip` (`lumivol_core::clip`; `clip_keeps` in
+    /// glp.wgsl, as the CPU's `Medium::clipped`): where the clip removes the volume τ is
+    /// transparent, so shadows and scattering see only the kept part.
+    pub fn clipped(mut self, clip: &Clip) -> Result<GpuGlpPass, GpuError> {
+        let (planes, count) = clip.in_index_space(&self.gv.volume().geometry).to_f32();
+        self.base.clip_planes = planes;
+        self.base.clip_count = count as u32;
+        Ok(self)
     }
 
     /// The light volume of [`GpuGlpPass::compute`] (the same values, the same progress and

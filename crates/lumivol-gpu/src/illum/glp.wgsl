@@ -51,7 +51,8 @@ struct GlpFrame {
     bricks_x: u32,
     bricks_y: u32,
     bricks_z: u32,
-    _pad0: u32,
+    // The clip's half-spaces in use.
+    clip_count: u32,
     // L, Δ = L/M.
     segment: f32,
     step: f32,
@@ -63,6 +64,8 @@ struct GlpFrame {
     // I_bias, 1/(K·M_s).
     scatter_bias: f32,
     scatter_norm: f32,
+    // The clip's half-spaces [n, d] in data-index space, keeping n·p ≤ d (IndexClip).
+    clip_planes: array<vec4<f32>, MAX_CLIP_PLANES>,
 }
 
 @group(0) @binding(0) var<uniform> glp: GlpFrame;
@@ -139,9 +142,24 @@ fn table_index(raw: f32) -> u32 {
     return u32(min(max((raw - glp.lut_raw_min) * glp.lut_scale + 0.5, 0.0), glp.lut_top));
 }
 
-// Medium::entry: the τ entry at data position p, or none (0xffffffff) where the sample's fine
-// brick holds no value τ makes attenuating (then 1 − α = 1 without reconstructing it).
+// IndexClip::keeps: true if data position p is on the kept side of every clip half-space.
+fn clip_keeps(p: vec3<f32>) -> bool {
+    for (var i = 0u; i < glp.clip_count; i++) {
+        let h = glp.clip_planes[i];
+        if dot(h.xyz, p) > h.w {
+            return false;
+        }
+    }
+    return true;
+}
+
+// Medium::entry: the τ entry at data position p, or none (0xffffffff) where the clip removes p
+// or the sample's fine brick holds no value τ makes attenuating (then 1 − α = 1 without
+// reconstructing it).
 fn entry(p: vec3<f32>) -> u32 {
+    if !clip_keeps(p) {
+        return 0xffffffffu;
+    }
     let top = glp.data_max.xyz - vec3<f32>(1.0);
     let c = vec3<u32>(clamp(p, vec3<f32>(0.0), top));
     let b = c / GLP_FINE;

@@ -4,6 +4,7 @@
 
 use crate::error::GpuError;
 use bytemuck::{Pod, Zeroable};
+use lumivol_core::clip::MAX_HALFSPACES;
 use lumivol_core::grid::{BrickGrid, BRICK, FINE};
 use lumivol_core::illum::glp::MIN_TRANSMITTANCE;
 use lumivol_core::tf::{correct_opacity, TfLut};
@@ -25,6 +26,7 @@ pub fn prelude() -> String {
         ("GLP_WORKGROUP_Z", z),
         ("GLP_FINE", FINE as u32),
         ("GLP_BRICK", BRICK as u32),
+        ("MAX_CLIP_PLANES", MAX_HALFSPACES as u32),
     ];
     for (name, v) in consts {
         s.push_str(&format!("const {name}: u32 = {v}u;\n"));
@@ -99,8 +101,8 @@ pub struct GlpUniforms {
     pub bricks_y: u32,
     /// Coarse bricks along z.
     pub bricks_z: u32,
-    /// Padding.
-    pub _pad0: u32,
+    /// The clip's half-spaces in use (`clip_planes`).
+    pub clip_count: u32,
     /// `L`, the segment length in reference lengths.
     pub segment: f32,
     /// `Δ = L/M`.
@@ -117,9 +119,12 @@ pub struct GlpUniforms {
     pub scatter_bias: f32,
     /// `1/(K·M_s)`.
     pub scatter_norm: f32,
+    /// The clip's half-spaces `[n, d]` in data-index space, keeping `n·p ≤ d`
+    /// (`lumivol_core::clip::IndexClip`); the first `clip_count` are used.
+    pub clip_planes: [[f32; 4]; MAX_HALFSPACES],
 }
 
-const _: () = assert!(std::mem::size_of::<GlpUniforms>() == 224);
+const _: () = assert!(std::mem::size_of::<GlpUniforms>() == 224 + 16 * MAX_HALFSPACES);
 
 /// τ's occupancy as the CPU's `Medium` uses it, as u32 words: the fine bits
 /// (`Occupancy::fine_bits`, each u64 word low half first, at least one word), then from the

@@ -56,6 +56,7 @@ use crate::device::Gpu;
 use crate::error::GpuError;
 use crate::upload::VolumeLimits;
 use glam::DVec3;
+use lumivol_core::clip::{Clip, MAX_HALFSPACES};
 use lumivol_core::grid::BrickGrid;
 use lumivol_core::illum::lao::{directions, LaoParams};
 use lumivol_core::illum::IllumVolume;
@@ -234,7 +235,7 @@ impl GpuLaoPass {
             directions: 0,
             samples: params.samples as u32,
             raw_round: plan.raw_round as u32,
-            _pad0: 0,
+            clip_count: 0,
             raw_scale: plan.raw_scale,
             lut_raw_min: lut.raw_min,
             lut_scale: lut.scale,
@@ -245,6 +246,7 @@ impl GpuLaoPass {
             fine_y: grid.fine_dims[1] as u32,
             fine_z: grid.fine_dims[2] as u32,
             _pad4: 0,
+            clip_planes: [[0.0; 4]; MAX_HALFSPACES],
         };
         // Step 3: the pipeline, the tables, and one sum buffer and bind group per slab.
         let (pipeline, tables, steps, inert, slabs) = gpu.scoped("GpuLaoPass::new", || {
@@ -384,6 +386,19 @@ impl GpuLaoPass {
     /// The direction set, in processing order.
     pub fn direction_set(&self) -> &[([f64; 3], f64)] {
         &self.dirs
+    }
+
+    /// The same pass over the volume clipped by `clip` (`lumivol_core::clip`; `clip_keeps` in
+    /// lao.wgsl, as the CPU's `reference_direction_clipped`): samples outside the kept region
+    /// neither attenuate nor glow. Only before the first direction (the sums would mix clips).
+    pub fn clipped(mut self, clip: &Clip) -> Result<GpuLaoPass, GpuError> {
+        if self.done > 0 {
+            return Err(CoreError::InvalidParameter("LAO: the clip is set before the first direction".into()).into());
+        }
+        let (planes, count) = clip.in_index_space(&self.gv.volume().geometry).to_f32();
+        self.base.clip_planes = planes;
+        self.base.clip_count = count as u32;
+        Ok(self)
     }
 
     /// Directions added so far.

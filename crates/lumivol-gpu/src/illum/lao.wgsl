@@ -27,7 +27,8 @@ struct LaoFrame {
     samples: u32,
     // 1 when texels are normalised integers to round back after scaling.
     raw_round: u32,
-    _pad0: u32,
+    // The clip's half-spaces in use.
+    clip_count: u32,
     // Texel × raw_scale = raw value; TfLut::raw_min, TfLut::scale; the last table index.
     raw_scale: f32,
     lut_raw_min: f32,
@@ -43,6 +44,8 @@ struct LaoFrame {
     fine_y: u32,
     fine_z: u32,
     _pad4: u32,
+    // The clip's half-spaces [n, d] in data-index space, keeping n·p ≤ d (IndexClip).
+    clip_planes: array<vec4<f32>, MAX_CLIP_PLANES>,
 }
 
 @group(0) @binding(0) var<uniform> lao: LaoFrame;
@@ -116,6 +119,17 @@ fn table_index(raw: f32) -> u32 {
     return u32(min(max((raw - lao.lut_raw_min) * lao.lut_scale + 0.5, 0.0), lao.lut_top));
 }
 
+// IndexClip::keeps: true if data position p is on the kept side of every clip half-space.
+fn clip_keeps(p: vec3<f32>) -> bool {
+    for (var i = 0u; i < lao.clip_count; i++) {
+        let h = lao.clip_planes[i];
+        if dot(h.xyz, p) > h.w {
+            return false;
+        }
+    }
+    return true;
+}
+
 // I_k at data position x for direction k of the batch (unweighted, no bias).
 fn reference_direction(x: vec3<f32>, k: u32) -> f32 {
     // Step 1: walk the samples outwards, attenuating the light of each by those before.
@@ -123,7 +137,13 @@ fn reference_direction(x: vec3<f32>, k: u32) -> f32 {
     var t = 1.0;
     let first = k * lao.samples;
     for (var i = 0u; i < lao.samples; i++) {
-        let cell = cell_coords(x + steps[first + i].xyz);
+        let p = x + steps[first + i].xyz;
+        // The clip: a removed sample neither attenuates nor glows (B = G = 1).
+        if !clip_keeps(p) {
+            s += t;
+            continue;
+        }
+        let cell = cell_coords(p);
         // Empty space: in an inert brick the table would give B = G = 1, so the term is t and
         // t stays; the voxels are not read.
         if inert(cell.c) {

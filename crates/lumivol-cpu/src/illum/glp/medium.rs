@@ -2,6 +2,7 @@
 //! τ, the rays toward a light (where they end), and trilinear interpolation in the light grid.
 
 use glam::{DMat3, DVec3};
+use lumivol_core::clip::{Clip, IndexClip};
 use lumivol_core::grid::{BrickGrid, Occupancy, BRICK, FINE};
 use lumivol_core::illum::glp::{GlpLight, GlpParams, LightSource};
 use lumivol_core::interp;
@@ -142,6 +143,8 @@ pub(crate) struct Medium<'a, T> {
     /// Summed-area table of the occupied coarse bricks: entry `(i, j, k)` (dims + 1 per axis)
     /// counts the occupied bricks below `(i, j, k)`, so a box of bricks is tested in O(1).
     occupied_sum: Vec<u32>,
+    /// The clip in data-index space: samples outside it are empty (`1 − α = 1`).
+    clip: IndexClip,
 }
 
 impl<'a, T: Voxel> Medium<'a, T> {
@@ -165,7 +168,14 @@ impl<'a, T: Voxel> Medium<'a, T> {
         }
         let occupancy = grid.classify(lut);
         let occupied_sum = summed_area(&occupancy.coarse, grid.dims);
-        Ok(Medium { data, n: volume.dims(), lut, grid, occupancy, occupied_sum })
+        Ok(Medium { data, n: volume.dims(), lut, grid, occupancy, occupied_sum, clip: IndexClip::NONE })
+    }
+
+    /// The same medium clipped by `clip` (`lumivol_core::clip`): where the clip removes the
+    /// volume, τ is transparent, so shadows and scattering see only the kept part.
+    pub fn clipped(mut self, clip: &Clip, geometry: &Geometry) -> Self {
+        self.clip = clip.in_index_space(geometry);
+        self
     }
 
     /// True if every trilinear sample in the box spanned by data positions `a` and `b` lies in
@@ -193,12 +203,16 @@ impl<'a, T: Voxel> Medium<'a, T> {
         self.lut.rgba.iter().map(|e| 1.0 - correct_opacity(e[3], step as f32)).collect()
     }
 
-    /// The τ entry at data position `p` (inside the box), or `None` where τ is transparent for
-    /// every value the sample's fine brick holds (then `1 − α = 1` without reconstructing it).
+    /// The τ entry at data position `p` (inside the box), or `None` where the clip removes `p`
+    /// or τ is transparent for every value the sample's fine brick holds (then `1 − α = 1`
+    /// without reconstructing it).
     #[inline]
     pub fn entry(&self, p: DVec3) -> Option<usize> {
         // Written out per axis: `[0, 1, 2].map(…)` is not inlined here and costs 12 % of the pass.
         let n = self.n;
+        if !self.clip.is_none() && !self.clip.keeps(p.to_array()) {
+            return None;
+        }
         let c = [
             p.x.clamp(0.0, (n[0] - 2) as f64) as u32,
             p.y.clamp(0.0, (n[1] - 2) as f64) as u32,

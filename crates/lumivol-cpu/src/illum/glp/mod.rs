@@ -40,6 +40,7 @@ pub(crate) mod scatter;
 pub use ambient::global_ambient;
 pub use lumivol_core::illum::glp::{GlpLight, GlpParams, GlpScattering, LightSource, DEPENDS};
 
+use lumivol_core::clip::Clip;
 use lumivol_core::grid::BrickGrid;
 use lumivol_core::illum::IllumVolume;
 use lumivol_core::progress::{NoProgress, Progress};
@@ -81,13 +82,26 @@ pub fn compute_with_grid(
     params: &GlpParams,
     progress: &dyn Progress,
 ) -> Result<IllumVolume> {
+    compute_clipped(volume, grid, lut, params, &Clip::NONE, progress)
+}
+
+/// [`compute_with_grid`] over the volume clipped by `clip` (`lumivol_core::clip`): shadows and
+/// scattering see only the kept part ([`Medium::clipped`]).
+pub fn compute_clipped(
+    volume: &Volume,
+    grid: &BrickGrid,
+    lut: &TfLut,
+    params: &GlpParams,
+    clip: &Clip,
+    progress: &dyn Progress,
+) -> Result<IllumVolume> {
     params.validate()?;
     let grids = Grids::new(volume, params)?;
     let lights: Vec<Light> = params.lights.iter().map(|l| Light::new(&grids, l)).collect();
     let units = grids.g[2] * (2 * lights.len() + params.scattering.is_some() as usize);
     progress.start("glp", units as u64);
     let r = with_voxels!(volume.data(), v => {
-        let medium = Medium::new(volume, v.as_slice(), lut, grid);
+        let medium = Medium::new(volume, v.as_slice(), lut, grid).map(|m| m.clipped(clip, &volume.geometry));
         medium.and_then(|m| run(&m, &grids, &lights, params, progress))
     });
     progress.finish();
@@ -120,12 +134,18 @@ fn run<T: Voxel>(
 /// light. With scattering, the per-voxel gather of [`scattering_reference`]
 /// ([`scatter::scattering`]) over this direct light. Slow: `D/Δ` samples per voxel and light.
 pub fn reference(volume: &Volume, lut: &TfLut, params: &GlpParams) -> Result<IllumVolume> {
+    reference_clipped(volume, lut, params, &Clip::NONE)
+}
+
+/// [`reference`] over the volume clipped by `clip`: a shadow-ray sample outside the kept region
+/// is transparent.
+pub fn reference_clipped(volume: &Volume, lut: &TfLut, params: &GlpParams, clip: &Clip) -> Result<IllumVolume> {
     params.validate()?;
     let grids = Grids::new(volume, params)?;
     let lights: Vec<Light> = params.lights.iter().map(|l| Light::new(&grids, l)).collect();
     let grid = BrickGrid::new(volume);
     with_voxels!(volume.data(), v => {
-        let medium = Medium::new(volume, v.as_slice(), lut, &grid)?;
+        let medium = Medium::new(volume, v.as_slice(), lut, &grid)?.clipped(clip, &volume.geometry);
         let step = REFERENCE_STEP;
         let table = medium.table(step);
         let [g0, g1, _] = grids.g;

@@ -70,10 +70,11 @@ mod sweep;
 pub(crate) mod tables;
 
 pub use lumivol_core::illum::lao::{directions, LaoParams, DEPENDS};
-pub use reference::reference_direction;
+pub use reference::{reference_direction, reference_direction_clipped};
 
 use chunk::ChunkState;
 use glam::DVec3;
+use lumivol_core::clip::Clip;
 use lumivol_core::illum::IllumVolume;
 use lumivol_core::progress::Progress;
 use lumivol_core::tf::TfLut;
@@ -185,6 +186,16 @@ impl LaoPass {
         Ok(pass)
     }
 
+    /// The same pass over the volume clipped by `clip` (`lumivol_core::clip`): samples outside
+    /// the kept region neither attenuate nor glow, so a cut surface is lit as if the removed
+    /// part were gone. Starts the estimate afresh.
+    pub fn clipped(mut self, clip: &Clip) -> LaoPass {
+        self.tables.clip = clip.in_index_space(&self.volume.geometry);
+        self.sum.iter_mut().for_each(|s| *s = 0.0);
+        self.done = 0;
+        self
+    }
+
     /// The parameters (with `directions` = the size of the direction set).
     pub fn params(&self) -> &LaoParams {
         &self.params
@@ -276,7 +287,18 @@ pub fn compute(
     params: &LaoParams,
     progress: &dyn Progress,
 ) -> Result<IllumVolume> {
-    let mut pass = LaoPass::new(volume, lut, *params)?;
+    compute_clipped(volume, lut, params, &Clip::NONE, progress)
+}
+
+/// [`compute`] over the volume clipped by `clip` ([`LaoPass::clipped`]).
+pub fn compute_clipped(
+    volume: Arc<Volume>,
+    lut: &TfLut,
+    params: &LaoParams,
+    clip: &Clip,
+    progress: &dyn Progress,
+) -> Result<IllumVolume> {
+    let mut pass = LaoPass::new(volume, lut, *params)?.clipped(clip);
     progress.start("lao", params.directions as u64);
     let r = pass.add_directions(params.directions, progress);
     progress.finish();

@@ -3,6 +3,7 @@
 
 use super::tables::{Grids, Tables};
 use glam::DVec3;
+use lumivol_core::clip::Clip;
 use lumivol_core::illum::lao::LaoParams;
 use lumivol_core::interp;
 use lumivol_core::tf::TfLut;
@@ -19,9 +20,22 @@ pub fn reference_direction(
     params: &LaoParams,
     dir: [f64; 3],
 ) -> Result<Vec<f32>> {
+    reference_direction_clipped(volume, lut, params, &Clip::NONE, dir)
+}
+
+/// [`reference_direction`] of the volume clipped by `clip`: a sample outside the kept region
+/// neither attenuates nor glows (`B = G = 1`).
+pub fn reference_direction_clipped(
+    volume: &Volume,
+    lut: &TfLut,
+    params: &LaoParams,
+    clip: &Clip,
+    dir: [f64; 3],
+) -> Result<Vec<f32>> {
     params.validate()?;
     let grids = Grids::new(volume, params)?;
     let tables = Tables::new(lut, params.spacing(), params.emission);
+    let ic = clip.in_index_space(&volume.geometry);
     let v = grids.data_step(dir);
     let steps: Vec<DVec3> = (0..params.samples).map(|i| v * params.sample_distance(i)).collect();
     let [g0, g1, g2] = grids.g;
@@ -40,7 +54,12 @@ pub fn reference_direction(
                 // Step 1: walk the samples outwards, attenuating the light of each by those before.
                 let (mut s, mut t) = (0f32, 1f32);
                 for off in &steps {
-                    let e = tables.index(trilinear(data, grids.n, (x + *off).to_array()));
+                    let q = (x + *off).to_array();
+                    if !ic.keeps(q) {
+                        s += t;
+                        continue;
+                    }
+                    let e = tables.index(trilinear(data, grids.n, q));
                     let (b, g) = (tables.trans[e], tables.glow.as_ref().map_or(1.0, |g| g[e]));
                     s += t * g;
                     t *= b;

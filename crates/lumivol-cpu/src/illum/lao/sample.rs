@@ -169,10 +169,18 @@ fn sample_row_impl<T: Voxel>(
             *v = lerp(line[c], line[c + 1], f);
         }
     }
-    // Step 3: τ, unless the whole row maps to empty space (then B = G = 1 exactly, as the
+    // Step 3: the clip. Samples outside the kept region are empty space (B = G = 1); the
+    // region is convex, so the row keeps one run of its samples.
+    let kept = if tables.clip.is_none() { 0..w } else { tables.clip.kept_run(p0, axis, step, w) };
+    let fill = |v: &mut [f32], r: &std::ops::Range<usize>| {
+        v[..r.start].fill(1.0);
+        v[r.end..].fill(1.0);
+    };
+    // Step 4: τ, unless the whole kept run maps to empty space (then B = G = 1 exactly, as the
     // table would give, without the look-ups).
-    let (lo, hi) = b.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v)));
-    if tables.empty(lo, hi) {
+    let (lo, hi) =
+        b[kept.clone()].iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+    if kept.is_empty() || tables.empty(lo, hi) {
         b.fill(1.0);
         if let Some(g) = g {
             g.fill(1.0);
@@ -182,17 +190,22 @@ fn sample_row_impl<T: Voxel>(
     let trans = tables.trans.as_slice();
     match (g, tables.glow.as_ref()) {
         (Some(g), Some(glow)) => {
-            for (v, g) in b.iter_mut().zip(g.iter_mut()) {
+            for (v, g) in b[kept.clone()].iter_mut().zip(g[kept.clone()].iter_mut()) {
                 let e = tables.index(*v);
                 *v = trans.get(e).copied().unwrap_or(1.0);
                 *g = glow.get(e).copied().unwrap_or(1.0);
             }
+            fill(g, &kept);
         }
-        _ => {
-            for v in b.iter_mut() {
+        (g, _) => {
+            for v in b[kept.clone()].iter_mut() {
                 *v = trans.get(tables.index(*v)).copied().unwrap_or(1.0);
+            }
+            if let Some(g) = g {
+                fill(g, &kept);
             }
         }
     }
+    fill(b, &kept);
     false
 }

@@ -1,6 +1,7 @@
 //! τ baked for one sample spacing ([`Tables`]) and the data and LAO grids ([`Grids`]).
 
 use glam::{DMat3, DVec3};
+use lumivol_core::clip::IndexClip;
 use lumivol_core::illum::lao::LaoParams;
 use lumivol_core::tf::{correct_opacity, TfLut};
 use lumivol_core::{Result, Volume};
@@ -16,6 +17,8 @@ pub(crate) struct Tables {
     /// `active[i]` = number of entries below `i` that attenuate or emit (`B ≠ 1` or `G ≠ 1`),
     /// so that a range of values is tested for emptiness in O(1).
     pub(crate) active: Vec<u32>,
+    /// The clip in data-index space: samples outside it are empty space (`B = G = 1`).
+    pub(crate) clip: IndexClip,
 }
 
 impl Tables {
@@ -40,7 +43,7 @@ impl Tables {
             acc += (b != 1.0 || glow.as_ref().is_some_and(|g| g[i] != 1.0)) as u32;
             active.push(acc);
         }
-        Tables { lut: lut.clone(), trans, glow, active }
+        Tables { lut: lut.clone(), trans, glow, active, clip: IndexClip::NONE }
     }
 
     /// True if every raw value in `[lo, hi]` maps to `B = G = 1` (no attenuation, no glow).
