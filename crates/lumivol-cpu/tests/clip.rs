@@ -206,7 +206,7 @@ fn the_ray_caster_starts_at_the_cut_and_a_crop_box_is_its_six_planes() {
     println!("depth at the centre: clipped {dc} (plane at {}), unclipped {du}", eye_x - PLANE);
     assert!((dc as f64 - (eye_x - PLANE)).abs() <= 0.5, "{dc}");
     assert!((du as f64 - (eye_x - 35.5)).abs() <= 0.6, "{du}");
-    assert!(clipped.pixels[centre][3] > 0.9, "the cut face is opaque: {:?}", clipped.pixels[centre]);
+    assert!(clipped.pixels[centre][1] > 0.5, "the cut face is bright: {:?}", clipped.pixels[centre]);
     let c = [0.0, 15.0, 12.0, PLANE, 30.0, 24.0];
     let crop = frame(Clip::new(&[], Some(c)).unwrap());
     let six = frame(
@@ -225,8 +225,8 @@ fn the_ray_caster_starts_at_the_cut_and_a_crop_box_is_its_six_planes() {
     );
     assert_eq!(crop.pixels, six.pixels);
     // The crop box removes the rows outside y ∈ [15, 30] and z ∈ [12, 24].
-    let hit = crop.pixels.iter().filter(|p| p[3] > 0.0).count();
-    let hit_plane = clipped.pixels.iter().filter(|p| p[3] > 0.0).count();
+    let hit = crop.depth.iter().filter(|d| d.is_finite()).count();
+    let hit_plane = clipped.depth.iter().filter(|d| d.is_finite()).count();
     println!("pixels hit: plane {hit_plane}, crop box {hit}");
     assert!(hit < hit_plane, "{hit} vs {hit_plane}");
 }

@@ -126,6 +126,8 @@ fn frame_uniforms_match_the_wgsl_struct_member_by_member() {
         raw_scale,
         lut_raw_min,
         lut_scale,
+        clip_count,
+        clip_planes,
     );
     let wgsl: Vec<(&str, usize)> = members
         .iter()
@@ -255,6 +257,7 @@ fn lao_uniforms_match_the_wgsl_struct_member_by_member() {
         directions,
         samples,
         raw_round,
+        clip_count,
         raw_scale,
         lut_raw_min,
         lut_scale,
@@ -263,6 +266,7 @@ fn lao_uniforms_match_the_wgsl_struct_member_by_member() {
         fine_x,
         fine_y,
         fine_z,
+        clip_planes,
     );
     let wgsl: Vec<(&str, usize)> = members
         .iter()
@@ -335,6 +339,7 @@ fn glp_uniforms_match_the_wgsl_struct_member_by_member() {
         bricks_x,
         bricks_y,
         bricks_z,
+        clip_count,
         segment,
         step,
         raw_scale,
@@ -343,6 +348,7 @@ fn glp_uniforms_match_the_wgsl_struct_member_by_member() {
         lut_top,
         scatter_bias,
         scatter_norm,
+        clip_planes,
     );
     let wgsl: Vec<(&str, usize)> = members
         .iter()
