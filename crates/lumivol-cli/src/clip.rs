@@ -41,7 +41,8 @@ mod tests {
     #[test]
     fn clip_flags_parse_and_bad_ones_are_clear_errors() {
         assert!(parse(&[]).unwrap().is_none());
-        let c = parse(&["--clip", "1,0,0,-12.5", "--clip", "0,-1,0,3", "--crop", "-10,-10,-10,10,10,10"]).unwrap();
+        let c = parse(&["--clip", "1,0,0,-12.5", "--clip", "0,-1,0,3", "--crop", "-10,-10,-10,10,10,10"])
+            .unwrap();
         assert_eq!(c.planes(), &[[1.0, 0.0, 0.0, -12.5], [0.0, -1.0, 0.0, 3.0]]);
         assert_eq!(c.crop(), Some([-10.0, -10.0, -10.0, 10.0, 10.0, 10.0]));
         for (args, why) in [

@@ -98,7 +98,9 @@ impl Clip {
                 return bad(format!("crop box {c:?}: every corner coordinate must be finite"));
             }
             if (0..3).any(|a| c[a] > c[a + 3]) {
-                return bad(format!("crop box {c:?}: the first corner must not exceed the second (x0 ≤ x1, y0 ≤ y1, z0 ≤ z1)"));
+                return bad(format!(
+                    "crop box {c:?}: the first corner must not exceed the second (x0 ≤ x1, y0 ≤ y1, z0 ≤ z1)"
+                ));
             }
             clip.crop = Some(c);
         }
@@ -380,8 +382,11 @@ mod tests {
             origin: DVec3::new(-3.0, 1.0, 2.0),
             ..Geometry::default()
         };
-        let clip = Clip::new(&[[1.0, 2.0, -1.0, 0.5], [0.0, -1.0, 0.3, 4.0]], Some([-2.0, 0.0, 0.0, 5.0, 9.0, 20.0]))
-            .unwrap();
+        let clip = Clip::new(
+            &[[1.0, 2.0, -1.0, 0.5], [0.0, -1.0, 0.3, 4.0]],
+            Some([-2.0, 0.0, 0.0, 5.0, 9.0, 20.0]),
+        )
+        .unwrap();
         let ic = clip.in_index_space(&geo);
         let mask = clip.voxel_mask([9, 8, 7], &geo);
         let mut kept = 0;
@@ -425,7 +430,8 @@ mod tests {
         assert_eq!(Clip::NONE.key(), 0);
         assert_ne!(a.key(), b.key());
         assert_eq!(a.key(), Clip::new(&[[1.0, 0.0, 0.0, 10.0]], None).unwrap().key());
-        let vol = Volume::new([4, 1, 1], VoxelData::U8(vec![9, 7, 5, 3].into()), Geometry::default()).unwrap();
+        let vol =
+            Volume::new([4, 1, 1], VoxelData::U8(vec![9, 7, 5, 3].into()), Geometry::default()).unwrap();
         let cut = Clip::new(&[[1.0, 0.0, 0.0, 1.5]], None).unwrap().clipped_volume(&vol).unwrap();
         assert_eq!(cut.data(), &VoxelData::U8(vec![9, 7, 3, 3].into()));
         let json = serde_json::to_string(&a).unwrap();

@@ -408,9 +408,11 @@ mod tests {
     #[test]
     fn clipped_scenes_round_trip_and_bad_clips_are_refused() {
         let mut s = scene();
-        s.render.clip =
-            crate::clip::Clip::new(&[[1.0, 0.0, 0.0, 12.5], [0.0, 1.0, 1.0, 30.0]], Some([0.0, 1.0, 2.0, 20.0, 21.0, 22.0]))
-                .unwrap();
+        s.render.clip = crate::clip::Clip::new(
+            &[[1.0, 0.0, 0.0, 12.5], [0.0, 1.0, 1.0, 30.0]],
+            Some([0.0, 1.0, 2.0, 20.0, 21.0, 22.0]),
+        )
+        .unwrap();
         let text = s.to_json_string();
         assert!(text.contains("\"clip\"") && text.contains("\"crop\""), "{text}");
         assert_eq!(Scene::from_json_str(&text).unwrap(), s);

@@ -83,7 +83,13 @@ fn mean(a: &[f32]) -> f64 {
 }
 
 fn lao_params() -> LaoParams {
-    LaoParams { resolution: Resolution::Full, directions: 16, radius: 12.0, samples: 12, ..Default::default() }
+    LaoParams {
+        resolution: Resolution::Full,
+        directions: 16,
+        radius: 12.0,
+        samples: 12,
+        ..Default::default()
+    }
 }
 
 /// LAO at the cut face equals that of the half cube and differs from the unclipped cube's.
@@ -116,10 +122,8 @@ fn clipped_lao_sweep_follows_the_clipped_reference() {
     let clip = Clip::new(&[[1.0, 0.5, 0.0, 25.0]], None).unwrap();
     let dirs = lumivol_core::illum::lao::directions(1);
     let l = lut(&full);
-    let sweep = lao::LaoPass::with_directions(full.clone(), &l, p, dirs.clone())
-        .unwrap()
-        .clipped(&clip)
-        .clone();
+    let sweep =
+        lao::LaoPass::with_directions(full.clone(), &l, p, dirs.clone()).unwrap().clipped(&clip).clone();
     let mut sweep = sweep;
     sweep.add_directions(1, &NoProgress).unwrap();
     let got = sweep.volume();

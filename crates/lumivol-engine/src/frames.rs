@@ -169,6 +169,10 @@ impl Frames {
     ) -> Result<Image> {
         let needs = params.shading.needs_illumination() && params.mode != Mode::Mip;
         if let Some(lod) = self.lod {
+            // (The multiresolution casters do not clip: refused rather than ignored.)
+            if !params.clip.is_none() {
+                return Err(EngineError::Usage(crate::view::NO_CLIP_WITH_LOD.into()));
+            }
             return self.render_lod(&lod, camera, params, needs, progress);
         }
         if self.gpu.is_some() {

@@ -239,7 +239,9 @@ impl Session {
                     Box::new(DaoModulation::new(pre.precomp, &lut, view.illum.dao.bleeding));
                 (p, None)
             }
-            (_, None) => passes::make(kind, &ctx, &lut, &view.pass_params(), self.options.passes.request(kind))?,
+            (_, None) => {
+                passes::make(kind, &ctx, &lut, &view.pass_params(), self.options.passes.request(kind))?
+            }
         };
         if let Some(r) = reason {
             self.note(r);
@@ -275,10 +277,14 @@ impl Session {
         let ctx = self.context()?.clone();
         let t = Instant::now();
         let mut warnings = Vec::new();
-        let pre =
-            passes::dao::precompute(&ctx, &view.illum.dao, &view.params.clip, &self.options.dao_cache, progress, &mut |w| {
-                warnings.push(w)
-            })?;
+        let pre = passes::dao::precompute(
+            &ctx,
+            &view.illum.dao,
+            &view.params.clip,
+            &self.options.dao_cache,
+            progress,
+            &mut |w| warnings.push(w),
+        )?;
         for w in warnings {
             self.note(w);
         }

@@ -10,6 +10,10 @@ use lumivol_core::render::{Mode, RenderParams, Shading};
 use lumivol_core::scene::Scene;
 use lumivol_core::{TransferFunction, Volume};
 
+/// Why a clip with a level of detail is refused (the multiresolution casters do not clip).
+pub(crate) const NO_CLIP_WITH_LOD: &str =
+    "clipping is not applied to multiresolution frames: render at full resolution (without a level of detail)";
+
 /// A frame's request (see the module documentation).
 #[derive(Debug, Clone, PartialEq)]
 pub struct View {
@@ -109,10 +113,7 @@ impl View {
             }
         }
         if self.lod.is_some() && !self.params.clip.is_none() {
-            return Err(EngineError::Usage(
-                "clipping is not applied to multiresolution frames: render at full resolution (without a level of detail)"
-                    .into(),
-            ));
+            return Err(EngineError::Usage(NO_CLIP_WITH_LOD.into()));
         }
         let vicinity = matches!(self.params.shading, Shading::Vicinity | Shading::VicinityDiffuse);
         if vicinity && self.params.mode != Mode::Iso {

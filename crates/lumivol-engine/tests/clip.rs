@@ -90,7 +90,8 @@ fn the_pass_keys_hold_the_clip_and_a_level_of_detail_refuses_it() {
     let clipped = s.key(lumivol_engine::PassKind::Lao, &v).unwrap();
     assert_ne!(plain, clipped);
     assert_eq!(clipped.clip, Some(cut().key()));
-    v.lod = Some(lumivol_core::multires::LodParams::with_budget(lumivol_core::multires::LodBudget::Ratio(4.0)));
+    v.lod =
+        Some(lumivol_core::multires::LodParams::with_budget(lumivol_core::multires::LodBudget::Ratio(4.0)));
     let e = s.render(&v, &NoProgress).unwrap_err().to_string();
     assert!(e.contains("clipping is not applied to multiresolution frames"), "{e}");
 }

@@ -35,7 +35,8 @@ fn tf() -> TransferFunction {
 /// Two oblique planes through the phantom and a crop box, world millimetres (the phantom's box
 /// is about [0, 63]³ at unit spacing).
 fn clip() -> Clip {
-    Clip::new(&[[1.0, 0.4, -0.3, 34.0], [-0.2, 1.0, 0.5, 50.0]], Some([4.0, 2.0, 6.0, 60.0, 58.0, 57.0])).unwrap()
+    Clip::new(&[[1.0, 0.4, -0.3, 34.0], [-0.2, 1.0, 0.5, 50.0]], Some([4.0, 2.0, 6.0, 60.0, 58.0, 57.0]))
+        .unwrap()
 }
 
 fn skip<T>(r: Result<T, GpuError>, test: &str) -> Option<T> {
@@ -119,7 +120,8 @@ fn clipped_lao_matches_the_clipped_formula() {
         let mut pass = pass.clipped(&small_clip()).unwrap();
         pass.add_directions(1, &NoProgress).unwrap();
         let g = pass.volume().unwrap().data;
-        let want = lumivol_cpu::illum::lao::reference_direction_clipped(&vol, &l, &p, &small_clip(), d).unwrap();
+        let want =
+            lumivol_cpu::illum::lao::reference_direction_clipped(&vol, &l, &p, &small_clip(), d).unwrap();
         let unclipped = lumivol_cpu::illum::lao::reference_direction(&vol, &l, &p, d).unwrap();
         let e: Vec<f64> = g.iter().zip(&want).map(|(a, b)| (a - b).abs() as f64).collect();
         let max = e.iter().copied().fold(0.0, f64::max);
@@ -148,7 +150,8 @@ fn clipped_glp_matches_the_cpu() {
     let Some(pass) = skip(GpuGlpPass::new(vol.clone(), &l, p.clone()), test) else { return };
     let g = pass.clipped(&small_clip()).unwrap().compute(&NoProgress).unwrap();
     let grid = lumivol_core::grid::BrickGrid::new(&vol);
-    let c = lumivol_cpu::illum::glp::compute_clipped(&vol, &grid, &l, &p, &small_clip(), &NoProgress).unwrap();
+    let c =
+        lumivol_cpu::illum::glp::compute_clipped(&vol, &grid, &l, &p, &small_clip(), &NoProgress).unwrap();
     let whole = lumivol_cpu::illum::glp::compute(&vol, &l, &p, &NoProgress).unwrap();
     let e: Vec<f64> = g.data.iter().zip(&c.data).map(|(a, b)| (a - b).abs() as f64).collect();
     let mean = e.iter().sum::<f64>() / e.len() as f64;

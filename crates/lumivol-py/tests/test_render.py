@@ -120,6 +120,27 @@ def test_paraview_presets_and_files(tmp_path, zyx, tfd):
     assert {n for n, _ in lumivol.tf.presets()} >= {"auto", "ct-bone", "grey-ramp"}
 
 
+def test_a_clip_plane_reruns_the_passes_and_bad_ones_are_value_errors(zyx, tfd):
+    s = lumivol.Session(lumivol.Volume(zyx), backend="cpu", lao_backend="cpu")
+    lao = {"directions": 4, "radius": 4}
+    whole = s.render(shading="lao", tf=tfd, camera=(30, 10), size=SIZE, lao=lao)
+    n = zyx.shape[2] / 2
+    cut = s.render(shading="lao", tf=tfd, camera=(30, 10), size=SIZE, lao=lao, clip=(1, 0, 0, n))
+    assert s.counters()["lao"] == 2, "a clip change recomputes LAO"
+    assert np.abs(whole.astype(int) - cut.astype(int)).max() > 10, "the clip removes a part"
+    s.render(shading="lao", tf=tfd, camera=(90, 10), size=SIZE, lao=lao, clip=[(1, 0, 0, n)])
+    assert s.counters()["lao"] == 2, "a camera move under a clip reruns no pass"
+    box = s.render(shading="lao", tf=tfd, camera=(30, 10), size=SIZE, lao=lao, crop=(-1e3, -1e3, -1e3, n, 1e3, 1e3))
+    np.testing.assert_array_equal(box, cut)
+    for kw, msg in [(dict(clip=(0, 0, 0, 1)), "normal must not be zero"),
+                    (dict(clip=(1, 0, float("nan"), 1)), "finite"),
+                    (dict(clip=(1, 0, 0)), "expected (nx, ny, nz, d)"),
+                    (dict(crop=(1, 1, 1, 0, 2, 2)), "x0 ≤ x1")]:
+        with pytest.raises(ValueError) as e:
+            lumivol.render(lumivol.Volume(zyx), tf=tfd, size=SIZE, **kw)
+        assert msg in str(e.value), (kw, str(e.value))
+
+
 def test_bad_arguments_raise_value_error_with_the_cli_messages(zyx, tfd):
     vol = lumivol.Volume(zyx)
     cases = [

@@ -97,6 +97,10 @@ pub(crate) fn show(
         }
 
         ui.separator();
+        ui.heading("Clipping");
+        report(crate::clip_panel::show(ui, state));
+
+        ui.separator();
         ui.heading("Multiresolution");
         report(multires(ui, state, lod));
     });

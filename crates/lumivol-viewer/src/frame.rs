@@ -60,7 +60,7 @@ enum Msg {
     Volume(Arc<VolumeContext>, BackendRequest),
     Tf(TransferFunction),
     Illum(Option<Illum>),
-    Render(u64, Camera, RenderParams, Option<LodParams>),
+    Render(u64, Box<(Camera, RenderParams, Option<LodParams>)>),
 }
 
 /// The progress of the multiresolution preparation under way, shared with the UI.
@@ -143,7 +143,7 @@ impl RenderWorker {
         self.next_id += 1;
         self.in_flight = Some(self.next_id);
         self.in_flight_block = lod.map(|l| l.block);
-        self.send(Msg::Render(self.next_id, camera, params, lod));
+        self.send(Msg::Render(self.next_id, Box::new((camera, params, lod))));
         self.next_id
     }
 
@@ -263,7 +263,10 @@ fn render_thread(rx: Receiver<Msg>, out: Sender<WorkerReport>, preparing: Prepar
                         f.set_illumination(i);
                     }
                 }
-                Msg::Render(id, cam, params, lod) => request = Some((id, cam, params, lod)),
+                Msg::Render(id, r) => {
+                    let (cam, params, lod) = *r;
+                    request = Some((id, cam, params, lod))
+                }
             }
         }
         // Step 2: a multiresolution request brings the blocked volume (built once per block

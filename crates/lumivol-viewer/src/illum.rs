@@ -195,15 +195,17 @@ impl Illumination {
     pub fn sync(&mut self, state: &ViewerState) -> lumivol_engine::Result<()> {
         let Some(ctx) = state.context().cloned() else { return Ok(()) };
         let tf = state.tf();
+        // The clip every pass sees: the state's (each key holds its hash, `PassKey::clip`).
+        let clip = state.render_params().clip;
         // Step 1: the LAO refinement (LAO techniques, and the ambient term of GLP).
         if let Some(k) = state.lao_key().filter(|k| self.lao.key() != Some(*k)) {
             self.lao_last = None;
             self.lao_restarts += 1;
-            self.lao.restart(k, ctx.clone(), ctx.lut(tf)?)?;
+            self.lao.restart(k, clip, ctx.clone(), ctx.lut(tf)?)?;
         }
         // Step 2: the GLP light volume.
         if let Some(k) = state.glp_key().filter(|k| self.glp.key() != Some(k)) {
-            let params = IllumParams { glp: k.params.clone(), clip: k.clip, ..IllumParams::default() };
+            let params = IllumParams { glp: k.params.clone(), clip, ..IllumParams::default() };
             let work = run_pass(PassKind::GlpLight, &ctx, tf, params, self.passes.glp)?;
             self.glp.start(k, work)?;
         }
@@ -213,7 +215,8 @@ impl Illumination {
             let (c, cache) = (ctx.clone(), self.dao_cache.clone());
             let work: Work<Pre> = Box::new(move |pr: &dyn Progress| {
                 let mut warnings = Vec::new();
-                let pre = passes::dao::precompute(&c, &k.params, &k.clip, &cache, pr, &mut |w| warnings.push(w))?;
+                let pre =
+                    passes::dao::precompute(&c, &k.params, &clip, &cache, pr, &mut |w| warnings.push(w))?;
                 Ok(Pre { pre, warnings })
             });
             self.dao_pre.start(k, work)?;
@@ -228,7 +231,7 @@ impl Illumination {
         }
         // Step 4: the vicinity volume (iso mode), on the CPU (its only backend).
         if let Some(k) = state.vicinity_key().filter(|k| self.vicinity.key() != Some(k)) {
-            let params = IllumParams { vicinity: k.params, clip: k.clip, ..IllumParams::default() };
+            let params = IllumParams { vicinity: k.params, clip, ..IllumParams::default() };
             let work =
                 run_pass(PassKind::Vicinity, &ctx, tf, params, self.passes.request(PassKind::Vicinity))?;
             self.vicinity.start(k, work)?;

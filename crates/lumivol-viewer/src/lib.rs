@@ -40,6 +40,7 @@
 
 pub mod app;
 pub mod browser;
+mod clip_panel;
 mod controls;
 pub mod frame;
 pub mod illum;

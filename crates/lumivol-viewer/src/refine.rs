@@ -13,6 +13,7 @@
 //! run in one go). A restart cancels the running pass between directions.
 
 use crate::state::LaoKey;
+use lumivol_core::clip::Clip;
 use lumivol_core::progress::Progress;
 use lumivol_core::tf::TfLut;
 use lumivol_engine::{
@@ -63,6 +64,8 @@ pub enum Report {
 
 struct Job {
     key: LaoKey,
+    /// The clip the pass sees (its hash is in the key).
+    clip: Clip,
     ctx: Arc<VolumeContext>,
     lut: Arc<TfLut>,
     cancel: Arc<AtomicBool>,
@@ -115,11 +118,12 @@ impl Refiner {
         }
     }
 
-    /// Starts refining the LAO volume of `ctx`'s volume under τ's table `lut` with
-    /// `key.params`, cancelling the refinement under way.
+    /// Starts refining the LAO volume of `ctx`'s volume clipped by `clip` (whose hash the key
+    /// holds) under τ's table `lut` with `key.params`, cancelling the refinement under way.
     pub fn restart(
         &mut self,
         key: LaoKey,
+        clip: Clip,
         ctx: Arc<VolumeContext>,
         lut: Arc<TfLut>,
     ) -> lumivol_engine::Result<()> {
@@ -133,7 +137,7 @@ impl Refiner {
         self.progress = (0, key.params.directions);
         self.failed = None;
         self.last = None;
-        let sent = self.tx.as_ref().is_some_and(|tx| tx.send(Job { key, ctx, lut, cancel }).is_ok());
+        let sent = self.tx.as_ref().is_some_and(|tx| tx.send(Job { key, clip, ctx, lut, cancel }).is_ok());
         if !sent {
             return Err(lumivol_engine::EngineError::Usage("the LAO refinement thread is gone".into()));
         }
@@ -280,7 +284,7 @@ fn worker(
             // published at once.
             current = None;
             let t0 = Instant::now();
-            let params = IllumParams { lao: job.key.params, clip: job.key.clip, ..IllumParams::default() };
+            let params = IllumParams { lao: job.key.params, clip: job.clip, ..IllumParams::default() };
             match passes::make(PassKind::Lao, &job.ctx, &job.lut, &params, request) {
                 Ok((pass, reason)) => {
                     if let Some(note) = reason {

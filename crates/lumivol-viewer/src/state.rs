@@ -312,6 +312,16 @@ impl ViewerState {
         Ok(())
     }
 
+    /// Sets the clipping planes and crop box (world coordinates, `lumivol_core::clip`): the
+    /// frame changes, and every illumination pass the technique samples runs again (its key
+    /// holds the clip); going back to an earlier clip finds its volumes kept.
+    pub fn set_clip(&mut self, clip: lumivol_core::clip::Clip) {
+        if clip != self.render.clip {
+            self.render.clip = clip;
+            self.touch(Self::FRAME);
+        }
+    }
+
     /// Replaces every render parameter but the size (from a scene); outside iso mode a
     /// vicinity technique becomes Phong (as [`ViewerState::set_mode`]).
     pub fn set_render_params(&mut self, params: RenderParams) -> Result<()> {

@@ -4,6 +4,7 @@
 //! GPU error fails it.
 
 use lumivol_core::camera::{Camera, Orbit};
+use lumivol_core::clip::Clip;
 use lumivol_core::illum::lao::LaoParams;
 use lumivol_core::illum::Resolution;
 use lumivol_core::phantom::Builtin;
@@ -28,7 +29,7 @@ fn scene() -> (Arc<lumivol_core::Volume>, TransferFunction) {
 
 /// A key of the LAO pass over `ctx` with parameters `p`, τ's version standing in as `tf`.
 fn key(ctx: &VolumeContext, tf: u64, p: LaoParams) -> LaoKey {
-    LaoKey { pass: PassKey::new(PassKind::Lao, ctx, TfKey(tf), 0, 0), params: p, clip: Default::default() }
+    LaoKey { pass: PassKey::new(PassKind::Lao, ctx, TfKey(tf), 0, 0), params: p }
 }
 
 /// Under `CI=true` a GPU test must run: no adapter, or a GPU error, fails it; elsewhere it is
@@ -55,7 +56,7 @@ fn refinement_ends_at_the_one_shot_lao_volume() {
     let ctx = VolumeContext::new(vol.clone());
     // A tiny budget: one direction per step, so the steps are many.
     let mut r = Refiner::new(Duration::from_micros(1), BackendRequest::Cpu, || {});
-    r.restart(key(&ctx, 1, p), ctx.clone(), ctx.lut(&tf).unwrap()).unwrap();
+    r.restart(key(&ctx, 1, p), Clip::NONE, ctx.clone(), ctx.lut(&tf).unwrap()).unwrap();
     let mut seen = vec![];
     let last = loop {
         let u = r.wait_complete(Duration::from_millis(200));
@@ -91,7 +92,7 @@ fn asked_for_the_gpu_the_refinement_runs_there() {
     let ctx = VolumeContext::new(vol.clone());
     let lut = ctx.lut(&tf).unwrap();
     let mut r = Refiner::new(Duration::from_micros(1), BackendRequest::Gpu, || {});
-    r.restart(key(&ctx, 1, p), ctx.clone(), lut.clone()).unwrap();
+    r.restart(key(&ctx, 1, p), Clip::NONE, ctx.clone(), lut.clone()).unwrap();
     let Some(last) = r.wait_complete(Duration::from_secs(300)) else {
         let e = r.failure().unwrap_or("the GPU refinement did not complete in 300 s").to_string();
         return gpu_unavailable("the GPU refinement", &e);
@@ -122,8 +123,8 @@ fn the_first_estimate_is_at_once_and_a_restart_drops_the_old_key() {
     let lut = ctx.lut(&tf).unwrap();
     let (k1, k2) = (key(&ctx, 1, p), key(&ctx, 2, p));
     let mut r = Refiner::new(Duration::from_millis(20), BackendRequest::Cpu, || {});
-    r.restart(k1, ctx.clone(), lut.clone()).unwrap();
-    r.restart(k2, ctx.clone(), lut.clone()).unwrap();
+    r.restart(k1, Clip::NONE, ctx.clone(), lut.clone()).unwrap();
+    r.restart(k2, Clip::NONE, ctx.clone(), lut.clone()).unwrap();
     // Everything published from now on is for k2; the first estimate is the unoccluded light.
     let mut first = None;
     for _ in 0..200 {
@@ -149,7 +150,7 @@ fn the_first_estimate_is_at_once_and_a_restart_drops_the_old_key() {
     assert_eq!((again.key, again.done), (k2, 12));
     // Bad parameters are refused before the thread sees them.
     let bad = LaoKey { params: LaoParams { directions: 0, ..p }, ..k2 };
-    assert!(r.restart(bad, ctx, lut).is_err());
+    assert!(r.restart(bad, Clip::NONE, ctx, lut).is_err());
 }
 
 /// The viewer's renderer (the engine's `Frames`, the CPU falling back for refused

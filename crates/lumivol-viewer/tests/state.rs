@@ -54,6 +54,26 @@ fn camera_moves_redraw_but_keep_the_lao_volume() {
     assert_eq!(s.take_changes(), Changes::default());
 }
 
+/// The clipping panel's setter: a new plane redraws and gives LAO and GLP new keys (holding
+/// the clip, for their passes), the same plane again changes nothing, no clip gives back the
+/// first keys.
+#[test]
+fn a_clip_gives_the_passes_new_keys() {
+    let mut s = loaded(Technique::GlobalAmbient);
+    let (lao, glp) = (s.lao_key().unwrap(), s.glp_key().unwrap());
+    let cut = lumivol_core::clip::Clip::new(&[[1.0, 0.0, 0.0, 11.0]], None).unwrap();
+    s.set_clip(cut);
+    assert_eq!(s.take_changes(), FRAME_ONLY);
+    let (l2, g2) = (s.lao_key().unwrap(), s.glp_key().unwrap());
+    assert!(l2 != lao && g2 != glp);
+    assert_eq!((l2.pass.clip, g2.pass.clip), (Some(cut.key()), Some(cut.key())));
+    assert_eq!(s.render_params().clip, cut);
+    s.set_clip(cut);
+    assert_eq!(s.take_changes(), Changes::default());
+    s.set_clip(lumivol_core::clip::Clip::NONE);
+    assert_eq!((s.lao_key().unwrap(), s.glp_key().unwrap()), (lao, glp));
+}
+
 #[test]
 fn orbit_clamps_the_elevation_and_wraps_the_azimuth() {
     let mut s = loaded(Technique::Phong);

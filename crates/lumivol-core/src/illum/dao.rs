@@ -77,7 +77,8 @@ use serde::{Deserialize, Serialize};
 
 /// What the preprocessing (histograms, packing, code book, cluster ids) depends on: the data
 /// and the clip (the histograms are of the clipped volume). A τ, light or camera change keeps it.
-pub const PRECOMP_DEPENDS: Depends = Depends { data: true, tf: false, light: false, camera: false, clip: true };
+pub const PRECOMP_DEPENDS: Depends =
+    Depends { data: true, tf: false, light: false, camera: false, clip: true };
 
 /// What the DAO volume (the per-τ modulation) depends on: the data, τ and the clip.
 pub const DEPENDS: Depends = Depends { data: true, tf: true, light: false, camera: false, clip: true };

@@ -437,7 +437,13 @@ mod tests {
 
     #[test]
     fn vicinity_depends_on_data_only() {
-        assert!(!DEPENDS.invalidated_by(Depends { tf: true, camera: true, light: true, data: false, clip: false }));
+        assert!(!DEPENDS.invalidated_by(Depends {
+            tf: true,
+            camera: true,
+            light: true,
+            data: false,
+            clip: false
+        }));
         assert!(DEPENDS.invalidated_by(Depends { data: true, ..Default::default() }));
     }
 

@@ -91,12 +91,10 @@ pub fn make(
     };
     if choice.device == Device::Gpu {
         let gpu = match kind {
-            PassKind::Lao => {
-                lao::GpuLao::new(ctx, lut, params.lao, &params.clip).map(|p| Box::new(p) as Box<dyn IllumPass>)
-            }
-            PassKind::GlpLight => {
-                glp::GpuGlp::new(ctx, lut, &params.glp, &params.clip).map(|p| Box::new(p) as Box<dyn IllumPass>)
-            }
+            PassKind::Lao => lao::GpuLao::new(ctx, lut, params.lao, &params.clip)
+                .map(|p| Box::new(p) as Box<dyn IllumPass>),
+            PassKind::GlpLight => glp::GpuGlp::new(ctx, lut, &params.glp, &params.clip)
+                .map(|p| Box::new(p) as Box<dyn IllumPass>),
             // No GPU version: the CPU's, said as such.
             _ => {
                 let why = format!("{what} runs on the CPU (it has no GPU version)");

@@ -393,7 +393,10 @@ impl GpuLaoPass {
     /// neither attenuate nor glow. Only before the first direction (the sums would mix clips).
     pub fn clipped(mut self, clip: &Clip) -> Result<GpuLaoPass, GpuError> {
         if self.done > 0 {
-            return Err(CoreError::InvalidParameter("LAO: the clip is set before the first direction".into()).into());
+            return Err(CoreError::InvalidParameter(
+                "LAO: the clip is set before the first direction".into(),
+            )
+            .into());
         }
         let (planes, count) = clip.in_index_space(&self.gv.volume().geometry).to_f32();
         self.base.clip_planes = planes;

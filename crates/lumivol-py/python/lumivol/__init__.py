@@ -89,7 +89,9 @@ def render(volume, tf: Any = None, shading: str = "phong", mode: str = "dvr", ca
     - ``options``: ``step``, ``iso``, ``light`` (``"headlight"`` or a direction),
       ``background``, ``gradient``, ``material``, ``empty_space_skipping``, and the techniques'
       parameter dicts ``lao``, ``glp``, ``dao``, ``vicinity`` (the scene file's blocks),
-      ``glp_ambient``.
+      ``glp_ambient``; ``clip`` (a plane ``(nx, ny, nz, d)`` keeping ``n·x <= d``, or a list of
+      them) and ``crop`` (``(x0, y0, z0, x1, y1, z1)``), world millimetres, as the CLI's
+      ``--clip`` and ``--crop``: the frame and every illumination pass see only the kept part.
 
     For many frames of one volume use a :class:`Session`: it keeps the illumination volumes.
     """

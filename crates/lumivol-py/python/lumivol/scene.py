@@ -85,6 +85,38 @@ def _input_of(volume) -> dict:
     return {"kind": "file", "path": ""}
 
 
+def _clip(clip: Any, crop: Any) -> dict | None:
+    """The scene's ``render.clip`` block of :func:`make`'s ``clip`` (one plane
+    ``(nx, ny, nz, d)`` keeping ``n·x <= d``, or a list of them; world millimetres) and ``crop``
+    (``(x0, y0, z0, x1, y1, z1)``); ``None`` without either. The core checks the values (a
+    zero normal, NaN, an inverted box are errors)."""
+    if clip is None and crop is None:
+        return None
+    planes = []
+    if clip is not None:
+        items = list(clip)
+        if items and not isinstance(items[0], (list, tuple)):
+            items = [items]
+        for p in items:
+            try:
+                plane = [float(v) for v in p]
+            except (TypeError, ValueError):
+                raise ValueError(f"clip: expected (nx, ny, nz, d) or a list of them, got {clip!r}") from None
+            if len(plane) != 4:
+                raise ValueError(f"clip: expected (nx, ny, nz, d) or a list of them, got {clip!r}")
+            planes.append(plane)
+    out: dict = {"planes": planes}
+    if crop is not None:
+        try:
+            box = [float(v) for v in crop]
+        except (TypeError, ValueError):
+            raise ValueError(f"crop: expected (x0, y0, z0, x1, y1, z1), got {crop!r}") from None
+        if len(box) != 6:
+            raise ValueError(f"crop: expected (x0, y0, z0, x1, y1, z1), got {crop!r}")
+        out["crop"] = box
+    return out
+
+
 def make(
     volume,
     tf: Any = None,
@@ -105,6 +137,8 @@ def make(
     glp_ambient: bool = True,
     dao: dict | None = None,
     vicinity: dict | None = None,
+    clip: Any = None,
+    crop: Any = None,
 ) -> "Scene":
     """The scene of :func:`lumivol.render`'s arguments for ``volume`` (see its documentation)."""
     if shading not in SHADINGS:
@@ -141,6 +175,9 @@ def make(
         background=(bg + [1.0])[:4],
         empty_space_skipping=bool(empty_space_skipping),
     )
+    c = _clip(clip, crop)
+    if c is not None:
+        render["clip"] = c
     if gradient is not None:
         render["gradient"] = gradient
     if material is not None:

@@ -3,7 +3,6 @@
 //! hashes, formed from the engine's [`View`] of the state.
 
 use super::ViewerState;
-use lumivol_core::clip::Clip;
 use lumivol_core::illum::dao::DaoParams;
 use lumivol_core::illum::glp::GlpParams;
 use lumivol_core::illum::lao::LaoParams;
@@ -18,8 +17,6 @@ pub struct LaoKey {
     pub pass: PassKey,
     /// The LAO parameters.
     pub params: LaoParams,
-    /// The clip the pass sees (its key is in `pass`).
-    pub clip: Clip,
 }
 
 /// What the GLP light volume is computed from: it is computed again when this changes.
@@ -29,8 +26,6 @@ pub struct GlpKey {
     pub pass: PassKey,
     /// The GLP parameters (the lights among them).
     pub params: GlpParams,
-    /// The clip the pass sees (its key is in `pass`).
-    pub clip: Clip,
 }
 
 /// What the DAO preprocessing is computed from: the volume and the parameters but β (which is
@@ -41,8 +36,6 @@ pub struct DaoKey {
     pub pass: PassKey,
     /// The DAO parameters, `bleeding` set to 0 (not part of the preprocessing).
     pub params: DaoParams,
-    /// The clip the preprocessing sees (its key is in `pass`).
-    pub clip: Clip,
 }
 
 /// What the DAO volume under τ is modulated from: the preprocessing, τ and β.
@@ -63,8 +56,6 @@ pub struct VicinityKey {
     pub pass: PassKey,
     /// The vicinity parameters.
     pub params: VicinityParams,
-    /// The clip the pass sees (its key is in `pass`).
-    pub clip: Clip,
 }
 
 impl ViewerState {
@@ -102,14 +93,14 @@ impl ViewerState {
     /// The key of the GLP light volume the current state needs (`None` unless the technique
     /// is "global + ambient" outside MIP mode and a volume is loaded).
     pub fn glp_key(&self) -> Option<GlpKey> {
-        Some(GlpKey { pass: self.key(PassKind::GlpLight)?, params: self.glp.clone(), clip: self.render.clip })
+        Some(GlpKey { pass: self.key(PassKind::GlpLight)?, params: self.glp.clone() })
     }
 
     /// The key of the DAO preprocessing the current state needs (`None` unless the technique
     /// is DAO outside MIP mode and a volume is loaded).
     pub fn dao_key(&self) -> Option<DaoKey> {
         let pass = self.key(PassKind::DaoPrecompute)?;
-        Some(DaoKey { pass, params: DaoParams { bleeding: 0.0, ..self.dao }, clip: self.render.clip })
+        Some(DaoKey { pass, params: DaoParams { bleeding: 0.0, ..self.dao } })
     }
 
     /// The key of the DAO volume under the current τ and β (`None` as [`Self::dao_key`]).
@@ -123,12 +114,12 @@ impl ViewerState {
     /// none (another technique, MIP mode, "global + ambient" without its ambient term) or no
     /// volume is loaded.
     pub fn lao_key(&self) -> Option<LaoKey> {
-        Some(LaoKey { pass: self.key(PassKind::Lao)?, params: self.lao, clip: self.render.clip })
+        Some(LaoKey { pass: self.key(PassKind::Lao)?, params: self.lao })
     }
 
     /// The key of the vicinity volume the current state needs (`None` unless the technique is
     /// a vicinity one in iso mode and a volume is loaded).
     pub fn vicinity_key(&self) -> Option<VicinityKey> {
-        Some(VicinityKey { pass: self.key(PassKind::Vicinity)?, params: self.vicinity, clip: self.render.clip })
+        Some(VicinityKey { pass: self.key(PassKind::Vicinity)?, params: self.vicinity })
     }
 }

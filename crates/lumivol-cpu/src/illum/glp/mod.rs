@@ -139,7 +139,12 @@ pub fn reference(volume: &Volume, lut: &TfLut, params: &GlpParams) -> Result<Ill
 
 /// [`reference`] over the volume clipped by `clip`: a shadow-ray sample outside the kept region
 /// is transparent.
-pub fn reference_clipped(volume: &Volume, lut: &TfLut, params: &GlpParams, clip: &Clip) -> Result<IllumVolume> {
+pub fn reference_clipped(
+    volume: &Volume,
+    lut: &TfLut,
+    params: &GlpParams,
+    clip: &Clip,
+) -> Result<IllumVolume> {
     params.validate()?;
     let grids = Grids::new(volume, params)?;
     let lights: Vec<Light> = params.lights.iter().map(|l| Light::new(&grids, l)).collect();

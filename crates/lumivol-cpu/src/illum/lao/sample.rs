@@ -178,8 +178,9 @@ fn sample_row_impl<T: Voxel>(
     };
     // Step 4: τ, unless the whole kept run maps to empty space (then B = G = 1 exactly, as the
     // table would give, without the look-ups).
-    let (lo, hi) =
-        b[kept.clone()].iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+    let (lo, hi) = b[kept.clone()]
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v)));
     if kept.is_empty() || tables.empty(lo, hi) {
         b.fill(1.0);
         if let Some(g) = g {
