@@ -2,6 +2,7 @@
 
 mod animate;
 mod args;
+mod clip;
 mod compare;
 mod convert;
 mod flags;

@@ -10,6 +10,10 @@ use lumivol_core::render::{Mode, RenderParams, Shading};
 use lumivol_core::scene::Scene;
 use lumivol_core::{TransferFunction, Volume};
 
+/// Why a clip with a level of detail is refused (the multiresolution casters do not clip).
+pub(crate) const NO_CLIP_WITH_LOD: &str =
+    "clipping is not applied to multiresolution frames: render at full resolution (without a level of detail)";
+
 /// A frame's request (see the module documentation).
 #[derive(Debug, Clone, PartialEq)]
 pub struct View {
@@ -40,6 +44,7 @@ impl View {
                 glp_no_ambient: !scene.glp_ambient,
                 dao: scene.dao,
                 vicinity: scene.vicinity,
+                clip: params.clip,
             },
             lod: scene.lod,
         }
@@ -81,7 +86,13 @@ impl View {
             PassKind::Dao => (hash_of(&p.dao), 0),
             PassKind::Vicinity => (hash_of(&p.vicinity), 0),
         };
-        PassKey::new(kind, ctx, TfKey::of(&self.tf), light, params)
+        PassKey::new(kind, ctx, TfKey::of(&self.tf), light, params).clipped(self.params.clip.key())
+    }
+
+    /// The techniques' parameters with the clip the passes see: the frame's
+    /// (`params.clip`), so that the ray caster and every pass cut the same region.
+    pub fn pass_params(&self) -> IllumParams {
+        IllumParams { clip: self.params.clip, ..self.illum.clone() }
     }
 
     /// Checks everything once: the render parameters, τ, and the parameters of each pass the
@@ -106,6 +117,9 @@ impl View {
                 PassKind::DaoPrecompute | PassKind::Dao => p.dao.validate()?,
                 PassKind::Vicinity => p.vicinity.validate()?,
             }
+        }
+        if self.lod.is_some() && !self.params.clip.is_none() {
+            return Err(EngineError::Usage(NO_CLIP_WITH_LOD.into()));
         }
         let vicinity = matches!(self.params.shading, Shading::Vicinity | Shading::VicinityDiffuse);
         if vicinity && self.params.mode != Mode::Iso {

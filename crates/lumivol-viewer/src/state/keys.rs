@@ -72,6 +72,7 @@ impl ViewerState {
                 glp_no_ambient: !self.glp_ambient,
                 dao: self.dao,
                 vicinity: self.vicinity,
+                clip: self.render.clip,
             },
             lod: self.lod,
         })
