@@ -352,11 +352,13 @@ class Suite:
 
 
 def build(a):
-    cmd = ["cargo", "build", "--release", "-p", "lumivol-cli"]
-    log("building: " + shlex.join(cmd))
-    p = subprocess.run(cmd, cwd=ROOT)
-    if p.returncode != 0:
-        raise StepError(f"exit {p.returncode}: {shlex.join(cmd)}")
+    # The CLI, and the engine's glp_frames example that compare_glp.py times.
+    for cmd in (["cargo", "build", "--release", "-p", "lumivol-cli"],
+                ["cargo", "build", "--release", "-p", "lumivol-engine", "--example", "glp_frames"]):
+        log("building: " + shlex.join(cmd))
+        p = subprocess.run(cmd, cwd=ROOT)
+        if p.returncode != 0:
+            raise StepError(f"exit {p.returncode}: {shlex.join(cmd)}")
 
 
 def ensure_matplotlib(a):

@@ -14,13 +14,20 @@ to override it).
 
 Scene definition (lumivol's, in VTK's conventions):
 
-* Volume: voxel ``(i, j, k)`` sits at world ``(i*sx, j*sy, k*sz)`` — spacing from the
-  file, origin 0, identity direction (the NIfTI qform/sform is ignored on purpose).
-  The volume's bounds are those of the voxel centres, ``[0, (n-1)*spacing]``.
-* Camera: focal point ``c`` = centre of the bounds, view-up ``(0, 0, 1)``,
-  ``eye = c + d*(sin az*cos el, -cos az*cos el, sin el)``, perspective with vertical
-  view angle ``fov``; default ``d = r / sin(fov/2)`` with ``r`` half the diagonal of
-  the bounds (the bounding sphere just fits the view vertically).
+* Volume: voxel ``(i, j, k)`` sits at world ``o + D·(i*sx, j*sy, k*sz)``, lumivol's
+  geometry of the file (``lumivol-io``'s NIfTI reader): the affine of the header by
+  method 3 (sform), else 2 (qform, with qfac), else 1 (pixdim), converted from NIfTI's RAS
+  to lumivol's LPS world (x and y rows negated); spacing = the affine's column lengths,
+  ``D`` its unit columns, ``o`` its translation. The voxels stay in the file's order and
+  the geometry is the ``vtkVolume``'s user matrix (both mappers honour it). Bonsai's i
+  and j axes point along −X and −Y, so without it VTK would look at the other side of
+  the pot. ``--geometry identity`` places the volume as earlier versions of this script
+  did (origin 0, identity direction): the mirrored view the tests check against.
+* Camera: focal point ``c`` = the world position of the volume's central voxel index
+  ``(n-1)/2``, view-up ``(0, 0, 1)``, ``eye = c + d*(sin az*cos el, -cos az*cos el, sin el)``
+  (``lumivol-core``'s ``Camera::orbit``), perspective with vertical view angle ``fov``;
+  default ``d = r / sin(fov/2)`` with ``r`` half the diagonal of the world bounding box of
+  the voxel centres (``Volume::world_bounds``: the bounding sphere just fits the view).
 * Transfer function: lumivol JSON, piecewise linear colour and opacity, where an
   opacity ``a`` is that of a slab one voxel thick (one *smallest* spacing), hence
   ``SetScalarOpacityUnitDistance(min_spacing)``.
@@ -37,11 +44,13 @@ Example::
 """
 
 import argparse
+import gzip
 import json
 import math
 import os
 import resource
 import statistics
+import struct
 import sys
 import time
 
@@ -80,6 +89,10 @@ def parse_args(argv=None):
     p.add_argument("--threads", type=int, default=None,
                    help="threads for the fixed mapper (default: the cores this process may use)")
     p.add_argument("--out", metavar="PNG", help="write the last frame to this PNG file")
+    p.add_argument("--geometry", choices=["file", "identity"], default="file",
+                   help="file: the header's orientation and origin in lumivol's LPS world, as "
+                        "lumivol places the volume; identity: origin 0, identity direction (the "
+                        "mirrored view earlier versions of this script rendered; for tests)")
     p.add_argument("--shadows", type=float, default=None, metavar="BLEND",
                    help="volumetric shadows of vtkGPUVolumeRayCastMapper "
                         "(SetVolumetricScatteringBlending, 0..2; implies --mapper gpu and --shade on)")
@@ -132,6 +145,80 @@ def parse_args(argv=None):
 # --------------------------------------------------------------------------- input
 
 
+def nifti_geometry(path):
+    """lumivol's geometry of a NIfTI-1 file, read from its header (``lumivol-io``'s
+    ``nifti::geometry``, step for step): the voxel-to-world affine by method 3 (sform, when
+    ``sform_code > 0`` and invertible), else 2 (qform with ``qfac = pixdim[0]``), else 1
+    (pixdim), converted from RAS to LPS and to millimetres. Returns (spacing, direction
+    columns, origin), with ``index_to_world(idx) = origin + sum_j direction[j]*spacing[j]*idx[j]``.
+    """
+    opener = gzip.open if path.endswith(".gz") else open
+    with opener(path, "rb") as f:
+        h = f.read(348)
+    if len(h) < 348:
+        raise SystemExit(f"{path}: a NIfTI-1 header is 348 bytes")
+    end = "<" if struct.unpack("<i", h[:4])[0] == 348 else ">"
+    f32s = lambda off, n: struct.unpack(end + "f" * n, h[off:off + 4 * n])
+    i16 = lambda off: struct.unpack(end + "h", h[off:off + 2])[0]
+    pixdim = f32s(76, 8)
+    zoom = lambda i: abs(pixdim[i]) if math.isfinite(pixdim[i]) and pixdim[i] != 0.0 else 1.0
+    qform_code, sform_code = i16(252), i16(254)
+
+    def det3(c):
+        return (c[0][0] * (c[1][1] * c[2][2] - c[2][1] * c[1][2])
+                - c[1][0] * (c[0][1] * c[2][2] - c[2][1] * c[0][2])
+                + c[2][0] * (c[0][1] * c[1][2] - c[1][1] * c[0][2]))
+
+    affine = None
+    if sform_code > 0:
+        rows = [f32s(280, 4), f32s(296, 4), f32s(312, 4)]
+        axes = [[rows[0][j], rows[1][j], rows[2][j]] for j in range(3)]
+        d = det3(axes)
+        if math.isfinite(d) and abs(d) > 1e-12:
+            affine = (axes, [rows[0][3], rows[1][3], rows[2][3]])
+    if affine is None and qform_code > 0:
+        b, c, d = f32s(256, 3)
+        qfac = -1.0 if pixdim[0] < 0.0 else 1.0
+        sq = b * b + c * c + d * d
+        if sq > 1.0:
+            n = math.sqrt(sq)
+            a, b, c, d = 0.0, b / n, c / n, d / n
+        else:
+            a = math.sqrt(1.0 - sq)
+        r = [[a * a + b * b - c * c - d * d, 2 * (b * c + a * d), 2 * (b * d - a * c)],
+             [2 * (b * c - a * d), a * a + c * c - b * b - d * d, 2 * (c * d + a * b)],
+             [2 * (b * d + a * c), 2 * (c * d - a * b), a * a + d * d - c * c - b * b]]
+        z = [zoom(1), zoom(2), qfac * zoom(3)]
+        affine = ([[v * z[j] for v in r[j]] for j in range(3)], list(f32s(268, 3)))
+    if affine is None:
+        affine = ([[zoom(j + 1) if i == j else 0.0 for i in range(3)] for j in range(3)], [0.0] * 3)
+    units = {1: 1000.0, 3: 0.001}.get(h[123] & 0x07, 1.0)  # metres, microns -> mm
+    axes, origin = affine
+    lps = lambda v: [-v[0] * units, -v[1] * units, v[2] * units]
+    axes, origin = [lps(a) for a in axes], lps(origin)
+    spacing = [math.sqrt(sum(v * v for v in a)) for a in axes]
+    direction = [[v / spacing[j] for v in a] for j, a in enumerate(axes)]
+    return spacing, direction, origin
+
+
+def user_matrix(direction, origin):
+    """The vtkVolume matrix taking VTK's data coordinates (index * spacing, origin 0) to
+    lumivol's world: the direction's columns and the origin."""
+    m = vtk.vtkMatrix4x4()
+    for i in range(3):
+        for j in range(3):
+            m.SetElement(i, j, direction[j][i])
+        m.SetElement(i, 3, origin[i])
+    return m
+
+
+def world_of(image, matrix, index):
+    """World position of a (fractional) voxel index of ``image`` placed by ``matrix``."""
+    sp = image.GetSpacing()
+    p = [index[i] * sp[i] for i in range(3)] + [1.0]
+    return [sum(matrix.GetElement(i, j) * p[j] for j in range(4)) for i in range(3)]
+
+
 def load_nifti(path):
     """Read a NIfTI file into a vtkImageData laid out as lumivol sees it.
 
@@ -168,9 +255,11 @@ def load_nifti(path):
 
     out = vtk.vtkImageData()
     out.ShallowCopy(image)
-    # Identity geometry: spacing from the header (pixdim, as VTK read it), origin 0,
-    # no direction matrix (the mappers would otherwise rotate the volume).
-    out.SetSpacing([abs(s) for s in image.GetSpacing()])
+    # The voxels in the file's order at origin 0 with lumivol's spacing (the affine's column
+    # lengths) and no direction matrix of their own: the orientation and origin go into the
+    # vtkVolume's user matrix (see nifti_geometry, build_pipeline).
+    spacing, _, _ = nifti_geometry(path)
+    out.SetSpacing(spacing)
     out.SetOrigin(0.0, 0.0, 0.0)
     if hasattr(out, "SetDirectionMatrix"):
         out.SetDirectionMatrix(1, 0, 0, 0, 1, 0, 0, 0, 1)
@@ -258,15 +347,18 @@ def build_transfer_functions(tf, value_range, slope, inter):
 # ---------------------------------------------------------------------------- scene
 
 
-def place_camera(camera, image, args):
+def place_camera(camera, image, matrix, args):
     """Set the camera exactly as lumivol defines it (see the module docstring)."""
     n = image.GetDimensions()
-    sp = image.GetSpacing()
-    ext = [(n[i] - 1) * sp[i] for i in range(3)]  # voxel-centre bounds, origin 0
-    c = [e / 2.0 for e in ext]
-    r = 0.5 * math.sqrt(sum(e * e for e in ext))
-    half_fov = math.radians(args.fov) / 2.0
-    d = args.distance if args.distance is not None else r / math.sin(half_fov)
+    corners = [world_of(image, matrix, [(n[i] - 1) * ((c >> i) & 1) for i in range(3)]) for c in range(8)]
+    lo = [min(p[i] for p in corners) for i in range(3)]
+    hi = [max(p[i] for p in corners) for i in range(3)]
+    c = world_of(image, matrix, [(n[i] - 1) / 2.0 for i in range(3)])
+    r = 0.5 * math.sqrt(sum((hi[i] - lo[i]) ** 2 for i in range(3)))
+    # Camera::orbit: the sphere fits the narrower of the vertical and horizontal views.
+    half_v = min(max(math.radians(args.fov) / 2.0, 1e-4), 1.5)
+    half_h = math.atan(math.tan(half_v) * max(args.width / args.height, 1e-6))
+    d = args.distance if args.distance is not None else r / math.sin(min(half_v, half_h))
     if not d > 0:
         d = 1.0  # a single-voxel volume: any distance shows the same point
     az, el = math.radians(args.azimuth), math.radians(args.elevation)
@@ -281,7 +373,7 @@ def place_camera(camera, image, args):
     return d
 
 
-def build_pipeline(image, ctf, otf, args):
+def build_pipeline(image, matrix, ctf, otf, args):
     min_spacing = min(image.GetSpacing())
     sample = args.step * min_spacing
 
@@ -326,6 +418,7 @@ def build_pipeline(image, ctf, otf, args):
     volume = vtk.vtkVolume()
     volume.SetMapper(mapper)
     volume.SetProperty(prop)
+    volume.SetUserMatrix(matrix)
 
     ren = vtk.vtkRenderer()
     ren.SetBackground(0.0, 0.0, 0.0)
@@ -369,6 +462,11 @@ def main(argv=None):
             raise SystemExit(f"no such file: {args.input}")
         image, slope, inter = load_nifti(args.input)
         input_name = args.input
+    if args.geometry == "file" and args.synthetic is None:
+        _, direction, origin = nifti_geometry(args.input)
+    else:
+        direction, origin = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], [0.0, 0.0, 0.0]
+    matrix = user_matrix(direction, origin)
 
     raw_lo, raw_hi = image.GetScalarRange()
     value_range = sorted((slope * raw_lo + inter, slope * raw_hi + inter))
@@ -379,9 +477,9 @@ def main(argv=None):
               file=sys.stderr)
     ctf, otf = build_transfer_functions(tf, value_range, slope, inter)
 
-    mapper, volume, ren, win = build_pipeline(image, ctf, otf, args)
+    mapper, volume, ren, win = build_pipeline(image, matrix, ctf, otf, args)
     camera = ren.GetActiveCamera()
-    distance = place_camera(camera, image, args)
+    distance = place_camera(camera, image, matrix, args)
     light = None
     if args.light is not None:
         light = ren.GetLights().GetItemAsObject(0)
@@ -428,6 +526,9 @@ def main(argv=None):
         "input": input_name,
         "dims": list(image.GetDimensions()),
         "spacing": list(image.GetSpacing()),
+        "geometry": args.geometry,
+        "direction": [direction[j][i] for i in range(3) for j in range(3)],  # row-major
+        "origin": origin,
         "scalar_type": image.GetScalarTypeAsString(),
         "tf": tf.get("name"),
         "size": [args.width, args.height],
