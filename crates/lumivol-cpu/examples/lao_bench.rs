@@ -1,17 +1,23 @@
 //! Benchmark of the CPU LAO pass (TECHNIQUES.md §3; issue 4): the time to add one direction to
 //! the LAO volume of a 256³ volume at full resolution with R_Ω = 16 and M = 16 (Hernell et al.
 //! report 51 ms per direction on a GeForce 8800 Ultra), the time for the full K = 16 set, the
-//! same at half and quarter resolution, and the memory.
+//! same at half and quarter resolution, the memory, and the marginal cost of a direction.
 //!
-//! `cargo run --release -p lumivol-cpu --example lao_bench [VOLUME] [--threads N]`
+//! `cargo run --release -p lumivol-cpu --example lao_bench [VOLUME] [--tf FILE] [--threads N]
+//! [--ks 4,8,16,32,64]`
 //!
 //! The volume: the argument, else `../shared/data/ct/bonsai.nii.gz` beside the workspace when it
-//! is there, else the built-in Shepp–Logan phantom at 256³. τ: the `auto` preset (for bonsai,
-//! air transparent), and for the `full_dense` figures a τ with opacity everywhere, so that no
-//! row of the sweep is empty space (the worst case). Prints one JSON line; the per-direction
-//! figures are each direction's time and their median (the cost depends on the direction's
-//! dominant axis).
-
+//! is there, else the built-in Shepp–Logan phantom at 256³. τ: `--tf FILE` (lumivol JSON, e.g.
+//! bench/tf/bonsai.json), else the `auto` preset (for bonsai, air transparent); for the
+//! `full_dense` figures a τ with opacity everywhere, so that no row of the sweep is empty space
+//! (the worst case). Prints one JSON line; the per-direction figures are each direction's time
+//! and their median (the cost depends on the direction's dominant axis).
+//!
+//! The marginal cost (`slope`): the whole pass (`lao::compute`, as the CLI runs it) for each K
+//! of `--ks`, at full and half resolution, and the least-squares line through time against K:
+//! its slope is what one more direction costs, its intercept the one-off cost (the τ's
+//! classification, the volume at the end). A K = 64 pass's time over 64 (the amortised figure)
+//! is slope + intercept / 64.
 use lumivol_core::illum::lao::LaoParams;
 use lumivol_core::illum::Resolution;
 use lumivol_core::progress::NoProgress;
@@ -50,25 +56,46 @@ fn median(v: &[f64]) -> f64 {
     s.get(s.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
+/// The least-squares line `t = slope·k + intercept` through the points (k, t).
+fn line(ks: &[usize], ts: &[f64]) -> (f64, f64) {
+    let n = ks.len() as f64;
+    let mk = ks.iter().map(|&k| k as f64).sum::<f64>() / n;
+    let mt = ts.iter().sum::<f64>() / n;
+    let cov: f64 = ks.iter().zip(ts).map(|(&k, t)| (k as f64 - mk) * (t - mt)).sum();
+    let var: f64 = ks.iter().map(|&k| (k as f64 - mk).powi(2)).sum();
+    let slope = if var > 0.0 { cov / var } else { f64::NAN };
+    (slope, mt - slope * mk)
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
-    let mut input = None;
+    let (mut input, mut tf_path, mut ks) = (None, None, vec![4, 8, 16, 32, 64]);
     while let Some(a) = args.next() {
-        if a == "--threads" {
-            let n: usize = args.next().ok_or("--threads needs a number")?.parse()?;
-            rayon::ThreadPoolBuilder::new().num_threads(n).build_global()?;
-        } else {
-            input = Some(PathBuf::from(a));
+        match a.as_str() {
+            "--threads" => {
+                let n: usize = args.next().ok_or("--threads needs a number")?.parse()?;
+                rayon::ThreadPoolBuilder::new().num_threads(n).build_global()?;
+            }
+            "--tf" => tf_path = Some(PathBuf::from(args.next().ok_or("--tf needs a file")?)),
+            "--ks" => {
+                let v = args.next().ok_or("--ks needs a list such as 4,8,16,32")?;
+                ks = v.split(',').map(str::parse).collect::<Result<_, _>>()?;
+            }
+            _ => input = Some(PathBuf::from(a)),
         }
     }
     let vol = Arc::new(load(input)?);
-    let tf = presets::auto(&vol.histogram(256));
+    let tf = match &tf_path {
+        Some(p) => TransferFunction::from_json_str(&std::fs::read_to_string(p)?)?,
+        None => presets::auto(&vol.histogram(256)),
+    };
     let lut = TfLut::new(&tf, vol.raw_range(), vol.rescale, vol.value_range())?;
     let d = vol.dims();
     let mut fields = vec![
         format!("\"input\":{:?}", vol.name),
         format!("\"dims\":[{},{},{}]", d[0], d[1], d[2]),
         format!("\"threads\":{}", rayon::current_num_threads()),
+        format!("\"tf\":{:?}", tf_path.as_ref().map_or("auto".into(), |p| p.display().to_string())),
         "\"radius\":16,\"samples\":16,\"directions\":16".to_string(),
     ];
     let r = vol.value_range();
@@ -102,6 +129,22 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             all_ms,
             pass.byte_size() as f64 / 1048576.0,
             lao_vol.byte_size() as f64 / 1048576.0,
+        ));
+    }
+    // The marginal cost of a direction: whole passes for each K, a line through them.
+    for (name, res) in [("full", Resolution::Full), ("half", Resolution::Half)] {
+        let mut ms = vec![];
+        for &k in &ks {
+            let params = LaoParams { resolution: res, directions: k, ..LaoParams::default() };
+            let t = Instant::now();
+            lao::compute(vol.clone(), &lut, &params, &NoProgress)?;
+            ms.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+        let (slope, intercept) = line(&ks, &ms);
+        let pairs: Vec<String> = ks.iter().zip(&ms).map(|(k, t)| format!("[{k},{t:.1}]")).collect();
+        fields.push(format!(
+            "\"slope_{name}\":{{\"k_ms\":[{}],\"ms_per_direction\":{slope:.2},\"intercept_ms\":{intercept:.1}}}",
+            pairs.join(",")
         ));
     }
     fields.push(format!("\"data_mib\":{:.1}", vol.byte_size() as f64 / 1048576.0));

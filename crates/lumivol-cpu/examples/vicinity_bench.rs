@@ -9,6 +9,11 @@
 //! over its D, one-off costs included), the peak resident memory, and Stewart's figures beside
 //! them (2.8 s per direction for a 256×256×203 skull, 312 directions in 14.3 min, 1272 in
 //! 59 min). Prints one JSON line.
+//!
+//! A set's time over its D is an amortised figure. The marginal cost of a direction
+//! (`slope`): the least-squares line through the best times against D of every set timed,
+//! those above and the smaller sets of `--ds` (default 32,96; each the best of two runs): its
+//! slope is what one more direction costs, its intercept the one-off cost.
 
 use lumivol_core::illum::vicinity::{VicinityParams, DIRECTIONS_LARGE, DIRECTIONS_SMALL};
 use lumivol_core::progress::NoProgress;
@@ -36,6 +41,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let mut input = None;
     let mut quick = false;
+    let mut extra: Vec<usize> = vec![32, 96];
     while let Some(a) = args.next() {
         match a.as_str() {
             "--threads" => {
@@ -43,6 +49,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 rayon::ThreadPoolBuilder::new().num_threads(n).build_global()?;
             }
             "--quick" => quick = true,
+            "--ds" => {
+                let v = args.next().ok_or("--ds needs a list such as 32,96")?;
+                extra = v.split(',').map(str::parse).collect::<Result<_, _>>()?;
+            }
             _ => input = Some(PathBuf::from(a)),
         }
     }
@@ -66,12 +76,30 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     ];
     let sets: &[(usize, usize)] =
         if quick { &[(DIRECTIONS_SMALL, 2)] } else { &[(DIRECTIONS_SMALL, 2), (DIRECTIONS_LARGE, 1)] };
+    let mut points = vec![];
     for &(dirs, runs) in sets {
         let (s, mean) = time_set(&vol, dirs, runs)?;
+        points.push((dirs as f64, s * 1e3));
         fields.push(format!("\"d{dirs}_s\":{s:.3}"));
         fields.push(format!("\"d{dirs}_ms_per_direction\":{:.2}", s * 1e3 / dirs as f64));
         fields.push(format!("\"d{dirs}_mean_v\":{mean:.4}"));
     }
+    for &dirs in &extra {
+        let (s, _) = time_set(&vol, dirs, 2)?;
+        points.push((dirs as f64, s * 1e3));
+    }
+    // The least-squares line t = slope·D + intercept.
+    let n = points.len() as f64;
+    let (md, mt) = (points.iter().map(|p| p.0).sum::<f64>() / n, points.iter().map(|p| p.1).sum::<f64>() / n);
+    let cov: f64 = points.iter().map(|p| (p.0 - md) * (p.1 - mt)).sum();
+    let var: f64 = points.iter().map(|p| (p.0 - md).powi(2)).sum();
+    let slope = if var > 0.0 { cov / var } else { f64::NAN };
+    let list: Vec<String> = points.iter().map(|(d, t)| format!("[{d},{t:.1}]")).collect();
+    fields.push(format!(
+        "\"slope\":{{\"d_ms\":[{}],\"ms_per_direction\":{slope:.2},\"intercept_ms\":{:.1}}}",
+        list.join(","),
+        mt - slope * md
+    ));
     fields.push(format!("\"peak_rss_mib\":{:.1}", peak_rss_mib()));
     fields.push("\"paper\":{\"s_per_direction\":2.8,\"d312_min\":14.3,\"d1272_min\":59.0}".into());
     println!("{{{}}}", fields.join(","));
