@@ -154,9 +154,13 @@ def config(quick):
 # The figures the papers reported (TECHNIQUES.md), set beside ours in BENCHMARKS.md:
 # (what, our row key and how to read it, the paper's figure, the paper and its setting).
 PAPERS = [
-    ("LAO: one direction of the LAO volume", ("lao-k64-full", "per_direction"), "51 ms",
+    # Ours per direction: the pass's time over its directions (amortised, one-off costs
+    # included); the marginal cost, the slope over K or D, is in bench/runs/cpu_passes-*.txt.
+    ("LAO: one direction of the LAO volume (amortised: the K = 64 full-resolution pass ÷ 64)",
+     ("lao-k64-full", "per_direction"), "51 ms",
      "Hernell et al. 2007, GeForce 8800 Ultra"),
-    ("Vicinity shading: one direction", ("vicinity", "per_direction"), "2.8 s",
+    ("Vicinity shading: one direction (amortised: the 312-direction pass ÷ 312)", ("vicinity", "per_direction"),
+     "2.8 s",
      "Stewart 2003, 256×256×203 skull"),
     ("Vicinity shading: 312 directions", ("vicinity", "precompute"), "14.3 min", "Stewart 2003"),
     ("DAO: preprocessing (histograms + clustering)", ("dao", "precompute"), "71.9 min",
