@@ -124,9 +124,14 @@ pub fn auto(hist: &Histogram) -> TransferFunction {
     while end + 1 < n && hist.counts[end] * 20 > height {
         end += 1;
     }
-    let lo = hist.bin_center(end);
+    let mut lo = hist.bin_center(end);
     let mut hi = hist.quantile(0.995);
     if hi <= lo {
+        // No background peak apart from the rest: every bin above the peak holds more than a
+        // twentieth of it (a phantom, a smooth field, a uniform ramp), so the scan ran to the
+        // top and a ramp from there would leave everything transparent. Nothing to hide: the
+        // ramp spans the value range.
+        lo = hist.range.min;
         hi = hist.range.max.max(lo + 1e-6);
     }
     let mid = lo + 0.35 * (hi - lo);
@@ -164,5 +169,15 @@ mod tests {
         let tf = auto(&h);
         assert_eq!(tf.opacity_at(5.0), 0.0);
         assert!(tf.opacity_at(150.0) > 0.05);
+    }
+
+    #[test]
+    fn auto_without_a_background_peak_shows_the_values() {
+        // A flat histogram (the Marschner–Lobb field, a 0..63 ramp): it used to put the ramp
+        // at the top bin, leaving every voxel transparent and the picture black.
+        let h = Histogram { range: Range { min: 0.0, max: 64.0 }, counts: vec![100; 64] };
+        let tf = auto(&h);
+        assert!(tf.opacity_at(32.0) > 0.05, "{tf:?}");
+        assert!(tf.opacity_at(60.0) > 0.4, "{tf:?}");
     }
 }
