@@ -543,12 +543,14 @@ fn on_a_real_ct_histograms_clusters_and_packing_stay_within_their_bounds() {
         pre.clusters(),
         pack_err / count as f64
     );
-    // Bounds: the fast histograms as on random data (3e-5 of W); the clustering's mean error in
+    // Bounds: the clustering's mean error in
     // O_env ∈ [0, 2] below 0.012 and its 99th percentile below 0.06 (measured 8.7e-3 and
     // 4.9e-2: 186 voxels a cluster, fewer equal histograms than in a CT with much air; 8
     // refinement steps with 16 neighbours gain only 4 %); the packing (16 bins for 256)
-    // below 0.005 on average (measured 9.8e-4).
-    assert!(worst_hist < 3e-5);
-    assert!(mean_o < 0.012 && p99 < 0.06);
-    assert!(pack_err / (count as f64) < 0.005);
+    // below 0.002 on average and 0.01 at most (measured 9.75e-4 and 4.79e-3, 2026-12-20); the
+    // fast histograms within 1.5e-5 of W (measured 7.61e-6). Deterministic (seeded training).
+    assert!(worst_hist < 1.5e-5, "{worst_hist}");
+    assert!(mean_o < 0.012 && p99 < 0.06, "{mean_o} {p99}");
+    assert!(pack_err / (count as f64) < 0.002, "{}", pack_err / count as f64);
+    assert!(pack_max < 0.01, "{pack_max}");
 }

@@ -636,8 +636,20 @@ fn any_direction_stays_in_range() {
             }
         }
     }
-    for (radius, samples, offset) in [(16.0, 16, 1.0), (30.0, 3, 0.5), (2.0, 96, 0.5)] {
-        for res in [Resolution::Full, Resolution::Half, Resolution::Quarter] {
+    // The largest |LAO − reference| over the directions, per (R, M) case and resolution (full,
+    // half, quarter), on values in [0, 2.5]. Measured 2026-12-20 (deterministic: fixed
+    // directions, no threads in the sums): R 16 M 16: 0.248, 0.431, 0.421; R 30 M 3: 0.475,
+    // 0.477, 0.458 (three samples along 30 voxels); R 2 M 96: 0.175, 0.268, 0.271. Bounds:
+    // the measured value + 0.02 (float rounding across platforms), rounded up to 0.01.
+    let mut worst = vec![];
+    for (radius, samples, offset, bounds) in [
+        (16.0, 16, 1.0, [0.27, 0.46, 0.45]),
+        (30.0, 3, 0.5, [0.50, 0.50, 0.48]),
+        (2.0, 96, 0.5, [0.20, 0.29, 0.30]),
+    ] {
+        for (res, bound) in [Resolution::Full, Resolution::Half, Resolution::Quarter].into_iter().zip(bounds)
+        {
+            let mut case_max = 0.0f64;
             let p = LaoParams {
                 directions: 1,
                 radius,
@@ -656,9 +668,14 @@ fn any_direction_stays_in_range() {
                 let want = reference_direction(&vol, &l, &p, *d).unwrap();
                 let (_, _, max) =
                     error_stats(&v.data.iter().map(|x| x - 0.2).collect::<Vec<_>>(), &want, 1.0);
-                assert!(max < 0.5, "{d:?} {res:?} R={radius} M={samples}: {max}");
+                case_max = case_max.max(max as f64);
             }
+            println!("R = {radius}, M = {samples}, {res:?}: largest error over the directions {case_max:.4}");
+            worst.push((radius, res, case_max, bound));
         }
+    }
+    for (radius, res, max, bound) in worst {
+        assert!(max < bound, "R={radius} {res:?}: largest error {max}, bound {bound}");
     }
 }
 

@@ -84,7 +84,12 @@ fn main() -> Res<()> {
     let mut view = View {
         tf,
         camera: orbit(30.0),
-        params: RenderParams { width: size.0, height: size.1, shading: Shading::Glp, ..RenderParams::default() },
+        params: RenderParams {
+            width: size.0,
+            height: size.1,
+            shading: Shading::Glp,
+            ..RenderParams::default()
+        },
         illum,
         lod: None,
     };

@@ -91,12 +91,14 @@ fn an_unlimited_budget_renders_what_full_resolution_renders() {
     let lod = s.render(&view(&vol, lod(LodBudget::Unlimited)), &NoProgress).unwrap();
     let c = compare(&rgb(&lod), &rgb(&full)).unwrap();
     // Equal up to rounding of the sample positions (isolated pixels where a thin wall is met at
-    // a grazing angle; measured 70 dB).
-    assert!(c.psnr > 60.0, "{c:?}");
+    // a grazing angle): measured 114.7 dB (2026-12-20), held to 95 dB.
+    assert!(c.psnr > 95.0, "{c:?}");
     // And a reduction stays close.
     let at8 = s.render(&view(&vol, self::lod(LodBudget::Ratio(8.0))), &NoProgress).unwrap();
     let c8 = compare(&rgb(&at8), &rgb(&full)).unwrap();
-    assert!(c8.psnr > 15.0 && c8.psnr < c.psnr, "{c8:?}");
+    eprintln!("unlimited budget {:.1} dB, 8:1 {:.1} dB against full resolution", c.psnr, c8.psnr);
+    // Measured 30.6 dB at 8:1, held to 27 dB.
+    assert!(c8.psnr > 27.0 && c8.psnr < c.psnr, "{c8:?}");
     // LAO shading samples the full-resolution pass's volume.
     let mut v = view(&vol, self::lod(LodBudget::Ratio(8.0)));
     v.params.shading = Shading::LaoDiffuse;
@@ -137,7 +139,10 @@ fn gpu_multiresolution_frames_upload_only_what_changed() {
     assert_eq!(g.device(), Some(Device::Gpu), "{:?}", g.backend_reason());
     let b = c.render(&v, &NoProgress).unwrap();
     let q = compare(&rgb(&a), &rgb(&b)).unwrap();
-    assert!(q.psnr >= 45.0, "GPU against CPU: {q:?}");
+    eprintln!("multiresolution 4:1, GPU against CPU: {:.1} dB", q.psnr);
+    // Measured on lavapipe 66.5 dB (4:1) and 72.6 dB (6:1, after the update), 2026-12-20: held
+    // to 60 dB.
+    assert!(q.psnr >= 60.0, "GPU against CPU: {q:?}");
     let first = g.counters().lod_atlas_bytes_uploaded;
     assert!(first > 0);
     v.lod = lod(LodBudget::Ratio(6.0));
@@ -149,7 +154,8 @@ fn gpu_multiresolution_frames_upload_only_what_changed() {
     assert!(written < first / 2, "{written} of {first}");
     let b = c.render(&v, &NoProgress).unwrap();
     let q = compare(&rgb(&a), &rgb(&b)).unwrap();
-    assert!(q.psnr >= 45.0, "after the update: {q:?}");
+    eprintln!("multiresolution 6:1 after the update, GPU against CPU: {:.1} dB", q.psnr);
+    assert!(q.psnr >= 60.0, "after the update: {q:?}");
     // The level overlay is drawn on the CPU only: an explicit GPU session refuses it clearly
     // instead of drawing the frame without it.
     v.lod = v.lod.map(|l| LodParams { overlay: true, ..l });
@@ -186,9 +192,10 @@ fn lao_on_the_blocks_lights_a_multiresolution_frame() {
     assert_eq!(c.lod_selections, 1);
     let q = compare(&rgb(&lit_blocks), &rgb(&lit_full)).unwrap();
     // Two estimates of the same occlusion (the blocks' at their levels): close, not equal
-    // (measured 47 dB at 4:1 on this scene).
+    // (measured 47.0 dB at 4:1 on this scene, 2026-12-20; held to 42 dB, and below 200 dB: not
+    // the same picture).
     eprintln!("LAO on the blocks against the full-resolution pass, 4:1: {:.1} dB", q.psnr);
-    assert!(q.psnr > 30.0 && q.psnr < 200.0, "{q:?}");
+    assert!(q.psnr > 42.0 && q.psnr < 200.0, "{q:?}");
     // A camera move: nothing runs.
     s.render(&View { camera: common::camera(&vol, 100.0), ..v.clone() }, &NoProgress).unwrap();
     assert_eq!(s.counters(), c);

@@ -305,14 +305,17 @@ fn adaptive_sampling_takes_fewer_samples_at_a_reduction() {
     let ((fixed, sf), (adapt, sa)) = (run(false), run(true));
     assert!(sa.samples * 10 < sf.samples * 9, "adaptive {} vs fixed {}", sa.samples, sf.samples);
     let c = lumivol_core::metrics::compare(&rgb(&adapt), &rgb(&fixed)).unwrap();
-    assert!(c.psnr > 30.0, "{c:?}");
+    eprintln!("8:1 adaptive against fixed steps: {:.1} dB", c.psnr);
+    // Measured 58.5 dB (2026-12-20): held to 52 dB.
+    assert!(c.psnr > 52.0, "{c:?}");
     // And the picture at 8:1 against full resolution.
     let mut cpu = CpuRenderer::new(vol.clone()).unwrap();
     cpu.set_transfer_function(&tf()).unwrap();
     let full = cpu.render(&cam, &p, &NoProgress).unwrap();
     let c = lumivol_core::metrics::compare(&rgb(&adapt), &rgb(&full)).unwrap();
     eprintln!("8:1 against full resolution: {:.1} dB, SSIM {:.4}", c.psnr, c.ssim);
-    assert!(c.psnr > 30.0, "{c:?}");
+    // Measured 58.0 dB, SSIM 0.9996 (2026-12-20): held to 52 dB.
+    assert!(c.psnr > 52.0, "{c:?}");
 }
 
 #[test]
