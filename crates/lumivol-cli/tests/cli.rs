@@ -127,6 +127,7 @@ fn render_timings_is_one_json_line() {
 fn render_modes_and_builtins() {
     let dir = tempfile::tempdir().unwrap();
     let out_png = dir.path().join("m.png");
+    let mut pictures: Vec<Vec<u8>> = vec![];
     for (builtin, mode, shading, extra) in [
         ("ao-scene", "dvr", "phong", vec![]),
         ("ao-scene", "iso", "phong", vec!["--iso", "45"]),
@@ -139,8 +140,17 @@ fn render_modes_and_builtins() {
         args.extend(extra);
         let out = lumivol(&args);
         assert_success(&out, &args.join(" "));
-        let (w, h, _) = decode_png(&out_png);
+        let (w, h, px) = decode_png(&out_png);
         assert_eq!((w, h), (24, 16));
+        // The volume is in the picture: pixels other than the background's colour (measured 132,
+        // 132, 132, 47, 44: Marschner–Lobb's auto τ drew none before it spanned the value
+        // range), and every row of the list draws a picture of its own.
+        let bg = px[..4].to_vec();
+        let drawn = px.chunks(4).filter(|p| *p != &bg[..]).count();
+        println!("{}: {drawn} of {} pixels differ from the corner's", args.join(" "), w * h);
+        assert!(drawn >= 40, "{args:?}: {drawn} pixels drawn");
+        assert!(!pictures.contains(&px), "{args:?}: the same picture as an earlier row");
+        pictures.push(px);
     }
 }
 
@@ -183,7 +193,13 @@ fn render_a_tiny_nrrd() {
     let out_png = dir.path().join("tiny.png");
     let out = lumivol_path(&["render"], &p, &["--size", "16x16", "--out", out_png.to_str().unwrap()]);
     assert_success(&out, "render tiny.nrrd");
-    assert_eq!(decode_png(&out_png).0, 16);
+    let (w, h, px) = decode_png(&out_png);
+    assert_eq!((w, h), (16, 16));
+    // Its auto τ draws the cube: pixels brighter than the black background (measured 88 of 256;
+    // the auto τ of a flat histogram drew none before it spanned the value range).
+    let drawn = px.chunks(4).filter(|p| p[..3].iter().any(|&c| c > 8)).count();
+    println!("tiny.nrrd: {drawn} of 256 pixels drawn");
+    assert!(drawn >= 70, "{drawn} pixels drawn");
 }
 
 #[test]
@@ -614,8 +630,9 @@ fn vicinity_shading_is_for_isosurfaces() {
 
 /// `--roll` turns the picture about its centre: 180° is the unrolled picture turned half way
 /// (pixel (x, y) at (w−1−x, h−1−y)), 90° a quarter turn counter-clockwise (pixel (x, y) of the
-/// unrolled picture at (y, w−1−x)). Tolerance: mean difference ≤ 1/255 per channel (the rays
-/// of turned pixels are the same up to rounding). A non-finite roll is a clean error.
+/// unrolled picture at (y, w−1−x)). Tolerance: mean difference ≤ 0.25 of an 8-bit level per
+/// channel (the rays of turned pixels are the same up to rounding: measured 0.000; the picture
+/// read unturned differs by 19.8). A non-finite roll is a clean error.
 #[test]
 fn roll_turns_the_picture() {
     let dir = tempfile::tempdir().unwrap();
@@ -658,12 +675,15 @@ fn roll_turns_the_picture() {
         }
         d as f64 / (n * n * 4) as f64
     };
-    assert!(mean_diff(&flat, &|x, y| (x, y)) == 0.0);
+    // The comparison can fail: the turned picture read unturned differs from the unrolled one.
+    let unturned = mean_diff(&half, &|x, y| (x, y));
     let turned = mean_diff(&half, &|x, y| (n - 1 - x, n - 1 - y));
-    assert!(turned <= 1.0, "180°: mean difference {turned}");
     let ccw = mean_diff(&quarter, &|x, y| (y, n - 1 - x));
     let cw = mean_diff(&quarter, &|x, y| (n - 1 - y, x));
-    assert!(ccw <= 1.0 && cw > 4.0 * ccw.max(0.25), "90°: counter-clockwise {ccw}, clockwise {cw}");
+    println!("roll: 180° read unturned {unturned:.3}, turned {turned:.3}; 90° ccw {ccw:.3}, cw {cw:.3}");
+    assert!(unturned > 4.0 * turned.max(0.25), "180°: unturned {unturned}, turned {turned}");
+    assert!(turned <= 0.25, "180°: mean difference {turned}");
+    assert!(ccw <= 0.25 && cw > 4.0 * ccw.max(0.25), "90°: counter-clockwise {ccw}, clockwise {cw}");
     let out = dir.path().join("bad.png");
     assert_clean_error(
         &lumivol(&["render", "--size", "8x8", "--roll", "nan", "--out", out.to_str().unwrap()]),

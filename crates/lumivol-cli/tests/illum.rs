@@ -162,9 +162,34 @@ fn illum_glp_and_render_glp() {
     assert_eq!((t["channels"].as_u64(), t["lights"].as_u64()), (Some(3), Some(1)), "{t}");
     // The light never exceeds I_0·colour, and the walls cast shadows.
     let (lo, hi) = (t["min"].as_f64().unwrap(), t["max"].as_f64().unwrap());
-    assert!(hi <= 2.0 + 1e-5 && lo < 0.5 * hi, "{t}");
+    // Measured: light in [4.9e-9, 2] (the walls' shadows reach ~0).
+    assert!(hi <= 2.0 + 1e-5 && lo < 0.01 * hi, "{t}");
+    println!("illum glp, ao-scene: light in [{lo}, {hi}]");
     let bytes = std::fs::read(&out_path).unwrap();
     assert!(std::str::from_utf8(&bytes[..200]).unwrap_or("").contains("sizes: 3 13 13 13"));
+    // An empty τ: nothing attenuates, every voxel holds I_0·colour = 2·(1, 0.5, 0.25).
+    let clear = dir.path().join("clear.json");
+    std::fs::write(
+        &clear,
+        r#"{"name":"clear","space":"normalized","color":[[0,1,1,1]],"opacity":[[0,0],[1,0]]}"#,
+    )
+    .unwrap();
+    let out = lumivol(
+        &[&args[..], &["--glp-light", "dir:1,0,0:1,0.5,0.25:2", "--tf", clear.to_str().unwrap()][..]]
+            .concat(),
+    );
+    assert_success(&out, "illum glp, clear τ");
+    // The attached NRRD's raw little-endian floats after its header, three channels a voxel.
+    let bytes = std::fs::read(&out_path).unwrap();
+    let start = bytes.windows(2).position(|w| w == b"\n\n").unwrap() + 2;
+    assert!(std::str::from_utf8(&bytes[..start]).unwrap().contains("encoding: raw"));
+    let v: Vec<f32> = bytes[start..].chunks(4).map(|b| f32::from_le_bytes(b.try_into().unwrap())).collect();
+    assert_eq!(v.len(), 3 * 13 * 13 * 13);
+    let want = [2.0f32, 1.0, 0.5];
+    let worst =
+        v.chunks(3).flat_map(|c| c.iter().zip(&want).map(|(a, b)| (a - b).abs())).fold(0f32, f32::max);
+    println!("illum glp, clear τ: largest |L − I_0·c| = {worst:e}");
+    assert!(worst <= 1e-5, "clear τ: light off I_0·colour by {worst}");
     let png = dir.path().join("glp.png");
     let p = png.to_str().unwrap();
     let r = ["render", "--builtin", "ao-scene", "--builtin-size", "24", "--size", "32x32", "--out", p];
@@ -242,7 +267,8 @@ fn illum_dao_caches_and_writes_nrrd() {
 
 /// `illum lao --lao-backend gpu` runs the GPU pass (lavapipe under CI) and gives the CPU's
 /// volume within the GPU tests' tolerance (the GPU evaluates the per-voxel formula, the CPU
-/// its line sweep: mean difference ≤ 0.01 measured 0.004 on the ao-scene, see gpu_lao.rs).
+/// its line sweep): mean difference measured 0.0059 on this 24³ ao-scene (2026-12-20, lavapipe),
+/// held to 0.01 as gpu_lao.rs holds it.
 #[test]
 fn illum_lao_on_the_gpu_agrees_with_the_cpu() {
     let dir = tempfile::tempdir().unwrap();
@@ -269,7 +295,7 @@ fn illum_lao_on_the_gpu_agrees_with_the_cpu() {
     let (a, b) = (read(&c), read(&g));
     let mean = a.iter().zip(&b).map(|(x, y)| (x - y).abs() as f64).sum::<f64>() / a.len() as f64;
     println!("LAO CPU sweep vs GPU pass: mean |Δ| = {mean:.4}");
-    assert!(mean < 0.02, "mean difference {mean}");
+    assert!(mean < 0.01, "mean difference {mean}");
 }
 
 /// Runs `base` with `flag cpu --out c`, then `flag gpu --out g`; false (with a SKIPPED line)
@@ -288,8 +314,8 @@ fn on_cpu_and_gpu(base: &[&str], flag: &str, c: &Path, g: &Path) -> bool {
 }
 
 /// `illum glp --glp-backend gpu` runs the GPU light pass (lavapipe under CI) and gives the
-/// CPU's light volume (the same steps, f32 against f64 positions: mean ≤ 1e-6, largest ≤ 1e-3,
-/// the bounds of gpu_glp.rs), for two coloured lights with shadows on the ao-scene; `render
+/// CPU's light volume (the same steps, f32 against f64 positions: mean ≤ 5e-7, largest ≤ 1e-5,
+/// from the values measured here; gpu_glp.rs holds its scenes to 1e-6 and 1e-3), for two coloured lights with shadows on the ao-scene; `render
 /// --shading glp --glp-backend gpu` renders with it.
 #[test]
 fn illum_glp_on_the_gpu_agrees_with_the_cpu() {
@@ -332,7 +358,8 @@ fn illum_glp_on_the_gpu_agrees_with_the_cpu() {
     let max = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0f32, f32::max);
     let shadowed = a.iter().filter(|&&x| x < 0.5).count();
     println!("GLP CPU vs GPU: mean |Δ| = {mean:.2e}, largest {max:.2e}; {shadowed} values below 0.5");
-    assert!(mean <= 1e-6 && max <= 1e-3, "mean {mean}, max {max}");
+    // Measured mean 1.54e-7, largest 2.38e-6 (2026-12-20, lavapipe): held to 5e-7 and 1e-5.
+    assert!(mean <= 5e-7 && max <= 1e-5, "mean {mean}, max {max}");
     assert!(shadowed > 0, "the scene must cast shadows for the test to mean anything");
     let png = dir.path().join("g.png");
     let r = ["render", "--builtin", "ao-scene", "--builtin-size", "24", "--size", "32x32"];

@@ -74,10 +74,11 @@ fn compare(
     out
 }
 
-/// The agreement a scene must reach: PSNR ≥ 40 dB in every mode and shading, unshaded frames
+/// The agreement a scene must reach: PSNR ≥ `psnr` in every mode and shading, unshaded frames
 /// within `unshaded_max` everywhere, shaded ones within `shaded_max` everywhere and within
 /// 1/255 on all but `outliers` pixels.
 struct Bounds {
+    psnr: f64,
     unshaded_max: f32,
     shaded_max: f32,
     outliers: usize,
@@ -85,13 +86,14 @@ struct Bounds {
 
 /// The phantoms: every pixel within float rounding. Measured on lavapipe (max over modes):
 /// shepp-logan 6.98e-4 unshaded / 1.85e-3 shaded, ao-scene objects 2.96e-4 / 2.63e-4,
-/// marschner-lobb 4.54e-4 / 8.25e-4; no pixel off by more than 1/255; PSNR (RGB) ≥ 98.3 dB.
-const PHANTOM: Bounds = Bounds { unshaded_max: 2e-3, shaded_max: 4e-3, outliers: 0 };
+/// marschner-lobb 4.54e-4 / 8.25e-4; no pixel off by more than 1/255; PSNR (RGB) ≥ 98.3 dB,
+/// held to 90 dB.
+const PHANTOM: Bounds = Bounds { psnr: 90.0, unshaded_max: 2e-3, shaded_max: 4e-3, outliers: 0 };
 
 fn check(name: &str, results: &[(Mode, Shading, Diff)], b: &Bounds) {
     for (mode, shading, d) in results {
         let what = format!("{name} {mode:?}/{shading:?}: {d:?}");
-        assert!(d.psnr >= 40.0, "{what}: PSNR below 40 dB");
+        assert!(d.psnr >= b.psnr, "{what}: PSNR below {} dB", b.psnr);
         match shading {
             Shading::None => assert!(d.max <= b.unshaded_max, "{what}: max diff above {}", b.unshaded_max),
             _ => {
@@ -165,7 +167,8 @@ fn ao_scene_preset_phong_agrees_as_well_as_the_cpu_with_itself() {
         let a = cpu.render(&cam, &p, &NoProgress).unwrap();
         let g = diff(&a, &gpu.render(&cam, &p, &NoProgress).unwrap());
         println!("ao-scene preset {mode:?}/None: GPU {g:?}");
-        assert!(g.psnr >= 40.0 && g.max <= 1e-3, "{mode:?} unshaded: {g:?}");
+        // Measured 108.6 dB, max 1.8e-4 (DVR; iso identical), 2026-12-20: held to 90 dB, 1e-3.
+        assert!(g.psnr >= 90.0 && g.max <= 1e-3, "{mode:?} unshaded: {g:?}");
     }
 }
 
@@ -190,11 +193,13 @@ fn ct_pitch_matches_cpu() {
     let t = presets::preset("auto", &vol.histogram(256)).unwrap();
     let cam = camera(&vol, 30.0, 15.0, false);
     let r = compare("CT_pitch", vol, &t, 100.0, &cam);
-    // Measured on lavapipe: unshaded max 2.56e-3 (DVR), PSNR ≥ 48.2 dB; shaded, 2 pixels
-    // differ (0.107 in DVR, 0.605 in iso): isosurface hits where a ray enters the box on a
-    // plateau, whose gradient is exactly zero on one backend and a rounding residue on the
-    // other, and `blinn_phong` shades the two differently (see the ao-scene test above).
-    check("CT_pitch", &r, &Bounds { unshaded_max: 5e-3, shaded_max: 1.0, outliers: 4 });
+    // Measured on lavapipe (2026-12-20, as before): unshaded max 2.56e-3 (DVR), PSNR ≥ 48.2 dB
+    // (iso, Phong); shaded, 2 pixels differ (0.107 in DVR, 0.605 in iso): isosurface hits where
+    // a ray enters the box on a plateau, whose gradient is exactly zero on one backend and a
+    // rounding residue on the other, and `blinn_phong` shades the two differently (see the
+    // ao-scene test above). Held to 45 dB, 5e-3 unshaded, 0.7 shaded (was 1.0, the largest
+    // difference there is: it could not fail) on at most 4 pixels.
+    check("CT_pitch", &r, &Bounds { psnr: 45.0, unshaded_max: 5e-3, shaded_max: 0.7, outliers: 4 });
 }
 
 /// Renders `vol` on both backends at `SAME_SIZE`² with its `auto` τ (the iso-value where τ's
@@ -248,8 +253,9 @@ const SAME_SIZE: usize = 96;
 /// unshaded identical, Phong central 111.5 dB (CT_pitch), Phong precomputed 118.0 dB (bonsai);
 /// MIP 70.8 dB (engine: one pixel off by 0.035, the same for every shading, as MIP takes no
 /// gradient). Before the GPU read the normal codes, Phong from precomputed normals differed
-/// by 39.6 dB on the default built-in scene (384²); now 84.3 dB.
-const SAME_PSNR: f64 = 45.0;
+/// by 39.6 dB on the default built-in scene (384²); now 84.3 dB. Held to 55 dB: 5.6 dB below
+/// the lowest measured (ao-scene, Phong central).
+const SAME_PSNR: f64 = 55.0;
 
 fn check_same(name: &str, results: &[(Mode, Shading, Gradient, Diff)]) {
     for (mode, shading, gradient, d) in results {
