@@ -389,6 +389,6 @@ mod tests {
             assert!(render(ok).is_ok(), "{ok:?}");
         }
         assert!(Cli::try_parse_from(["lumivol", "render", "--shading", "gouraud"]).is_err());
-        assert!(Cli::try_parse_from(["lumivol", "render", "--mode", "minip"]).is_err());
+        assert!(Cli::try_parse_from(["lumivol", "render", "--mode", "xray"]).is_err());
     }
 }

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import json
+import math
 import os
 from typing import Any
 
@@ -104,6 +105,9 @@ def _clip(clip: Any, crop: Any) -> dict | None:
                 raise ValueError(f"clip: expected (nx, ny, nz, d) or a list of them, got {clip!r}") from None
             if len(plane) != 4:
                 raise ValueError(f"clip: expected (nx, ny, nz, d) or a list of them, got {clip!r}")
+            # Checked here: the scene's JSON cannot carry NaN or infinity to the core's check.
+            if not all(math.isfinite(v) for v in plane):
+                raise ValueError(f"clip: plane {plane} must be finite")
             planes.append(plane)
     out: dict = {"planes": planes}
     if crop is not None:
@@ -113,6 +117,8 @@ def _clip(clip: Any, crop: Any) -> dict | None:
             raise ValueError(f"crop: expected (x0, y0, z0, x1, y1, z1), got {crop!r}") from None
         if len(box) != 6:
             raise ValueError(f"crop: expected (x0, y0, z0, x1, y1, z1), got {crop!r}")
+        if not all(math.isfinite(v) for v in box):
+            raise ValueError(f"crop: box {box} must be finite")
         out["crop"] = box
     return out
 
