@@ -10,9 +10,9 @@ use lumivol_core::animation::{CameraPath, OrbitAxis};
 use lumivol_core::scene::{Scene, ViewCamera};
 use lumivol_core::Volume;
 use lumivol_engine::animate::record;
-use lumivol_engine::{PassBackends, Session, SessionOptions, View};
+use lumivol_engine::{Session, SessionOptions, View};
 use lumivol_io::anim::{AnimFormat, AnimWriter};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 
 /// Where the first frame comes from: the flags (cameras as `lumivol render`'s flags make
@@ -23,6 +23,14 @@ enum Base<'a> {
 }
 
 impl Base<'_> {
+    /// The session's backends: the flags' own, or a scene's (as `lumivol render --scene`).
+    fn session_options(&self, r: &RenderArgs) -> SessionOptions {
+        match self {
+            Base::Flags(a) => crate::flags::session(a),
+            Base::Scene => crate::scene::session_options(r),
+        }
+    }
+
     fn camera(&self, c: &ViewCamera, vol: &Volume, w: usize, h: usize) -> lumivol_core::camera::Camera {
         match self {
             Base::Flags(a) => crate::flags::camera_with_orbit(a, &c.orbit, vol, w, h),
@@ -51,20 +59,14 @@ pub fn run(a: &AnimateArgs, out_given: bool) -> Result<()> {
         rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("--threads")?;
     }
 
-    let (vol, view, path, base, backend) = if !a.keys.is_empty() {
+    let (vol, view, path, base) = if !a.keys.is_empty() {
         let (vol, view, keys) = from_keys(&a.keys)?;
-        (vol, view, CameraPath::Keys(keys), Base::Scene, r.backend)
+        (vol, view, CameraPath::Keys(keys), Base::Scene)
     } else if let Some(scene) = &r.scene {
         let s = crate::scene::read(scene)?;
-        let vol = load_scene_volume(&s, scene)?;
+        let vol = crate::scene::load_volume(&s, scene)?;
         let view = View::from_scene(&s, &vol);
-        (
-            vol,
-            view,
-            CameraPath::Orbit { start: s.camera, degrees: a.orbit, axis: axis(a) },
-            Base::Scene,
-            r.backend,
-        )
+        (vol, view, CameraPath::Orbit { start: s.camera, degrees: a.orbit, axis: axis(a) }, Base::Scene)
     } else {
         crate::flags::check_applies(r)?;
         crate::flags::size(&r.size)?;
@@ -72,21 +74,13 @@ pub fn run(a: &AnimateArgs, out_given: bool) -> Result<()> {
         let tf = crate::input::transfer_function(&r.tf, &r.input, &vol)?;
         let view = crate::flags::view(r, &vol, tf)?;
         let start = ViewCamera { orbit: crate::flags::orbit(r), ..ViewCamera::default() };
-        (vol, view, CameraPath::Orbit { start, degrees: a.orbit, axis: axis(a) }, Base::Flags(r), r.backend)
+        (vol, view, CameraPath::Orbit { start, degrees: a.orbit, axis: axis(a) }, Base::Flags(r))
     };
+    // Checked before the writer is made, for the path's own message (`record` checks again).
     path.validate(a.frames)?;
     view.validate()?;
     let (w, h) = (view.params.width, view.params.height);
-    let options = if matches!(base, Base::Flags(_)) {
-        crate::flags::session(r)
-    } else {
-        SessionOptions {
-            backend,
-            passes: PassBackends::default(),
-            dao_cache: crate::flags::dao_cache(&r.dao),
-        }
-    };
-    let mut session = Session::with_volume(options, vol.clone())?;
+    let mut session = Session::with_volume(base.session_options(r), vol.clone())?;
     let writer = AnimWriter::create(&out, w, h, a.frames, a.fps)?;
     let camera = |c: &ViewCamera| base.camera(c, &vol, w, h);
     let rec = record(&mut session, &view, &path, a.frames, &camera, writer, &crate::progress::Bar::new())?;
@@ -129,13 +123,6 @@ fn axis(a: &AnimateArgs) -> OrbitAxis {
     }
 }
 
-fn load_scene_volume(s: &Scene, path: &Path) -> Result<Arc<Volume>> {
-    let spinner = crate::progress::spinner("loading the scene's volume");
-    let vol = lumivol_engine::input::load(&s.input, crate::flags::scene_dir(path), &Default::default());
-    spinner.finish_and_clear();
-    Ok(Arc::new(vol?))
-}
-
 /// The key scenes' cameras, and the volume and view of the first; every key must be the
 /// first but for its camera (the passes are computed once, for the first).
 fn from_keys(keys: &[PathBuf]) -> Result<(Arc<Volume>, View, Vec<ViewCamera>)> {
@@ -151,7 +138,7 @@ fn from_keys(keys: &[PathBuf]) -> Result<(Arc<Volume>, View, Vec<ViewCamera>)> {
             );
         }
     }
-    let vol = load_scene_volume(first, &keys[0])?;
+    let vol = crate::scene::load_volume(first, &keys[0])?;
     let view = View::from_scene(first, &vol);
     Ok((vol, view, scenes.iter().map(|s| s.camera).collect()))
 }

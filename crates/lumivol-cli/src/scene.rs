@@ -17,20 +17,31 @@ pub fn read(path: &Path) -> Result<Scene> {
     Scene::from_json_str(&text).with_context(|| format!("{}", path.display()))
 }
 
-/// Renders the scene at `path` to `a.out`.
-pub fn run(path: &Path, a: &RenderArgs) -> Result<()> {
-    let scene = read(path)?;
+/// The volume of `scene`, read from the file at `path` (its relative paths are relative to
+/// that file's folder), with a spinner on a terminal.
+pub fn load_volume(scene: &Scene, path: &Path) -> Result<Arc<lumivol_core::Volume>> {
     let spinner = crate::progress::spinner("loading the scene's volume");
     let vol = lumivol_engine::input::load(&scene.input, crate::flags::scene_dir(path), &Default::default());
     spinner.finish_and_clear();
-    let vol = Arc::new(vol?);
-    let view = View::from_scene(&scene, &vol);
-    let options = SessionOptions {
+    Ok(Arc::new(vol?))
+}
+
+/// A scene's session: `--backend` for the frames, the engine's policy for the passes (as the
+/// viewer that saved it), `--dao-cache`.
+pub fn session_options(a: &RenderArgs) -> SessionOptions {
+    SessionOptions {
         backend: a.backend,
         passes: PassBackends::default(),
         dao_cache: crate::flags::dao_cache(&a.dao),
-    };
-    let mut session = Session::with_volume(options, vol)?;
+    }
+}
+
+/// Renders the scene at `path` to `a.out`.
+pub fn run(path: &Path, a: &RenderArgs) -> Result<()> {
+    let scene = read(path)?;
+    let vol = load_volume(&scene, path)?;
+    let view = View::from_scene(&scene, &vol);
+    let mut session = Session::with_volume(session_options(a), vol)?;
     let image = session.render(&view, &crate::progress::Bar::new())?;
     lumivol_io::png::write_image(&a.out, &image)?;
     let why = session.backend_reason().map(|w| format!("; {w}")).unwrap_or_default();

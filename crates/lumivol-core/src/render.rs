@@ -32,9 +32,9 @@ impl Mode {
         matches!(self, Mode::Mip | Mode::MinIp | Mode::Average)
     }
 
-    /// The sign that orders raw values for MIP and MinIP: a projection maximises sign·raw.
-    /// MIP maximises the data value (slope · raw + intercept), so its sign is the rescale
-    /// slope's; MinIP minimises it, the opposite sign.
+    /// The sign that orders raw values: the rescale slope's (iso's inside is sign·(raw − iso)
+    /// ≥ 0, and MIP maximises sign·raw, the data value slope · raw + intercept), negated for
+    /// MinIP, which minimises the data value by maximising −sign·raw.
     pub fn projection_sign(self, slope: f64) -> f32 {
         let s = slope.signum() as f32;
         if self == Mode::MinIp {

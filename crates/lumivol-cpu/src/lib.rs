@@ -266,11 +266,7 @@ fn render_typed<T: Voxel>(
         to_light,
         ert: p.ert_threshold,
         raw_iso,
-        iso_sign: if p.mode.is_projection() {
-            p.mode.projection_sign(rs.slope)
-        } else {
-            rs.slope.signum() as f32
-        },
+        iso_sign: p.mode.projection_sign(rs.slope),
         iso_color: [ic[0], ic[1], ic[2], 1.0],
         clip: p.clip.in_index_space(&vol.geometry).to_f32(),
     };

@@ -53,12 +53,14 @@ pub fn record(
     progress.start("frames", frames as u64);
     let mut frame_ms = Vec::with_capacity(frames);
     let t_frames = Instant::now();
+    // One view for every frame; only its camera changes.
+    let mut v = view.clone();
     for i in 0..frames {
         if progress.cancelled() {
             progress.finish();
             return Err(lumivol_core::CoreError::Cancelled.into());
         }
-        let v = View { camera: camera(&path.camera_at(i, frames)), ..view.clone() };
+        v.camera = camera(&path.camera_at(i, frames));
         let t = Instant::now();
         let img = session.render(&v, &NoProgress)?;
         frame_ms.push(t.elapsed().as_secs_f64() * 1e3);

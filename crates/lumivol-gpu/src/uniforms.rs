@@ -168,11 +168,7 @@ pub(crate) fn view_uniforms(
         step_vox: p.step as f32,
         ert: p.ert_threshold,
         raw_iso,
-        iso_sign: if p.mode.is_projection() {
-            p.mode.projection_sign(vol.rescale.slope)
-        } else {
-            vol.rescale.slope.signum() as f32
-        },
+        iso_sign: p.mode.projection_sign(vol.rescale.slope),
         lut_raw_min,
         lut_scale,
         clip_count: clip_count as u32,

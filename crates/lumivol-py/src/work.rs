@@ -9,59 +9,22 @@
 //! exception (`KeyboardInterrupt`) is raised. Other Python threads run meanwhile.
 
 use crate::error;
-use lumivol_core::progress::Progress;
+use lumivol_core::progress::{Progress, Snapshot, Staged};
 use lumivol_engine::EngineError;
 use pyo3::prelude::*;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{mpsc, Mutex};
+use std::sync::mpsc;
 use std::time::Duration;
 
-/// The work's state as the waiting thread reads it: the cancel flag the engine polls, and the
-/// current stage's label, size and units done (written by the worker, read under the GIL).
-#[derive(Debug, Default)]
-pub struct Shared {
-    cancel: AtomicBool,
-    done: AtomicU64,
-    total: AtomicU64,
-    /// The stage's number (counted from 1 by `start`) and its label.
-    stage: Mutex<(u64, String)>,
-}
-
-impl Progress for Shared {
-    fn start(&self, label: &str, total: u64) {
-        if let Ok(mut s) = self.stage.lock() {
-            s.0 += 1;
-            s.1 = label.to_string();
-        }
-        self.done.store(0, Ordering::Relaxed);
-        self.total.store(total, Ordering::Relaxed);
+/// Calls `cb(label, done, total)` when the work's progress moved since `last` (a snapshot,
+/// whose stage number tells a new stage of the same label from the old one).
+fn report(p: &Staged, cb: &Bound<'_, PyAny>, last: &mut Snapshot) -> PyResult<()> {
+    let now = p.snapshot();
+    if now.stage == 0 || now == *last {
+        return Ok(());
     }
-    fn advance(&self, n: u64) {
-        self.done.fetch_add(n, Ordering::Relaxed);
-    }
-    fn cancelled(&self) -> bool {
-        self.cancel.load(Ordering::Relaxed)
-    }
-}
-
-/// What was last reported: (stage, done, total).
-type Reported = (u64, u64, u64);
-
-impl Shared {
-    /// Calls `cb(label, done, total)` when the progress moved since `last`.
-    fn report(&self, cb: &Bound<'_, PyAny>, last: &mut Reported) -> PyResult<()> {
-        let (stage, label) = match self.stage.lock() {
-            Ok(s) => (s.0, s.1.clone()),
-            Err(_) => return Ok(()),
-        };
-        let total = self.total.load(Ordering::Relaxed);
-        let done = self.done.load(Ordering::Relaxed).min(total);
-        if stage == 0 || (stage, done, total) == *last {
-            return Ok(());
-        }
-        *last = (stage, done, total);
-        cb.call1((label, done, total)).map(|_| ())
-    }
+    let r = cb.call1((now.label.as_str(), now.done, now.total)).map(|_| ());
+    *last = now;
+    r
 }
 
 /// How often the waiting thread looks at Python's signals and the work's progress.
@@ -74,9 +37,9 @@ pub fn run<T: Send>(
     progress: Option<&Bound<'_, PyAny>>,
     work: impl FnOnce(&dyn Progress) -> Result<T, EngineError> + Send,
 ) -> PyResult<T> {
-    let shared = Shared::default();
+    let shared = Staged::default();
     let mut interrupted: Option<PyErr> = None;
-    let mut last: Reported = (0, 0, 0);
+    let mut last = Snapshot::default();
     let result = std::thread::scope(|s| {
         let (tx, rx) = mpsc::channel();
         let shared = &shared;
@@ -94,11 +57,11 @@ pub fn run<T: Send>(
             if interrupted.is_none() {
                 let checked = if timed_out { py.check_signals() } else { Ok(()) };
                 let reported = match progress {
-                    Some(cb) if checked.is_ok() => shared.report(cb, &mut last),
+                    Some(cb) if checked.is_ok() => report(shared, cb, &mut last),
                     _ => Ok(()),
                 };
                 if let Err(e) = checked.and(reported) {
-                    shared.cancel.store(true, Ordering::Relaxed);
+                    shared.cancel();
                     interrupted = Some(e);
                 }
             }

@@ -7,52 +7,44 @@
 //! thread runs only the newest queued. [`Job::poll`] returns the result of the current key once
 //! it is there; results of keys started since are dropped.
 
-use lumivol_core::progress::{Counter, Progress};
+use lumivol_core::progress::{Progress, Staged};
 use lumivol_engine::EngineError;
-use std::sync::atomic::Ordering;
 use std::sync::mpsc::{self, Receiver, Sender};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// The work of a job (an engine pass, mostly): runs on the thread with the job's progress and
 /// cancellation.
 pub type Work<T> = Box<dyn FnOnce(&dyn Progress) -> lumivol_engine::Result<T> + Send>;
 
-/// Progress of one run: the current stage's label beside core's [`Counter`] (units done and in
-/// all, the cancel flag).
+/// Progress of one run: core's [`Staged`] (the stage's label beside the units done and the
+/// cancel flag), read by the status line as a label and a fraction.
 #[derive(Debug, Default)]
-pub struct RunProgress {
-    stage: Mutex<String>,
-    counter: Counter,
-}
+pub struct RunProgress(Staged);
 
 impl Progress for RunProgress {
     fn start(&self, label: &str, total: u64) {
-        if let Ok(mut s) = self.stage.lock() {
-            *s = label.to_string();
-        }
-        self.counter.start(label, total);
+        self.0.start(label, total);
     }
     fn advance(&self, n: u64) {
-        self.counter.advance(n);
+        self.0.advance(n);
     }
     fn cancelled(&self) -> bool {
-        self.counter.cancelled()
+        self.0.cancelled()
     }
 }
 
 impl RunProgress {
     /// The stage's label and its fraction done (0 before the first stage starts).
     pub fn stage(&self) -> (String, f64) {
-        let label = self.stage.lock().map(|s| s.clone()).unwrap_or_default();
-        let c = &self.counter;
-        let (d, t) = (c.done.load(Ordering::Relaxed), c.total.load(Ordering::Relaxed));
-        (label, if t == 0 { 0.0 } else { (d as f64 / t as f64).min(1.0) })
+        let s = self.0.snapshot();
+        let f = s.fraction();
+        (s.label, f)
     }
 
     /// Asks the run to stop.
     pub(crate) fn cancel(&self) {
-        self.counter.cancel.store(true, Ordering::Relaxed);
+        self.0.cancel();
     }
 }
 

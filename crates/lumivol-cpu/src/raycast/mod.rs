@@ -60,8 +60,8 @@ pub(crate) struct FrameCtx<'a> {
     /// Unit vector toward the light, world.
     pub to_light: Vec3,
     pub ert: f32,
-    /// Raw iso-value and the sign of the rescale slope (inside: sign·(raw − iso) ≥ 0); in the
-    /// projections [`Mode::projection_sign`] (MIP and MinIP maximise sign·raw).
+    /// Raw iso-value and [`Mode::projection_sign`]: the rescale slope's sign (inside:
+    /// sign·(raw − iso) ≥ 0; MIP maximises sign·raw), negated for MinIP.
     pub raw_iso: f32,
     pub iso_sign: f32,
     /// Premultiplied colour of the isosurface, `[r, g, b, 1]`.

@@ -86,6 +86,20 @@ def _input_of(volume) -> dict:
     return {"kind": "file", "path": ""}
 
 
+def _finite(values: Any, n: int, what: str, expected: str, given: Any) -> list:
+    """``values`` as ``n`` floats, each finite (checked here: the scene's JSON cannot carry NaN
+    or infinity to the core's check)."""
+    try:
+        v = [float(x) for x in values]
+    except (TypeError, ValueError):
+        raise ValueError(f"{what}: expected {expected}, got {given!r}") from None
+    if len(v) != n:
+        raise ValueError(f"{what}: expected {expected}, got {given!r}")
+    if not all(math.isfinite(x) for x in v):
+        raise ValueError(f"{what}: {v} must be finite")
+    return v
+
+
 def _clip(clip: Any, crop: Any) -> dict | None:
     """The scene's ``render.clip`` block of :func:`make`'s ``clip`` (one plane
     ``(nx, ny, nz, d)`` keeping ``n·x <= d``, or a list of them; world millimetres) and ``crop``
@@ -98,28 +112,10 @@ def _clip(clip: Any, crop: Any) -> dict | None:
         items = list(clip)
         if items and not isinstance(items[0], (list, tuple)):
             items = [items]
-        for p in items:
-            try:
-                plane = [float(v) for v in p]
-            except (TypeError, ValueError):
-                raise ValueError(f"clip: expected (nx, ny, nz, d) or a list of them, got {clip!r}") from None
-            if len(plane) != 4:
-                raise ValueError(f"clip: expected (nx, ny, nz, d) or a list of them, got {clip!r}")
-            # Checked here: the scene's JSON cannot carry NaN or infinity to the core's check.
-            if not all(math.isfinite(v) for v in plane):
-                raise ValueError(f"clip: plane {plane} must be finite")
-            planes.append(plane)
+        planes = [_finite(p, 4, "clip", "(nx, ny, nz, d) or a list of them", clip) for p in items]
     out: dict = {"planes": planes}
     if crop is not None:
-        try:
-            box = [float(v) for v in crop]
-        except (TypeError, ValueError):
-            raise ValueError(f"crop: expected (x0, y0, z0, x1, y1, z1), got {crop!r}") from None
-        if len(box) != 6:
-            raise ValueError(f"crop: expected (x0, y0, z0, x1, y1, z1), got {crop!r}")
-        if not all(math.isfinite(v) for v in box):
-            raise ValueError(f"crop: box {box} must be finite")
-        out["crop"] = box
+        out["crop"] = _finite(crop, 6, "crop", "(x0, y0, z0, x1, y1, z1)", crop)
     return out
 
 
