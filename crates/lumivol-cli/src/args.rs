@@ -247,6 +247,9 @@ pub struct RenderArgs {
     /// Multiresolution rendering.
     #[command(flatten)]
     pub lod: LodArgs,
+    /// Volumes larger than memory.
+    #[command(flatten)]
+    pub stream: StreamArgs,
     /// Monte Carlo samples per view sample for --shading reference.
     #[arg(long, default_value_t = 16)]
     pub spp: u32,
@@ -365,6 +368,27 @@ pub struct LodArgs {
     /// blocks (on the selected blocks at their levels, no full-resolution pass; CPU frames).
     #[arg(long, value_parser = names!(LodIllum), value_name = "WHERE")]
     pub lod_illum: Option<LodIllum>,
+}
+
+/// Volumes larger than memory: an OME-Zarr store rendered out of core, its blocks read on
+/// demand under a memory budget (the multiresolution frame's flags apply).
+#[derive(Debug, Args, Clone)]
+pub struct StreamArgs {
+    /// Render the OME-Zarr store out of core: the picture starts from a coarse level of every
+    /// block and refines with the blocks τ and the view need most, read on demand (any size).
+    #[arg(long)]
+    pub stream: bool,
+    /// Memory the streamed blocks may take (the base level, the statistics and the block
+    /// cache; the atlas of the selected blocks is at most the cache), e.g. 2GiB, 512MiB.
+    #[arg(long, value_name = "SIZE", default_value = "2GiB")]
+    pub memory: String,
+    /// Also write the picture after each batch of blocks into this folder (frame-000.png,
+    /// frame-001.png, …): the refinement as it happens. --out gets the complete picture.
+    #[arg(long, value_name = "DIR")]
+    pub progressive: Option<PathBuf>,
+    /// Blocks read between two progressive pictures.
+    #[arg(long, default_value_t = 2048, value_name = "N")]
+    pub stream_batch: usize,
 }
 
 /// Vicinity shading's parameters (Stewart 2003).

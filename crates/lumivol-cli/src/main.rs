@@ -13,6 +13,7 @@ mod out;
 mod progress;
 mod render;
 mod scene;
+mod stream;
 mod view;
 
 /// Mesa's Vulkan drivers warn on every device when `XDG_RUNTIME_DIR` is unset (as on a

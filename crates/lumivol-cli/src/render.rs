@@ -26,6 +26,12 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     if let Some(n) = a.threads {
         rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("--threads")?;
     }
+    if a.stream.stream {
+        return crate::stream::run(a);
+    }
+    if a.stream.progressive.is_some() {
+        anyhow::bail!("--progressive writes the pictures of a streamed store: add --stream");
+    }
     if a.repeat == 0 {
         anyhow::bail!("--repeat must be at least 1");
     }

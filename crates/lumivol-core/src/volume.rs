@@ -559,6 +559,75 @@ impl Volume {
     }
 }
 
+/// A volume without its voxels: what a renderer needs of its box (dims, geometry, value
+/// rescale, raw range). A streamed multiresolution volume (`multires::stream`) has only this
+/// in memory; an in-memory one gives it by [`Volume::info`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct VolumeInfo {
+    /// Voxels along x, y, z at full resolution.
+    pub dims: [usize; 3],
+    /// The stored voxel type.
+    pub scalar_type: ScalarType,
+    /// Where the voxels are in world space.
+    pub geometry: Geometry,
+    /// `value = slope·raw + intercept`.
+    pub rescale: Rescale,
+    /// Free text naming where the volume came from.
+    pub name: String,
+    /// The raw value range (for a streamed volume: what the source could tell without reading
+    /// every voxel, e.g. its coarsest levels).
+    pub raw_range: Range,
+}
+
+impl VolumeInfo {
+    /// Checks the dims (no zero, no overflow), the geometry, the rescale and the range.
+    pub fn validate(&self) -> Result<()> {
+        if self.dims.contains(&0) {
+            return Err(CoreError::InvalidVolume(format!("dimensions {:?} contain a zero", self.dims)));
+        }
+        self.dims
+            .iter()
+            .try_fold(1usize, |a, &n| a.checked_mul(n))
+            .ok_or_else(|| CoreError::InvalidVolume(format!("dimensions {:?} overflow", self.dims)))?;
+        self.geometry.validate()?;
+        let rs = self.rescale;
+        if !rs.slope.is_finite() || !rs.intercept.is_finite() || rs.slope == 0.0 {
+            return Err(CoreError::InvalidVolume("an invalid value rescale".into()));
+        }
+        let r = self.raw_range;
+        if !(r.min.is_finite() && r.max.is_finite() && r.min <= r.max) {
+            return Err(CoreError::InvalidVolume(format!("raw range {}..{} invalid", r.min, r.max)));
+        }
+        Ok(())
+    }
+
+    /// Range of the data values (after rescale).
+    pub fn value_range(&self) -> Range {
+        let r = self.raw_range;
+        let (a, b) = (self.rescale.apply(r.min), self.rescale.apply(r.max));
+        Range { min: a.min(b), max: a.max(b) }
+    }
+
+    /// Bytes the voxels would occupy in memory (saturating).
+    pub fn byte_size(&self) -> u64 {
+        self.dims.iter().fold(self.scalar_type.size() as u64, |a, &n| a.saturating_mul(n as u64))
+    }
+}
+
+impl Volume {
+    /// The volume without its voxels.
+    pub fn info(&self) -> VolumeInfo {
+        VolumeInfo {
+            dims: self.dims,
+            scalar_type: self.scalar_type(),
+            geometry: self.geometry,
+            rescale: self.rescale,
+            name: self.name.clone(),
+            raw_range: self.raw_range,
+        }
+    }
+}
+
 /// Range of raw values of `data`.
 fn min_max_of(data: &VoxelData) -> Range {
     fn min_max<T: Voxel + PartialOrd>(v: &[T]) -> Range {

@@ -39,6 +39,7 @@ pub mod lod;
 pub mod pass;
 pub mod passes;
 pub mod session;
+pub mod stream;
 pub mod view;
 
 /// The Monte Carlo ground truth renderer (`lumivol_cpu::reference`): the light transport the
@@ -55,4 +56,5 @@ pub use pass::{Illum, IllumPass, PassKey, PassKind};
 pub use passes::dao::DaoCache;
 pub use passes::{IllumParams, PassBackends};
 pub use session::{PassRun, Session, SessionOptions};
+pub use stream::{StreamReport, Streamed};
 pub use view::View;

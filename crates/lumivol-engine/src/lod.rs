@@ -184,8 +184,8 @@ impl LodState {
         let blocks = self.illumination_blocks(kind, lut, params, progress)?;
         let ms = t.elapsed().as_secs_f64() * 1e3;
         let s = lumivol_cpu::multires::MultiresSampler::with_data(self.mr.layout(), &self.atlas, &blocks);
-        let vol = self.mr.volume();
-        let d = vol.dims();
+        let vol = self.mr.info();
+        let d = vol.dims;
         let mut data = Vec::with_capacity(d[0] * d[1] * d[2]);
         for z in 0..d[2] {
             for y in 0..d[1] {

@@ -477,8 +477,15 @@ impl GpuRenderer {
             Some((lo, hi)) => (lo, hi, 1.0),
             None => ([0.0; 3], [0.0; 3], 0.0),
         };
-        let base =
-            uniforms::view_uniforms(self.gv.volume(), camera, p, raw_iso, iso_color, lut_raw_min, lut_scale);
+        let base = uniforms::view_uniforms(
+            &self.gv.volume().info(),
+            camera,
+            p,
+            raw_iso,
+            iso_color,
+            lut_raw_min,
+            lut_scale,
+        );
         FrameUniforms {
             occupied_lo: [lo[0], lo[1], lo[2], has_box],
             occupied_hi: [hi[0], hi[1], hi[2], 0.0],

@@ -43,7 +43,8 @@ use lumivol_core::multires::{
 use lumivol_core::progress::Progress;
 use lumivol_core::render::{Image, Mode, RenderParams};
 use lumivol_core::tf::{TfLut, TF_LUT_SIZE};
-use lumivol_core::{CoreError, Volume};
+use lumivol_core::volume::VolumeInfo;
+use lumivol_core::CoreError;
 use pipeline::{blocks_group, scene_group, MultiresPipelines};
 use std::sync::Arc;
 
@@ -91,7 +92,7 @@ const LUT_TABLES: usize = 1 + MAX_LEVELS;
 /// A packed multiresolution volume on the device and its ray caster.
 pub struct GpuMultires {
     gpu: Arc<Gpu>,
-    volume: Arc<Volume>,
+    volume: VolumeInfo,
     layout: BlockLayout,
     interblock: Interblock,
     max_binding_bytes: u64,
@@ -183,7 +184,7 @@ impl GpuMultires {
         let blocks = blocks_group(&gpu, &pipes, &mr_uniforms, &buffers)?;
         Ok(GpuMultires {
             gpu,
-            volume: mr.volume().clone(),
+            volume: mr.info().clone(),
             layout,
             interblock: atlas.layout(),
             max_binding_bytes,
@@ -322,7 +323,7 @@ impl GpuMultires {
         let raw_iso = ((p.iso - rs.intercept) / rs.slope) as f32;
         let ic = lut.rgba[lut.index(raw_iso)];
         let u = uniforms::FrameUniforms {
-            illum_scale: uniforms::illum_scale(self.illum, self.volume.dims()),
+            illum_scale: uniforms::illum_scale(self.illum, self.volume.dims),
             illum_dims: uniforms::illum_dims(self.illum),
             ..uniforms::view_uniforms(
                 &self.volume,

@@ -9,7 +9,7 @@ use bytemuck::{Pod, Zeroable};
 use lumivol_core::camera::{Camera, Projection};
 use lumivol_core::clip::MAX_HALFSPACES;
 use lumivol_core::render::{Light, RenderParams};
-use lumivol_core::Volume;
+use lumivol_core::volume::VolumeInfo;
 
 /// One frame's parameters: camera, lighting, step, and the constants of the volume and its
 /// grid (the mode and shading model are the pipeline's override constants). Mirrors
@@ -123,7 +123,7 @@ pub(crate) fn v4(v: glam::DVec3) -> [f32; 4] {
 /// parameters (camera vectors, light, material, box, step, τ's lookup); the brick grid's,
 /// occupancy's, illumination's and texture's fields are left zero for the caster to set.
 pub(crate) fn view_uniforms(
-    vol: &Volume,
+    vol: &VolumeInfo,
     camera: &Camera,
     p: &RenderParams,
     raw_iso: f32,
@@ -140,7 +140,7 @@ pub(crate) fn view_uniforms(
         Light::Directional { direction } => direction.normalize(),
     };
     let m = p.material;
-    let b = vol.dims().map(|n| (n - 1) as f32);
+    let b = vol.dims.map(|n| (n - 1) as f32);
     let (clip_planes, clip_count) = p.clip.in_index_space(geo).to_f32();
     FrameUniforms {
         eye_index: v4(w2i * (rays.eye - geo.origin)),

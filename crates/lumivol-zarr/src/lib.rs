@@ -17,6 +17,7 @@
 #![warn(missing_docs)]
 
 pub mod array_meta;
+pub mod blocks;
 mod error;
 pub mod guard;
 pub mod info;
@@ -25,6 +26,7 @@ pub mod pyramid;
 mod store;
 pub mod write;
 
+pub use blocks::ZarrBlocks;
 pub use error::{Result, ZarrError};
 pub use meta::NgffVersion;
 pub use store::{Level, OmeZarr, ReadReport, Selection};

@@ -205,47 +205,7 @@ impl OmeZarr {
         let level = self.level(sel.level)?;
         let meta = &level.meta;
         let mut report = ReadReport::default();
-        let mut ranges = Vec::with_capacity(meta.shape.len());
-        for (d, axis) in self.multiscale.axes.iter().enumerate() {
-            if let Some(k) = self.spatial.iter().position(|s| *s == Some(d)) {
-                let end = origin[k].checked_add(size[k]).filter(|&e| e <= meta.shape[d] && size[k] > 0);
-                let end = end.ok_or_else(|| {
-                    ZarrError::Unsupported(format!("box {origin:?}+{size:?} outside level {}", sel.level))
-                })?;
-                ranges.push(origin[k]..end);
-                continue;
-            }
-            let chosen = match axis.kind {
-                AxisKind::Channel => sel.channel,
-                AxisKind::Time => sel.time,
-                _ => None,
-            };
-            let len = meta.shape[d];
-            let i = chosen.unwrap_or(0) as u64;
-            if i >= len {
-                return Err(ZarrError::Unsupported(format!(
-                    "{} {i} asked for; axis {:?} has {len}",
-                    axis_word(axis.kind),
-                    axis.name
-                )));
-            }
-            if chosen.is_none() && len > 1 {
-                if axis.kind == AxisKind::Other {
-                    return Err(ZarrError::Unsupported(format!(
-                        "axis {:?} of length {len} (only c and t can be chosen)",
-                        axis.name
-                    )));
-                }
-                report.warnings.push(format!(
-                    "{len} {}s on axis {:?}: reading {} 0 (choose with --{})",
-                    axis_word(axis.kind),
-                    axis.name,
-                    axis_word(axis.kind),
-                    axis_word(axis.kind)
-                ));
-            }
-            ranges.push(i..i + 1);
-        }
+        let ranges = self.ranges(sel, origin, size, &mut report)?;
         let subset = ArraySubset::new_with_ranges(&ranges);
         let chunks: u64 = ranges
             .iter()
@@ -299,8 +259,62 @@ impl OmeZarr {
         Ok((self.to_x_fastest(data, &sizes), report))
     }
 
+    /// The array ranges of the box `origin .. origin + size` (lumivol's i, j, k) of the selected
+    /// level, with the channel and time point chosen (warnings into `report`).
+    pub(crate) fn ranges(
+        &self,
+        sel: &Selection,
+        origin: [u64; 3],
+        size: [u64; 3],
+        report: &mut ReadReport,
+    ) -> Result<Vec<std::ops::Range<u64>>> {
+        let meta = &self.level(sel.level)?.meta;
+        let mut ranges = Vec::with_capacity(meta.shape.len());
+        for (d, axis) in self.multiscale.axes.iter().enumerate() {
+            if let Some(k) = self.spatial.iter().position(|s| *s == Some(d)) {
+                let end = origin[k].checked_add(size[k]).filter(|&e| e <= meta.shape[d] && size[k] > 0);
+                let end = end.ok_or_else(|| {
+                    ZarrError::Unsupported(format!("box {origin:?}+{size:?} outside level {}", sel.level))
+                })?;
+                ranges.push(origin[k]..end);
+                continue;
+            }
+            let chosen = match axis.kind {
+                AxisKind::Channel => sel.channel,
+                AxisKind::Time => sel.time,
+                _ => None,
+            };
+            let len = meta.shape[d];
+            let i = chosen.unwrap_or(0) as u64;
+            if i >= len {
+                return Err(ZarrError::Unsupported(format!(
+                    "{} {i} asked for; axis {:?} has {len}",
+                    axis_word(axis.kind),
+                    axis.name
+                )));
+            }
+            if chosen.is_none() && len > 1 {
+                if axis.kind == AxisKind::Other {
+                    return Err(ZarrError::Unsupported(format!(
+                        "axis {:?} of length {len} (only c and t can be chosen)",
+                        axis.name
+                    )));
+                }
+                report.warnings.push(format!(
+                    "{len} {}s on axis {:?}: reading {} 0 (choose with --{})",
+                    axis_word(axis.kind),
+                    axis.name,
+                    axis_word(axis.kind),
+                    axis_word(axis.kind)
+                ));
+            }
+            ranges.push(i..i + 1);
+        }
+        Ok(ranges)
+    }
+
     /// Reorders a C-order buffer of the subset `sizes` so that i runs fastest, then j, then k.
-    fn to_x_fastest(&self, data: VoxelData, sizes: &[u64]) -> VoxelData {
+    pub(crate) fn to_x_fastest(&self, data: VoxelData, sizes: &[u64]) -> VoxelData {
         let stride = |d: Option<usize>| d.map_or(0, |d| sizes[d + 1..].iter().product::<u64>() as usize);
         let [sx, sy, sz] = self.spatial.map(stride);
         let [nx, ny, nz] = [0, 1, 2].map(|k| self.spatial[k].map_or(1, |d| sizes[d] as usize));
@@ -329,7 +343,7 @@ fn axis_word(kind: AxisKind) -> &'static str {
 }
 
 /// Reads `subset` as voxels of `T`.
-fn fetch<T: ElementOwned + Voxel>(
+pub(crate) fn fetch<T: ElementOwned + Voxel>(
     array: &Array<GuardedStore>,
     subset: &ArraySubset,
 ) -> std::result::Result<VoxelData, zarrs::array::ArrayError> {

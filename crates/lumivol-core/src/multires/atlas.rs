@@ -96,6 +96,7 @@ impl Atlas {
         if sel.levels.len() != lay.block_count() {
             return Err(CoreError::InvalidParameter("a selection of another volume".into()));
         }
+        check_resident(mr, &sel.levels, layout)?;
         let total: usize = sel.levels.iter().map(|&l| layout.slot_samples(lay.samples(l as usize))).sum();
         if total > u32::MAX as usize {
             return Err(CoreError::InvalidParameter(format!(
@@ -137,6 +138,7 @@ impl Atlas {
         if sel.levels.len() != self.index.len() {
             return Err(CoreError::InvalidParameter("a selection of another volume".into()));
         }
+        check_resident(mr, &sel.levels, self.layout)?;
         let mut up = AtlasUpdate::default();
         let mut changed = Vec::new();
         for (b, &l) in sel.levels.iter().enumerate() {
@@ -259,11 +261,30 @@ impl Atlas {
     }
 }
 
-/// Block `n`'s own samples at level `l`, borrowed from the pyramid where it holds them.
+/// Block `n`'s own samples at level `l`, borrowed where they are held as a block.
 fn own_at(mr: &MultiresVolume, n: usize, l: usize) -> Cow<'_, [f32]> {
-    match l {
-        0 => Cow::Owned(blend::own_samples(mr, n, 0)),
-        l => Cow::Borrowed(mr.level(n, l)),
+    match mr.try_level(n, l) {
+        Some(d) => Cow::Borrowed(d),
+        None => Cow::Owned(blend::own_samples(mr, n, l)),
+    }
+}
+
+/// Refuses to pack a streamed volume's selection with a block at a level not read yet, or in
+/// [`Interblock::Padded`], whose borders read the neighbours at the block's own level.
+fn check_resident(mr: &MultiresVolume, levels: &[u8], layout: Interblock) -> Result<()> {
+    if !mr.is_streamed() {
+        return Ok(());
+    }
+    if layout == Interblock::Padded {
+        return Err(CoreError::InvalidParameter(
+            "a streamed volume packs with interblock interpolation (blend or baked), not padded".into(),
+        ));
+    }
+    match levels.iter().enumerate().find(|&(b, &l)| !mr.is_resident(b, l as usize)) {
+        Some((b, l)) => Err(CoreError::InvalidParameter(format!(
+            "block {b} of the streamed volume is not held at level {l}: read it first"
+        ))),
+        None => Ok(()),
     }
 }
 
@@ -284,10 +305,16 @@ pub fn write_block(
     let c = lay.coords(b);
     match layout {
         Interblock::Baked => blend::write_baked(lay, levels, b, dst, &|n| own_at(mr, n, levels[n] as usize)),
-        Interblock::Blend if l > 0 => dst.copy_from_slice(mr.level(b, l)),
-        Interblock::Blend => {
-            with_voxels!(mr.volume().data(), v => copy_level0(v, lay.dims, c.map(|c| c * s), s, dst))
-        }
+        Interblock::Blend => match (l, mr.volume()) {
+            (0, Some(vol)) => {
+                with_voxels!(vol.data(), v => copy_level0(v, lay.dims, c.map(|c| c * s), s, dst))
+            }
+            // (Atlas::new and update checked that the block is held; its mean otherwise.)
+            _ => match mr.try_level(b, l) {
+                Some(src) if src.len() == dst.len() => dst.copy_from_slice(src),
+                _ => dst.fill(mr.stats()[b].mean),
+            },
+        },
         Interblock::Padded => {
             let e = s + 2;
             let o = c.map(|c| (c * s) as i64 - 1);

@@ -25,12 +25,14 @@
 pub mod atlas;
 pub mod blend;
 pub mod select;
+pub mod stream;
 
 pub use atlas::{Atlas, AtlasUpdate, Interblock};
 pub use select::{select, LodBudget, Selection};
 
-use crate::volume::{Volume, Voxel};
+use crate::volume::{Volume, VolumeInfo, Voxel};
 use crate::{with_voxels, CoreError, Result};
+use std::collections::HashMap;
 use std::sync::Arc;
 
 /// Bins of a block's value histogram.
@@ -242,16 +244,23 @@ pub struct BuiltBlock {
     pub levels: Vec<Vec<f32>>,
 }
 
-/// A volume cut into flat blocks with every block at every level ([`build_block`] per block,
-/// [`MultiresVolume::from_blocks`] to assemble).
+/// A volume cut into flat blocks: in memory, every block at every level ([`build_block`] per
+/// block, [`MultiresVolume::from_blocks`] to assemble), or streamed, with the levels at and
+/// above a base level for every block and finer ones for the blocks read so far
+/// ([`MultiresVolume::streamed`], made by [`stream::StreamedVolume`]).
 #[derive(Debug, Clone)]
 pub struct MultiresVolume {
-    volume: Arc<Volume>,
+    info: Arc<VolumeInfo>,
+    /// Level 0 in memory (absent when streamed: level-0 blocks are in `blocks`).
+    volume: Option<Arc<Volume>>,
     layout: BlockLayout,
     size: BlockSize,
-    stats: Vec<BlockStats>,
-    /// `pyramid[l − 1]` holds level `l` of every block, block `i` at `i·s³`.
-    pyramid: Vec<Vec<f32>>,
+    stats: Arc<Vec<BlockStats>>,
+    /// `pyramid[l − 1]` holds level `l` of every block, block `i` at `i·s³` (a streamed volume:
+    /// the levels at and above its base; finer ones are empty).
+    pyramid: Arc<Vec<Vec<f32>>>,
+    /// Blocks held individually, by (block, level): a streamed volume's levels below its base.
+    blocks: HashMap<(u32, u8), Arc<[f32]>>,
 }
 
 impl MultiresVolume {
@@ -285,7 +294,45 @@ impl MultiresVolume {
             }
             stats.push(b.stats);
         }
-        Ok(MultiresVolume { volume, layout, size, stats, pyramid })
+        Ok(MultiresVolume {
+            info: Arc::new(volume.info()),
+            volume: Some(volume),
+            layout,
+            size,
+            stats: Arc::new(stats),
+            pyramid: Arc::new(pyramid),
+            blocks: HashMap::new(),
+        })
+    }
+
+    /// A streamed volume: `info` without voxels, per block `stats`, `pyramid[l − 1]` holding
+    /// level `l` of every block for `l` ≥ `base` (finer entries empty), and the finer `blocks`
+    /// resident now, by (block, level).
+    pub fn streamed(
+        info: Arc<VolumeInfo>,
+        size: BlockSize,
+        stats: Arc<Vec<BlockStats>>,
+        pyramid: Arc<Vec<Vec<f32>>>,
+        base: usize,
+        blocks: HashMap<(u32, u8), Arc<[f32]>>,
+    ) -> Result<MultiresVolume> {
+        info.validate()?;
+        let layout = BlockLayout::new(info.dims, size);
+        let n = layout.block_count();
+        if stats.len() != n || pyramid.len() != layout.levels - 1 || base == 0 || base >= layout.levels {
+            return Err(CoreError::InvalidParameter("a streamed volume of another layout".into()));
+        }
+        for l in base..layout.levels {
+            if pyramid[l - 1].len() != n * layout.samples3(l) {
+                return Err(CoreError::InvalidParameter(format!("streamed level {l} of the wrong size")));
+            }
+        }
+        for (&(b, l), data) in &blocks {
+            if b as usize >= n || l as usize >= base || data.len() != layout.samples3(l as usize) {
+                return Err(CoreError::InvalidParameter("a streamed block of another layout".into()));
+            }
+        }
+        Ok(MultiresVolume { info, volume: None, layout, size, stats, pyramid, blocks })
     }
 
     /// Builds every block on this thread (the CPU crate's `multires::build` runs
@@ -296,9 +343,19 @@ impl MultiresVolume {
         MultiresVolume::from_blocks(volume, size, blocks)
     }
 
-    /// The full-resolution volume.
-    pub fn volume(&self) -> &Arc<Volume> {
-        &self.volume
+    /// The full-resolution volume, when it is in memory (not for a streamed one).
+    pub fn volume(&self) -> Option<&Arc<Volume>> {
+        self.volume.as_ref()
+    }
+
+    /// The volume's box, geometry and values, without its voxels.
+    pub fn info(&self) -> &VolumeInfo {
+        &self.info
+    }
+
+    /// True for a streamed volume (only some blocks at the finer levels).
+    pub fn is_streamed(&self) -> bool {
+        self.volume.is_none()
     }
 
     /// The block geometry.
@@ -316,32 +373,53 @@ impl MultiresVolume {
         &self.stats
     }
 
-    /// Block `b`'s samples at level `l` ≥ 1.
-    pub fn level(&self, b: usize, l: usize) -> &[f32] {
+    /// Block `b`'s samples at level `l` ≥ 1 where they are held (level 0 of a streamed
+    /// volume too); `None` for a streamed block not read, or level 0 in memory (in the volume).
+    pub fn try_level(&self, b: usize, l: usize) -> Option<&[f32]> {
+        if let Some(d) = self.blocks.get(&(b as u32, l as u8)) {
+            return Some(d);
+        }
         let n = self.layout.samples3(l);
-        &self.pyramid[l - 1][b * n..(b + 1) * n]
+        let p = self.pyramid.get(l.checked_sub(1)?)?;
+        p.get(b * n..(b + 1) * n)
     }
 
-    /// Bytes held besides the volume (levels 1 … L and the statistics).
+    /// Block `b`'s samples at level `l` ≥ 1 (empty where [`MultiresVolume::try_level`] has
+    /// none).
+    pub fn level(&self, b: usize, l: usize) -> &[f32] {
+        self.try_level(b, l).unwrap_or(&[])
+    }
+
+    /// True when block `b`'s level-`l` samples are held (always, in memory).
+    pub fn is_resident(&self, b: usize, l: usize) -> bool {
+        (l == 0 && self.volume.is_some()) || self.try_level(b, l).is_some()
+    }
+
+    /// Bytes held besides the volume (levels 1 … L, the blocks held and the statistics).
     pub fn byte_size(&self) -> usize {
         self.pyramid.iter().map(|p| p.len() * 4).sum::<usize>()
+            + self.blocks.values().map(|d| d.len() * 4).sum::<usize>()
             + self.stats.len() * std::mem::size_of::<BlockStats>()
     }
 
     /// The level-`l` sample at global level coordinates `g` (block·s + i per axis), clamped to
     /// the blocks' extent: level 0 reads the volume (clamped to its voxels, so a partial
-    /// block at the far faces repeats the last voxel), coarser levels the pyramid.
+    /// block at the far faces repeats the last voxel), coarser levels the pyramid. A block
+    /// not held (streamed) reads as its mean.
     pub fn sample_at_level(&self, l: usize, g: [i64; 3]) -> f32 {
-        if l == 0 {
+        if let (0, Some(vol)) = (l, &self.volume) {
             let d = self.layout.dims;
             let c = [0, 1, 2].map(|a| g[a].clamp(0, d[a] as i64 - 1) as usize);
-            return self.volume.data().get_f64(self.volume.index(c[0], c[1], c[2])) as f32;
+            return vol.data().get_f64(vol.index(c[0], c[1], c[2])) as f32;
         }
         let s = self.layout.samples(l);
         let c = [0, 1, 2].map(|a| g[a].clamp(0, (self.layout.grid[a] * s) as i64 - 1) as usize);
         let b = self.layout.linear(c.map(|v| v / s));
         let [x, y, z] = c.map(|v| v % s);
-        self.level(b, l)[x + s * (y + s * z)]
+        match self.try_level(b, l) {
+            Some(d) => d[x + s * (y + s * z)],
+            None => self.stats[b].mean,
+        }
     }
 }
 

@@ -149,6 +149,35 @@ impl Selection {
         }
     }
 
+    /// This selection with `levels` drawn instead (a streamed volume's blocks as held now,
+    /// `stream::StreamedVolume::snapshot`): samples, blocks per level and error recomputed,
+    /// the error under `errors` ([`level_errors`]).
+    pub fn with_levels(
+        &self,
+        levels: Vec<u8>,
+        mr: &MultiresVolume,
+        layout: Interblock,
+        errors: &[[f32; MAX_LEVELS]],
+    ) -> Result<Selection> {
+        let lay = mr.layout();
+        if levels.len() != self.levels.len() || errors.len() != levels.len() {
+            return Err(CoreError::InvalidParameter("levels of another selection".into()));
+        }
+        let mut per_level = [0usize; MAX_LEVELS];
+        let mut error = 0f64;
+        let mut samples = 0u64;
+        for (b, &l) in levels.iter().enumerate() {
+            let l = (l as usize).min(lay.levels - 1);
+            samples += layout.slot_samples(lay.samples(l)) as u64;
+            if !self.empty[b] {
+                per_level[l] += 1;
+                error += errors[b][l] as f64;
+            }
+        }
+        let voxels = (lay.dims[0] * lay.dims[1] * lay.dims[2]) as f64;
+        Ok(Selection { levels, samples, error, mean_delta_e: error / voxels, per_level, ..self.clone() })
+    }
+
     /// Block `b`'s index flags: [`EMPTY_FLAG`], [`TRANSPARENT_FLAG`].
     pub fn flags(&self, b: usize) -> u32 {
         (if self.empty[b] { EMPTY_FLAG } else { 0 })

@@ -191,7 +191,7 @@ fn padded_slots_hold_the_neighbours_samples_at_their_own_level() {
     let b = lay.linear([1, 1, 1]);
     atlas::write_block(&mr, &[], b, 0, Interblock::Padded, &mut dst);
     // Slot sample (0, 5, 5) is the voxel (15, 20, 20) of the left neighbour.
-    assert_eq!(dst[18 * (5 + 18 * 5)], mr.volume().value(15, 20, 20) as f32);
+    assert_eq!(dst[18 * (5 + 18 * 5)], mr.volume().unwrap().value(15, 20, 20) as f32);
     // At level 2 (4 samples per edge), the border is the neighbour's level-2 sample.
     let mut d2 = vec![0f32; 6usize.pow(3)];
     atlas::write_block(&mr, &[], b, 2, Interblock::Padded, &mut d2);

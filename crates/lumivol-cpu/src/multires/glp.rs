@@ -75,7 +75,7 @@ pub fn glp_blocks_with(
     if lut.rgba.is_empty() {
         return Err(CoreError::InvalidTransferFunction("empty lookup table".into()));
     }
-    let grids = Grids::new(mr.volume(), params)?;
+    let grids = Grids::new(mr.info().dims, &mr.info().geometry, params)?;
     let lights: Vec<(Light, f32)> = params
         .lights
         .iter()

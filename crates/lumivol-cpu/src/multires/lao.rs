@@ -300,7 +300,7 @@ impl<'a> Kernel<'a> {
         params: &LaoParams,
         march: March,
     ) -> Result<Kernel<'a>> {
-        let grids = Grids::new(mr.volume(), params)?;
+        let grids = Grids::new(mr.info().dims, &mr.info().geometry, params)?;
         let dirs: Vec<(DVec3, f32, f64)> = directions(params.directions)
             .into_iter()
             .map(|(d, w)| {

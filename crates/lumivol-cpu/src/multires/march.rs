@@ -58,9 +58,9 @@ impl<'a> MarchCtx<'a> {
         to_light: Vec3,
         cells: bool,
     ) -> Result<MarchCtx<'a>> {
-        let vol = sc.volume.volume();
+        let vol = sc.volume.info();
         let lay = sc.volume.layout();
-        let d = vol.dims();
+        let d = vol.dims;
         let geo = &vol.geometry;
         let rs = vol.rescale;
         let raw_iso = ((p.iso - rs.intercept) / rs.slope) as f32;

@@ -106,7 +106,7 @@ pub(crate) fn render_with(
 ) -> Result<(Image, RenderStats)> {
     p.validate()?;
     let mr = scene.volume;
-    let vol = mr.volume();
+    let vol = mr.info();
     if scene.atlas.index().len() != mr.layout().block_count() {
         return Err(CoreError::InvalidParameter("an atlas of another volume".into()));
     }
@@ -134,7 +134,7 @@ pub(crate) fn render_with(
     .as_vec3();
     let ctx = march::MarchCtx::new(scene, p, to_light, cells)?;
     let rays = camera.rays(p.width, p.height);
-    let d = vol.dims();
+    let d = vol.dims;
     let box_max = Vec3::new((d[0] - 1) as f32, (d[1] - 1) as f32, (d[2] - 1) as f32);
     let screen = screen_rect(&rays, geo, Some((Vec3::ZERO, box_max)), p.width, p.height);
     cast_tiles(&rays, geo, p, screen, &[], progress, |ray: &IndexRay, _| ctx.cast(ray))

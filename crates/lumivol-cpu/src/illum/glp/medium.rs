@@ -31,15 +31,14 @@ pub(crate) struct Grids {
 }
 
 impl Grids {
-    pub fn new(volume: &Volume, params: &GlpParams) -> Result<Grids> {
-        let n = volume.dims();
+    pub fn new(n: [usize; 3], geo: &Geometry, params: &GlpParams) -> Result<Grids> {
         let g = params.grid_dims(n)?;
         let r = DVec3::new(
             (n[0] - 1) as f64 / (g[0] - 1) as f64,
             (n[1] - 1) as f64 / (g[1] - 1) as f64,
             (n[2] - 1) as f64 / (g[2] - 1) as f64,
         );
-        let geo = volume.geometry;
+        let geo = *geo;
         Ok(Grids {
             n,
             g,

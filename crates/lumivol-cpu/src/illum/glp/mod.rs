@@ -96,7 +96,7 @@ pub fn compute_clipped(
     progress: &dyn Progress,
 ) -> Result<IllumVolume> {
     params.validate()?;
-    let grids = Grids::new(volume, params)?;
+    let grids = Grids::new(volume.dims(), &volume.geometry, params)?;
     let lights: Vec<Light> = params.lights.iter().map(|l| Light::new(&grids, l)).collect();
     let units = grids.g[2] * (2 * lights.len() + params.scattering.is_some() as usize);
     progress.start("glp", units as u64);
@@ -146,7 +146,7 @@ pub fn reference_clipped(
     clip: &Clip,
 ) -> Result<IllumVolume> {
     params.validate()?;
-    let grids = Grids::new(volume, params)?;
+    let grids = Grids::new(volume.dims(), &volume.geometry, params)?;
     let lights: Vec<Light> = params.lights.iter().map(|l| Light::new(&grids, l)).collect();
     let grid = BrickGrid::new(volume);
     with_voxels!(volume.data(), v => {
@@ -195,7 +195,7 @@ pub fn scattering_reference(
     let s = params.scattering.as_ref().ok_or_else(|| {
         CoreError::InvalidParameter("scattering_reference needs scattering parameters".into())
     })?;
-    let grids = Grids::new(volume, params)?;
+    let grids = Grids::new(volume.dims(), &volume.geometry, params)?;
     if direct.dims != grids.g || direct.channels != 3 || direct.data.len() != 3 * grids.light_voxels() {
         return Err(CoreError::InvalidParameter(format!(
             "the direct light ({:?}, {} channels) is not an RGB volume of the {:?} light grid",

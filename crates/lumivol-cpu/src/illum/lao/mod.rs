@@ -143,7 +143,7 @@ impl LaoPass {
         if lut.rgba.is_empty() || lut.rgba.len() != lut.emission.len() {
             return Err(CoreError::InvalidTransferFunction("empty or inconsistent lookup table".into()));
         }
-        let grids = Grids::new(&volume, &params)?;
+        let grids = Grids::new(volume.dims(), &volume.geometry, &params)?;
         let geometry = params.resolution.geometry(volume.dims(), &volume.geometry)?;
         let tables = Tables::new(lut, params.spacing(), params.emission);
         // Written, not calloc'ed: a zero page read first and written later costs a TLB

@@ -33,7 +33,7 @@ pub fn reference_direction_clipped(
     dir: [f64; 3],
 ) -> Result<Vec<f32>> {
     params.validate()?;
-    let grids = Grids::new(volume, params)?;
+    let grids = Grids::new(volume.dims(), &volume.geometry, params)?;
     let tables = Tables::new(lut, params.spacing(), params.emission);
     let ic = clip.in_index_space(&volume.geometry);
     let v = grids.data_step(dir);

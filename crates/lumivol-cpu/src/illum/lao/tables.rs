@@ -4,7 +4,7 @@ use glam::{DMat3, DVec3};
 use lumivol_core::clip::IndexClip;
 use lumivol_core::illum::lao::LaoParams;
 use lumivol_core::tf::{correct_opacity, TfLut};
-use lumivol_core::{Result, Volume};
+use lumivol_core::{Geometry, Result};
 
 /// τ for one sample spacing, indexed like the [`TfLut`] it came from.
 #[derive(Debug, Clone)]
@@ -70,11 +70,9 @@ pub(crate) struct Grids {
 }
 
 impl Grids {
-    pub(crate) fn new(volume: &Volume, params: &LaoParams) -> Result<Grids> {
-        let n = volume.dims();
+    pub(crate) fn new(n: [usize; 3], geo: &Geometry, params: &LaoParams) -> Result<Grids> {
         let g = params.resolution.dims(n)?;
         let r = [0, 1, 2].map(|a| (n[a] - 1) as f64 / (g[a] - 1) as f64);
-        let geo = &volume.geometry;
         Ok(Grids { n, g, r, w2i: geo.index_to_world_linear().inverse(), h: geo.spacing.min_element() })
     }
 

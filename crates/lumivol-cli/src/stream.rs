@@ -1,0 +1,141 @@
+//! `lumivol render STORE --stream`: an OME-Zarr store rendered out of core through the
+//! engine's streamed session (`lumivol_engine::stream`): the first picture from the blocks at
+//! their base level, then the blocks τ and the view need most, read until the selection is
+//! complete (`--progressive` writes the pictures in between).
+
+use crate::args::RenderArgs;
+use crate::flags;
+use crate::out::outln;
+use anyhow::{bail, Context, Result};
+use lumivol_core::multires::{LodBudget, LodParams};
+use lumivol_core::progress::NoProgress;
+use lumivol_core::render::Image;
+use lumivol_engine::{StreamReport, Streamed};
+use lumivol_io::memory::peak_rss_mib;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Runs the command (the progressive pictures start with the first one).
+pub fn run(a: &RenderArgs) -> Result<()> {
+    let Some(path) = &a.input.input else { bail!("--stream renders an OME-Zarr store: name one") };
+    if a.repeat != 1 || a.beside.is_some() || !a.clip.is_empty() || a.crop.is_some() {
+        bail!("--stream draws one picture: drop --repeat, --beside, --clip and --crop");
+    }
+    flags::size(&a.size)?;
+    let memory = match LodBudget::parse_bytes(&a.stream.memory)? {
+        LodBudget::Bytes(b) => b,
+        _ => bail!("--memory takes a size, e.g. 2GiB"),
+    };
+    let t_open = Instant::now();
+    let z = lumivol_zarr::OmeZarr::open(path).with_context(|| path.display().to_string())?;
+    let sel = lumivol_zarr::Selection {
+        level: z.levels.len() - 1,
+        channel: a.input.channel,
+        time: a.input.time,
+        strict: a.input.strict_chunks,
+    };
+    // The coarsest level, whole: an automatic τ's histogram, and the camera's box once its
+    // spacing is stretched so that its corner voxels sit at level 0's.
+    let (coarse, report) = z.read_level(&sel, &crate::input::limits(&a.input))?;
+    for w in report.warnings {
+        eprintln!("warning: {w}");
+    }
+    let l0 = z.level(0)?;
+    let (n0, nc) = (l0.dims, coarse.dims());
+    let mut geometry = l0.geometry;
+    for k in 0..3 {
+        if nc[k] > 1 {
+            geometry.spacing[k] *= (n0[k] - 1) as f64 / (nc[k] - 1) as f64;
+        }
+    }
+    let data = coarse.data().clone();
+    let coarse =
+        Arc::new(lumivol_core::Volume::new(nc, data, geometry)?.with_name(path.display().to_string()));
+    let tf = crate::input::transfer_function(&a.tf, &a.input, &coarse)?;
+    let view = flags::view(a, &coarse, tf.clone())?;
+    let lod = view.lod.unwrap_or(LodParams::with_budget(LodBudget::Unlimited));
+    let source = Arc::new(lumivol_zarr::ZarrBlocks::open(z, sel)?);
+    let bar = crate::progress::Bar::new();
+    let mut s = Streamed::open(source, memory, lod.block, tf, lod, &bar)?;
+    s.set_lod(lod)?;
+    s.set_backend(a.backend);
+    let open_ms = t_open.elapsed().as_secs_f64() * 1e3;
+
+    let t = Instant::now();
+    s.render(&view.camera, &view.params, &NoProgress)?;
+    let first_ms = t.elapsed().as_secs_f64() * 1e3;
+    let first_report = s.report()?;
+    let mut written = 0usize;
+    if let Some(dir) = &a.stream.progressive {
+        std::fs::create_dir_all(dir).with_context(|| dir.display().to_string())?;
+    }
+    let t = Instant::now();
+    let image = match &a.stream.progressive {
+        Some(dir) => {
+            let mut each = |img: &Image, r: &StreamReport| -> lumivol_engine::Result<()> {
+                write_frame(dir, &mut written, img, r)
+                    .map_err(|e| lumivol_engine::EngineError::Usage(format!("{}: {e}", dir.display())))
+            };
+            refine_all(&mut s, &view, a.stream.stream_batch, &bar, Some(&mut each))?
+        }
+        None => refine_all(&mut s, &view, a.stream.stream_batch, &bar, None)?,
+    };
+    let complete_ms = t.elapsed().as_secs_f64() * 1e3;
+    lumivol_io::png::write_image(&a.out, &image)?;
+    let r = s.report()?;
+    for n in &r.notes {
+        eprintln!("note: {n}");
+    }
+    outln!("{}", r.line());
+    if a.timings {
+        let c = r.counters;
+        let line = serde_json::json!({
+            "input": path.display().to_string(),
+            "dims": s.volume().info().dims,
+            "type": s.volume().info().scalar_type.name(),
+            "size": [view.params.width, view.params.height],
+            "step": a.step,
+            "block": s.volume().layout().block,
+            "base_level": r.base,
+            "memory_budget": c.budget_bytes,
+            "open_ms": open_ms,
+            "first_picture_ms": first_ms,
+            "first_picture_missing": first_report.missing,
+            "complete_ms": complete_ms,
+            "blocks_read": c.blocks_read,
+            "blocks_failed": c.failed,
+            "evicted": c.evicted,
+            "resident_bytes": c.resident_bytes,
+            "peak_resident_bytes": c.peak_bytes,
+            "atlas_bytes": r.atlas_bytes,
+            "missing": r.missing,
+            "mean_delta_e": r.drawn_delta_e,
+            "device": format!("{:?}", r.device).to_lowercase(),
+            "progressive_pictures": written,
+            "peak_rss_mib": peak_rss_mib(),
+            "notes": r.notes,
+        });
+        outln!("{line}");
+    }
+    Ok(())
+}
+
+/// Reads until the selection is complete, a bar per batch, a picture after each when asked.
+fn refine_all(
+    s: &mut Streamed,
+    view: &lumivol_engine::View,
+    batch: usize,
+    bar: &crate::progress::Bar,
+    frames: Option<&mut dyn FnMut(&Image, &StreamReport) -> lumivol_engine::Result<()>>,
+) -> Result<Image> {
+    Ok(s.render_complete(&view.camera, &view.params, batch, bar, frames)?)
+}
+
+/// Writes `dir/frame-NNN.png` and says how far the refinement is.
+fn write_frame(dir: &std::path::Path, n: &mut usize, img: &Image, r: &StreamReport) -> Result<()> {
+    let p = dir.join(format!("frame-{:03}.png", *n));
+    lumivol_io::png::write_image(&p, img)?;
+    eprintln!("{}: {} blocks missing", p.display(), r.missing);
+    *n += 1;
+    Ok(())
+}
