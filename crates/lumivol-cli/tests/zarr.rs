@@ -123,3 +123,79 @@ fn bad_stores_and_flags_give_one_error_line() {
     std::fs::write(store.join("zarr.json"), b"{").unwrap();
     assert!(one_error(&["info", s(&store)]).contains("invalid OME-Zarr metadata"));
 }
+
+/// `render --stream`: under a memory budget smaller than the volume the store renders out of
+/// core, the resident bytes stay under the budget, `--progressive` writes the pictures as the
+/// blocks arrive, and the complete picture is the in-memory multiresolution one.
+#[test]
+fn a_store_renders_out_of_core_under_a_memory_budget() {
+    let dir = tempfile::tempdir().unwrap();
+    let (store, _, _) = converted(dir.path(), 64, "s.zarr");
+    let tf = dir.path().join("tf.json");
+    std::fs::write(
+        &tf,
+        r#"{"name": "t", "space": "value", "color": [[0, 0.2, 0.4, 0.9], [255, 1, 0.9, 0.6]],
+            "opacity": [[0, 0], [90, 0], [255, 0.8]], "emission": []}"#,
+    )
+    .unwrap();
+    let look = ["--tf", s(&tf), "--size", "96x96", "--lod-block", "8", "--lod-budget", "64MiB"];
+    let out = dir.path().join("stream.png");
+    let frames = dir.path().join("frames");
+    let stdout = ok(&[
+        &[
+            "render",
+            s(&store),
+            "--stream",
+            "--memory",
+            "512KiB",
+            "--progressive",
+            s(&frames),
+            "--stream-batch",
+            "100",
+        ][..],
+        &look,
+        &["--out", s(&out), "--timings"],
+    ]
+    .concat());
+    let json: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    let budget = json["memory_budget"].as_u64().unwrap();
+    assert_eq!(budget, 512 << 10);
+    assert!(json["peak_resident_bytes"].as_u64().unwrap() <= budget, "{json}");
+    assert_eq!(json["missing"], 0, "{json}");
+    assert!(json["first_picture_missing"].as_u64().unwrap() > 0, "{json}");
+    let n = json["progressive_pictures"].as_u64().unwrap();
+    assert!(n >= 2, "{json}");
+    for i in 0..n {
+        assert!(frames.join(format!("frame-{i:03}.png")).is_file());
+    }
+    assert!(stdout.contains("streamed:"), "{stdout}");
+    // The same store in memory, at the budget the streamed one was held to (its cache).
+    let mem = dir.path().join("mem.png");
+    let cache = json["atlas_bytes"].as_u64().unwrap();
+    let budget = format!("{cache}B");
+    let mut look_mem = look.to_vec();
+    look_mem[7] = &budget;
+    ok(&[&["render", s(&store)][..], &look_mem, &["--out", s(&mem), "--backend", "cpu"]].concat());
+    let c = ok(&["compare", s(&out), s(&mem)]);
+    let c: serde_json::Value = serde_json::from_str(c.lines().last().unwrap()).unwrap();
+    let psnr = c["psnr_db"].as_f64().unwrap();
+    // The selections differ where the streamed block statistics (estimated from the base
+    // level) rank blocks otherwise: measured 33.0 dB (2026-12-20), held to 30 dB.
+    eprintln!("streamed against in memory: {psnr:.1} dB");
+    assert!(psnr > 30.0, "{c}");
+    // With memory for every block, the in-memory picture up to τ's table (it spans the u8
+    // type's range streamed, the voxels' range in memory): measured 79.1 dB, one 8-bit step at
+    // most (2026-12-20), held to 70 dB and two steps.
+    let all = dir.path().join("all.png");
+    let full = dir.path().join("full.png");
+    ok(&[&["render", s(&store), "--stream", "--memory", "64MiB"][..], &look, &["--out", s(&all)]].concat());
+    ok(&[&["render", s(&store)][..], &look, &["--out", s(&full), "--backend", "cpu"]].concat());
+    let c = ok(&["compare", s(&all), s(&full)]);
+    let c: serde_json::Value = serde_json::from_str(c.lines().last().unwrap()).unwrap();
+    assert!(c["psnr_db"].as_f64().unwrap() >= 70.0 && c["max_abs"].as_f64().unwrap() <= 2.0 / 255.0, "{c}");
+    // Bad requests: one error line each.
+    assert!(one_error(&[&["render", s(&store), "--stream", "--memory", "1KiB"][..], &look].concat())
+        .contains("too small"));
+    assert!(one_error(&["render", "--progressive", s(&frames)]).contains("--stream"));
+    assert!(one_error(&["render", "--stream"]).contains("OME-Zarr"));
+}

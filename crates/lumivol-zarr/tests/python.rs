@@ -149,3 +149,44 @@ fn stores_written_by_lumivol_read_in_python() {
         }
     }
 }
+
+/// A store Python wrote, read block by block (`lumivol render --stream`): level 0's blocks are
+/// its voxels and level 1's its decimated level (ome-zarr's pyramid, not means), in every
+/// variant, with the channel chosen; blocks past its levels are averaged from level 1.
+#[test]
+fn stores_written_by_python_stream_block_by_block() {
+    use lumivol_core::multires::stream::BlockSource;
+    use lumivol_core::multires::{BlockLayout, BlockSize};
+    let Some(py) = python("stores_written_by_python_stream_block_by_block") else { return };
+    let dir = tempfile::tempdir().unwrap();
+    for variant in ["v04", "v05-sharded"] {
+        let out = dir.path().join(format!("{variant}.zarr"));
+        run(&py, &[script("make_store.py").as_os_str(), out.as_os_str(), variant.as_ref()]);
+        let z = OmeZarr::open(&out).unwrap();
+        let sel = Selection { channel: Some(1), time: Some(0), strict: true, ..Selection::default() };
+        let src = lumivol_zarr::ZarrBlocks::open(z, sel).unwrap();
+        assert_eq!(src.usable_levels(), 2, "{variant}");
+        let lay = BlockLayout::new([37, 29, 23], BlockSize::B8);
+        for b in 0..lay.block_count() {
+            let o = lay.coords(b).map(|c| c * 8);
+            for (l, step) in [(0usize, 1usize), (1, 2)] {
+                let s = 8 >> l;
+                let got = src.read_block(&lay, b, l).unwrap();
+                for (i, &v) in got.iter().enumerate() {
+                    let (x, y, zz) = (i % s, (i / s) % s, i / (s * s));
+                    // Clamped at the far faces to the level's last sample.
+                    let at =
+                        |a: usize, n: usize, q: usize| ((o[a] / step + q).min(n.div_ceil(step) - 1)) * step;
+                    let want = py_value(0, 1, at(0, 37, x), at(1, 29, y), at(2, 23, zz));
+                    assert_eq!(v as f64, want, "{variant} block {b} level {l} sample {i}");
+                }
+            }
+            let l2 = src.read_block(&lay, b, 2).unwrap();
+            let l1 = src.read_block(&lay, b, 1).unwrap();
+            let mean =
+                (0..8).map(|k| l1[(k & 1) + 4 * ((k >> 1) & 1) + 16 * (k >> 2)] as f64).sum::<f64>() / 8.0;
+            assert!((l2[0] as f64 - mean).abs() < 1e-3, "{variant} block {b}: level 2 averages level 1");
+        }
+        assert!(src.warnings().iter().all(|w| !w.contains("missing")), "{:?}", src.warnings());
+    }
+}
