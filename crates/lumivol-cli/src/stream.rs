@@ -7,7 +7,8 @@ use crate::args::RenderArgs;
 use crate::flags;
 use crate::out::outln;
 use anyhow::{bail, Context, Result};
-use lumivol_core::multires::{LodBudget, LodParams};
+use lumivol_core::multires::stream::StreamedVolume;
+use lumivol_core::multires::{BlockLayout, BlockSize, LodBudget, LodParams};
 use lumivol_core::progress::NoProgress;
 use lumivol_core::render::Image;
 use lumivol_engine::{StreamReport, Streamed};
@@ -53,12 +54,21 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         Arc::new(lumivol_core::Volume::new(nc, data, geometry)?.with_name(path.display().to_string()));
     let tf = crate::input::transfer_function(&a.tf, &a.input, &coarse)?;
     let view = flags::view(a, &coarse, tf.clone())?;
-    let lod = view.lod.unwrap_or(LodParams::with_budget(LodBudget::Unlimited));
+    let mut lod = view.lod.unwrap_or(LodParams::with_budget(LodBudget::Unlimited));
+    // Without --lod-block: 16³ blocks where their base level fits the memory, else 32³ (a
+    // quarter as many blocks: their statistics take less).
+    if a.lod.lod_block.is_none() {
+        let fits = |b| StreamedVolume::base_level(&BlockLayout::new(z.levels[0].dims, b), memory).is_ok();
+        if !fits(BlockSize::B16) && fits(BlockSize::B32) {
+            lod.block = BlockSize::B32;
+        }
+    }
     let source = Arc::new(lumivol_zarr::ZarrBlocks::open(z, sel)?);
     let bar = crate::progress::Bar::new();
     let mut s = Streamed::open(source, memory, lod.block, tf, lod, &bar)?;
     s.set_lod(lod)?;
     s.set_backend(a.backend);
+    s.set_lao(view.illum.lao);
     let open_ms = t_open.elapsed().as_secs_f64() * 1e3;
 
     let t = Instant::now();

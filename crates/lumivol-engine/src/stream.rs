@@ -13,15 +13,17 @@
 //! updates the atlas in place (the blocks whose level changed).
 
 use crate::backend::{self, BackendRequest, Device};
-use crate::context::TfKey;
+use crate::context::{hash_of, TfKey};
 use crate::{EngineError, Result};
 use lumivol_core::camera::Camera;
+use lumivol_core::illum::lao::LaoParams;
 use lumivol_core::multires::select::{lab_table, level_errors};
 use lumivol_core::multires::stream::{BlockKey, BlockSource, FetchReport, StreamCounters, StreamedVolume};
 use lumivol_core::multires::{
     select, Atlas, BlockSize, Interblock, LodBudget, LodParams, Selection, MAX_LEVELS,
 };
 use lumivol_core::progress::Progress;
+use lumivol_core::render::Shading;
 use lumivol_core::render::{Image, RenderParams};
 use lumivol_core::tf::{TfLut, TransferFunction};
 use lumivol_core::CoreError;
@@ -121,6 +123,11 @@ pub struct Streamed {
     gpu: Option<(GpuContext, GpuMultires, u64)>,
     device: Device,
     notes: Vec<String>,
+    lao: LaoParams,
+    /// Atlases packed or updated so far: the generation of the newest.
+    generations: u64,
+    /// LAO on the packed blocks, for (atlas generation, τ, parameters).
+    block_lao: Option<((u64, TfKey, u64), Arc<Vec<f32>>)>,
 }
 
 impl Streamed {
@@ -147,6 +154,9 @@ impl Streamed {
             gpu: None,
             device: Device::Cpu,
             notes: Vec::new(),
+            lao: LaoParams::default(),
+            generations: 0,
+            block_lao: None,
         })
     }
 
@@ -181,6 +191,13 @@ impl Streamed {
         }
         self.lod = LodParams { block: self.sv.block_size(), ..lod };
         Ok(())
+    }
+
+    /// LAO's parameters for the LAO shadings, which sample LAO run on the packed blocks
+    /// (Hernell 2007 on Ljung's blocks, `lumivol_cpu::multires::lao_blocks`): computed again
+    /// when the blocks held, τ or these change, never for a camera move.
+    pub fn set_lao(&mut self, lao: LaoParams) {
+        self.lao = lao;
     }
 
     /// Where frames are drawn (`auto`: a hardware GPU, else the CPU).
@@ -288,7 +305,8 @@ impl Streamed {
             }
             Some(mut p) if p.atlas.layout() == interblock => {
                 let up = p.atlas.update(&mr, &selection)?;
-                let generation = p.generation + 1;
+                self.generations += 1;
+                let generation = self.generations;
                 if let Some((_, g, gen)) = &mut self.gpu {
                     if *gen + 1 == generation {
                         g.update(&p.atlas, &up)?;
@@ -300,7 +318,8 @@ impl Streamed {
             _ => {
                 let atlas = Atlas::new(&mr, &selection, interblock)?;
                 self.gpu = None;
-                self.packed = Some(Packed { selection, atlas, mr, generation: 0 });
+                self.generations += 1;
+                self.packed = Some(Packed { selection, atlas, mr, generation: self.generations });
             }
         }
         Ok(())
@@ -319,15 +338,23 @@ impl Streamed {
                 params.mode.name()
             )));
         }
-        if params.shading.needs_illumination() {
-            return Err(EngineError::Usage(
-                "a streamed volume draws local shading (none, phong); its illumination passes are not built yet".into(),
-            ));
+        let lao = matches!(params.shading, Shading::Lao | Shading::LaoDiffuse | Shading::LaoPhong);
+        if params.shading.needs_illumination() && !lao {
+            return Err(EngineError::Usage(format!(
+                "{} shading is not built for a streamed volume (local shading and the LAO shadings are)",
+                params.shading
+            )));
         }
         let lut = self.lut()?;
         self.pack()?;
+        if lao && self.backend == BackendRequest::Gpu {
+            return Err(EngineError::Usage(
+                "the GPU's multiresolution caster samples no illumination on blocks: use --backend cpu"
+                    .into(),
+            ));
+        }
         let choice = backend::choose(self.backend, "the streamed frame", backend::adapter());
-        if choice.device == Device::Gpu {
+        if choice.device == Device::Gpu && !lao {
             match self.render_gpu(&lut, camera, params, progress) {
                 Ok(img) => {
                     self.device = Device::Gpu;
@@ -337,18 +364,33 @@ impl Streamed {
                 Err(e) => self.notes.push(backend::fallback_reason("the streamed frame", &e)),
             }
         }
+        let occlusion = if lao { Some(self.block_lao(&lut, progress)?) } else { None };
         let p = self.packed.as_ref().ok_or_else(|| EngineError::Usage("nothing packed".into()))?;
         let scene = lumivol_cpu::multires::MultiresScene {
             volume: &p.mr,
             atlas: &p.atlas,
             lut: &lut,
-            illum: None,
+            illum: occlusion.as_deref().map(|v| lumivol_cpu::multires::MultiresIllum::Blocks(v)),
             adaptive: self.lod.adaptive,
             overlay: self.lod.overlay,
         };
         let (img, _) = lumivol_cpu::multires::render(&scene, camera, params, progress)?;
         self.device = Device::Cpu;
         Ok(img)
+    }
+
+    /// LAO on the packed blocks, kept while they, τ and the parameters stay.
+    fn block_lao(&mut self, lut: &TfLut, progress: &dyn Progress) -> Result<Arc<Vec<f32>>> {
+        let p = self.packed.as_ref().ok_or_else(|| EngineError::Usage("nothing packed".into()))?;
+        let key = (p.generation, TfKey::of(&self.tf), hash_of(&self.lao));
+        if let Some((k, v)) = &self.block_lao {
+            if *k == key {
+                return Ok(v.clone());
+            }
+        }
+        let v = Arc::new(lumivol_cpu::multires::lao_blocks(&p.mr, &p.atlas, lut, &self.lao, progress)?);
+        self.block_lao = Some((key, v.clone()));
+        Ok(v)
     }
 
     fn render_gpu(

@@ -114,7 +114,7 @@ fn under_a_small_budget_resident_bytes_stay_under_it_and_the_picture_converges()
     loop {
         let img = s.render(&v.camera, &v.params, &NoProgress).unwrap();
         errors.push(compare(&rgb(&img), &rgb(&want)).unwrap().rmse);
-        let r = s.refine(Some(&v.camera), 40, &NoProgress).unwrap();
+        let r = s.refine(Some(&v.camera), 15, &NoProgress).unwrap();
         let c = s.report().unwrap().counters;
         assert!(c.resident_bytes <= memory && c.peak_bytes <= memory, "{c:?}");
         if r.remaining == 0 {
@@ -198,4 +198,41 @@ fn gpu_streamed_frames_agree_with_the_cpu() {
     let q2 = compare(&rgb(&a), &rgb(&b)).unwrap();
     eprintln!("streamed GPU against CPU: first {:.1} dB, complete {:.1} dB", q.psnr, q2.psnr);
     assert!(q2.psnr >= 60.0, "complete, GPU against CPU: {q2:?}");
+}
+
+/// LAO shading on a streamed volume samples LAO run on its packed blocks: with every block
+/// held, the in-memory multiresolution LAO on the same blocks, exactly; a camera move runs
+/// nothing again (the same values), other illuminations are refused.
+#[test]
+fn lao_on_the_streamed_blocks_is_the_in_memory_blocks_lao() {
+    let vol = volume();
+    let mut v = view(&vol, LodBudget::Unlimited);
+    v.params.shading = Shading::LaoDiffuse;
+    let mut s = streamed(&vol, 64 << 20, LodBudget::Unlimited);
+    s.set_lao(v.illum.lao);
+    let got = s.render_complete(&v.camera, &v.params, 1 << 20, &NoProgress, None).unwrap();
+    let sel = s.selection().unwrap().clone();
+    let mr = MultiresVolume::build_serial(vol.clone(), BlockSize::B8).unwrap();
+    let atlas = Atlas::new(&mr, &sel, Interblock::Blend).unwrap();
+    let lut = TfLut::for_volume(&tf(), &vol).unwrap();
+    let occ = lumivol_cpu::multires::lao_blocks(&mr, &atlas, &lut, &v.illum.lao, &NoProgress).unwrap();
+    let scene = lumivol_cpu::multires::MultiresScene {
+        volume: &mr,
+        atlas: &atlas,
+        lut: &lut,
+        illum: Some(lumivol_cpu::multires::MultiresIllum::Blocks(&occ)),
+        adaptive: true,
+        overlay: false,
+    };
+    let (want, _) = lumivol_cpu::multires::render(&scene, &v.camera, &v.params, &NoProgress).unwrap();
+    assert!(max_abs(&got, &want) <= 1e-6, "{}", max_abs(&got, &want));
+    let lambert = {
+        let mut p = v.params.clone();
+        p.shading = Shading::Phong;
+        s.render(&v.camera, &p, &NoProgress).unwrap()
+    };
+    assert!(max_abs(&got, &lambert) > 1e-3, "LAO darkens the picture");
+    v.params.shading = Shading::Glp;
+    let e = s.render(&v.camera, &v.params, &NoProgress).unwrap_err().to_string();
+    assert!(e.contains("not built for a streamed volume"), "{e}");
 }

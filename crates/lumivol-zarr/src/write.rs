@@ -238,24 +238,23 @@ fn dtype_names(t: ScalarType) -> (&'static str, &'static str) {
     }
 }
 
-/// Creates level `path`'s array and writes its chunks (or shards), in parallel.
-fn write_level(
+/// Creates level `path`'s array of `d` voxels of `ty` and stores its metadata.
+fn create_array(
     store: &Arc<FilesystemStore>,
     path: &str,
-    vol: &Volume,
+    d: [usize; 3],
+    ty: ScalarType,
     opts: &WriteOptions,
-    progress: &dyn Progress,
-) -> Result<()> {
-    let d = vol.dims();
+) -> Result<Array<FilesystemStore>> {
     let shape = vec![d[2] as u64, d[1] as u64, d[0] as u64];
     let chunk = opts.chunk as u64;
     let grid = chunk * opts.shard.unwrap_or(1) as u64;
-    let (v3, v2) = dtype_names(vol.scalar_type());
+    let (v3, v2) = dtype_names(ty);
     let key = format!("/{path}");
     let what = || format!("writing level {path}");
     let array = match opts.version {
         NgffVersion::V05 => {
-            let fill = FillValue::from(vec![0u8; vol.scalar_type().size()]);
+            let fill = FillValue::from(vec![0u8; ty.size()]);
             let mut b = ArrayBuilder::new(shape.clone(), vec![grid; 3], v3, fill);
             b.bytes_to_bytes_codecs(vec![Arc::new(ZstdCodec::new(opts.zstd_level, false))]);
             if opts.shard.is_some() {
@@ -275,20 +274,105 @@ fn write_level(
         }
     };
     array.store_metadata().zarr_ctx(what)?;
-    let g = grid as usize;
+    Ok(array)
+}
+
+/// Stores every chunk (or shard) of `array` (`d` voxels, `g` per chunk edge) in parallel, the
+/// `g`³ cube of chunk `c` (x, y, z chunk indices; z slowest, zero past the edge) made by
+/// `make(c)`; a progress unit each, cancellable.
+fn store_chunks<T: Element + Send + Sync>(
+    array: &Array<FilesystemStore>,
+    path: &str,
+    d: [usize; 3],
+    g: usize,
+    progress: &dyn Progress,
+    make: impl Fn([usize; 3]) -> Vec<T> + Sync,
+) -> Result<()> {
     let counts = d.map(|x| x.div_ceil(g));
     let indices: Vec<[usize; 3]> = (0..counts[2])
         .flat_map(|z| (0..counts[1]).flat_map(move |y| (0..counts[0]).map(move |x| [x, y, z])))
         .collect();
-    with_voxels!(vol.data(), v => indices.par_iter().try_for_each(|&c| {
+    indices.par_iter().try_for_each(|&c| {
         if progress.cancelled() {
             return Err(ZarrError::Core(CoreError::Cancelled));
         }
-        let buf = chunk_of(v, d, c, g);
-        array.store_chunk(&[c[2] as u64, c[1] as u64, c[0] as u64], buf.as_slice()).zarr_ctx(what)?;
+        let buf = make(c);
+        array
+            .store_chunk(&[c[2] as u64, c[1] as u64, c[0] as u64], buf.as_slice())
+            .zarr_ctx(|| format!("writing level {path}"))?;
         progress.advance(1);
         Ok(())
-    }))
+    })
+}
+
+/// Creates level `path`'s array and writes its chunks (or shards), in parallel.
+fn write_level(
+    store: &Arc<FilesystemStore>,
+    path: &str,
+    vol: &Volume,
+    opts: &WriteOptions,
+    progress: &dyn Progress,
+) -> Result<()> {
+    let d = vol.dims();
+    let array = create_array(store, path, d, vol.scalar_type(), opts)?;
+    let g = opts.chunk * opts.shard.unwrap_or(1);
+    with_voxels!(vol.data(), v => store_chunks(&array, path, d, g, progress, |c| chunk_of(v, d, c, g)))
+}
+
+/// Writes a multiscale image of `dims` voxels whose level-`l` voxel `[x, y, z]` is
+/// `f(l, [x, y, z])`, chunk by chunk in parallel, never holding a level in memory: stores
+/// larger than memory (the out-of-core benchmark, `examples/big_store.rs`). `geometry` is
+/// level 0's; each next level halves the previous one as [`write`]'s pyramid does (so `f`
+/// should give the mean of the cell a coarse voxel covers, or near it).
+pub fn write_generated<T: Voxel + Element + Send + Sync>(
+    out: &Path,
+    name: &str,
+    dims: [usize; 3],
+    geometry: Geometry,
+    opts: &WriteOptions,
+    f: &(dyn Fn(usize, [usize; 3]) -> T + Sync),
+    progress: &dyn Progress,
+) -> Result<WriteReport> {
+    opts.validate()?;
+    let io = |err| ZarrError::Io { path: out.to_path_buf(), err };
+    if out.exists() {
+        return Err(ZarrError::Unsupported(format!("{} exists (refusing to overwrite it)", out.display())));
+    }
+    std::fs::create_dir_all(out).map_err(io)?;
+    let store = Arc::new(FilesystemStore::new(out).zarr_ctx(|| out.display().to_string())?);
+    let n = opts.level_count(dims);
+    let g = opts.chunk * opts.shard.unwrap_or(1);
+    let (mut d, mut geo) = (dims, geometry);
+    let mut report = WriteReport::default();
+    let mut datasets = Vec::with_capacity(n);
+    for l in 0..n {
+        if l > 0 {
+            let fk = factors(d);
+            let fv = glam::DVec3::new(fk[0] as f64, fk[1] as f64, fk[2] as f64);
+            geo = Geometry { spacing: geo.spacing * fv, origin: geo.index_to_world((fv - 1.0) * 0.5), ..geo };
+            d = [0, 1, 2].map(|k| d[k].div_ceil(fk[k]));
+        }
+        progress.start(&format!("writing level {l}"), d.iter().map(|&x| x.div_ceil(g) as u64).product());
+        let path = l.to_string();
+        let array = create_array(&store, &path, d, T::TYPE, opts)?;
+        store_chunks(&array, &path, d, g, progress, |c| {
+            let o = c.map(|i| i * g);
+            let mut buf = vec![T::from_f64(0.0); g * g * g];
+            for z in 0..g.min(d[2] - o[2]) {
+                for y in 0..g.min(d[1] - o[1]) {
+                    for x in 0..g.min(d[0] - o[0]) {
+                        buf[x + g * (y + g * z)] = f(l, [o[0] + x, o[1] + y, o[2] + z]);
+                    }
+                }
+            }
+            buf
+        })?;
+        progress.finish();
+        datasets.push(dataset(l, &geo));
+        report.levels.push(d);
+    }
+    write_group(out, opts.version, name, datasets)?;
+    Ok(report)
 }
 
 /// The `g`³ cube of chunk `c` (x, y, z chunk indices) out of `v` (dims `d`), zero past the edge,

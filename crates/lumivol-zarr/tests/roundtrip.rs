@@ -228,3 +228,42 @@ fn axes_in_another_order_are_permuted_to_x_fastest() {
         assert_eq!(v.value(a, b, c), value(c, b, a) as f64, "{a},{b},{c}");
     }
 }
+
+/// `write_generated` (stores larger than memory, written chunk by chunk): every level reads
+/// back to the function it was written from, with `write`'s geometry per level.
+#[test]
+fn generated_stores_read_back_to_their_function() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = |l: usize, p: [usize; 3]| (100 * l + 7 * p[0] + 3 * p[1] + p[2]) as u16;
+    let geo = Geometry {
+        spacing: DVec3::new(0.5, 0.75, 1.25),
+        origin: DVec3::new(1.0, 2.0, 3.0),
+        ..Geometry::default()
+    };
+    for (name, opts) in variants() {
+        let out = dir.path().join(name);
+        let r = lumivol_zarr::write::write_generated(&out, "g", DIMS, geo, &opts, &f, &Counter::default())
+            .unwrap();
+        let z = lumivol_zarr::OmeZarr::open(&out).unwrap();
+        assert_eq!(r.levels.len(), z.levels.len());
+        // The same levels and geometry `write` gives the volume of these dims.
+        let vol = Volume::new(DIMS, lumivol_core::VoxelData::U16(vec![0; DIMS.iter().product()].into()), geo)
+            .unwrap();
+        let w = written(&vol, dir.path(), &format!("{name}-ref"), &opts);
+        for (a, b) in z.levels.iter().zip(&w.levels) {
+            assert_eq!(a.dims, b.dims, "{name}");
+            assert_near(a.geometry.origin, b.geometry.origin, name);
+            assert_near(a.geometry.spacing, b.geometry.spacing, name);
+        }
+        for l in 0..z.levels.len() {
+            let (v, _) =
+                z.read_level(&Selection { level: l, ..Selection::default() }, &Limits::default()).unwrap();
+            let [nx, ny, nz] = v.dims();
+            for (x, y, zz) in [(0, 0, 0), (nx - 1, ny - 1, nz - 1), (nx / 2, ny / 3, nz / 2)] {
+                assert_eq!(v.value(x, y, zz), f(l, [x, y, zz]) as f64, "{name} level {l}");
+            }
+        }
+        assert!(lumivol_zarr::write::write_generated(&out, "g", DIMS, geo, &opts, &f, &Counter::default())
+            .is_err());
+    }
+}

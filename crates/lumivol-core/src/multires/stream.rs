@@ -25,8 +25,10 @@
 //! blocks), and the snapshot is taken again, until none is missing: then it is the selection
 //! itself, the picture the in-memory path draws of the same blocks.
 //!
-//! Resident bytes (the base, the statistics and the cache) never exceed the budget: the cache
-//! evicts its least recently used blocks first ([`StreamCounters::peak_bytes`] shows it).
+//! Resident bytes (the base, the statistics, the cache and the atlas packed from it) never
+//! exceed the budget: the base takes at most a quarter, the cache half of the rest and evicts
+//! its least recently used blocks first ([`StreamCounters::peak_bytes`] shows it), the atlas is
+//! at most the cache.
 //! Invalidated by: data (reopen); τ or budget reselects and replans; the camera reorders the
 //! plan only.
 
@@ -177,7 +179,8 @@ impl BlockCache {
 /// Counters of a streamed volume, for tests, `--timings` and the viewer.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct StreamCounters {
-    /// Bytes resident now: the base levels, the statistics and the cache.
+    /// Bytes resident now: the base levels, the statistics and the cache (the atlas, at most
+    /// the cache, aside).
     pub resident_bytes: u64,
     /// The most that were ever resident.
     pub peak_bytes: u64,
@@ -300,7 +303,8 @@ impl StreamedVolume {
         };
         let fixed_bytes =
             pyramid.iter().map(|p| p.len() as u64 * 4).sum::<u64>() + stats.len() as u64 * STATS_BYTES;
-        let cache = BlockCache { budget: budget - fixed_bytes, ..Default::default() };
+        // Half of the rest for the cache, half for the atlas packed from it.
+        let cache = BlockCache { budget: (budget - fixed_bytes) / 2, ..Default::default() };
         Ok(StreamedVolume {
             source,
             info: Arc::new(info),
@@ -343,10 +347,11 @@ impl StreamedVolume {
         self.source.warnings()
     }
 
-    /// Bytes the cache may hold: the most an atlas budget can ask for (every selected block
-    /// below the base must be in the cache at once).
+    /// Bytes the cache may hold: half of what the base leaves of the budget, the other half
+    /// being the atlas's. The most an atlas budget can ask for (every selected block below the
+    /// base must be in the cache at once).
     pub fn cache_budget(&self) -> u64 {
-        self.budget - self.fixed_bytes
+        (self.budget - self.fixed_bytes) / 2
     }
 
     fn cache(&self) -> MutexGuard<'_, BlockCache> {
