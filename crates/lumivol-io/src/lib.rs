@@ -162,7 +162,7 @@ pub enum Format {
 }
 
 /// Guesses the format from the path: a folder holding Zarr metadata (`zarr.json`, `.zattrs`,
-/// `.zgroup`) or named `*.zarr` is an OME-Zarr store, another directory a DICOM series,
+/// `.zgroup`) or named `*.zarr`, or an `http://` URL, is an OME-Zarr store, another directory a DICOM series,
 /// otherwise the extension decides.
 pub fn detect_format(path: &Path) -> Option<Format> {
     let name = path.file_name().map(|n| n.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
@@ -210,7 +210,7 @@ fn load_unnamed(path: &Path, opts: &ReadOptions) -> Result<(Volume, Vec<String>)
     let vol = if let Some(spec) = &opts.raw {
         raw::read(path, spec, &opts.limits)?
     } else {
-        if !path.exists() {
+        if !path.exists() && !zarr::looks_like_store(path) {
             return Err(IoError::Io {
                 path: path.to_path_buf(),
                 err: std::io::Error::new(std::io::ErrorKind::NotFound, "no such file or directory"),

@@ -5,9 +5,11 @@ use crate::{IoError, ReadOptions, Result};
 use lumivol_core::Volume;
 use std::path::Path;
 
-/// True for a folder holding Zarr metadata.
+/// True for a folder holding Zarr metadata, or an `http://` / `https://` URL (a store served
+/// over HTTP: the only thing lumivol opens by URL).
 pub(crate) fn looks_like_store(path: &Path) -> bool {
-    path.is_dir() && ["zarr.json", ".zattrs", ".zgroup"].iter().any(|f| path.join(f).is_file())
+    let url = path.to_str().is_some_and(|s| s.starts_with("http://") || s.starts_with("https://"));
+    url || (path.is_dir() && ["zarr.json", ".zattrs", ".zgroup"].iter().any(|f| path.join(f).is_file()))
 }
 
 /// Reads the level, channel and time point `opts.store` selects, with the store's warnings.

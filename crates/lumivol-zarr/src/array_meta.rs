@@ -3,10 +3,10 @@
 
 use crate::error::{Result, ZarrError};
 use crate::guard::Compression;
-use crate::meta::{read_json, NgffVersion};
+use crate::location::Location;
+use crate::meta::NgffVersion;
 use lumivol_core::ScalarType;
 use serde_json::Value;
-use std::path::Path;
 
 /// Largest decoded chunk (or inner chunk of a shard) read: 1 GiB.
 pub const MAX_CHUNK_BYTES: u64 = 1 << 30;
@@ -44,12 +44,12 @@ impl ArrayMeta {
 }
 
 /// Reads and checks the array metadata of the level in folder `dir`, with `ndim` dimensions.
-pub fn read_array_meta(dir: &Path, version: NgffVersion, ndim: usize) -> Result<ArrayMeta> {
-    let what = dir.display().to_string();
+pub fn read_array_meta(root: &Location, dir: &str, version: NgffVersion, ndim: usize) -> Result<ArrayMeta> {
+    let what = format!("{}/{dir}", root.display().trim_end_matches('/'));
     let bad = |m: String| ZarrError::Metadata(format!("{what}: {m}"));
     let (json, shape_key, chunks) = match version {
         NgffVersion::V05 => {
-            let j = read_json(&dir.join("zarr.json"))?;
+            let j = root.read_json(&format!("{dir}/zarr.json"))?;
             if j.get("node_type").and_then(Value::as_str) != Some("array") {
                 return Err(bad("zarr.json is not an array".into()));
             }
@@ -60,7 +60,7 @@ pub fn read_array_meta(dir: &Path, version: NgffVersion, ndim: usize) -> Result<
             (j, "shape", c)
         }
         NgffVersion::V04 => {
-            let j = read_json(&dir.join(".zarray"))?;
+            let j = root.read_json(&format!("{dir}/.zarray"))?;
             let c = j.get("chunks").cloned();
             (j, "shape", c)
         }

@@ -97,7 +97,7 @@ impl ZarrBlocks {
             }
             let meta = &lv.meta;
             let store = Arc::new(
-                GuardedStore::new(z.root(), meta.compression, meta.decoded_chunk_bytes())
+                GuardedStore::new(z.location(), meta.compression, meta.decoded_chunk_bytes())
                     .map_err(ZarrError::Zarr)?,
             );
             let path = format!("/{}", lv.path);

@@ -9,8 +9,10 @@
 //! that are absent (read as the fill value) and the bytes read. Metadata files over 16 MiB are
 //! not read.
 
+use crate::http::HttpRoot;
+use crate::location::Location;
 use crate::meta::MAX_METADATA_BYTES;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 use zarrs::filesystem::FilesystemStore;
 use zarrs::storage::byte_range::{ByteRange, ByteRangeIterator};
@@ -29,11 +31,17 @@ pub enum Compression {
     Other,
 }
 
-/// A read-only file-system store with the checks above.
+/// What the guard reads from.
+#[derive(Debug)]
+enum Inner {
+    Fs(FilesystemStore, PathBuf),
+    Http(HttpRoot),
+}
+
+/// A read-only store (a folder or an HTTP URL) with the checks above.
 #[derive(Debug)]
 pub struct GuardedStore {
-    inner: FilesystemStore,
-    root: PathBuf,
+    inner: Inner,
     compression: Compression,
     max_decoded: u64,
     missing: AtomicU64,
@@ -41,13 +49,17 @@ pub struct GuardedStore {
 }
 
 impl GuardedStore {
-    /// A guard over the store at `root` (already canonical) whose chunks are compressed with
-    /// `compression` and decode to at most `max_decoded` bytes each.
-    pub fn new(root: &Path, compression: Compression, max_decoded: u64) -> Result<GuardedStore, String> {
-        let inner = FilesystemStore::new(root).map_err(|e| format!("{}: {e}", root.display()))?;
+    /// A guard over the store at `root` whose chunks are compressed with `compression` and
+    /// decode to at most `max_decoded` bytes each.
+    pub fn new(root: &Location, compression: Compression, max_decoded: u64) -> Result<GuardedStore, String> {
+        let inner = match root {
+            Location::Dir(p) => {
+                Inner::Fs(FilesystemStore::new(p).map_err(|e| format!("{}: {e}", p.display()))?, p.clone())
+            }
+            Location::Http(h) => Inner::Http(h.clone()),
+        };
         Ok(GuardedStore {
             inner,
-            root: root.to_path_buf(),
             compression,
             max_decoded,
             missing: AtomicU64::new(0),
@@ -74,14 +86,18 @@ impl GuardedStore {
     /// The key's file and its size, or `None` when absent; an error for anything but a regular
     /// file inside the store.
     fn file_size(&self, key: &StoreKey) -> Result<Option<u64>, StorageError> {
-        let path = self.inner.key_to_fspath(key);
+        let (fs, root) = match &self.inner {
+            Inner::Fs(fs, root) => (fs, root),
+            Inner::Http(h) => return h.size(key.as_str()).map_err(StorageError::Other),
+        };
+        let path = fs.key_to_fspath(key);
         match std::fs::symlink_metadata(&path) {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
             Err(e) => return Err(e.into()),
             Ok(_) => {}
         }
         let real = path.canonicalize()?;
-        if !real.starts_with(&self.root) {
+        if !real.starts_with(root) {
             return Err(StorageError::Other(format!(
                 "{}: leads outside the store (refused)",
                 path.display()
@@ -181,9 +197,35 @@ impl ReadableStorageTraits for GuardedStore {
                 "{key}: bytes {r:?} asked for, but the file has {size} (truncated chunk or shard, or a bad shard index)"
             )));
         }
-        let Some(parts) = self.inner.get_partial_many(key, Box::new(ranges.into_iter()))? else {
-            self.missing.fetch_add(1, Ordering::Relaxed);
-            return Ok(None);
+        let parts: Box<dyn Iterator<Item = Result<Bytes, StorageError>> + 'a> = match &self.inner {
+            Inner::Fs(fs, _) => match fs.get_partial_many(key, Box::new(ranges.into_iter()))? {
+                Some(p) => p,
+                None => {
+                    self.missing.fetch_add(1, Ordering::Relaxed);
+                    return Ok(None);
+                }
+            },
+            // Each range by itself (the size above bounds every one of them).
+            Inner::Http(h) => {
+                let mut out = Vec::with_capacity(ranges.len());
+                for r in ranges {
+                    let (off, len) = match r {
+                        ByteRange::FromStart(o, n) => (o, n),
+                        ByteRange::Suffix(n) => (size - n, Some(n)),
+                    };
+                    match h
+                        .get(key.as_str(), off, len, size.saturating_sub(off))
+                        .map_err(StorageError::Other)?
+                    {
+                        Some(b) => out.push(Ok(Bytes::from(b))),
+                        None => {
+                            self.missing.fetch_add(1, Ordering::Relaxed);
+                            return Ok(None);
+                        }
+                    }
+                }
+                Box::new(out.into_iter())
+            }
         };
         let key = key.clone();
         let checked = parts.map(move |part| {

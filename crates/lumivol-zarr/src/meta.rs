@@ -3,8 +3,8 @@
 //! (relative, no `..`, no odd characters), scale and translation transforms.
 
 use crate::error::{Result, ZarrError};
+use crate::location::Location;
 use serde_json::Value;
-use std::path::Path;
 
 /// Largest metadata file read (a hostile store could name a huge one).
 pub(crate) const MAX_METADATA_BYTES: u64 = 16 << 20;
@@ -86,31 +86,13 @@ pub struct Multiscale {
     pub datasets: Vec<Dataset>,
 }
 
-/// Reads a metadata JSON file, refusing non-regular files and files over 16 MiB.
-pub(crate) fn read_json(path: &Path) -> Result<Value> {
-    let io = |err| ZarrError::Io { path: path.to_path_buf(), err };
-    let md = std::fs::metadata(path).map_err(io)?;
-    if !md.is_file() {
-        return Err(ZarrError::Metadata(format!("{} is not a regular file", path.display())));
-    }
-    if md.len() > MAX_METADATA_BYTES {
-        return Err(ZarrError::Metadata(format!(
-            "{} is {} bytes, more than the {} MiB a metadata file may have",
-            path.display(),
-            md.len(),
-            MAX_METADATA_BYTES >> 20
-        )));
-    }
-    let text = std::fs::read(path).map_err(io)?;
-    serde_json::from_slice(&text).map_err(|e| ZarrError::Metadata(format!("{}: {e}", path.display())))
-}
-
 /// Reads and checks the group metadata of the store at `root`.
-pub fn read_multiscale(root: &Path) -> Result<Multiscale> {
-    let v3 = root.join("zarr.json");
-    let v2 = root.join(".zattrs");
-    let (version, ms) = if v3.is_file() {
-        let json = read_json(&v3)?;
+pub fn read_multiscale(root: &Location) -> Result<Multiscale> {
+    let parse = |name: &str, b: Vec<u8>| -> Result<Value> {
+        serde_json::from_slice(&b).map_err(|e| ZarrError::Metadata(format!("{}/{name}: {e}", root.display())))
+    };
+    let (version, ms) = if let Some(b) = root.read_meta("zarr.json")? {
+        let json = parse("zarr.json", b)?;
         if json.get("zarr_format").and_then(Value::as_u64) != Some(3) {
             return Err(ZarrError::Metadata("zarr.json: zarr_format is not 3".into()));
         }
@@ -127,8 +109,8 @@ pub fn read_multiscale(root: &Path) -> Result<Multiscale> {
             return Err(ZarrError::Unsupported(format!("OME-NGFF version {ver:?} on Zarr v3 (0.5 is read)")));
         }
         (NgffVersion::V05, first_multiscale(ome)?.clone())
-    } else if v2.is_file() {
-        let json = read_json(&v2)?;
+    } else if let Some(b) = root.read_meta(".zattrs")? {
+        let json = parse(".zattrs", b)?;
         let ms = first_multiscale(&json)?;
         let ver = ms.get("version").and_then(Value::as_str).unwrap_or("");
         if ver != "0.4" {

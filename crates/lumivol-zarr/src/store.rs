@@ -10,6 +10,7 @@
 use crate::array_meta::{read_array_meta, ArrayMeta};
 use crate::error::{Result, ZarrContext, ZarrError};
 use crate::guard::GuardedStore;
+use crate::location::Location;
 use crate::meta::{read_multiscale, AxisKind, Multiscale};
 use glam::{DMat3, DVec3};
 use lumivol_core::{Geometry, Limits, ScalarType, Volume, Voxel, VoxelData};
@@ -64,6 +65,7 @@ pub struct Level {
 #[derive(Debug, Clone)]
 pub struct OmeZarr {
     root: PathBuf,
+    location: Location,
     /// The multiscale metadata.
     pub multiscale: Multiscale,
     /// The levels, finest first.
@@ -94,8 +96,12 @@ impl OmeZarr {
     /// Opens the image group at `root`: reads and checks its multiscale metadata and every
     /// level's array metadata (shapes, chunks, data type, codecs). Reads no voxels.
     pub fn open(root: &Path) -> Result<OmeZarr> {
-        let root = root.canonicalize().map_err(|err| ZarrError::Io { path: root.to_path_buf(), err })?;
-        let multiscale = read_multiscale(&root)?;
+        let location = Location::of(root)?;
+        let root = match &location {
+            Location::Dir(p) => p.clone(),
+            Location::Http(h) => PathBuf::from(h.url("")),
+        };
+        let multiscale = read_multiscale(&location)?;
         let spatial = spatial_dims(&multiscale);
         let mut warnings = Vec::new();
         let mut mm = [1.0; 3];
@@ -110,8 +116,7 @@ impl OmeZarr {
         let mut levels = Vec::with_capacity(multiscale.datasets.len());
         let mut dtype = None;
         for d in &multiscale.datasets {
-            let dir = root.join(&d.path);
-            let meta = read_array_meta(&dir, multiscale.version, n)?;
+            let meta = read_array_meta(&location, &d.path, multiscale.version, n)?;
             if dtype.is_some_and(|t| t != meta.dtype) {
                 return Err(ZarrError::Metadata(format!(
                     "level {:?} has another data type than level 0",
@@ -138,12 +143,17 @@ impl OmeZarr {
             geometry.validate()?;
             levels.push(Level { path: d.path.clone(), meta, geometry, dims: [i, j, k] });
         }
-        Ok(OmeZarr { root, multiscale, levels, spatial, warnings })
+        Ok(OmeZarr { root, location, multiscale, levels, spatial, warnings })
     }
 
-    /// The store's folder (canonical).
+    /// The store's folder (canonical), or its URL.
     pub fn root(&self) -> &Path {
         &self.root
+    }
+
+    /// Where the store lives.
+    pub fn location(&self) -> &Location {
+        &self.location
     }
 
     /// The voxel type (the same on every level).
@@ -220,7 +230,7 @@ impl OmeZarr {
             )));
         }
         let store = Arc::new(
-            GuardedStore::new(&self.root, meta.compression, meta.decoded_chunk_bytes())
+            GuardedStore::new(&self.location, meta.compression, meta.decoded_chunk_bytes())
                 .map_err(ZarrError::Zarr)?,
         );
         let path = format!("/{}", level.path);
