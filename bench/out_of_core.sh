@@ -33,5 +33,18 @@ BIN="$CARGO_TARGET_DIR/release"
         /usr/bin/time -f "process: %e s, peak RSS %M KiB" "$BIN/lumivol" render "$STORE" --stream --memory "$MEMORY" \
             --tf bench/tf/big_store.json --size "$size" --timings --out "/tmp/out_of_core-$size.png" 2>&1 | grep -v '^\s*$'
     done
+    # The same over HTTP: Python's file server on 127.0.0.1 (no range requests: a chunk is one
+    # GET of its file).
+    PORT="${PORT:-8765}"
+    python3 -m http.server --bind 127.0.0.1 "$PORT" --directory "$(dirname "$STORE")" >/dev/null 2>&1 &
+    SERVER=$!
+    trap 'kill $SERVER 2>/dev/null || true' EXIT
+    sleep 1
+    URL="http://127.0.0.1:$PORT/$(basename "$STORE")"
+    sync; echo 3 > /proc/sys/vm/drop_caches 2>/dev/null || true
+    echo "## render $URL --stream --memory $MEMORY --size 512x512 (Python http.server)"
+    /usr/bin/time -f "process: %e s, peak RSS %M KiB" "$BIN/lumivol" render "$URL" --stream --memory "$MEMORY" \
+        --tf bench/tf/big_store.json --size 512x512 --timings --out /tmp/out_of_core-http.png 2>&1 | grep -v '^\s*$'
+    kill $SERVER 2>/dev/null || true
     echo "load after: $(cut -d' ' -f1-3 /proc/loadavg)"
 } | tee "$OUT"
