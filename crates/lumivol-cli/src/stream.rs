@@ -16,7 +16,7 @@ use lumivol_io::memory::peak_rss_mib;
 use std::sync::Arc;
 use std::time::Instant;
 
-/// Runs the command (the progressive pictures start with the first one).
+/// Runs the command (the progressive pictures start with the preview, then the base level's).
 pub fn run(a: &RenderArgs) -> Result<()> {
     let Some(path) = &a.input.input else { bail!("--stream renders an OME-Zarr store: name one") };
     if a.repeat != 1 || a.beside.is_some() || !a.clip.is_empty() || a.crop.is_some() {
@@ -71,13 +71,18 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     s.set_lao(view.illum.lao);
     let open_ms = t_open.elapsed().as_secs_f64() * 1e3;
 
+    // The preview (two levels above the base), then the base level's picture.
+    let t = Instant::now();
+    let preview = s.render_preview(&view.camera, &view.params, &NoProgress)?;
+    let first_ms = t.elapsed().as_secs_f64() * 1e3;
     let t = Instant::now();
     s.render(&view.camera, &view.params, &NoProgress)?;
-    let first_ms = t.elapsed().as_secs_f64() * 1e3;
+    let base_ms = t.elapsed().as_secs_f64() * 1e3;
     let first_report = s.report()?;
     let mut written = 0usize;
     if let Some(dir) = &a.stream.progressive {
         std::fs::create_dir_all(dir).with_context(|| dir.display().to_string())?;
+        write_frame(dir, &mut written, &preview, &first_report)?;
     }
     let t = Instant::now();
     let image = match &a.stream.progressive {
@@ -110,6 +115,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             "memory_budget": c.budget_bytes,
             "open_ms": open_ms,
             "first_picture_ms": first_ms,
+            "base_picture_ms": base_ms,
             "first_picture_missing": first_report.missing,
             "complete_ms": complete_ms,
             "blocks_read": c.blocks_read,

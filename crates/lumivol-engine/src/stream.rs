@@ -18,7 +18,9 @@ use crate::{EngineError, Result};
 use lumivol_core::camera::Camera;
 use lumivol_core::illum::lao::LaoParams;
 use lumivol_core::multires::select::{lab_table, level_errors};
-use lumivol_core::multires::stream::{BlockKey, BlockSource, FetchReport, StreamCounters, StreamedVolume};
+use lumivol_core::multires::stream::{
+    BlockKey, BlockSource, FetchReport, StatsMap, StreamCounters, StreamedVolume,
+};
 use lumivol_core::multires::{
     select, Atlas, BlockSize, Interblock, LodBudget, LodParams, Selection, MAX_LEVELS,
 };
@@ -142,7 +144,8 @@ impl Streamed {
         progress: &dyn Progress,
     ) -> Result<Streamed> {
         lod.validate()?;
-        let sv = Arc::new(StreamedVolume::open(source, block, memory, progress)?);
+        let par: &StatsMap = &|n, f| (0..n).into_par_iter().map(f).collect();
+        let sv = Arc::new(StreamedVolume::open_with(source, block, memory, progress, par)?);
         Ok(Streamed {
             sv,
             tf,
@@ -413,6 +416,42 @@ impl Streamed {
         }
         let (_, g, _) = self.gpu.as_mut().ok_or_else(|| EngineError::Usage("no GPU atlas".into()))?;
         Ok(g.render(lut, camera, p, self.lod.adaptive, progress)?)
+    }
+
+    /// The preview: every block two levels above the base (at most the coarsest), packed
+    /// apart from the frame's atlas and drawn on the CPU with local shading and without
+    /// empty-space skipping: the picture before the base level's, a few times cheaper to draw
+    /// (its adaptive step is 4× longer).
+    pub fn render_preview(&mut self, camera: &Camera, params: &RenderParams, progress: &dyn Progress) -> Result<Image> {
+        if params.mode.is_projection() {
+            return Err(EngineError::Usage(format!(
+                "--mode {}: a streamed volume keeps no samples of empty space, which this projection reads",
+                params.mode.name()
+            )));
+        }
+        let lut = self.lut()?;
+        let interblock = self.lod.interblock;
+        let sv = self.sv.clone();
+        let level = (sv.base() + 2).min(sv.layout().levels - 1) as u8;
+        let w = self.wanted()?;
+        let mr = sv.skeleton()?;
+        let levels = w.selection.levels.iter().map(|&l| l.max(level)).collect();
+        let selection = w.selection.with_levels(levels, &mr, interblock, &w.errors)?;
+        let atlas = Atlas::new(&mr, &selection, interblock)?;
+        let scene = lumivol_cpu::multires::MultiresScene {
+            volume: &mr,
+            atlas: &atlas,
+            lut: &lut,
+            illum: None,
+            adaptive: self.lod.adaptive,
+            overlay: self.lod.overlay,
+        };
+        // Local shading, and no empty-space skipping: at these levels the rays meet nearly
+        // every block, and classifying their cells costs more than skipping them saves
+        // (measured on the 32 GiB store: 1.0 s against 2.5 s at 512²).
+        let shading = if params.shading.needs_illumination() { Shading::Phong } else { params.shading };
+        let local = RenderParams { shading, empty_space_skipping: false, ..params.clone() };
+        Ok(lumivol_cpu::multires::render(&scene, camera, &local, progress)?.0)
     }
 
     /// Reads every missing block, `batch` at a time, drawing a frame after each batch when

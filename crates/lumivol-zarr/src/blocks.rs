@@ -249,7 +249,8 @@ impl BlockSource for ZarrBlocks {
         self.block(layout, b, l).map_err(core_err)
     }
 
-    /// The level read in slabs of one block row along z (each a box of the store level).
+    /// The level read in slabs of whole chunks along z (each a box of the store level holding
+    /// one or more block rows), so that no chunk is decoded twice.
     fn read_level(
         &self,
         layout: &BlockLayout,
@@ -260,22 +261,26 @@ impl BlockSource for ZarrBlocks {
         let n3 = s * s * s;
         let mut out = vec![0f32; layout.block_count() * n3];
         let g = layout.grid;
-        for bz in 0..g[2] {
+        let k = l.min(self.levels.len() - 1);
+        let e = layout.block >> k;
+        let dims = self.levels[k].dims;
+        let rows = (self.z.chunk_edge(k, 2) as usize / e).max(1);
+        for bz0 in (0..g[2]).step_by(rows) {
             if progress.cancelled() {
                 return Err(CoreError::Cancelled);
             }
-            let k = l.min(self.levels.len() - 1);
-            let e = layout.block >> k;
-            let dims = self.levels[k].dims;
-            let (src, n) = self.read_box(k, [0, 0, bz * e], [dims[0], dims[1], e]).map_err(core_err)?;
-            for by in 0..g[1] {
-                for bx in 0..g[0] {
-                    let b = layout.linear([bx, by, bz]);
-                    let v = cut(&src, n, [bx * e, by * e, 0], e, l - k);
-                    out[b * n3..(b + 1) * n3].copy_from_slice(&v);
+            let nz = rows.min(g[2] - bz0);
+            let (src, n) = self.read_box(k, [0, 0, bz0 * e], [dims[0], dims[1], nz * e]).map_err(core_err)?;
+            for bz in bz0..bz0 + nz {
+                for by in 0..g[1] {
+                    for bx in 0..g[0] {
+                        let b = layout.linear([bx, by, bz]);
+                        let v = cut(&src, n, [bx * e, by * e, (bz - bz0) * e], e, l - k);
+                        out[b * n3..(b + 1) * n3].copy_from_slice(&v);
+                    }
                 }
             }
-            progress.advance((g[0] * g[1]) as u64);
+            progress.advance((nz * g[0] * g[1]) as u64);
         }
         Ok(out)
     }

@@ -151,6 +151,14 @@ impl OmeZarr {
         &self.root
     }
 
+    /// Level `l`'s chunk edge along lumivol's axis `k` (1 for an axis the store lacks).
+    pub(crate) fn chunk_edge(&self, l: usize, k: usize) -> u64 {
+        match (self.levels.get(l), self.spatial[k]) {
+            (Some(lv), Some(d)) => lv.meta.chunks[d],
+            _ => 1,
+        }
+    }
+
     /// Where the store lives.
     pub fn location(&self) -> &Location {
         &self.location

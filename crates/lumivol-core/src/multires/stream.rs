@@ -131,6 +131,9 @@ impl BlockSource for VolumeSource {
     }
 }
 
+/// How [`StreamedVolume::open_with`] maps the blocks to their statistics.
+pub type StatsMap = dyn Fn(usize, &(dyn Fn(usize) -> BlockStats + Sync)) -> Vec<BlockStats> + Sync;
+
 /// A block's key in the cache: (block, level).
 pub type BlockKey = (u32, u8);
 
@@ -260,12 +263,25 @@ impl StreamedVolume {
     }
 
     /// Opens `source` in blocks of `size` under `budget` bytes: reads the base level and
-    /// estimates the block statistics (step 1). Reports a unit per block; cancellable.
+    /// estimates the block statistics (step 1), block after block. Reports a unit per block;
+    /// cancellable.
     pub fn open(
         source: Arc<dyn BlockSource>,
         size: BlockSize,
         budget: u64,
         progress: &dyn Progress,
+    ) -> Result<StreamedVolume> {
+        Self::open_with(source, size, budget, progress, &|n, f| (0..n).map(f).collect())
+    }
+
+    /// [`StreamedVolume::open`], the statistics made by `map(n, f)` = `[f(0), …, f(n − 1)]`
+    /// (a backend runs it in parallel).
+    pub fn open_with(
+        source: Arc<dyn BlockSource>,
+        size: BlockSize,
+        budget: u64,
+        progress: &dyn Progress,
+        map: &StatsMap,
     ) -> Result<StreamedVolume> {
         let mut info = source.info().clone();
         info.validate()?;
@@ -293,7 +309,7 @@ impl StreamedVolume {
         for l in base + 1..layout.levels {
             pyramid[l - 1] = halve_blocks(&layout, l - 1, &pyramid[l - 2]);
         }
-        let stats = estimate_stats(&layout, base, &pyramid);
+        let stats = map(layout.block_count(), &|b| estimate_block(&layout, base, &pyramid, b));
         let (lo, hi) = stats.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), s| {
             (lo.min(s.range[0] as f64), hi.max(s.range[1] as f64))
         });
@@ -529,81 +545,84 @@ fn halve_blocks(layout: &BlockLayout, l: usize, src: &[f32]) -> Vec<f32> {
     out
 }
 
-/// The block statistics estimated from the base level (step 1).
-fn estimate_stats(layout: &BlockLayout, base: usize, pyramid: &[Vec<f32>]) -> Vec<BlockStats> {
+/// Block `b`'s statistics estimated from the base level (step 1): what the open computes
+/// for every block (a backend may run it in parallel, [`StreamedVolume::open_with`]).
+pub fn estimate_block(layout: &BlockLayout, base: usize, pyramid: &[Vec<f32>], b: usize) -> BlockStats {
     let s = layout.samples(base);
+    let n3 = s * s * s;
     let cell = 1usize << base;
-    let at = |b: usize, i: [usize; 3]| pyramid[base - 1][b * s * s * s + i[0] + s * (i[1] + s * i[2])];
-    let g = layout.grid.map(|n| (n * s) as i64);
-    (0..layout.block_count())
-        .map(|b| {
-            let c = layout.coords(b);
-            // Range over the block's base samples and a one-sample border.
-            let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-            for z in -1..=s as i64 {
-                for y in -1..=s as i64 {
-                    for x in -1..=s as i64 {
-                        let p = [x, y, z];
-                        let q =
-                            [0, 1, 2].map(|a| (c[a] as i64 * s as i64 + p[a]).clamp(0, g[a] - 1) as usize);
-                        let v = at(layout.linear(q.map(|v| v / s)), q.map(|v| v % s));
-                        lo = lo.min(v);
-                        hi = hi.max(v);
-                    }
+    let own = &pyramid[base - 1][b * n3..(b + 1) * n3];
+    let c = layout.coords(b);
+    // Range over the block's base samples and a one-sample border: the facing layer of each
+    // of the up to 26 neighbours.
+    let (mut lo, mut hi) = own.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+    for k in 0..27usize {
+        let d = [k % 3, (k / 3) % 3, k / 9].map(|v| v as i64 - 1);
+        let n = [0, 1, 2].map(|a| c[a] as i64 + d[a]);
+        if d == [0; 3] || (0..3).any(|a| n[a] < 0 || n[a] >= layout.grid[a] as i64) {
+            continue;
+        }
+        let nb = layout.linear(n.map(|v| v as usize));
+        let r = d.map(|v| match v {
+            -1 => s - 1..s,
+            0 => 0..s,
+            _ => 0..1,
+        });
+        let src = &pyramid[base - 1][nb * n3..(nb + 1) * n3];
+        for z in r[2].clone() {
+            for y in r[1].clone() {
+                for x in r[0].clone() {
+                    let v = src[x + s * (y + s * z)];
+                    lo = lo.min(v);
+                    hi = hi.max(v);
                 }
             }
-            // Histogram, each sample weighted by the voxels of its cell inside the volume, and
-            // the deviation of the base samples from the coarser levels.
-            let mut hist = [0u16; HIST_BINS];
-            let width = (hi - lo).max(f32::MIN_POSITIVE);
-            let mut sq = [0f64; MAX_LEVELS];
-            let mut count = 0f64;
-            for z in 0..s {
-                for y in 0..s {
-                    for x in 0..s {
-                        let i = [x, y, z];
-                        let w: usize = (0..3)
-                            .map(|a| {
-                                let start = c[a] * layout.block + i[a] * cell;
-                                layout.dims[a].saturating_sub(start).min(cell)
-                            })
-                            .product();
-                        if w == 0 {
-                            continue;
-                        }
-                        let v = at(b, i);
-                        let bin = (((v - lo) / width) * HIST_BINS as f32) as usize;
-                        let h = &mut hist[bin.min(HIST_BINS - 1)];
-                        *h = h.saturating_add(w as u16);
-                        count += w as f64;
-                        for l in base + 1..layout.levels {
-                            let k = layout.samples(l);
-                            let sh = l - base;
-                            let a =
-                                pyramid[l - 1][b * k * k * k + (x >> sh) + k * ((y >> sh) + k * (z >> sh))];
-                            sq[l] += w as f64 * ((v - a) as f64).powi(2);
-                        }
-                    }
+        }
+    }
+    // Histogram, each sample weighted by the voxels of its cell inside the volume, and the
+    // deviation of the base samples from the coarser levels.
+    let mut hist = [0u16; HIST_BINS];
+    let width = (hi - lo).max(f32::MIN_POSITIVE);
+    let mut sq = [0f64; MAX_LEVELS];
+    let mut count = 0f64;
+    let inside = |a: usize, i: usize| layout.dims[a].saturating_sub(c[a] * layout.block + i * cell).min(cell);
+    for z in 0..s {
+        for y in 0..s {
+            for x in 0..s {
+                let w = inside(0, x) * inside(1, y) * inside(2, z);
+                if w == 0 {
+                    continue;
+                }
+                let v = own[x + s * (y + s * z)];
+                let bin = (((v - lo) / width) * HIST_BINS as f32) as usize;
+                let h = &mut hist[bin.min(HIST_BINS - 1)];
+                *h = h.saturating_add(w as u16);
+                count += w as f64;
+                for l in base + 1..layout.levels {
+                    let k = layout.samples(l);
+                    let sh = l - base;
+                    let a = pyramid[l - 1][b * k * k * k + (x >> sh) + k * ((y >> sh) + k * (z >> sh))];
+                    sq[l] += w as f64 * ((v - a) as f64).powi(2);
                 }
             }
-            let mut rms = [0f32; MAX_LEVELS];
-            for l in base + 1..layout.levels {
-                rms[l] = ((sq[l] / count.max(1.0)).sqrt() as f32).max(rms[l - 1]);
-            }
-            // Below the base, unknown: halved per finer level from the first one known (a
-            // quarter of the range where the base is the 1³ level).
-            let known = if base + 1 < layout.levels { rms[base + 1] } else { (hi - lo) / 4.0 };
-            for l in 1..=base {
-                rms[l] = known * 0.5f32.powi((base + 1 - l) as i32);
-            }
-            for l in base + 1..layout.levels {
-                rms[l] = rms[l].max(rms[l - 1]);
-            }
-            let top = layout.levels - 1;
-            let mean = pyramid[top - 1][b];
-            BlockStats { range: [lo, hi], mean, hist, rms }
-        })
-        .collect()
+        }
+    }
+    let mut rms = [0f32; MAX_LEVELS];
+    for l in base + 1..layout.levels {
+        rms[l] = ((sq[l] / count.max(1.0)).sqrt() as f32).max(rms[l - 1]);
+    }
+    // Below the base, unknown: halved per finer level from the first one known (a quarter of
+    // the range where the base is the 1³ level).
+    let known = if base + 1 < layout.levels { rms[base + 1] } else { (hi - lo) / 4.0 };
+    for (l, r) in rms.iter_mut().enumerate().take(base + 1).skip(1) {
+        *r = known * 0.5f32.powi((base + 1 - l) as i32);
+    }
+    for l in base + 1..layout.levels {
+        rms[l] = rms[l].max(rms[l - 1]);
+    }
+    let top = layout.levels - 1;
+    let mean = pyramid[top - 1][b];
+    BlockStats { range: [lo, hi], mean, hist, rms }
 }
 
 #[cfg(test)]

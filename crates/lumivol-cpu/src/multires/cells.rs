@@ -21,17 +21,16 @@ pub const CELLS: usize = 4;
 /// the GPU, although near a coarse neighbour its reconstruction can reach the neighbour's
 /// values).
 pub fn occupancy(s: &MultiresSampler, lut: &TfLut) -> Vec<u64> {
-    let lay = *s.layout();
-    (0..lay.block_count())
-        .into_par_iter()
-        .map(|b| {
-            let c = lay.coords(b);
-            if s.march_entry(c, true).1 {
-                return 0;
-            }
-            block_mask(s, lut, c)
-        })
-        .collect()
+    (0..s.layout().block_count()).into_par_iter().map(|b| block_occupancy(s, lut, s.layout().coords(b))).collect()
+}
+
+/// [`occupancy`] of the one block `c` (what a frame computes on a ray's first visit: a frame
+/// of a large volume whose rays meet few of its blocks pays for those alone).
+pub fn block_occupancy(s: &MultiresSampler, lut: &TfLut, c: [usize; 3]) -> u64 {
+    if s.march_entry(c, true).1 {
+        return 0;
+    }
+    block_mask(s, lut, c)
 }
 
 /// [`occupancy`] of block `c`: the range of values each cell can take, classified by τ.

@@ -19,8 +19,9 @@ use lumivol_core::Result;
 pub(super) struct MarchCtx<'a> {
     s: MultiresSampler<'a>,
     ranges: Vec<[f32; 2]>,
-    /// Per block, its occupied cells ([`cells::occupancy`]); empty without skipping.
-    cells: Vec<u64>,
+    /// Per block, its occupied cells ([`cells::block_occupancy`], made on a ray's first visit);
+    /// empty without skipping.
+    cells: Vec<std::sync::OnceLock<u64>>,
     /// Cell width in voxels, and its inverse.
     cell_w: f32,
     inv_cell_w: f32,
@@ -80,7 +81,7 @@ impl<'a> MarchCtx<'a> {
         };
         let s = MultiresSampler::new(sc.volume, sc.atlas);
         let cells = match cells && p.empty_space_skipping && p.mode == Mode::Dvr {
-            true => cells::occupancy(&s, sc.lut),
+            true => (0..lay.block_count()).map(|_| std::sync::OnceLock::new()).collect(),
             false => Vec::new(),
         };
         let cell_w = lay.block as f32 / cells::CELLS as f32;
@@ -147,7 +148,7 @@ impl<'a> MarchCtx<'a> {
     /// The unoccupied cell of block `b` holding `p`, as its lower corner, if it is one.
     #[inline(always)]
     fn empty_cell(&self, b: [usize; 3], p: [f32; 3]) -> Option<[f32; 3]> {
-        let mask = *self.cells.get(self.s.layout().linear(b))?;
+        let mask = *self.cells.get(self.s.layout().linear(b))?.get_or_init(|| cells::block_occupancy(&self.s, self.lut, b));
         let bs = self.s.layout().block as f32;
         let n = cells::CELLS;
         let i = [0, 1, 2].map(|a| {
