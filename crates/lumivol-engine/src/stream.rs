@@ -254,15 +254,26 @@ impl Streamed {
         self.wanted.as_ref().ok_or_else(|| EngineError::Usage("no selection".into()))
     }
 
-    /// The blocks wanted and not held, most wanted first for a camera at `eye` (world).
+    /// The blocks wanted and not held, most wanted first for `camera`: by the τ error their
+    /// level removes, times the view's weight of the block: one over one plus its distance
+    /// from the eye in blocks, and a tenth of that when its centre lies outside the picture
+    /// (with a margin of a fifth of the picture).
     pub fn plan(&mut self, camera: Option<&Camera>) -> Result<Vec<BlockKey>> {
-        let eye = camera.map(|c| {
-            let e = self.sv.info().geometry.world_to_index(c.rays(1, 1).eye);
-            [e.x as f32, e.y as f32, e.z as f32]
-        });
         let sv = self.sv.clone();
+        let (lay, geo) = (*sv.layout(), sv.info().geometry);
+        let rays = camera.map(|c| c.rays(100, 100));
+        let weight = |b: usize| -> f32 {
+            let Some(r) = &rays else { return 1.0 };
+            let bs = lay.block as f64;
+            let c = glam::DVec3::from_array(lay.coords(b).map(|c| (c as f64 + 0.5) * bs - 0.5));
+            let seen = r
+                .pixel_of(geo.index_to_world(c))
+                .is_some_and(|(x, y)| (-20.0..120.0).contains(&x) && (-20.0..120.0).contains(&y));
+            let dist = (c - geo.world_to_index(r.eye)).length() / bs;
+            (if seen { 1.0 } else { 0.1 }) / (1.0 + dist as f32)
+        };
         let w = self.wanted()?;
-        Ok(sv.plan(&w.selection, &w.errors, eye))
+        Ok(sv.plan(&w.selection, &w.errors, Some(&weight)))
     }
 
     /// Reads up to `max_blocks` of the plan (in parallel, cancellable; what was read stays).
@@ -278,13 +289,27 @@ impl Streamed {
         progress.start("blocks", take.len() as u64);
         let report = Mutex::new(FetchReport::default());
         let sv = &self.sv;
-        take.par_iter().try_for_each(|&k| {
+        // The blocks one read serves together (a store's chunk), in the plan's order.
+        let mut groups: Vec<Vec<BlockKey>> = Vec::new();
+        let mut index = std::collections::HashMap::new();
+        for &k in take {
+            let g = *index.entry(sv.group_of(k)).or_insert_with(|| {
+                groups.push(Vec::new());
+                groups.len() - 1
+            });
+            groups[g].push(k);
+        }
+        groups.par_iter().try_for_each(|keys| {
             if progress.cancelled() {
                 return Err(CoreError::Cancelled);
             }
-            let got = sv.fetch_one(k);
-            report.lock().unwrap_or_else(|e| e.into_inner()).add(k, got);
-            progress.advance(1);
+            let got = sv.fetch_group(keys);
+            let mut r = report.lock().unwrap_or_else(|e| e.into_inner());
+            for (&k, g) in keys.iter().zip(got) {
+                r.add(k, g);
+            }
+            drop(r);
+            progress.advance(keys.len() as u64);
             Ok(())
         })?;
         progress.finish();
@@ -422,7 +447,12 @@ impl Streamed {
     /// apart from the frame's atlas and drawn on the CPU with local shading and without
     /// empty-space skipping: the picture before the base level's, a few times cheaper to draw
     /// (its adaptive step is 4× longer).
-    pub fn render_preview(&mut self, camera: &Camera, params: &RenderParams, progress: &dyn Progress) -> Result<Image> {
+    pub fn render_preview(
+        &mut self,
+        camera: &Camera,
+        params: &RenderParams,
+        progress: &dyn Progress,
+    ) -> Result<Image> {
         if params.mode.is_projection() {
             return Err(EngineError::Usage(format!(
                 "--mode {}: a streamed volume keeps no samples of empty space, which this projection reads",

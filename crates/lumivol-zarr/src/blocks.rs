@@ -17,7 +17,7 @@
 use crate::error::{Result, ZarrContext, ZarrError};
 use crate::guard::GuardedStore;
 use crate::store::{fetch, OmeZarr, ReadReport, Selection};
-use lumivol_core::multires::stream::BlockSource;
+use lumivol_core::multires::stream::{BlockKey, BlockSource};
 use lumivol_core::multires::BlockLayout;
 use lumivol_core::progress::Progress;
 use lumivol_core::volume::{Range, VolumeInfo};
@@ -247,6 +247,57 @@ impl BlockSource for ZarrBlocks {
             return Err(CoreError::InvalidParameter(format!("no block {b} at level {l} in this store")));
         }
         self.block(layout, b, l).map_err(core_err)
+    }
+
+    /// The blocks in one chunk of the store level they are read from (at the same block level)
+    /// share a group: one read of their chunk serves them all.
+    fn group_of(&self, layout: &BlockLayout, key: BlockKey) -> u64 {
+        let (b, l) = (key.0 as usize, key.1 as usize);
+        let k = l.min(self.levels.len() - 1);
+        let e = (layout.block >> k) as u64;
+        let c = layout.coords(b);
+        let ch = [0, 1, 2].map(|a| c[a] as u64 * e / self.z.chunk_edge(k, a).max(1));
+        // (level, chunk x, y, z) in one number: 4 bits of level, 20 bits a chunk index.
+        (l as u64) << 60 | (ch[2] & 0xfffff) << 40 | (ch[1] & 0xfffff) << 20 | (ch[0] & 0xfffff)
+    }
+
+    /// One read of the box the blocks cover together (inside one chunk), cut into blocks.
+    fn read_group(&self, layout: &BlockLayout, keys: &[BlockKey]) -> Vec<lumivol_core::Result<Vec<f32>>> {
+        let Some(&(_, l)) = keys.first() else { return Vec::new() };
+        let (l, bad) = (l as usize, |m: String| CoreError::InvalidParameter(m));
+        if layout.dims != self.info.dims
+            || keys.iter().any(|&(b, kl)| b as usize >= layout.block_count() || kl as usize != l)
+            || l >= layout.levels
+        {
+            return keys
+                .iter()
+                .map(|_| Err(bad("blocks of another store or level in one group".into())))
+                .collect();
+        }
+        let k = l.min(self.levels.len() - 1);
+        let e = layout.block >> k;
+        let origin = |b: u32| layout.coords(b as usize).map(|c| c * e);
+        let lo = keys.iter().fold([usize::MAX; 3], |m, &(b, _)| {
+            let o = origin(b);
+            [0, 1, 2].map(|a| m[a].min(o[a]))
+        });
+        let hi = keys.iter().fold([0; 3], |m, &(b, _)| {
+            let o = origin(b);
+            [0, 1, 2].map(|a| m[a].max(o[a] + e))
+        });
+        match self.read_box(k, lo, [0, 1, 2].map(|a| hi[a] - lo[a])) {
+            Ok((src, n)) => keys
+                .iter()
+                .map(|&(b, _)| {
+                    let o = origin(b);
+                    Ok(cut(&src, n, [0, 1, 2].map(|a| o[a] - lo[a]), e, l - k))
+                })
+                .collect(),
+            Err(e) => {
+                let msg = e.to_string();
+                keys.iter().map(|_| Err(CoreError::InvalidVolume(msg.clone()))).collect()
+            }
+        }
     }
 
     /// The level read in slabs of whole chunks along z (each a box of the store level holding

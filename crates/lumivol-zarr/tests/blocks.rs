@@ -73,6 +73,22 @@ fn the_blocks_of_a_converted_store_are_the_in_memory_blocks() {
         );
     }
     assert!(src.read_block(&lay, lay.block_count(), 0).is_err());
+    // Read by chunk (the groups one read serves), the same blocks: 16³ blocks in 16³ chunks
+    // at level 0, 8³ boxes eight to a chunk at level 1, and the whole 16×12×8 level 2 (one
+    // chunk) for the 24 blocks at level 2 and past it.
+    for l in 0..lay.levels {
+        let mut groups: std::collections::BTreeMap<u64, Vec<(u32, u8)>> = Default::default();
+        for b in 0..lay.block_count() {
+            groups.entry(src.group_of(&lay, (b as u32, l as u8))).or_default().push((b as u32, l as u8));
+        }
+        let most = groups.values().map(Vec::len).max().unwrap();
+        assert_eq!(most, [1, 8, 24, 24, 24][l], "level {l}: blocks per chunk");
+        for keys in groups.values() {
+            for (&(b, _), got) in keys.iter().zip(src.read_group(&lay, keys)) {
+                assert_eq!(got.unwrap(), src.read_block(&lay, b as usize, l).unwrap(), "block {b} level {l}");
+            }
+        }
+    }
 }
 
 #[test]

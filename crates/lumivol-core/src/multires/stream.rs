@@ -21,8 +21,8 @@
 //!
 //! Step 4, refine ([`StreamedVolume::plan`], [`StreamedVolume::fetch`]): the blocks the
 //! selection wants and the cache lacks are read, in parallel and cancellable, most wanted first
-//! (the τ error their level removes, divided by one plus their distance from the eye in
-//! blocks), and the snapshot is taken again, until none is missing: then it is the selection
+//! (the τ error their level removes, times the view's weight of the block: the engine's, from
+//! whether the camera sees it and how near it is), and the snapshot is taken again, until none is missing: then it is the selection
 //! itself, the picture the in-memory path draws of the same blocks.
 //!
 //! Resident bytes (the base, the statistics, the cache and the atlas packed from it) never
@@ -70,6 +70,19 @@ pub trait BlockSource: Send + Sync {
     /// voxels finer than the base never fall outside. `None`: the base samples' range.
     fn raw_range_hint(&self) -> Option<Range> {
         None
+    }
+
+    /// Which read block `key` belongs to: the blocks of one group are cheapest read together
+    /// ([`BlockSource::read_group`]; a store's blocks inside one chunk). By default every
+    /// block is its own group.
+    fn group_of(&self, _layout: &BlockLayout, key: BlockKey) -> u64 {
+        key.0 as u64 * MAX_LEVELS as u64 + key.1 as u64
+    }
+
+    /// The blocks `keys` of one group ([`BlockSource::group_of`]), in order. By default one
+    /// [`BlockSource::read_block`] each.
+    fn read_group(&self, layout: &BlockLayout, keys: &[BlockKey]) -> Vec<Result<Vec<f32>>> {
+        keys.iter().map(|&(b, l)| self.read_block(layout, b as usize, l as usize)).collect()
     }
 
     /// What the reads so far found that the user should know (chunks missing from a store).
@@ -439,19 +452,19 @@ impl StreamedVolume {
 
     /// The blocks `sel` wants that are not held (nor failed before), most wanted first (step
     /// 4): by the error their level removes under `errors` ([`super::select::level_errors`]),
-    /// divided by one plus the distance of the block from `eye` (index space) in blocks.
+    /// times the view's `weight` of the block (the engine's: whether the camera sees it, and
+    /// how near it is; 1 without one).
     pub fn plan(
         &self,
         sel: &Selection,
         errors: &[[f32; MAX_LEVELS]],
-        eye: Option<[f32; 3]>,
+        weight: Option<&(dyn Fn(usize) -> f32 + Sync)>,
     ) -> Vec<BlockKey> {
         let (_, now) = match self.snapshot(&sel.levels) {
             Ok(s) => s,
             Err(_) => return Vec::new(),
         };
         let failed = self.failed();
-        let bs = self.layout.block as f32;
         let mut want: Vec<(f32, BlockKey)> = sel
             .levels
             .iter()
@@ -460,12 +473,7 @@ impl StreamedVolume {
             .filter(|&(b, &l)| !failed.contains(&(b as u32, l)))
             .map(|(b, &l)| {
                 let e = errors.get(b).map_or(0.0, |e| e[now[b] as usize] - e[l as usize]);
-                let dist = eye.map_or(0.0, |eye| {
-                    let c = self.layout.coords(b).map(|c| (c as f32 + 0.5) * bs);
-                    let d = [0, 1, 2].map(|a| c[a] - eye[a]);
-                    (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() / bs
-                });
-                (e.max(0.0) / (1.0 + dist), (b as u32, l))
+                (e.max(0.0) * weight.map_or(1.0, |w| w(b)), (b as u32, l))
             })
             .collect();
         want.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
@@ -478,6 +486,30 @@ impl StreamedVolume {
     pub fn fetch_one(&self, key: BlockKey) -> std::result::Result<u64, String> {
         let (b, l) = key;
         let got = self.source.read_block(&self.layout, b as usize, l as usize);
+        self.keep(key, got)
+    }
+
+    /// Which read `key` belongs to ([`BlockSource::group_of`]).
+    pub fn group_of(&self, key: BlockKey) -> u64 {
+        self.source.group_of(&self.layout, key)
+    }
+
+    /// Reads the blocks `keys` of one group together ([`BlockSource::read_group`]) into the
+    /// cache, as [`StreamedVolume::fetch_one`] reads one.
+    pub fn fetch_group(&self, keys: &[BlockKey]) -> Vec<std::result::Result<u64, String>> {
+        let got = self.source.read_group(&self.layout, keys);
+        if got.len() != keys.len() {
+            return keys
+                .iter()
+                .map(|&k| self.keep(k, Err(CoreError::InvalidVolume("a short group read".into()))))
+                .collect();
+        }
+        keys.iter().zip(got).map(|(&k, g)| self.keep(k, g)).collect()
+    }
+
+    /// Keeps a block read (checked) in the cache, or marks it failed.
+    fn keep(&self, key: BlockKey, got: Result<Vec<f32>>) -> std::result::Result<u64, String> {
+        let l = key.1;
         let why = match got {
             Ok(d) if d.len() == self.layout.samples3(l as usize) && d.iter().all(|v| v.is_finite()) => {
                 let n = d.len() as u64 * 4;
@@ -555,7 +587,8 @@ pub fn estimate_block(layout: &BlockLayout, base: usize, pyramid: &[Vec<f32>], b
     let c = layout.coords(b);
     // Range over the block's base samples and a one-sample border: the facing layer of each
     // of the up to 26 neighbours.
-    let (mut lo, mut hi) = own.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+    let (mut lo, mut hi) =
+        own.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v)));
     for k in 0..27usize {
         let d = [k % 3, (k / 3) % 3, k / 9].map(|v| v as i64 - 1);
         let n = [0, 1, 2].map(|a| c[a] as i64 + d[a]);

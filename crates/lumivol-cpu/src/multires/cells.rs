@@ -21,7 +21,10 @@ pub const CELLS: usize = 4;
 /// the GPU, although near a coarse neighbour its reconstruction can reach the neighbour's
 /// values).
 pub fn occupancy(s: &MultiresSampler, lut: &TfLut) -> Vec<u64> {
-    (0..s.layout().block_count()).into_par_iter().map(|b| block_occupancy(s, lut, s.layout().coords(b))).collect()
+    (0..s.layout().block_count())
+        .into_par_iter()
+        .map(|b| block_occupancy(s, lut, s.layout().coords(b)))
+        .collect()
 }
 
 /// [`occupancy`] of the one block `c` (what a frame computes on a ray's first visit: a frame

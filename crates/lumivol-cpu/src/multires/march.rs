@@ -148,7 +148,10 @@ impl<'a> MarchCtx<'a> {
     /// The unoccupied cell of block `b` holding `p`, as its lower corner, if it is one.
     #[inline(always)]
     fn empty_cell(&self, b: [usize; 3], p: [f32; 3]) -> Option<[f32; 3]> {
-        let mask = *self.cells.get(self.s.layout().linear(b))?.get_or_init(|| cells::block_occupancy(&self.s, self.lut, b));
+        let mask = *self
+            .cells
+            .get(self.s.layout().linear(b))?
+            .get_or_init(|| cells::block_occupancy(&self.s, self.lut, b));
         let bs = self.s.layout().block as f32;
         let n = cells::CELLS;
         let i = [0, 1, 2].map(|a| {

@@ -87,14 +87,17 @@ fn snapshots_fall_back_to_held_levels_then_converge_to_the_selection() {
     }
     let (errors, _) = select::level_errors(&sk, &lut, &select::lab_table(&lut));
     let opened = src.reads();
-    let plan = sv.plan(&sel, &errors, Some([0.0, 0.0, 0.0]));
+    let near = |b: usize| 1.0 / (1.0 + b as f32);
+    let plan = sv.plan(&sel, &errors, Some(&near));
     assert!(!plan.is_empty());
     let wanted =
         sel.levels.iter().enumerate().filter(|&(b, &l)| !sel.empty[b] && (l as usize) < sv.base()).count();
     assert_eq!(plan.len(), wanted, "one read per block below the base");
-    // Most wanted first: the first block's gain over distance is the largest.
+    // Most wanted first: gain times weight falls along the plan.
     let gain = |k: BlockKey| errors[k.0 as usize][sv.base()] - errors[k.0 as usize][k.1 as usize];
+    let score = |k: BlockKey| gain(k) * near(k.0 as usize);
     assert!(gain(plan[0]) > 0.0);
+    assert!(plan.windows(2).all(|w| score(w[0]) >= score(w[1])));
     let half = plan.len() / 2;
     sv.fetch(&plan[..half], &NoProgress).unwrap();
     let (_, mid) = sv.snapshot(&sel.levels).unwrap();
