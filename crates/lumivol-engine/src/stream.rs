@@ -113,6 +113,18 @@ pub struct Refined {
     pub ms: f64,
 }
 
+/// MIP, MinIP and average read every sample along the ray, empty space too, which a
+/// streamed volume does not keep.
+fn refuse_projection(params: &RenderParams) -> Result<()> {
+    if params.mode.is_projection() {
+        return Err(EngineError::Usage(format!(
+            "--mode {}: a streamed volume keeps no samples of empty space, which this projection reads",
+            params.mode.name()
+        )));
+    }
+    Ok(())
+}
+
 /// A session on a streamed volume: the engine's front door for data larger than memory.
 pub struct Streamed {
     sv: Arc<StreamedVolume>,
@@ -360,12 +372,7 @@ impl Streamed {
         params: &RenderParams,
         progress: &dyn Progress,
     ) -> Result<Image> {
-        if params.mode.is_projection() {
-            return Err(EngineError::Usage(format!(
-                "--mode {}: a streamed volume keeps no samples of empty space, which this projection reads",
-                params.mode.name()
-            )));
-        }
+        refuse_projection(params)?;
         let lao = matches!(params.shading, Shading::Lao | Shading::LaoDiffuse | Shading::LaoPhong);
         if params.shading.needs_illumination() && !lao {
             return Err(EngineError::Usage(format!(
@@ -453,12 +460,7 @@ impl Streamed {
         params: &RenderParams,
         progress: &dyn Progress,
     ) -> Result<Image> {
-        if params.mode.is_projection() {
-            return Err(EngineError::Usage(format!(
-                "--mode {}: a streamed volume keeps no samples of empty space, which this projection reads",
-                params.mode.name()
-            )));
-        }
+        refuse_projection(params)?;
         let lut = self.lut()?;
         let interblock = self.lod.interblock;
         let sv = self.sv.clone();

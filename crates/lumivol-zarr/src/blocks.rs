@@ -187,22 +187,8 @@ fn cut(src: &[f32], n: [usize; 3], o: [usize; 3], e: usize, halvings: usize) -> 
     }
     let mut e = e;
     for _ in 0..halvings {
-        let m = e / 2;
-        let mut out = Vec::with_capacity(m * m * m);
-        for z in 0..m {
-            for y in 0..m {
-                for x in 0..m {
-                    let mut s = 0f64;
-                    for q in 0..8 {
-                        let (dx, dy, dz) = (q & 1, (q >> 1) & 1, q >> 2);
-                        s += v[2 * x + dx + e * (2 * y + dy + e * (2 * z + dz))] as f64;
-                    }
-                    out.push((s / 8.0) as f32);
-                }
-            }
-        }
-        v = out;
-        e = m;
+        v = lumivol_core::multires::halve_cube(&v, e);
+        e /= 2;
     }
     v
 }

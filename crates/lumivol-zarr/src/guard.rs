@@ -11,7 +11,7 @@
 
 use crate::http::HttpRoot;
 use crate::location::Location;
-use crate::meta::MAX_METADATA_BYTES;
+use crate::location::MAX_METADATA_BYTES;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 use zarrs::filesystem::FilesystemStore;

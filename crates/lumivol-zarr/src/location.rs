@@ -4,8 +4,10 @@
 
 use crate::error::{Result, ZarrError};
 use crate::http::HttpRoot;
-use crate::meta::MAX_METADATA_BYTES;
 use std::path::{Path, PathBuf};
+
+/// Largest metadata file read (a hostile store could name a huge one).
+pub(crate) const MAX_METADATA_BYTES: u64 = 16 << 20;
 
 /// A store's root.
 #[derive(Debug, Clone, PartialEq, Eq)]

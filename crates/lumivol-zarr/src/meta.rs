@@ -6,8 +6,6 @@ use crate::error::{Result, ZarrError};
 use crate::location::Location;
 use serde_json::Value;
 
-/// Largest metadata file read (a hostile store could name a huge one).
-pub(crate) const MAX_METADATA_BYTES: u64 = 16 << 20;
 /// Most levels a pyramid may have.
 const MAX_LEVELS: usize = 64;
 

@@ -423,6 +423,27 @@ impl MultiresVolume {
     }
 }
 
+/// The next level of an `n`³ cube of samples (x fastest): the `(n/2)`³ means of its 2×2×2
+/// cells, summed in f64. Every level of every block is made by it (built in memory, streamed,
+/// or past a store's last level).
+pub fn halve_cube(src: &[f32], n: usize) -> Vec<f32> {
+    let m = n / 2;
+    let mut out = Vec::with_capacity(m * m * m);
+    for z in 0..m {
+        for y in 0..m {
+            for x in 0..m {
+                let mut s = 0f64;
+                for k in 0..8 {
+                    let (dx, dy, dz) = (k & 1, (k >> 1) & 1, k >> 2);
+                    s += src[2 * x + dx + n * (2 * y + dy + n * (2 * z + dz))] as f64;
+                }
+                out.push((s / 8.0) as f32);
+            }
+        }
+    }
+    out
+}
+
 /// Builds block `i` of `vol` in `layout`: reads its B³ voxels (clamped at the far faces),
 /// averages them 2×2×2 down to 1³ and gathers its [`BlockStats`]. Depends on no other block,
 /// so blocks build in any order and in parallel (Ljung 2006: no block depends on its
@@ -465,21 +486,7 @@ fn build_block_typed<T: Voxel>(data: &[T], layout: &BlockLayout, i: usize) -> Bu
             Some(p) => (p.as_slice(), layout.samples(l - 1)),
             None => (v0.as_slice(), bs),
         };
-        let m = n / 2;
-        let mut out = Vec::with_capacity(m * m * m);
-        for z in 0..m {
-            for y in 0..m {
-                for x in 0..m {
-                    let mut s = 0f64;
-                    for k in 0..8 {
-                        let (dx, dy, dz) = (k & 1, (k >> 1) & 1, k >> 2);
-                        s += src[2 * x + dx + n * (2 * y + dy + n * (2 * z + dz))] as f64;
-                    }
-                    out.push((s / 8.0) as f32);
-                }
-            }
-        }
-        levels.push(out);
+        levels.push(halve_cube(src, n));
     }
     // Step 4: histogram and per-level RMS deviation over the voxels inside the volume.
     let mut hist = [0u16; HIST_BINS];

@@ -558,23 +558,7 @@ impl FetchReport {
 /// [`super::build_block`] averages.
 fn halve_blocks(layout: &BlockLayout, l: usize, src: &[f32]) -> Vec<f32> {
     let n = layout.samples(l);
-    let m = n / 2;
-    let mut out = Vec::with_capacity(layout.block_count() * m * m * m);
-    for blk in src.chunks_exact(n * n * n) {
-        for z in 0..m {
-            for y in 0..m {
-                for x in 0..m {
-                    let mut s = 0f64;
-                    for k in 0..8 {
-                        let (dx, dy, dz) = (k & 1, (k >> 1) & 1, k >> 2);
-                        s += blk[2 * x + dx + n * (2 * y + dy + n * (2 * z + dz))] as f64;
-                    }
-                    out.push((s / 8.0) as f32);
-                }
-            }
-        }
-    }
-    out
+    src.chunks_exact(n * n * n).flat_map(|blk| super::halve_cube(blk, n)).collect()
 }
 
 /// Block `b`'s statistics estimated from the base level (step 1): what the open computes
