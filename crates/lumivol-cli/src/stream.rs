@@ -142,7 +142,7 @@ fn refine_all(
     view: &lumivol_engine::View,
     batch: usize,
     bar: &crate::progress::Bar,
-    frames: Option<&mut dyn FnMut(&Image, &StreamReport) -> lumivol_engine::Result<()>>,
+    frames: Option<lumivol_engine::stream::OnPicture<'_>>,
 ) -> Result<Image> {
     Ok(s.render_complete(&view.camera, &view.params, batch, bar, frames)?)
 }

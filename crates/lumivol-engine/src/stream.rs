@@ -34,6 +34,12 @@ use rayon::prelude::*;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
+/// What LAO on the packed blocks was computed for: (atlas generation, τ, parameters' hash).
+type BlockLaoKey = (u64, TfKey, u64);
+
+/// What [`Streamed::render_complete`] calls with each progressive picture.
+pub type OnPicture<'a> = &'a mut dyn FnMut(&Image, &StreamReport) -> Result<()>;
+
 /// The level selection for one τ and budget, with the errors the plan orders by.
 struct Wanted {
     key: (TfKey, LodBudget),
@@ -141,7 +147,7 @@ pub struct Streamed {
     /// Atlases packed or updated so far: the generation of the newest.
     generations: u64,
     /// LAO on the packed blocks, for (atlas generation, τ, parameters).
-    block_lao: Option<((u64, TfKey, u64), Arc<Vec<f32>>)>,
+    block_lao: Option<(BlockLaoKey, Arc<Vec<f32>>)>,
 }
 
 impl Streamed {
@@ -482,7 +488,7 @@ impl Streamed {
         // every block, and classifying their cells costs more than skipping them saves
         // (measured on the 32 GiB store: 1.0 s against 2.5 s at 512²).
         let shading = if params.shading.needs_illumination() { Shading::Phong } else { params.shading };
-        let local = RenderParams { shading, empty_space_skipping: false, ..params.clone() };
+        let local = RenderParams { shading, empty_space_skipping: false, ..*params };
         Ok(lumivol_cpu::multires::render(&scene, camera, &local, progress)?.0)
     }
 
@@ -494,7 +500,7 @@ impl Streamed {
         params: &RenderParams,
         batch: usize,
         progress: &dyn Progress,
-        mut frames: Option<&mut dyn FnMut(&Image, &StreamReport) -> Result<()>>,
+        mut frames: Option<OnPicture<'_>>,
     ) -> Result<Image> {
         loop {
             if let Some(f) = frames.as_deref_mut() {

@@ -227,7 +227,7 @@ fn lao_on_the_streamed_blocks_is_the_in_memory_blocks_lao() {
     let (want, _) = lumivol_cpu::multires::render(&scene, &v.camera, &v.params, &NoProgress).unwrap();
     assert!(max_abs(&got, &want) <= 1e-6, "{}", max_abs(&got, &want));
     let lambert = {
-        let mut p = v.params.clone();
+        let mut p = v.params;
         p.shading = Shading::Phong;
         s.render(&v.camera, &p, &NoProgress).unwrap()
     };
