@@ -39,6 +39,9 @@ pub fn session_options(a: &RenderArgs) -> SessionOptions {
 /// Renders the scene at `path` to `a.out`.
 pub fn run(path: &Path, a: &RenderArgs) -> Result<()> {
     let scene = read(path)?;
+    if let Some(st) = scene.stream {
+        return crate::stream::run_scene(&scene, st, path, a);
+    }
     let vol = load_volume(&scene, path)?;
     let view = View::from_scene(&scene, &vol);
     let mut session = Session::with_volume(session_options(a), vol)?;

@@ -11,8 +11,10 @@ use lumivol_core::multires::stream::StreamedVolume;
 use lumivol_core::multires::{BlockLayout, BlockSize, LodBudget, LodParams};
 use lumivol_core::progress::NoProgress;
 use lumivol_core::render::Image;
-use lumivol_engine::{StreamReport, Streamed};
+use lumivol_core::scene::{Scene, SceneInput, StreamScene};
+use lumivol_engine::{StreamReport, Streamed, View};
 use lumivol_io::memory::peak_rss_mib;
+use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -28,16 +30,46 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         _ => bail!("--memory takes a size, e.g. 2GiB"),
     };
     let t_open = Instant::now();
-    let z = lumivol_zarr::OmeZarr::open(path).with_context(|| path.display().to_string())?;
-    let sel = lumivol_zarr::Selection {
-        level: z.levels.len() - 1,
-        channel: a.input.channel,
-        time: a.input.time,
-        strict: a.input.strict_chunks,
+    let (z, sel) = (open(path)?, selection(a.input.channel, a.input.time, a.input.strict_chunks));
+    let coarse = stand_in(&z, &sel, path, &crate::input::limits(&a.input))?;
+    let tf = crate::input::transfer_function(&a.tf, &a.input, &coarse)?;
+    let view = flags::view(a, &coarse, tf)?;
+    draw(a, path, z, sel, view, memory, a.lod.lod_block.is_none(), t_open)
+}
+
+/// `render --scene` of a scene that streams its store (`Scene::stream`): its view and
+/// level of detail, under its memory budget (`--out`, `--backend`, `--timings` and
+/// `--progressive` apply).
+pub fn run_scene(scene: &Scene, st: StreamScene, scene_path: &Path, a: &RenderArgs) -> Result<()> {
+    let t_open = Instant::now();
+    let SceneInput::File { path } = scene.input.resolve(crate::flags::scene_dir(scene_path)) else {
+        bail!("a streamed scene's input is an OME-Zarr store")
     };
-    // The coarsest level, whole: an automatic τ's histogram, and the camera's box once its
-    // spacing is stretched so that its corner voxels sit at level 0's.
-    let (coarse, report) = z.read_level(&sel, &crate::input::limits(&a.input))?;
+    let (z, sel) = (open(&path)?, selection(None, None, false));
+    let coarse = stand_in(&z, &sel, &path, &lumivol_core::Limits::default())?;
+    let view = View::from_scene(scene, &coarse);
+    draw(a, &path, z, sel, view, st.memory, scene.lod.is_none(), t_open)
+}
+
+fn open(path: &Path) -> Result<lumivol_zarr::OmeZarr> {
+    lumivol_zarr::OmeZarr::open(path).with_context(|| path.display().to_string())
+}
+
+/// The channel, time and strictness the reads take.
+fn selection(channel: Option<usize>, time: Option<usize>, strict: bool) -> lumivol_zarr::Selection {
+    lumivol_zarr::Selection { level: 0, channel, time, strict }
+}
+
+/// The coarsest level, whole: an automatic τ's histogram, and the camera's box once its
+/// spacing is stretched so that its corner voxels sit at level 0's.
+fn stand_in(
+    z: &lumivol_zarr::OmeZarr,
+    sel: &lumivol_zarr::Selection,
+    path: &Path,
+    limits: &lumivol_core::Limits,
+) -> Result<Arc<lumivol_core::Volume>> {
+    let coarsest = lumivol_zarr::Selection { level: z.levels.len() - 1, ..*sel };
+    let (coarse, report) = z.read_level(&coarsest, limits)?;
     for w in report.warnings {
         eprintln!("warning: {w}");
     }
@@ -50,14 +82,27 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         }
     }
     let data = coarse.data().clone();
-    let coarse =
-        Arc::new(lumivol_core::Volume::new(nc, data, geometry)?.with_name(path.display().to_string()));
-    let tf = crate::input::transfer_function(&a.tf, &a.input, &coarse)?;
-    let view = flags::view(a, &coarse, tf.clone())?;
+    Ok(Arc::new(lumivol_core::Volume::new(nc, data, geometry)?.with_name(path.display().to_string())))
+}
+
+/// Opens the streamed session on the store and draws: the preview, the base level, the
+/// complete selection (with the progressive pictures and the timings the flags ask for).
+#[allow(clippy::too_many_arguments)]
+fn draw(
+    a: &RenderArgs,
+    path: &Path,
+    z: lumivol_zarr::OmeZarr,
+    sel: lumivol_zarr::Selection,
+    view: View,
+    memory: u64,
+    auto_block: bool,
+    t_open: Instant,
+) -> Result<()> {
+    let tf = view.tf.clone();
     let mut lod = view.lod.unwrap_or(LodParams::with_budget(LodBudget::Unlimited));
-    // Without --lod-block: 16³ blocks where their base level fits the memory, else 32³ (a
-    // quarter as many blocks: their statistics take less).
-    if a.lod.lod_block.is_none() {
+    // Without a block size asked for: 16³ blocks where their base level fits the memory,
+    // else 32³ (a quarter as many blocks: their statistics take less).
+    if auto_block {
         let fits = |b| StreamedVolume::base_level(&BlockLayout::new(z.levels[0].dims, b), memory).is_ok();
         if !fits(BlockSize::B16) && fits(BlockSize::B32) {
             lod.block = BlockSize::B32;

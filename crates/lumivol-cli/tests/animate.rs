@@ -148,6 +148,7 @@ fn key(dir: &Path, name: &str, azimuth: f64, tf_opacity: f64) -> PathBuf {
         vicinity: Default::default(),
         glp_ambient: true,
         lod: None,
+        stream: None,
     };
     let p = dir.join(name);
     std::fs::write(&p, s.to_json_string()).unwrap();

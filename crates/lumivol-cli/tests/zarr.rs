@@ -199,3 +199,65 @@ fn a_store_renders_out_of_core_under_a_memory_budget() {
     assert!(one_error(&["render", "--progressive", s(&frames)]).contains("--stream"));
     assert!(one_error(&["render", "--stream"]).contains("OME-Zarr"));
 }
+
+/// A scene that streams its store (`"stream": {"memory": …}`, scene version 6) renders out
+/// of core through `render --scene`, to the picture the same scene draws in memory; a scene
+/// that would stream a built-in volume or with no memory is refused in one line.
+#[test]
+fn a_scene_streams_its_store() {
+    use lumivol_core::scene::{Scene, SceneInput, StreamScene, Technique, ViewCamera, SCENE_VERSION};
+    let dir = tempfile::tempdir().unwrap();
+    converted(dir.path(), 48, "s.zarr");
+    let tf = lumivol_core::TransferFunction::from_json_str(
+        r#"{"name": "t", "space": "value", "color": [[0, 0.2, 0.4, 0.9], [255, 1, 0.9, 0.6]],
+            "opacity": [[0, 0], [90, 0], [255, 0.8]], "emission": []}"#,
+    )
+    .unwrap();
+    let scene = |stream: Option<StreamScene>, input: SceneInput| Scene {
+        version: SCENE_VERSION,
+        input,
+        transfer_function: tf.clone(),
+        camera: ViewCamera::default(),
+        // Central-difference gradients, as a multiresolution frame takes them.
+        render: lumivol_core::render::RenderParams {
+            width: 64,
+            height: 64,
+            gradient: lumivol_core::render::Gradient::Central,
+            ..Default::default()
+        },
+        technique: Technique::Phong,
+        lao: Default::default(),
+        glp: Default::default(),
+        dao: Default::default(),
+        vicinity: Default::default(),
+        glp_ambient: true,
+        lod: None,
+        stream,
+    };
+    let file = SceneInput::File { path: "s.zarr".into() };
+    let write = |name: &str, s: &Scene| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, s.to_json_string()).unwrap();
+        p
+    };
+    let streamed = write("streamed.json", &scene(Some(StreamScene { memory: 64 << 20 }), file.clone()));
+    let memory = write("memory.json", &scene(None, file));
+    let (a, b) = (dir.path().join("a.png"), dir.path().join("b.png"));
+    let out = ok(&["render", "--scene", s(&streamed), "--out", s(&a)]);
+    assert!(out.contains("streamed:"), "{out}");
+    ok(&["render", "--scene", s(&memory), "--out", s(&b), "--backend", "cpu"]);
+    let c = ok(&["compare", s(&a), s(&b)]);
+    let c: serde_json::Value = serde_json::from_str(c.lines().last().unwrap()).unwrap();
+    // The streamed multiresolution frame against the full-resolution one, every block whole:
+    // measured 78.6 dB (2026-12-20; τ's table spans the u8 type streamed), held to 60 dB.
+    eprintln!("streamed scene against in memory: {}", c["psnr_db"]);
+    assert!(c["psnr_db"].as_f64().unwrap_or(f64::INFINITY) >= 60.0, "{c}");
+    let builtin = write(
+        "builtin.json",
+        &scene(
+            Some(StreamScene { memory: 64 << 20 }),
+            SceneInput::Builtin { name: "ao-scene".into(), size: 24 },
+        ),
+    );
+    assert!(one_error(&["render", "--scene", s(&builtin)]).contains("OME-Zarr store"));
+}

@@ -43,7 +43,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// The scene format's version; a file with a larger one is refused.
-pub const SCENE_VERSION: u32 = 5;
+pub const SCENE_VERSION: u32 = 6;
 
 /// Where the volume comes from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -295,6 +295,17 @@ pub struct Scene {
     /// interpolation and adaptive steps (since version 4; full resolution when absent).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lod: Option<crate::multires::LodParams>,
+    /// Render the input (an OME-Zarr store) out of core, its blocks read on demand
+    /// (`render --stream`; since version 6; read into memory when absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stream: Option<StreamScene>,
+}
+
+/// How a scene streams its store (`render --stream`'s flags).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct StreamScene {
+    /// The memory budget in bytes (`--memory`).
+    pub memory: u64,
 }
 
 fn yes() -> bool {
@@ -326,6 +337,16 @@ impl Scene {
 
     /// Checks the camera, the render parameters, the technique's parameters and the input.
     pub fn validate(&self) -> Result<()> {
+        if let Some(st) = self.stream {
+            if st.memory == 0 {
+                return Err(CoreError::InvalidParameter("scene: a stream memory budget of 0 bytes".into()));
+            }
+            if !matches!(self.input, SceneInput::File { .. }) {
+                return Err(CoreError::InvalidParameter(
+                    "scene: a streamed scene's input is an OME-Zarr store, not a built-in volume".into(),
+                ));
+            }
+        }
         self.camera.validate()?;
         self.render_params().validate()?;
         if let Some(l) = &self.lod {
@@ -392,6 +413,7 @@ mod tests {
             vicinity: VicinityParams::default(),
             glp_ambient: true,
             lod: Some(crate::multires::LodParams::with_budget(crate::multires::LodBudget::Ratio(8.0))),
+            stream: None,
         }
     }
 
@@ -403,6 +425,13 @@ mod tests {
         assert_eq!(back.render_params().shading, Shading::LaoDiffuse);
         let rel = SceneInput::File { path: "ct.nii.gz".into() }.resolve(Path::new("/data/scenes"));
         assert_eq!(rel, SceneInput::File { path: "/data/scenes/ct.nii.gz".into() });
+        // A streamed scene (version 6) of a store.
+        let st = Scene {
+            input: SceneInput::File { path: "big.ome.zarr".into() },
+            stream: Some(StreamScene { memory: 256 << 20 }),
+            ..scene()
+        };
+        assert_eq!(Scene::from_json_str(&st.to_json_string()).unwrap(), st);
     }
 
     #[test]
@@ -438,6 +467,15 @@ mod tests {
             (Scene { camera: ViewCamera { zoom: 0.0, ..s.camera }, ..s.clone() }, "zoom"),
             (Scene { input: SceneInput::Builtin { name: "teapot".into(), size: 32 }, ..s.clone() }, "teapot"),
             (Scene { lao: LaoParams { directions: 0, ..s.lao }, ..s.clone() }, "directions"),
+            (
+                Scene {
+                    input: SceneInput::File { path: "s.zarr".into() },
+                    stream: Some(StreamScene { memory: 0 }),
+                    ..s.clone()
+                },
+                "0 bytes",
+            ),
+            (Scene { stream: Some(StreamScene { memory: 1 << 30 }), ..s.clone() }, "not a built-in"),
             (Scene { render: RenderParams { step: 0.0, ..s.render }, ..s.clone() }, "step"),
             (
                 Scene {

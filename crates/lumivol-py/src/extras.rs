@@ -97,6 +97,7 @@ fn default_scene_json() -> PyResult<String> {
         vicinity: Default::default(),
         glp_ambient: true,
         lod: None,
+        stream: None,
     };
     Ok(s.to_json_string())
 }

@@ -504,6 +504,7 @@ impl ViewerState {
             vicinity: self.vicinity,
             glp_ambient: self.glp_ambient,
             lod: self.lod,
+            stream: None,
         })
     }
 
