@@ -1,7 +1,8 @@
 //! Stores served over HTTP (`http://host:port/path/to/image.ome.zarr`): a small HTTP/1.1 client
 //! on `std::net`, so a store on a cluster's web server or an object store's HTTP endpoint
 //! renders without copying it. Every request has a connect and a read timeout (30 s, or
-//! `LUMIVOL_HTTP_TIMEOUT` seconds), so a server that stalls gives an error, never a hang; a
+//! `LUMIVOL_HTTP_TIMEOUT` seconds) and a whole-response deadline of four timeouts, so a server
+//! that stalls or trickles gives an error, never a hang; a
 //! body is read up to a limit the caller sets (no response can make it allocate more); 404 is
 //! an absent key (a missing chunk); any other status but 200 and 206 is an error naming it.
 //! Byte ranges are asked for with `Range:`; a server that ignores them (200) is answered from
@@ -101,7 +102,11 @@ impl HttpRoot {
         let url = self.url(key);
         let err = |e: std::io::Error| match e.kind() {
             std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut => {
-                format!("{url}: no answer within {:.0} s (the server stalls)", self.timeout.as_secs_f64())
+                let t = self.timeout.as_secs_f64();
+                format!(
+                    "{url}: no answer within {t:.0} s, or none complete within {:.0} s (the server stalls)",
+                    4.0 * t
+                )
             }
             _ => format!("{url}: {e}"),
         };
@@ -125,7 +130,8 @@ impl HttpRoot {
             self.port
         );
         s.write_all(req.as_bytes()).map_err(err)?;
-        let mut r = BufReader::new(s);
+        let mut r =
+            BufReader::new(Deadline { inner: s, until: std::time::Instant::now() + 4 * self.timeout });
         let mut line = String::new();
         r.by_ref().take(8192).read_line(&mut line).map_err(err)?;
         let status = line
@@ -217,6 +223,23 @@ impl HttpRoot {
             }
             s => Err(format!("{}: HTTP {s}", self.url(key))),
         }
+    }
+}
+
+/// A reader that fails once its deadline has passed: a server that trickles a byte at a time
+/// (each within the socket's read timeout) cannot hold a request open for longer than four
+/// timeouts.
+struct Deadline<R> {
+    inner: R,
+    until: std::time::Instant,
+}
+
+impl<R: Read> Read for Deadline<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        if std::time::Instant::now() > self.until {
+            return Err(std::io::Error::new(std::io::ErrorKind::TimedOut, "the response is too slow"));
+        }
+        self.inner.read(buf)
     }
 }
 

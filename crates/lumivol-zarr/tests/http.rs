@@ -106,6 +106,27 @@ fn a_served_store_reads_as_the_store_on_disk() {
     assert!(e.to_string().contains("no zarr.json or .zattrs"), "{e}");
 }
 
+/// A server on a free port that answers with the status line of a body it then sends a byte
+/// every half second, forever.
+fn trickling_server() -> u16 {
+    let l = TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = l.local_addr().unwrap().port();
+    std::thread::spawn(move || {
+        for s in l.incoming() {
+            let Ok(mut s) = s else { continue };
+            std::thread::spawn(move || {
+                let mut buf = [0u8; 4096];
+                let _ = s.read(&mut buf);
+                let _ = s.write_all(b"HTTP/1.1 200 OK\r\nContent-Length: 1000000\r\n\r\n");
+                while s.write_all(b"{").is_ok() {
+                    std::thread::sleep(Duration::from_millis(500));
+                }
+            });
+        }
+    });
+    port
+}
+
 /// A server on a free port that answers every request with `reply` (or, with `None`, reads
 /// the request and never answers).
 fn fake_server(reply: Option<&'static str>) -> u16 {
@@ -145,6 +166,12 @@ fn a_server_that_fails_or_stalls_gives_an_error_not_a_hang() {
     let e = OmeZarr::open(Path::new(&format!("http://127.0.0.1:{port}/s.zarr"))).unwrap_err();
     assert!(e.to_string().contains("stalls"), "{e}");
     assert!(t.elapsed() < Duration::from_secs(10), "{:?}", t.elapsed());
+    // A byte every half second, each within the 3 s read timeout: the 12 s deadline ends it.
+    let port = trickling_server();
+    let t = Instant::now();
+    let e = OmeZarr::open(Path::new(&format!("http://127.0.0.1:{port}/s.zarr"))).unwrap_err();
+    assert!(e.to_string().contains("stalls"), "{e}");
+    assert!(t.elapsed() < Duration::from_secs(20), "{:?}", t.elapsed());
     let e = OmeZarr::open(Path::new("https://127.0.0.1/s.zarr")).unwrap_err();
     assert!(e.to_string().contains("TLS"), "{e}");
 }
