@@ -277,6 +277,11 @@ impl TfLut {
         TfLut::new(tf, vol.raw_range(), vol.rescale, vol.value_range())
     }
 
+    /// [`TfLut::for_volume`] of a volume known without its voxels (a streamed one).
+    pub fn for_info(tf: &TransferFunction, info: &crate::volume::VolumeInfo) -> Result<TfLut> {
+        TfLut::new(tf, info.raw_range, info.rescale, info.value_range())
+    }
+
     /// The entry index of a raw value (clamped).
     #[inline(always)]
     pub fn index(&self, raw: f32) -> usize {

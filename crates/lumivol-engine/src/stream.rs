@@ -233,8 +233,7 @@ impl Streamed {
                 return Ok(l.clone());
             }
         }
-        let i = self.sv.info();
-        let lut = Arc::new(TfLut::new(&self.tf, i.raw_range, i.rescale, i.value_range())?);
+        let lut = Arc::new(TfLut::for_info(&self.tf, self.sv.info())?);
         self.lut = Some((key, lut.clone()));
         Ok(lut)
     }

@@ -19,7 +19,6 @@ use lumivol_core::Volume;
 use lumivol_cpu::CpuRenderer;
 use lumivol_gpu::illum::glp::GpuGlpPass;
 use lumivol_gpu::illum::lao::GpuLaoPass;
-use lumivol_gpu::GpuError;
 use std::sync::Arc;
 
 fn tf() -> TransferFunction {
@@ -37,18 +36,6 @@ fn tf() -> TransferFunction {
 fn clip() -> Clip {
     Clip::new(&[[1.0, 0.4, -0.3, 34.0], [-0.2, 1.0, 0.5, 50.0]], Some([4.0, 2.0, 6.0, 60.0, 58.0, 57.0]))
         .unwrap()
-}
-
-fn skip<T>(r: Result<T, GpuError>, test: &str) -> Option<T> {
-    match r {
-        Ok(v) => Some(v),
-        Err(GpuError::NoAdapter(m)) => {
-            assert!(std::env::var_os("CI").is_none(), "{test}: no GPU adapter under CI ({m})");
-            eprintln!("SKIPPED (no GPU adapter) {test}: {m}");
-            None
-        }
-        Err(e) => panic!("{test}: {e}"),
-    }
 }
 
 /// The ray caster with a clip, CPU against GPU, 96², every mode, unshaded and Blinn-Phong from
@@ -114,7 +101,10 @@ fn clipped_lao_matches_the_clipped_formula() {
     let (vol, l) = phantom_lut();
     let p = LaoParams { resolution: Resolution::Full, bias: 0.0, ..LaoParams::default() };
     for (d, _) in directions(4) {
-        let Some(pass) = skip(GpuLaoPass::with_directions(vol.clone(), &l, p, vec![(d, 1.0)]), test) else {
+        let Some(pass) = common::skip_without_adapter(
+            GpuLaoPass::with_directions(vol.clone(), &l, p, vec![(d, 1.0)]),
+            test,
+        ) else {
             return;
         };
         let mut pass = pass.clipped(&small_clip()).unwrap();
@@ -147,7 +137,9 @@ fn clipped_glp_matches_the_cpu() {
         light_dims: None,
         scattering: None,
     };
-    let Some(pass) = skip(GpuGlpPass::new(vol.clone(), &l, p.clone()), test) else { return };
+    let Some(pass) = common::skip_without_adapter(GpuGlpPass::new(vol.clone(), &l, p.clone()), test) else {
+        return;
+    };
     let g = pass.clipped(&small_clip()).unwrap().compute(&NoProgress).unwrap();
     let grid = lumivol_core::grid::BrickGrid::new(&vol);
     let c =

@@ -9,6 +9,8 @@
 //! (`cargo test -p lumivol-gpu --test gpu_glp -- --nocapture`). Without an adapter the GPU
 //! tests print `SKIPPED` and pass, except under `CI`, where they fail.
 
+mod common;
+
 use glam::{DMat3, DVec3};
 use lumivol_core::illum::glp::{GlpLight, GlpParams, GlpScattering};
 use lumivol_core::illum::{IllumVolume, Resolution};
@@ -60,22 +62,9 @@ fn params(lights: Vec<GlpLight>, segment: f64, samples: usize, resolution: Resol
     GlpParams { lights, segment_length: segment, samples, resolution, light_dims: None, scattering: None }
 }
 
-/// Skips loudly (fails under `CI`) when there is no adapter; any other error fails the test.
-fn skip_without_adapter<T>(r: Result<T, GpuError>, test: &str) -> Option<T> {
-    match r {
-        Ok(v) => Some(v),
-        Err(GpuError::NoAdapter(m)) => {
-            assert!(std::env::var_os("CI").is_none(), "{test}: no GPU adapter under CI ({m})");
-            eprintln!("SKIPPED (no GPU adapter) {test}: {m}");
-            None
-        }
-        Err(e) => panic!("{test}: {e}"),
-    }
-}
-
 /// The GPU light volume, or `None` without an adapter.
 fn gpu(vol: &Arc<Volume>, l: &TfLut, p: &GlpParams, test: &str) -> Option<IllumVolume> {
-    skip_without_adapter(gpu_glp::compute(vol.clone(), l, p, &NoProgress), test)
+    common::skip_without_adapter(gpu_glp::compute(vol.clone(), l, p, &NoProgress), test)
 }
 
 fn cpu(vol: &Volume, l: &TfLut, p: &GlpParams) -> IllumVolume {
@@ -346,7 +335,9 @@ fn slabs_and_changes_give_the_same_light() {
     let vol = Arc::new(phantom::shepp_logan(24).unwrap());
     let l = lut(&vol, &sl_tf());
     let p = params(vec![GlpLight::directional([0.2, 0.4, 1.0])], 4.0, 4, Resolution::Full);
-    let Some(whole) = skip_without_adapter(GpuGlpPass::new(vol.clone(), &l, p.clone()), test) else { return };
+    let Some(whole) = common::skip_without_adapter(GpuGlpPass::new(vol.clone(), &l, p.clone()), test) else {
+        return;
+    };
     let mut sliced = GpuGlpPass::with_slab_limit(vol.clone(), &l, p.clone(), Some(3)).unwrap();
     assert_eq!(sliced.slabs().len(), 8);
     assert_eq!(whole.compute(&NoProgress).unwrap().data, sliced.compute(&NoProgress).unwrap().data);
@@ -377,7 +368,7 @@ fn progress_and_cancellation() {
     let l = lut(&vol, &sl_tf());
     let lights = vec![GlpLight::directional([0.0, 0.0, 1.0]), GlpLight::directional([1.0, 0.0, 0.0])];
     let p = params(lights, 4.0, 4, Resolution::Full);
-    let Some(pass) = skip_without_adapter(GpuGlpPass::new(vol.clone(), &l, p), test) else { return };
+    let Some(pass) = common::skip_without_adapter(GpuGlpPass::new(vol.clone(), &l, p), test) else { return };
     let c = Counter::default();
     pass.compute(&c).unwrap();
     assert_eq!(c.done.load(Ordering::Relaxed), 16 * 4);

@@ -9,6 +9,8 @@
 //! (`cargo test -p lumivol-gpu --test gpu_lao -- --nocapture`). Without an adapter the GPU
 //! tests print `SKIPPED` and pass, except under `CI`, where they fail.
 
+mod common;
+
 use glam::{DMat3, DVec3};
 use lumivol_core::illum::lao::{directions, LaoParams};
 use lumivol_core::illum::{IllumVolume, Resolution};
@@ -71,29 +73,16 @@ fn full(k: usize, radius: f64, samples: usize, offset: f64) -> LaoParams {
     }
 }
 
-/// Skips loudly (fails under `CI`) when there is no adapter; any other error fails the test.
-fn skip_without_adapter<T>(r: Result<T, GpuError>, test: &str) -> Option<T> {
-    match r {
-        Ok(v) => Some(v),
-        Err(GpuError::NoAdapter(m)) => {
-            assert!(std::env::var_os("CI").is_none(), "{test}: no GPU adapter under CI ({m})");
-            eprintln!("SKIPPED (no GPU adapter) {test}: {m}");
-            None
-        }
-        Err(e) => panic!("{test}: {e}"),
-    }
-}
-
 /// The whole LAO volume on the GPU, or `None` without an adapter.
 fn gpu_compute(vol: &Arc<Volume>, l: &TfLut, p: &LaoParams, test: &str) -> Option<IllumVolume> {
-    skip_without_adapter(gpu_lao::compute(vol.clone(), l, p, &NoProgress), test)
+    common::skip_without_adapter(gpu_lao::compute(vol.clone(), l, p, &NoProgress), test)
 }
 
 /// `I_k` of one direction on the GPU (a pass over that direction alone, weight 1, no bias).
 fn gpu_direction(vol: &Arc<Volume>, l: &TfLut, p: &LaoParams, d: [f64; 3], test: &str) -> Option<Vec<f32>> {
     let p = LaoParams { bias: 0.0, ..*p };
     let mut pass =
-        skip_without_adapter(GpuLaoPass::with_directions(vol.clone(), l, p, vec![(d, 1.0)]), test)?;
+        common::skip_without_adapter(GpuLaoPass::with_directions(vol.clone(), l, p, vec![(d, 1.0)]), test)?;
     pass.add_directions(1, &NoProgress).unwrap();
     Some(pass.volume().unwrap().data)
 }
@@ -314,7 +303,9 @@ fn empty_space_skipping_is_exact() {
     }
     for (vol, l) in cases {
         let p = LaoParams { directions: 4, ..LaoParams::default() };
-        let Some(mut on) = skip_without_adapter(GpuLaoPass::new(vol.clone(), &l, p), test) else { return };
+        let Some(mut on) = common::skip_without_adapter(GpuLaoPass::new(vol.clone(), &l, p), test) else {
+            return;
+        };
         let mut off = GpuLaoPass::new(vol.clone(), &l, p).unwrap();
         off.set_empty_space_skipping(false).unwrap();
         on.add_directions(4, &NoProgress).unwrap();
@@ -337,7 +328,9 @@ fn incremental_refinement_matches_compute() {
     let (vol, l) = ao_scene(24);
     let p = LaoParams { directions: 8, bias: 0.05, ..LaoParams::default() };
     let test = "incremental_refinement_matches_compute";
-    let Some(mut pass) = skip_without_adapter(GpuLaoPass::new(vol.clone(), &l, p), test) else { return };
+    let Some(mut pass) = common::skip_without_adapter(GpuLaoPass::new(vol.clone(), &l, p), test) else {
+        return;
+    };
     pass.set_max_batch(2);
     let dirs = pass.direction_set().to_vec();
     assert_eq!(dirs, directions(8));
@@ -367,7 +360,7 @@ fn slabs_give_the_same_volume() {
     let dirs = directions(4);
     let test = "slabs_give_the_same_volume";
     let Some(mut one) =
-        skip_without_adapter(GpuLaoPass::with_directions(vol.clone(), &l, p, dirs.clone()), test)
+        common::skip_without_adapter(GpuLaoPass::with_directions(vol.clone(), &l, p, dirs.clone()), test)
     else {
         return;
     };
@@ -387,7 +380,9 @@ fn a_transfer_function_change_recomputes() {
     let other = lut(&vol, &tf(&[[0.0, 0.0], [100.0, 0.3], [255.0, 0.9]], &[[200.0, 0.0], [255.0, 2.0]]));
     let p = LaoParams { directions: 4, ..LaoParams::default() };
     let test = "a_transfer_function_change_recomputes";
-    let Some(mut pass) = skip_without_adapter(GpuLaoPass::new(vol.clone(), &l, p), test) else { return };
+    let Some(mut pass) = common::skip_without_adapter(GpuLaoPass::new(vol.clone(), &l, p), test) else {
+        return;
+    };
     pass.add_directions(4, &NoProgress).unwrap();
     let first = pass.volume().unwrap();
     pass.set_transfer_function(&other).unwrap();
@@ -409,7 +404,7 @@ fn cancellation_keeps_the_estimate() {
     let (vol, l) = ao_scene(16);
     let p = LaoParams { directions: 4, ..LaoParams::default() };
     let test = "cancellation_keeps_the_estimate";
-    let Some(mut pass) = skip_without_adapter(GpuLaoPass::new(vol, &l, p), test) else { return };
+    let Some(mut pass) = common::skip_without_adapter(GpuLaoPass::new(vol, &l, p), test) else { return };
     pass.add_directions(1, &NoProgress).unwrap();
     let kept = pass.volume().unwrap();
     let stop = Counter::default();
@@ -455,7 +450,7 @@ fn a_volume_beyond_the_device_limits_is_refused() {
     let (small, l) = ao_scene(8);
     let p = LaoParams { directions: 1, radius: 4.0, samples: 4, ..LaoParams::default() };
     let test = "a_volume_beyond_the_device_limits_is_refused";
-    let Some(pass) = skip_without_adapter(GpuLaoPass::new(small, &l, p), test) else { return };
+    let Some(pass) = common::skip_without_adapter(GpuLaoPass::new(small, &l, p), test) else { return };
     let max = pass.volume_limits().max_texture_dimension_3d as usize;
     drop(pass);
     let vol = Arc::new(

@@ -16,7 +16,7 @@
 
 use crate::error::{Result, ZarrContext, ZarrError};
 use crate::guard::GuardedStore;
-use crate::store::{fetch, OmeZarr, ReadReport, Selection};
+use crate::store::{fetch_as, OmeZarr, ReadReport, Selection};
 use lumivol_core::multires::stream::{BlockKey, BlockSource};
 use lumivol_core::multires::BlockLayout;
 use lumivol_core::progress::Progress;
@@ -136,17 +136,7 @@ impl ZarrBlocks {
         let subset = ArraySubset::new_with_ranges(&ranges);
         let before = lv.store.missing();
         let what = || format!("level {k}: reading a block");
-        let data = match self.info.scalar_type {
-            ScalarType::U8 => fetch::<u8>(&lv.array, &subset),
-            ScalarType::I8 => fetch::<i8>(&lv.array, &subset),
-            ScalarType::U16 => fetch::<u16>(&lv.array, &subset),
-            ScalarType::I16 => fetch::<i16>(&lv.array, &subset),
-            ScalarType::U32 => fetch::<u32>(&lv.array, &subset),
-            ScalarType::I32 => fetch::<i32>(&lv.array, &subset),
-            ScalarType::F32 => fetch::<f32>(&lv.array, &subset),
-            ScalarType::F64 => fetch::<f64>(&lv.array, &subset),
-        }
-        .zarr_ctx(what)?;
+        let data = fetch_as(self.info.scalar_type, &lv.array, &subset).zarr_ctx(what)?;
         let missing = lv.store.missing() - before;
         if missing > 0 && self.sel.strict {
             return Err(ZarrError::MissingChunks { level: k, missing, total: missing });

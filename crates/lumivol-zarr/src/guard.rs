@@ -180,18 +180,30 @@ impl ReadableStorageTraits for GuardedStore {
         key: &StoreKey,
         byte_ranges: ByteRangeIterator<'a>,
     ) -> Result<MaybeBytesIterator<'a>, StorageError> {
+        let name = key.as_str().rsplit('/').next().unwrap_or("");
+        let metadata = [".zarray", ".zattrs", ".zgroup", "zarr.json"].contains(&name);
+        let ranges: Vec<ByteRange> = byte_ranges.collect();
+        // A whole file over HTTP: one GET, bounded, instead of a HEAD for its size and a GET.
+        if let (Inner::Http(h), [ByteRange::FromStart(0, None)]) = (&self.inner, ranges.as_slice()) {
+            let max = if metadata { MAX_METADATA_BYTES } else { crate::http::MAX_BODY_BYTES };
+            let Some(b) = h.get(key.as_str(), 0, None, max).map_err(StorageError::Other)? else {
+                self.missing.fetch_add(1, Ordering::Relaxed);
+                return Ok(None);
+            };
+            self.bytes_read.fetch_add(b.len() as u64, Ordering::Relaxed);
+            self.check_declared_size(key, &b)?;
+            return Ok(Some(Box::new(std::iter::once(Ok(Bytes::from(b))))));
+        }
         let Some(size) = self.file_size(key)? else {
             self.missing.fetch_add(1, Ordering::Relaxed);
             return Ok(None);
         };
-        let name = key.as_str().rsplit('/').next().unwrap_or("");
-        if [".zarray", ".zattrs", ".zgroup", "zarr.json"].contains(&name) && size > MAX_METADATA_BYTES {
+        if metadata && size > MAX_METADATA_BYTES {
             return Err(StorageError::Other(format!(
                 "{key}: {size} bytes of metadata, more than the {} MiB a metadata file may have",
                 MAX_METADATA_BYTES >> 20
             )));
         }
-        let ranges: Vec<ByteRange> = byte_ranges.collect();
         if let Some(r) = ranges.iter().find(|r| !in_file(**r, size)) {
             return Err(StorageError::Other(format!(
                 "{key}: bytes {r:?} asked for, but the file has {size} (truncated chunk or shard, or a bad shard index)"

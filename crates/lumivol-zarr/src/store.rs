@@ -246,17 +246,7 @@ impl OmeZarr {
             Array::open(store.clone(), &path).zarr_ctx(|| format!("level {}: opening {path}", sel.level))?;
         store.reset();
         let what = || format!("level {}: reading", sel.level);
-        let data = match meta.dtype {
-            ScalarType::U8 => fetch::<u8>(&array, &subset),
-            ScalarType::I8 => fetch::<i8>(&array, &subset),
-            ScalarType::U16 => fetch::<u16>(&array, &subset),
-            ScalarType::I16 => fetch::<i16>(&array, &subset),
-            ScalarType::U32 => fetch::<u32>(&array, &subset),
-            ScalarType::I32 => fetch::<i32>(&array, &subset),
-            ScalarType::F32 => fetch::<f32>(&array, &subset),
-            ScalarType::F64 => fetch::<f64>(&array, &subset),
-        }
-        .zarr_ctx(what)?;
+        let data = fetch_as(meta.dtype, &array, &subset).zarr_ctx(what)?;
         report.chunks = chunks;
         report.missing = store.missing();
         report.bytes_read = store.bytes_read();
@@ -360,8 +350,26 @@ fn axis_word(kind: AxisKind) -> &'static str {
     }
 }
 
+/// Reads `subset` as voxels of the store's type `ty`.
+pub(crate) fn fetch_as(
+    ty: ScalarType,
+    array: &Array<GuardedStore>,
+    subset: &ArraySubset,
+) -> std::result::Result<VoxelData, zarrs::array::ArrayError> {
+    match ty {
+        ScalarType::U8 => fetch::<u8>(array, subset),
+        ScalarType::I8 => fetch::<i8>(array, subset),
+        ScalarType::U16 => fetch::<u16>(array, subset),
+        ScalarType::I16 => fetch::<i16>(array, subset),
+        ScalarType::U32 => fetch::<u32>(array, subset),
+        ScalarType::I32 => fetch::<i32>(array, subset),
+        ScalarType::F32 => fetch::<f32>(array, subset),
+        ScalarType::F64 => fetch::<f64>(array, subset),
+    }
+}
+
 /// Reads `subset` as voxels of `T`.
-pub(crate) fn fetch<T: ElementOwned + Voxel>(
+fn fetch<T: ElementOwned + Voxel>(
     array: &Array<GuardedStore>,
     subset: &ArraySubset,
 ) -> std::result::Result<VoxelData, zarrs::array::ArrayError> {

@@ -92,18 +92,24 @@ pub trait BlockSource: Send + Sync {
 }
 
 /// A volume in memory as a [`BlockSource`]: the reference the streamed path is tested against
-/// (its blocks are [`super::build_block`]'s), counting its block reads.
+/// (its blocks are those of the volume's in-memory [`MultiresVolume`] in blocks of `size`),
+/// counting its block reads.
 #[derive(Debug)]
 pub struct VolumeSource {
-    volume: Arc<Volume>,
+    blocks: Vec<(BlockSize, MultiresVolume)>,
     info: VolumeInfo,
     reads: AtomicU64,
 }
 
 impl VolumeSource {
-    /// The source of `volume`'s blocks.
+    /// The source of `volume`'s blocks (each block size built once, here).
     pub fn new(volume: Arc<Volume>) -> VolumeSource {
-        VolumeSource { info: volume.info(), volume, reads: AtomicU64::new(0) }
+        let info = volume.info();
+        let blocks = [BlockSize::B8, BlockSize::B16, BlockSize::B32]
+            .into_iter()
+            .filter_map(|s| MultiresVolume::build_serial(volume.clone(), s).ok().map(|m| (s, m)))
+            .collect();
+        VolumeSource { blocks, info, reads: AtomicU64::new(0) }
     }
 
     /// Blocks read so far.
@@ -118,29 +124,16 @@ impl BlockSource for VolumeSource {
     }
 
     fn raw_range_hint(&self) -> Option<Range> {
-        Some(self.volume.raw_range())
+        Some(self.blocks.first()?.1.volume()?.raw_range())
     }
 
     fn read_block(&self, layout: &BlockLayout, b: usize, l: usize) -> Result<Vec<f32>> {
-        if b >= layout.block_count() || l >= layout.levels || layout.dims != self.info.dims {
+        let mr = self.blocks.iter().find(|(_, m)| m.layout() == layout).map(|(_, m)| m);
+        let Some(mr) = mr.filter(|_| b < layout.block_count() && l < layout.levels) else {
             return Err(CoreError::InvalidParameter(format!("no block {b} at level {l}")));
-        }
+        };
         self.reads.fetch_add(1, Ordering::Relaxed);
-        if l > 0 {
-            return Ok(std::mem::take(&mut super::build_block(&self.volume, layout, b).levels[l - 1]));
-        }
-        let s = layout.block;
-        let (o, d) = (layout.coords(b).map(|c| c * s), layout.dims);
-        let mut v = Vec::with_capacity(s * s * s);
-        for z in 0..s {
-            for y in 0..s {
-                for x in 0..s {
-                    let p = [(o[0] + x).min(d[0] - 1), (o[1] + y).min(d[1] - 1), (o[2] + z).min(d[2] - 1)];
-                    v.push(self.volume.data().get_f64(self.volume.index(p[0], p[1], p[2])) as f32);
-                }
-            }
-        }
-        Ok(v)
+        Ok(super::blend::own_samples(mr, b, l))
     }
 }
 

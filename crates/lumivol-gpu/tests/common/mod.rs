@@ -9,12 +9,12 @@ use lumivol_core::Volume;
 use lumivol_gpu::{GpuError, GpuRenderer};
 use std::sync::Arc;
 
-/// A GPU renderer for `vol`, or `None` (after printing "SKIPPED (no GPU adapter)") when the
-/// machine has no adapter. With `CI` set a missing adapter fails the test instead, so CI never
-/// passes by skipping the GPU.
-pub fn gpu_renderer(vol: &Arc<Volume>, test: &str) -> Option<GpuRenderer> {
-    match GpuRenderer::new(vol.clone()) {
-        Ok(r) => Some(r),
+/// `r`'s value, or `None` (after printing "SKIPPED (no GPU adapter)") when the machine has no
+/// adapter. With `CI` set a missing adapter fails the test instead, so CI never passes by
+/// skipping the GPU; any other error fails the test.
+pub fn skip_without_adapter<T>(r: Result<T, GpuError>, test: &str) -> Option<T> {
+    match r {
+        Ok(v) => Some(v),
         Err(GpuError::NoAdapter(m)) => {
             assert!(
                 std::env::var_os("CI").is_none(),
@@ -23,8 +23,13 @@ pub fn gpu_renderer(vol: &Arc<Volume>, test: &str) -> Option<GpuRenderer> {
             eprintln!("SKIPPED (no GPU adapter) {test}: {m}");
             None
         }
-        Err(e) => panic!("{test}: GpuRenderer::new failed: {e}"),
+        Err(e) => panic!("{test}: {e}"),
     }
+}
+
+/// A GPU renderer for `vol` ([`skip_without_adapter`]).
+pub fn gpu_renderer(vol: &Arc<Volume>, test: &str) -> Option<GpuRenderer> {
+    skip_without_adapter(GpuRenderer::new(vol.clone()), test)
 }
 
 /// Agreement of two images.
@@ -64,19 +69,7 @@ pub fn diff(a: &Image, b: &Image) -> Diff {
     Diff { psnr, max, over_8bit: over, depth_presence }
 }
 
-/// A GPU context, or `None` (after printing "SKIPPED (no GPU adapter)") when the machine has no
-/// adapter; under `CI` a missing adapter fails the test, as [`gpu_renderer`].
+/// A GPU context ([`skip_without_adapter`]).
 pub fn gpu_context(test: &str) -> Option<lumivol_gpu::GpuContext> {
-    match lumivol_gpu::GpuContext::open() {
-        Ok(c) => Some(c),
-        Err(GpuError::NoAdapter(m)) => {
-            assert!(
-                std::env::var_os("CI").is_none(),
-                "{test}: no GPU adapter under CI ({m}); install mesa-vulkan-drivers (lavapipe)"
-            );
-            eprintln!("SKIPPED (no GPU adapter) {test}: {m}");
-            None
-        }
-        Err(e) => panic!("{test}: GpuContext::open failed: {e}"),
-    }
+    skip_without_adapter(lumivol_gpu::GpuContext::open(), test)
 }
