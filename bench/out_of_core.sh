@@ -18,7 +18,7 @@ cargo build -q --release -p lumivol-cli --no-default-features
 cargo build -q --release -p lumivol-zarr --example big_store
 BIN="$CARGO_TARGET_DIR/release"
 {
-    echo "# bench/out_of_core.sh, $(date -Is)"
+    echo "# bench/out_of_core.sh, $(date -Is), commit $(git rev-parse --short HEAD)"
     echo "machine: $(nproc) cores, $(lscpu | sed -n 's/^Model name: *//p'), $(free -g | awk '/Mem:/{print $2}') GiB; load $(cut -d' ' -f1-3 /proc/loadavg)"
     if [ ! -d "$STORE" ]; then
         mkdir -p "$(dirname "$STORE")"

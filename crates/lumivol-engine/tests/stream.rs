@@ -84,6 +84,8 @@ fn with_a_budget_that_holds_everything_the_picture_is_the_in_memory_one() {
     let d = max_abs(&got, &want);
     eprintln!("first picture {:.1} dB, complete max |Δ| {d:e}", q0.psnr);
     assert!(d <= 1e-6, "the complete streamed picture differs by {d}");
+    // The first picture is the coarse one: measured 35.7 dB against the complete one
+    // (2026-12-20), held below 60 dB.
     assert!(q0.psnr < 60.0, "the first picture is the coarse one: {q0:?}");
 }
 
@@ -127,6 +129,8 @@ fn under_a_small_budget_resident_bytes_stay_under_it_and_the_picture_converges()
     eprintln!("rmse by batch {errors:?}, complete max |Δ| {d:e}");
     assert!(errors.len() >= 3, "several batches");
     assert!(d <= 1e-6, "{d}");
+    // Measured RMSE by batch 0.0121, 0.0070, 0.0048, 0.0028, 0.0003 (2026-12-20): each batch no
+    // worse than the one before, within 1e-4.
     assert!(errors[0] > 0.0 && errors.windows(2).all(|w| w[1] <= w[0] + 1e-4), "{errors:?}");
 }
 
@@ -191,7 +195,8 @@ fn gpu_streamed_frames_agree_with_the_cpu() {
     assert_eq!(g.device(), Device::Gpu);
     let b = c.render(&v.camera, &v.params, &NoProgress).unwrap();
     let q = compare(&rgb(&a), &rgb(&b)).unwrap();
-    // Held to the multiresolution GPU test's bound (60 dB).
+    // Measured on lavapipe 74.0 dB (first picture) and 65.8 dB (complete), 2026-12-20: held to
+    // the multiresolution GPU test's bound, 60 dB.
     assert!(q.psnr >= 60.0, "first picture, GPU against CPU: {q:?}");
     let a = g.render_complete(&v.camera, &v.params, 1 << 20, &NoProgress, None).unwrap();
     let b = c.render_complete(&v.camera, &v.params, 1 << 20, &NoProgress, None).unwrap();
